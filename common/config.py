@@ -1,0 +1,347 @@
+"""Configuration as frozen dataclasses, validated from plain dicts.
+
+`config_from_dict` is pure: file reading and layering live in
+`telehaptic.configfile`. The values themselves, each with the thesis section
+it comes from, are in `config/defaults.toml`; the dataclasses below carry no
+defaults so that there is exactly one place where a value is written.
+
+Every field declares what it accepts (`_num`, `_int`, `_choice`, `_vec`); an
+unknown key, a missing key, a wrong type or a value out of range raises
+`ConfigError` naming the file, the key and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from .errors import ConfigError
+
+
+# --- field declarations --------------------------------------------------
+
+def _num(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False) -> Any:
+    return field(metadata={"kind": "num", "lo": lo, "hi": hi, "lo_open": lo_open})
+
+
+def _int(lo: int | None = None, hi: int | None = None) -> Any:
+    return field(metadata={"kind": "int", "lo": lo, "hi": hi})
+
+
+def _choice(*choices: str) -> Any:
+    return field(metadata={"kind": "choice", "choices": choices})
+
+
+def _vec(length: int, lo: float | None = None, hi: float | None = None) -> Any:
+    return field(metadata={"kind": "vec", "length": length, "lo": lo, "hi": hi})
+
+
+# --- sections --------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Pioneer P3-DX, Tables 4-1 and 4-2."""
+
+    wheel_radius_m: float = _num(0.0, lo_open=True)
+    axle_length_m: float = _num(0.0, lo_open=True)
+    max_speed_mps: float = _num(0.0, lo_open=True)
+    max_turn_rate_dps: float = _num(0.0, lo_open=True)
+    swing_radius_m: float = _num(0.0, lo_open=True)
+    body_radius_m: float = _num(0.0, lo_open=True)
+
+    @property
+    def max_turn_rate_radps(self) -> float:
+        return math.radians(self.max_turn_rate_dps)
+
+    @property
+    def max_wheel_speed_radps(self) -> float:
+        # The speed limit of Table 4-1 is the rim speed of one wheel.
+        return self.max_speed_mps / self.wheel_radius_m
+
+
+@dataclass(frozen=True)
+class SonarConfig:
+    """The 16-sonar ring (poses in DESIGN.md) and its range model."""
+
+    max_range_m: float = _num(0.0, lo_open=True)
+    beam_width_deg: float = _num(0.0, 90.0)
+    rays_per_beam: int = _int(1, 64)
+    noise_std_m: float = _num(0.0)
+
+
+@dataclass(frozen=True)
+class PrfConfig:
+    """Parametric risk field, Table 3-1 and section 2-3-1."""
+
+    r_pz_m: float = _num(0.0, lo_open=True)
+    a_max: float = _num(0.0, lo_open=True)  # m/s^2; key named as in CONTRACT.md
+    d_min_m: float = _num(0.0, lo_open=True)
+    t_ahead_s: float = _num(0.0)
+    shape: str = _choice("linear", "cosine", "shifted_cosine")
+    aggregation: str = _choice("max_min", "sum", "mean")
+    psi: float = _num(0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class VfhConfig:
+    """VFH+, sections 2-3-2, 3-1-2 and 4-1-6."""
+
+    cell_size_m: float = _num(0.01, 1.0)
+    window_m: float = _num(0.0, lo_open=True)
+    certainty_increment: int = _int(1, 255)
+    certainty_decrement: int = _int(0, 255)
+    certainty_max: int = _int(1, 255)
+    sector_deg: float = _num(0.5, 90.0)
+    magnitude_b_per_m2: float = _num(0.0, lo_open=True)
+    histogram: str = _choice("max", "sum")
+    tau_high: float = _num(0.0, lo_open=True)
+    tau_low: float = _num(0.0)
+    mask_certainty_min: int = _int(0, 255)
+    min_turning_radius_m: float = _num(0.0)
+    s_max_sectors: int = _int(1, 360)
+    safety_distance_m: float = _num(0.0)
+    mu: tuple[float, float, float] = _vec(3, 0.0)
+    force_half_width_deg: float = _num(0.0, 180.0)
+    psi: float = _num(0.0, lo_open=True)
+
+    @property
+    def n_sectors(self) -> int:
+        return int(round(360.0 / self.sector_deg))
+
+    @property
+    def window_cells(self) -> int:
+        return int(round(self.window_m / self.cell_size_m))
+
+    @property
+    def d_max_m(self) -> float:
+        # eq. 2-17: (w_s - 1)/2 cells, from the centre cell to the window's edge cell.
+        return (self.window_cells - 1) / 2.0 * self.cell_size_m
+
+    @property
+    def magnitude_a(self) -> float:
+        # eq. 2-17: a - b*d_max^2 = 1.
+        return 1.0 + self.magnitude_b_per_m2 * self.d_max_m**2
+
+
+@dataclass(frozen=True)
+class AutomatonConfig:
+    """Shared-control automaton, Fig. 3-1, section 3-1-1 and 4-1-6."""
+
+    d_obs_m: float = _num(0.0, lo_open=True)
+    d_min_m: float = _num(0.0, lo_open=True)
+    unsafe_release_m: float = _num(0.0, lo_open=True)
+    alpha: float = _num(0.0, 1.0)
+    gains_k: tuple[float, ...] = _vec(8, 0.0)
+    d_near_goal_m: float = _num(0.0)
+    iota: float = _num(0.0, 1.0)
+    v_max_mps: float = _num(0.0, lo_open=True)
+    unsafe_reverse_mps: float = _num(0.0)
+
+
+@dataclass(frozen=True)
+class OperatorConfig:
+    """PD autopilot, eq. 4-2 and 4-3."""
+
+    kp: float = _num(0.0)
+    kd: float = _num(0.0)
+
+
+@dataclass(frozen=True)
+class WheelConfig:
+    """The simulated 1-DoF steering wheel of section 4-1-8 (Fig. 4-7)."""
+
+    mass_kg: float = _num(0.0, lo_open=True)
+    hand_gain_nspm: float = _num(0.0)
+
+
+@dataclass(frozen=True)
+class WaveConfig:
+    """Wave transformation, section 3-2-1 and 4-1-7."""
+
+    b: float = _num(0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class DeadbandConfig:
+    """Deadband coders, section 3-2-2, 4-2-1 and Table 3-2."""
+
+    kind: str = _choice("none", "constant", "relative")
+    delta: float = _num(0.0)
+    epsilon: float = _num(0.0)
+    delta_min: float = _num(0.0)
+
+
+@dataclass(frozen=True)
+class ReconstructionConfig:
+    """Receiver-side reconstruction, eq. 3-12 ... 3-18."""
+
+    strategy: str = _choice("supervised", "hls", "modified_hls")
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """Timing and per-run randomisation of a session."""
+
+    rate_hz: float = _num(0.0, lo_open=True)
+    perception_divider: int = _int(1, 1000)
+    time_limit_s: float = _num(0.0, lo_open=True)
+    start_jitter_m: float = _num(0.0)
+    start_jitter_deg: float = _num(0.0)
+    keepalive_hz: float = _num(0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration; one attribute per TOML section."""
+
+    robot: RobotConfig
+    sonar: SonarConfig
+    prf: PrfConfig
+    vfh: VfhConfig
+    automaton: AutomatonConfig
+    operator: OperatorConfig
+    wheel: WheelConfig
+    wave: WaveConfig
+    deadband: DeadbandConfig
+    reconstruction: ReconstructionConfig
+    session: SessionConfig
+
+    def __post_init__(self) -> None:
+        if self.vfh.tau_low > self.vfh.tau_high:
+            raise ConfigError(
+                f"vfh.tau_low = {self.vfh.tau_low}: must not exceed vfh.tau_high = {self.vfh.tau_high}")
+        if self.automaton.unsafe_release_m < self.automaton.d_min_m:
+            raise ConfigError(
+                f"automaton.unsafe_release_m = {self.automaton.unsafe_release_m}: "
+                f"must be >= automaton.d_min_m = {self.automaton.d_min_m}")
+        if self.automaton.d_obs_m >= self.sonar.max_range_m:
+            raise ConfigError(
+                f"automaton.d_obs_m = {self.automaton.d_obs_m}: must be below "
+                f"sonar.max_range_m = {self.sonar.max_range_m} (section 3-1-1)")
+        n = 360.0 / self.vfh.sector_deg
+        if abs(n - round(n)) > 1e-9:
+            raise ConfigError(f"vfh.sector_deg = {self.vfh.sector_deg}: 360 must be a multiple of it")
+
+
+_SECTION_TYPES = {
+    "robot": RobotConfig, "sonar": SonarConfig, "prf": PrfConfig, "vfh": VfhConfig,
+    "automaton": AutomatonConfig, "operator": OperatorConfig, "wheel": WheelConfig,
+    "wave": WaveConfig, "deadband": DeadbandConfig, "reconstruction": ReconstructionConfig,
+    "session": SessionConfig,
+}
+
+
+def suggest(name: str, allowed: list[str]) -> str:
+    close = difflib.get_close_matches(name, allowed, n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def _allowed_text(meta: Mapping[str, Any]) -> str:
+    kind = meta["kind"]
+    if kind == "choice":
+        return "one of " + ", ".join(repr(c) for c in meta["choices"])
+    lo, hi = meta.get("lo"), meta.get("hi")
+    what = {"num": "a number", "int": "an integer", "vec": f"a list of {meta.get('length')} numbers"}[kind]
+    if lo is not None and hi is not None:
+        bound = f" in {'(' if meta.get('lo_open') else '['}{lo}, {hi}]"
+    elif lo is not None:
+        bound = f" {'>' if meta.get('lo_open') else '>='} {lo}"
+    elif hi is not None:
+        bound = f" <= {hi}"
+    else:
+        bound = ""
+    return what + bound
+
+
+def _in_range(x: float, meta: Mapping[str, Any]) -> bool:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if not math.isfinite(x):
+        return False
+    if lo is not None and (x < lo or (meta.get("lo_open") and x == lo)):
+        return False
+    return not (hi is not None and x > hi)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _convert(value: Any, meta: Mapping[str, Any]) -> Any:
+    """Return the typed value, or raise ValueError when it is not allowed."""
+    kind = meta["kind"]
+    if kind == "num":
+        if not _is_number(value) or not _in_range(float(value), meta):
+            raise ValueError
+        return float(value)
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int) or not _in_range(value, meta):
+            raise ValueError
+        return value
+    if kind == "choice":
+        if value not in meta["choices"]:
+            raise ValueError
+        return value
+    if kind == "vec":
+        if (not isinstance(value, (list, tuple)) or len(value) != meta["length"]
+                or not all(_is_number(v) and _in_range(float(v), meta) for v in value)):
+            raise ValueError
+        return tuple(float(v) for v in value)
+    raise AssertionError(kind)
+
+
+def section_from_dict(cls: type, section: str, data: Mapping[str, Any], source: str,
+                      origins: Mapping[str, str] | None = None) -> Any:
+    """Build one section dataclass from a dict, refusing unknown keys.
+
+    `origins` maps "section.key" to the file (or option) that set it, so that
+    an error names the layer the bad value came from.
+    """
+    origins = origins or {}
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in fields:
+            raise ConfigError(
+                f"{source}: unknown key '{section}.{key}'{suggest(key, list(fields))}")
+    kwargs = {}
+    for name, f in fields.items():
+        if name not in data:
+            raise ConfigError(f"{source}: missing key '{section}.{name}' ({_allowed_text(f.metadata)})")
+        try:
+            kwargs[name] = _convert(data[name], f.metadata)
+        except ValueError:
+            where = origins.get(f"{section}.{name}", source)
+            raise ConfigError(
+                f"{where}: {section}.{name} = {data[name]!r}: must be {_allowed_text(f.metadata)}") from None
+    return cls(**kwargs)
+
+
+def config_from_dict(data: Mapping[str, Any], source: str = "<config>",
+                     origins: Mapping[str, str] | None = None) -> Config:
+    """Validate a whole configuration dict (all sections present)."""
+    for section in data:
+        if section not in _SECTION_TYPES:
+            raise ConfigError(
+                f"{source}: unknown section '[{section}]'{suggest(section, list(_SECTION_TYPES))}")
+    sections = {}
+    for section, cls in _SECTION_TYPES.items():
+        body = data.get(section)
+        if not isinstance(body, Mapping):
+            raise ConfigError(f"{source}: missing section '[{section}]'")
+        sections[section] = section_from_dict(cls, section, body, source, origins)
+    try:
+        return Config(**sections)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def config_to_dict(cfg: Config) -> dict[str, dict[str, Any]]:
+    """The inverse of `config_from_dict` (tuples become lists)."""
+    out: dict[str, dict[str, Any]] = {}
+    for f in dataclasses.fields(cfg):
+        sec = getattr(cfg, f.name)
+        out[f.name] = {k: list(v) if isinstance(v, tuple) else v
+                       for k, v in dataclasses.asdict(sec).items()}
+    return out

@@ -1,0 +1,125 @@
+"""Perceptual deadband coders (section 3-2-2) and the isotropic deadzone (section B-1-1).
+
+A coder is a pure step: (state, sample) -> (send?, new state). Its state
+counts the values offered (`samples`) and the values transmitted (`sent`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Deadband:
+    """kind "none", "constant" (width delta) or "relative" (epsilon, floor delta_min)."""
+
+    kind: str = "none"
+    delta: float = 0.0
+    epsilon: float = 0.0
+    delta_min: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("none", "constant", "relative"):
+            raise ValueError(f"deadband kind must be none, constant or relative, not {self.kind!r}")
+        for name in ("delta", "epsilon", "delta_min"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"deadband {name} must be a finite number >= 0, not {value!r}")
+
+    def width(self, last_sent: float) -> float:
+        """Delta around the last value sent."""
+        if self.kind == "constant":
+            return self.delta
+        if self.kind == "relative":
+            return max(self.epsilon * abs(last_sent), self.delta_min)   # eq. 3-11 with Delta >= Delta_min
+        return 0.0
+
+    def label(self) -> str:
+        if self.kind == "constant":
+            return f"constant:{self.delta:g}"
+        if self.kind == "relative":
+            return f"relative:{self.epsilon:g}"
+        return "none"
+
+
+def parse_deadband(text: str, delta_min: float = 0.0) -> Deadband:
+    """`none`, `constant:D` or `relative:E` (CONTRACT.md --deadband)."""
+    kind, _, value = text.partition(":")
+    if kind == "none" and not value:
+        return Deadband()
+    if kind in ("constant", "relative") and value:
+        try:
+            number = float(value)
+        except ValueError:
+            number = float("nan")
+        if math.isfinite(number) and number >= 0.0:
+            if kind == "constant":
+                return Deadband("constant", delta=number, delta_min=delta_min)
+            return Deadband("relative", epsilon=number, delta_min=delta_min)
+    raise ValueError(f"--deadband {text!r}: expected none, constant:D or relative:E with a number >= 0")
+
+
+def must_send(value: float, last_sent: float | None, band: Deadband) -> bool:
+    """Omega(t) of section 3-2-2: transmit when the value leaves the band
+    around the last value sent, or when its sign flips (eq. 3-10)."""
+    if last_sent is None or band.kind == "none":
+        return True
+    if abs(value - last_sent) >= band.width(last_sent):
+        return True
+    return value * last_sent < 0.0                                      # eq. 3-10
+
+
+def lower_bound(last_sent: float, band: Deadband) -> float:
+    """The least |u| an untransmitted sample can have: max(0, |u_last| - Delta)."""
+    return max(0.0, abs(last_sent) - band.width(last_sent))
+
+
+@dataclass(frozen=True)
+class CoderState:
+    last_sent: float | None = None
+    samples: int = 0
+    sent: int = 0
+
+
+def code(state: CoderState, value: float, band: Deadband) -> tuple[bool, CoderState]:
+    """Offer one sample; returns whether it is transmitted."""
+    send = must_send(value, state.last_sent, band)
+    return send, CoderState(value if send else state.last_sent, state.samples + 1, state.sent + int(send))
+
+
+# --- isotropic multi-DoF deadzone, section B-1-1 ----------------------------------
+
+def deadzone_max_angle(p: float) -> float:
+    """alpha_max = arcsin p, eq. B-3: the largest direction change left unsent."""
+    return math.asin(min(max(p, 0.0), 1.0))
+
+
+def deadzone_tangent_magnitude(p: float, magnitude: float) -> float:
+    """|v_c at alpha_max| = cos(arcsin p) |v_i|, eq. B-4."""
+    return math.cos(deadzone_max_angle(p)) * magnitude
+
+
+@dataclass(frozen=True)
+class VectorCoderState:
+    last_sent: tuple[float, ...] | None = None
+    samples: int = 0      # values offered (DoF x samples)
+    sent: int = 0         # values transmitted
+
+
+def code_vector(state: VectorCoderState, vec: np.ndarray, p: float, floor: float = 0.0
+                ) -> tuple[bool, VectorCoderState]:
+    """Transmit v_c when |v_i - v_c| > p |v_i| (eq. B-1); `floor` keeps a
+    minimum radius around v_i = 0, as Delta_min does for the 1-DoF coder."""
+    vec = np.asarray(vec, dtype=float).reshape(-1)
+    if state.last_sent is None:
+        send = True
+    else:
+        last = np.asarray(state.last_sent)
+        d = float(np.linalg.norm(last - vec))                                  # eq. B-1
+        send = d > max(p * float(np.linalg.norm(last)), floor)
+    n = vec.size
+    return send, VectorCoderState(tuple(vec.tolist()) if send else state.last_sent,
+                                  state.samples + n, state.sent + (n if send else 0))

@@ -1,0 +1,1 @@
+"""Data only: the TOML files (defaults, maps, experiments) shipped as telehaptic.config."""

@@ -1,0 +1,1 @@
+"""Operator side: wheel, operator models, wave encoder, force decoder. Imports common only."""

@@ -1,0 +1,1 @@
+"""Robot side: pymunk world, sonar ring, force generation, automaton. Imports common only."""

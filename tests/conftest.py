@@ -1,0 +1,19 @@
+"""Shared fixtures: the default configuration, loaded once from config/defaults.toml."""
+
+import numpy as np
+import pytest
+
+from telehaptic.configfile import load_config
+
+
+@pytest.fixture(scope="session")
+def cfg():
+    return load_config()
+
+
+@pytest.fixture(autouse=True)
+def _no_global_rng_use():
+    """Nothing may draw from numpy's global generator (DESIGN.md: one seeded generator passed in)."""
+    before = np.random.get_state()[1].copy()
+    yield
+    assert np.array_equal(before, np.random.get_state()[1]), "a test or the code used np.random's global state"
