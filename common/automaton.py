@@ -9,6 +9,10 @@ States and guards, in order of precedence:
   close to goal  within d_a of the goal;
   no obstacle    otherwise.
 The front sonars are 0-7, the ones the gain vector K weighs (section 4-1-6).
+A sonar's distance is measured from the robot's body (the collision circle)
+to the point it saw, not from the transducer: the P3-DX's sonars sit up to
+12 cm inside its swing circle, and 10 cm from a transducer would already be a
+contact.
 """
 
 from __future__ import annotations
@@ -38,7 +42,8 @@ class Guidance:
     state: State
     gamma_rad: float          # guidance direction gamma_c, world frame
     speed_cap_mps: float      # |v| allowed to the operator's command
-    takeover_v_mps: float | None = None  # unsafe: the slave drives itself at this v
+    takeover_v_mps: float | None = None       # unsafe: the slave drives itself at this v ...
+    takeover_omega_radps: float = 0.0         # ... and this turn rate
 
 
 def next_state(prev: State, front_min_m: float, goal_dist_m: float, goal_radius_m: float,
@@ -83,29 +88,41 @@ def blend(u_gtg: np.ndarray, u_ao: np.ndarray, alpha: float) -> float:
     return math.atan2(u[1], u[0])
 
 
-def guide(prev: State, x_m: float, y_m: float, phi_rad: float, goal_xy: tuple[float, float],
-          goal_radius_m: float, ranges_m: np.ndarray, points_world: np.ndarray,
+def body_distances(points_robot: np.ndarray, body_radius_m: float) -> np.ndarray:
+    """Distance from the body's surface to each sonar point (robot frame)."""
+    pts = np.asarray(points_robot)
+    return np.hypot(pts[:, 0], pts[:, 1]) - body_radius_m
+
+
+def guide(prev: Guidance, x_m: float, y_m: float, phi_rad: float, goal_xy: tuple[float, float],
+          goal_radius_m: float, distances_m: np.ndarray, points_world: np.ndarray,
           cfg: AutomatonConfig, avoid_direction_rad: float | None = None) -> Guidance:
     """One automaton step: state, gamma_c and the speed cap.
 
-    `avoid_direction_rad` replaces the blend of eq. 3-3 in "at obstacle" (VFH+
-    passes its steering direction, which already weighs the goal by mu_1).
+    `distances_m` are the 16 sonars' distances from the body (`body_distances`),
+    `points_world` the points they saw. `avoid_direction_rad` replaces the
+    blend of eq. 3-3 in "at obstacle" (VFH+ passes its steering direction,
+    which already weighs the goal by mu_1).
     """
-    ranges = np.asarray(ranges_m, dtype=float)
+    ranges = np.asarray(distances_m, dtype=float)
     front_min = float(ranges[FRONT].min())
     u_gtg = go_to_goal(x_m, y_m, goal_xy)
     goal_dist = float(np.hypot(u_gtg[0], u_gtg[1]))
-    state = next_state(prev, front_min, goal_dist, goal_radius_m, cfg)
+    state = next_state(prev.state, front_min, goal_dist, goal_radius_m, cfg)
     gamma_gtg = math.atan2(u_gtg[1], u_gtg[0])                              # eq. 3-2
     cap = cfg.v_max_mps * (cfg.iota if goal_dist <= cfg.d_near_goal_m else 1.0)
     if state == State.AT_GOAL:
         return Guidance(state, gamma_gtg, 0.0)
     if state == State.UNSAFE:
-        # Take-over: gamma_c = phi + pi, i.e. back away along the heading,
-        # unless a rear sonar says the way back is blocked too.
-        rear_clear = float(ranges[8:].min()) >= cfg.d_min_m
-        return Guidance(state, phi_rad + math.pi, 0.0,
-                        -cfg.unsafe_reverse_mps if rear_clear else 0.0)
+        # Take-over towards gamma_c = phi + pi: the P3-DX turns on the spot (turn
+        # radius 0, Table 4-1), which its round body can always do without contact,
+        # in the sense that takes the front away from the nearest obstacle, kept
+        # until the state is left (else the robot would rock between two sides).
+        if prev.state == State.UNSAFE and prev.takeover_omega_radps != 0.0:
+            sense = math.copysign(1.0, prev.takeover_omega_radps)
+        else:
+            sense = -1.0 if int(np.argmin(ranges[FRONT])) < 4 else 1.0   # sonars 0-3 look left
+        return Guidance(state, phi_rad + math.pi, 0.0, 0.0, sense * math.radians(cfg.unsafe_turn_dps))
     if state == State.AT_OBSTACLE:
         if avoid_direction_rad is not None:
             gamma = avoid_direction_rad

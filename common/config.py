@@ -138,7 +138,7 @@ class AutomatonConfig:
     d_near_goal_m: float = _num(0.0)
     iota: float = _num(0.0, 1.0)
     v_max_mps: float = _num(0.0, lo_open=True)
-    unsafe_reverse_mps: float = _num(0.0)
+    unsafe_turn_dps: float = _num(0.0, lo_open=True)
 
 
 @dataclass(frozen=True)

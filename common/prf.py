@@ -141,4 +141,4 @@ def prf_force(points: np.ndarray, velocity: np.ndarray, prf: PrfConfig) -> tuple
     vectors = risk(points, velocity, prf)[:, None] * radial_directions(points)
     total = aggregate(vectors, prf.aggregation)
     force_vec = prf.psi * total
-    return force_vec, float(prf.psi * np.clip(-total[0], 0.0, 1.0))
+    return force_vec + 0.0, float(prf.psi * np.clip(-total[0], 0.0, 1.0)) + 0.0  # + 0.0: no -0.0

@@ -275,8 +275,10 @@ def select_direction(cands: list[float], k_t: float, k_theta: float, k_prev: flo
 def force_from_polar(polar: np.ndarray, theta_rad: float, vfh: VfhConfig, r_rs_m: float) -> tuple[float, float]:
     """eq. 3-6: F_s = psi * max H^p over the sectors within +-30 deg of the heading.
 
-    Normalised to [0, 1] by the magnitude of a fully certain cell touching the
-    enlarged robot (d = r_{r+s}). Returns (force, world direction of the max sector).
+    Normalised to [0, 1] between tau_low, below which VFH+ itself calls a
+    sector free (eq. 2-22), and the density of a fully certain cell touching the
+    enlarged robot (d = r_{r+s}): a direction the planner finds free gives no
+    force. Returns (force, world direction of the max sector).
     """
     n = polar.size
     sector_angles = np.arange(n) * (_TWO_PI / n)
@@ -286,7 +288,7 @@ def force_from_polar(polar: np.ndarray, theta_rad: float, vfh: VfhConfig, r_rs_m
         return 0.0, theta_rad
     k_best = int(np.flatnonzero(near)[np.argmax(polar[near])])
     m_ref = vfh.magnitude_a - vfh.magnitude_b_per_m2 * r_rs_m**2
-    level = float(np.clip(polar[k_best] / m_ref, 0.0, 1.0))
+    level = float(np.clip((polar[k_best] - vfh.tau_low) / (m_ref - vfh.tau_low), 0.0, 1.0))
     return vfh.psi * level, float(sector_angles[k_best])
 
 

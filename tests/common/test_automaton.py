@@ -3,14 +3,21 @@ import math
 import numpy as np
 import pytest
 
-from telehaptic.common.automaton import State, avoid_obstacles, blend, go_to_goal, guide, next_state
+from telehaptic.common.automaton import Guidance, State, avoid_obstacles, blend, go_to_goal, guide, next_state
 from telehaptic.common.sonar import sonar_points, to_world
 
 
-def _guide(cfg, ranges, prev=State.NO_OBSTACLE, pose=(1.0, 1.0, 0.0), goal=(8.0, 1.0), **kw):
+def _guide(cfg, dists, prev=State.NO_OBSTACLE, pose=(1.0, 1.0, 0.0), goal=(8.0, 1.0), **kw):
+    """Guidance from distances measured from the body (the points are placed to match)."""
     x, y, phi = pose
-    pts = to_world(sonar_points(ranges), x, y, phi)
-    return guide(prev, x, y, phi, goal, 0.2, ranges, pts, cfg.automaton, **kw)
+    pts = to_world(sonar_points(dists), x, y, phi)
+    prev = prev if isinstance(prev, Guidance) else Guidance(prev, 0.0, 0.0)
+    return guide(prev, x, y, phi, goal, 0.2, dists, pts, cfg.automaton, **kw)
+
+
+def test_body_distances():
+    from telehaptic.common.automaton import body_distances
+    assert body_distances(np.array([[0.5, 0.0], [0.0, -0.3]]), 0.267) == pytest.approx([0.233, 0.033])
 
 
 @pytest.mark.parametrize("front_min, goal_dist, prev, expected", [
@@ -59,9 +66,14 @@ def test_states_set_direction_and_caps(cfg):
     ranges[3] = 0.05
     g = _guide(cfg, ranges, pose=(1.0, 1.0, 0.4))
     assert g.state == State.UNSAFE and g.gamma_rad == pytest.approx(0.4 + math.pi)
-    assert g.takeover_v_mps == -a.unsafe_reverse_mps and g.speed_cap_mps == 0.0
-    ranges[12] = 0.05                                                      # blocked behind too
-    assert _guide(cfg, ranges).takeover_v_mps == 0.0
+    assert g.takeover_v_mps == 0.0 and g.speed_cap_mps == 0.0
+    assert g.takeover_omega_radps == pytest.approx(-math.radians(a.unsafe_turn_dps))  # obstacle left: turn right
+    right = np.full(16, 2.0)
+    right[5] = 0.05
+    g_right = _guide(cfg, right)
+    assert g_right.takeover_omega_radps > 0.0
+    # the sense is kept while unsafe, even when the nearest obstacle moves to the other side
+    assert _guide(cfg, ranges, prev=g_right).takeover_omega_radps > 0.0
     g = _guide(cfg, np.full(16, 2.0), pose=(7.5, 1.0, 0.0))
     assert g.state == State.CLOSE_TO_GOAL and g.speed_cap_mps == pytest.approx(a.iota * a.v_max_mps)
     g = _guide(cfg, np.full(16, 2.0), pose=(7.9, 1.0, 0.0))

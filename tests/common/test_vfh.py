@@ -107,12 +107,15 @@ def test_grid_update_histogramic(cfg):
 def test_force_eq_3_6_normalised(cfg):
     c = cfg.vfh
     r_rs = cfg.robot.swing_radius_m + c.safety_distance_m
+    m_ref = c.magnitude_a - c.magnitude_b_per_m2 * r_rs**2      # certain cell touching the robot
     polar = np.zeros(72)
-    polar[3] = 5.0      # 15 deg: within +-30 deg of heading 0
+    polar[3] = 11.0     # 15 deg: within +-30 deg of heading 0
     polar[10] = 50.0    # 50 deg: outside
     force, direction = V.force_from_polar(polar, 0.0, c, r_rs)
-    m_ref = c.magnitude_a - c.magnitude_b_per_m2 * r_rs**2
-    assert force == pytest.approx(5.0 / m_ref) and direction == pytest.approx(math.radians(15))
+    assert force == pytest.approx((11.0 - c.tau_low) / (m_ref - c.tau_low))
+    assert direction == pytest.approx(math.radians(15))
+    polar[3] = c.tau_low - 0.1                                  # what VFH+ calls free gives no force
+    assert V.force_from_polar(polar, 0.0, c, r_rs)[0] == 0.0
     polar[0] = 1e6
     assert V.force_from_polar(polar, 0.0, c, r_rs)[0] == 1.0
 

@@ -1,0 +1,134 @@
+"""The slave step of DESIGN.md: sense -> force -> automaton -> wave in -> wave out.
+
+Pure: the world's sensing and the link are the caller's; the same function
+runs in the simulated session and in the slave process.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from telehaptic.common import prf, vfh, wave
+from telehaptic.common.automaton import Guidance, State, body_distances, guide
+from telehaptic.common.config import Config
+from telehaptic.common.deadband import CoderState, Deadband, code
+from telehaptic.common.kinematics import Pose, limit_command
+from telehaptic.common.reconstruction import ReconState, reconstruct
+from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M, sonar_points, to_world
+from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
+
+
+@dataclass(frozen=True)
+class SlaveParams:
+    cfg: Config
+    algorithm: str                          # "prf" | "vfh"
+    goal: tuple[float, float, float]        # x, y, radius (m)
+    world_size_m: tuple[float, float]
+    dt_s: float
+    band: Deadband
+    epoch: int
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ("prf", "vfh"):
+            raise ValueError(f"algorithm must be prf or vfh, not {self.algorithm!r}")
+
+
+@dataclass(frozen=True)
+class SlaveState:
+    tick: int = 0
+    guidance: Guidance = Guidance(State.NO_OBSTACLE, 0.0, 0.0)
+    vfh: vfh.VfhState | None = None
+    force_s: float = 0.0
+    force_vec: tuple[float, float] = (0.0, 0.0)
+    recon: ReconState = ReconState()
+    coder: CoderState = CoderState()
+    energy_sent_j: float = 0.0       # sum of v_s^2/2 dt: the backward wave's input energy
+    omega_cmd_radps: float = 0.0     # the latest omega_m from the master
+    speed_mps: float = 0.0           # the last commanded linear speed
+    wave_seq: int = 0
+    guide_seq: int = 0
+
+
+@dataclass(frozen=True)
+class SlaveOutput:
+    v_mps: float
+    omega_radps: float
+    u_s: float
+    xdot_s: float
+    v_s: float
+    force_s: float
+    guidance: Guidance
+    wave_msg: WaveMsg | None
+    guide_msg: GuideMsg | None
+    vfh_result: vfh.VfhResult | None = field(default=None, repr=False)
+
+
+def initial_state(params: SlaveParams) -> SlaveState:
+    grid = (vfh.initial_state(*params.world_size_m, params.cfg.vfh)
+            if params.algorithm == "vfh" else None)
+    return SlaveState(vfh=grid)
+
+
+def _perceive(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.ndarray
+              ) -> tuple[float, tuple[float, float], Guidance, vfh.VfhResult | None, vfh.VfhState | None]:
+    """Force generation and the automaton from fresh sonar ranges."""
+    cfg = params.cfg
+    pts_robot = sonar_points(ranges)
+    pts_world = to_world(pts_robot, pose.x_m, pose.y_m, pose.phi_rad)
+    goal_xy = params.goal[:2]
+    vfh_result, vfh_state, avoid_dir = None, state.vfh, None
+    if params.algorithm == "prf":
+        seen = ranges < cfg.sonar.max_range_m
+        force_vec, force = prf.prf_force(pts_robot[seen], np.array([state.speed_mps, 0.0]), cfg.prf)
+    else:
+        c, s = math.cos(pose.phi_rad), math.sin(pose.phi_rad)
+        rot = np.array([[c, -s], [s, c]])
+        sensor_xy = SONAR_XY_M @ rot.T + np.array([pose.x_m, pose.y_m])
+        vfh_result, vfh_state = vfh.vfh_step(
+            state.vfh, pose.x_m, pose.y_m, pose.phi_rad, state.speed_mps, goal_xy, sensor_xy,
+            SONAR_DIR @ rot.T, ranges, cfg.sonar.max_range_m, cfg.robot.swing_radius_m,
+            cfg.robot.max_turn_rate_radps, cfg.vfh)
+        force_vec, force, avoid_dir = vfh_result.force_vec, vfh_result.force, vfh_result.direction_rad
+    guidance = guide(state.guidance, pose.x_m, pose.y_m, pose.phi_rad, goal_xy, params.goal[2],
+                     body_distances(pts_robot, cfg.robot.body_radius_m), pts_world, cfg.automaton, avoid_dir)
+    return force, (float(force_vec[0]), float(force_vec[1])), guidance, vfh_result, vfh_state
+
+
+def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.ndarray | None,
+               wave_in: WaveMsg | None, cmd_in: CmdMsg | None, time_ns: int
+               ) -> tuple[SlaveOutput, SlaveState]:
+    """One tick. `ranges` is None on ticks without perception (the force is held)."""
+    cfg, dt, b = params.cfg, params.dt_s, params.cfg.wave.b
+    force, force_vec, guidance = state.force_s, state.force_vec, state.guidance
+    vfh_result, vfh_state = None, state.vfh
+    if ranges is not None:
+        force, force_vec, guidance, vfh_result, vfh_state = _perceive(state, params, pose, ranges)
+    omega_cmd = cmd_in.omega_radps if cmd_in is not None else state.omega_cmd_radps
+    # wave in: u_s(t) = u_m(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
+    received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
+    u_s, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy)
+    xdot_cmd = wave.slave_decode_velocity(u_s, force, b)                     # eq. 3-7
+    if guidance.takeover_v_mps is not None:                                  # unsafe: the slave drives
+        v, omega = guidance.takeover_v_mps, guidance.takeover_omega_radps
+    else:
+        cap = guidance.speed_cap_mps
+        v, omega = limit_command(max(-cap, min(cap, xdot_cmd)), omega_cmd, cfg.robot)
+    # wave out: the port's velocity is what the robot is commanded to do
+    v_s = wave.slave_encode(v, force, b)                                     # eq. 3-7
+    send, coder = code(state.coder, v_s, params.band)
+    energy_sent = state.energy_sent_j + 0.5 * v_s * v_s * dt
+    wave_seq, guide_seq = state.wave_seq, state.guide_seq
+    wave_msg = guide_msg = None
+    if send:
+        wave_seq += 1
+        wave_msg = WaveMsg(params.epoch, wave_seq, state.tick, time_ns, (v_s,), energy_sent)
+    if ranges is not None:
+        guide_seq += 1
+        guide_msg = GuideMsg(params.epoch, guide_seq, state.tick, time_ns, guidance.gamma_rad,
+                             int(guidance.state), guidance.speed_cap_mps, pose.x_m, pose.y_m, pose.phi_rad)
+    out = SlaveOutput(v, omega, u_s, xdot_cmd, v_s, force, guidance, wave_msg, guide_msg, vfh_result)
+    return out, SlaveState(state.tick + 1, guidance, vfh_state, force, force_vec, recon, coder,
+                           energy_sent, omega_cmd, v, wave_seq, guide_seq)

@@ -1,0 +1,188 @@
+"""Simulated sessions: both steps and the link in one process, on virtual time.
+
+The loop of one tick k (t = k dt):
+  slave  receives what the m2s link delivered by t, senses (every
+         `perception_divider` ticks), steps, and sends on s2m;
+  world  moves the robot along the commanded arc; a contact ends the run;
+  master receives what s2m delivered by t, steps, and sends on m2s.
+Deterministic for a seed: one SeedSequence spawns the generators of the start
+pose, the sonar noise and each link direction.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from telehaptic.common.config import Config
+from telehaptic.common.kinematics import Pose
+from telehaptic.common.maps import MapSpec
+from telehaptic.common.metrics import RunningRms, stream_figures
+from telehaptic.common.reconstruction import ChannelEnergy
+from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg, encode
+from telehaptic.master.operators import Autopilot
+from telehaptic.master.step import MasterParams, master_step
+from telehaptic.master.step import initial_state as master_initial
+from telehaptic.netem.delayline import DelayLine, LinkParams
+from telehaptic.slave.step import SlaveParams, slave_step
+from telehaptic.slave.step import initial_state as slave_initial
+from telehaptic.slave.world import World
+
+from .inbox import Inbox
+from .session import SessionOptions, apply_options
+
+
+@dataclass
+class StreamTally:
+    """Bytes handed to the link for one stream, and the values they carried."""
+
+    samples: int = 0
+    sent: int = 0
+    bytes: int = 0
+
+    def add(self, payload: bytes, values: int) -> None:
+        self.sent += values
+        self.bytes += len(payload)
+
+
+@dataclass
+class Trace:
+    """Per-tick series kept when asked (figures, telemetry, tests)."""
+
+    t_s: list = field(default_factory=list)
+    x_m: list = field(default_factory=list)
+    y_m: list = field(default_factory=list)
+    phi_rad: list = field(default_factory=list)
+    force_s: list = field(default_factory=list)
+    force_m: list = field(default_factory=list)
+    v_mps: list = field(default_factory=list)
+    state: list = field(default_factory=list)
+    s2m_sent: list = field(default_factory=list)
+    m2s_sent: list = field(default_factory=list)
+
+
+def start_pose(spec: MapSpec, cfg: Config, rng: np.random.Generator) -> Pose:
+    """The map's start, perturbed by up to start_jitter_m and start_jitter_deg."""
+    r = cfg.session.start_jitter_m * math.sqrt(rng.random())
+    a = 2.0 * math.pi * rng.random()
+    dphi = math.radians(cfg.session.start_jitter_deg) * (2.0 * rng.random() - 1.0)
+    return Pose(spec.start[0] + r * math.cos(a), spec.start[1] + r * math.sin(a), spec.start_theta_rad + dphi)
+
+
+def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace | None = None) -> dict:
+    """Run one simulated session and return its summary (CONTRACT.md)."""
+    cfg = apply_options(base_cfg, opts)
+    band = opts.band(cfg)
+    rate = cfg.session.rate_hz
+    dt = 1.0 / rate
+    seeds = np.random.SeedSequence(opts.seed).spawn(5)
+    rng_start, rng_sonar, rng_m2s, rng_s2m, rng_epoch = (np.random.default_rng(s) for s in seeds)
+    epoch_slave, epoch_master = (int(x) for x in rng_epoch.integers(0, 2**32, size=2))
+    link = LinkParams(delay_s=opts.delay_ms / 1000.0, jitter_s=opts.jitter_ms / 1000.0, loss=opts.loss)
+    m2s, s2m = DelayLine(link, rng_m2s), DelayLine(link, rng_s2m)
+
+    world = World(spec, cfg.robot, cfg.sonar, start_pose(spec, cfg, rng_start))
+    sp = SlaveParams(cfg, opts.algorithm, spec.goal, spec.size_m, dt, band, epoch_slave)
+    mp = MasterParams(cfg, dt, band, epoch_master, Autopilot(cfg.operator, cfg.wheel))
+    slave, master = slave_initial(sp), master_initial(mp)
+    in_wave_s, in_cmd_s = Inbox(WaveMsg), Inbox(CmdMsg)
+    in_wave_m, in_guide_m = Inbox(WaveMsg), Inbox(GuideMsg)
+    tallies = {k: StreamTally() for k in ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")}
+    fwd, bwd = ChannelEnergy(), ChannelEnergy()
+    delay_ticks = int(round(opts.delay_ms / 1000.0 * rate))
+    force_history: deque[float] = deque([0.0] * (delay_ticks + 1), maxlen=delay_ticks + 1)
+    transparency = RunningRms()
+    path_length, min_clearance = 0.0, world.clearance_m()
+    max_ticks = int(math.ceil(cfg.session.time_limit_s * rate))
+    divider = cfg.session.perception_divider
+    outcome, collision, k = "timed_out", None, 0
+
+    for k in range(max_ticks):
+        t_ns = int(round(k * 1e9 / rate))
+        # --- slave -------------------------------------------------------------
+        arrived = m2s.receive(t_ns)
+        wave_in = in_wave_s.take([p for key, p in arrived if key == "wave"])
+        cmd_in = in_cmd_s.take([p for key, p in arrived if key == "cmd"])
+        ranges = world.sense(rng_sonar) if k % divider == 0 else None
+        pose = world.pose
+        s_out, slave = slave_step(slave, sp, pose, ranges, wave_in, cmd_in, t_ns)
+        tallies["s2m_wave"].samples += 1
+        if s_out.wave_msg is not None:
+            data = encode(s_out.wave_msg)
+            tallies["s2m_wave"].add(data, 1)
+            s2m.send(t_ns, data, "wave")
+        if s_out.guide_msg is not None:
+            data = encode(s_out.guide_msg)
+            tallies["s2m_guide"].samples += 6
+            tallies["s2m_guide"].add(data, 6)
+            s2m.send(t_ns, data, "guide")
+        # --- world -------------------------------------------------------------
+        new_pose = world.move(s_out.v_mps, s_out.omega_radps, dt)
+        path_length += math.hypot(new_pose.x_m - pose.x_m, new_pose.y_m - pose.y_m)
+        min_clearance = min(min_clearance, world.clearance_m())
+        # --- master ------------------------------------------------------------
+        arrived = s2m.receive(t_ns)
+        wave_in_m = in_wave_m.take([p for key, p in arrived if key == "wave"])
+        guide_in = in_guide_m.take([p for key, p in arrived if key == "guide"])
+        m_out, master = master_step(master, mp, wave_in_m, guide_in, t_ns)
+        tallies["m2s_wave"].samples += 1
+        if m_out.wave_msg is not None:
+            data = encode(m_out.wave_msg)
+            tallies["m2s_wave"].add(data, 1)
+            m2s.send(t_ns, data, "wave")
+        data = encode(m_out.cmd_msg)
+        tallies["m2s_cmd"].samples += 1
+        tallies["m2s_cmd"].add(data, 1)
+        m2s.send(t_ns, data, "cmd")
+        # --- observers ---------------------------------------------------------
+        fwd = fwd.step(m_out.u_m, s_out.u_s, dt)                            # eq. 3-18, forward
+        bwd = bwd.step(s_out.v_s, m_out.v_m, dt)                            # and backward
+        force_history.append(s_out.force_s)
+        transparency.add(m_out.force_m - force_history[0])
+        if trace is not None:
+            _record(trace, (k + 1) * dt, new_pose, s_out, m_out)
+        hit = world.contact()
+        if hit is not None:
+            outcome = "collided"
+            collision = {"time_s": round((k + 1) * dt, 6), "x_m": round(new_pose.x_m, 4),
+                         "y_m": round(new_pose.y_m, 4), "hit": hit}
+            break
+        if math.hypot(new_pose.x_m - spec.goal[0], new_pose.y_m - spec.goal[1]) <= spec.goal[2]:
+            outcome = "reached_goal"
+            break
+    time_s = (k + 1) * dt
+    rejected = {"m2s_wave": in_wave_s.rejected, "m2s_cmd": in_cmd_s.rejected,
+                "s2m_wave": in_wave_m.rejected, "s2m_guide": in_guide_m.rejected}
+    return {
+        "map": spec.name, "algorithm": opts.algorithm, "seed": opts.seed,
+        "delay_ms": opts.delay_ms, "jitter_ms": opts.jitter_ms, "loss": opts.loss,
+        "deadband": band.label(), "noise_m": opts.noise_m, "rate_hz": rate,
+        "reached_goal": outcome == "reached_goal", "collided": outcome == "collided",
+        "timed_out": outcome == "timed_out",
+        "time_s": round(time_s, 6),
+        "path_length_m": round(path_length, 4),
+        "min_clearance_m": round(min_clearance, 4),
+        "streams": {name: stream_figures(t.samples, t.sent, t.bytes, time_s, rejected[name])
+                    for name, t in tallies.items()},
+        "energy": {"forward_min_j": round(fwd.min_j, 9), "backward_min_j": round(bwd.min_j, 9)},
+        "transparency_rmse_n": round(transparency.value, 6),
+        "collision": collision,
+        "passive_ticks": {"slave": slave.recon.passive_ticks, "master": master.recon.passive_ticks},
+        "link": {"m2s_lost": m2s.counters.lost_packets, "s2m_lost": s2m.counters.lost_packets},
+    }
+
+
+def _record(trace: Trace, t_s: float, pose: Pose, s_out, m_out) -> None:
+    trace.t_s.append(t_s)
+    trace.x_m.append(pose.x_m)
+    trace.y_m.append(pose.y_m)
+    trace.phi_rad.append(pose.phi_rad)
+    trace.force_s.append(s_out.force_s)
+    trace.force_m.append(m_out.force_m)
+    trace.v_mps.append(s_out.v_mps)
+    trace.state.append(int(s_out.guidance.state))
+    trace.s2m_sent.append(s_out.wave_msg is not None)
+    trace.m2s_sent.append(m_out.wave_msg is not None)
