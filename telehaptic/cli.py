@@ -1,41 +1,192 @@
-"""The `telehaptic` command line (CONTRACT.md "CLI")."""
+"""The `telehaptic` command line (CONTRACT.md "CLI").
+
+Exit status: 0 for a completed session (goal reached or not), 2 for bad usage
+or bad config (one line on stderr naming the problem), 1 for an internal failure.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
+import tempfile
+from pathlib import Path
+from typing import Any, NoReturn
 
-from telehaptic.common.errors import TelehapticError
+from telehaptic.common.errors import ConfigError, TelehapticError
+
+
+class UsageError(TelehapticError):
+    """Bad command-line usage (exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:       # one line, not usage + error
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+
+
+def add_config_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", action="append", default=[], metavar="FILE",
+                   help="a TOML file layered over config/defaults.toml (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one config key, e.g. --set prf.a_max=2.0 (repeatable)")
+
+
+def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float) -> None:
+    add_config_options(p)
+    p.add_argument("--map", default="map1", metavar="NAME_OR_FILE", help="map1, map2, map3 or a map TOML")
+    p.add_argument("--algorithm", default="prf", choices=("prf", "vfh"), help="force generator")
+    p.add_argument("--delay-ms", type=_float, default=default_delay_ms, metavar="MS", help="one-way delay")
+    p.add_argument("--jitter-ms", type=_float, default=0.0, metavar="MS", help="delay jitter (std. dev.)")
+    p.add_argument("--loss", type=_float, default=0.0, metavar="P", help="packet loss probability")
+    p.add_argument("--deadband", default="none", metavar="none|constant:D|relative:E", help="wave coder")
+    p.add_argument("--noise", type=_float, default=0.0, metavar="SIGMA_M", help="sonar range noise (m)")
+    p.add_argument("--rate-hz", type=_float, default=20.0, metavar="HZ", help="wave/haptic loop rate")
+    p.add_argument("--seed", type=_int, default=0, metavar="N", help="seed of everything random")
+    p.add_argument("--time-limit", type=_float, default=120.0, metavar="S", help="seconds before giving up")
+    p.add_argument("--json", metavar="FILE", help="write the run summary ('-' for stdout)")
+    p.add_argument("--rrd", metavar="FILE", help="write the Rerun recording")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="telehaptic",
-        description="Shared-control haptic teleoperation over a delayed network.")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser = _Parser(prog="telehaptic",
+                     description="Shared-control haptic teleoperation over a delayed network.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name, text in [
-        ("sim", "a simulated session (one process, virtual time)"),
-        ("run", "a distributed session on loopback (slave, netem relay, master)"),
-        ("slave", "the robot-side role alone"),
-        ("master", "the operator-side role alone"),
-        ("netem", "the delay/jitter/loss relay alone"),
-        ("experiment", "a grid of simulated sessions"),
-        ("config", "print the merged configuration"),
-    ]:
-        sub.add_parser(name, help=text)
+    sim = sub.add_parser("sim", help="a simulated session (one process, virtual time)")
+    add_session_options(sim, 0.0)
+    run = sub.add_parser("run", help="a distributed session on loopback (slave, netem relay, master)")
+    add_session_options(run, 200.0)
+    run.add_argument("--transport", choices=("tcp", "udp"), default="tcp")
+    for name, text in (("slave", "the robot-side role alone"), ("master", "the operator-side role alone"),
+                       ("netem", "the delay/jitter/loss relay alone")):
+        role = sub.add_parser(name, help=text)
+        add_config_options(role)
+        role.add_argument("--listen", action="append", default=[], metavar="EP")
+        role.add_argument("--connect", action="append", default=[], metavar="EP")
+    exp = sub.add_parser("experiment", help="a grid of simulated sessions")
+    exp.add_argument("file", metavar="FILE.toml")
+    exp.add_argument("--jobs", type=_int, default=1)
+    exp.add_argument("--out", default="experiment-out")
+    exp.add_argument("--resume", action="store_true")
+    cfg = sub.add_parser("config", help="print the merged configuration as TOML")
+    add_config_options(cfg)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def write_atomically(path: str, text: str) -> None:
+    """Write a whole file or nothing: a temporary beside it, then a rename."""
+    if path == "-":
+        sys.stdout.write(text)
+        return
+    target = Path(path)
     try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, target)
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def _summary_table(summary: dict[str, Any]) -> str:
+    s = summary
+    outcome = "reached the goal" if s["reached_goal"] else ("COLLIDED" if s["collided"] else "timed out")
+    lines = [
+        f"{s['map']} {s['algorithm']} seed {s['seed']}: {outcome} after {s['time_s']:.2f} s "
+        f"(path {s['path_length_m']:.2f} m, min clearance {s['min_clearance_m']:.3f} m)",
+        f"  delay {s['delay_ms']:g} ms, jitter {s['jitter_ms']:g} ms, loss {s['loss']:g}, "
+        f"deadband {s['deadband']}, noise {s['noise_m']:g} m, {s['rate_hz']:g} Hz",
+        f"  {'stream':<10} {'samples':>8} {'sent':>8} {'reduction':>10} {'payload b/s':>12} {'message b/s':>12} {'rejected':>8}",
+    ]
+    for name, st in s["streams"].items():
+        lines.append(f"  {name:<10} {st['samples']:>8} {st['sent']:>8} {st['reduction_pct']:>9.1f}% "
+                     f"{st['payload_bps']:>12.1f} {st['message_bps']:>12.1f} {st['rejected']:>8}")
+    e = s["energy"]
+    lines.append(f"  channel energy min: forward {e['forward_min_j']:.4f} J, backward {e['backward_min_j']:.4f} J; "
+                 f"transparency RMSE {s['transparency_rmse_n']:.4f} N")
+    if s.get("collision"):
+        c = s["collision"]
+        lines.append(f"  collision at {c['time_s']:.2f} s, ({c['x_m']:.2f}, {c['y_m']:.2f}), hit {c['hit']}")
+    return "\n".join(lines) + "\n"
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from telehaptic.configfile import load_config
+    from telehaptic.maps_io import load_map
+    from telehaptic.session import SessionOptions
+    from telehaptic.sim import run_sim
+
+    cfg = load_config(args.config, args.set)
+    opts = SessionOptions(map=args.map, algorithm=args.algorithm, delay_ms=args.delay_ms,
+                          jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
+                          noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed,
+                          time_limit_s=args.time_limit)
+    spec = load_map(args.map, cfg.robot.body_radius_m)
+    if args.rrd:
+        raise UsageError("--rrd: recordings arrive with the telemetry work (issue 6); not yet available")
+    summary = run_sim(opts, cfg, spec)
+    if args.json:
+        write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
+    if args.json != "-":
+        sys.stdout.write(_summary_table(summary))
+    return 0
+
+
+def cmd_config(args: argparse.Namespace) -> int:
+    from telehaptic.common.config import config_to_dict
+    from telehaptic.configfile import load_config
+
+    data = config_to_dict(load_config(args.config, args.set))
+    out = []
+    for section, body in data.items():
+        out.append(f"[{section}]")
+        out += [f"{k} = {json.dumps(v)}" for k, v in body.items()]
+        out.append("")
+    sys.stdout.write("\n".join(out))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        if args.command == "sim":
+            return cmd_sim(args)
+        if args.command == "config":
+            return cmd_config(args)
         print(f"telehaptic {args.command}: not yet available", file=sys.stderr)
         return 1
-    except TelehapticError as exc:
+    except UsageError as exc:
+        print(exc if str(exc).startswith("telehaptic") else f"telehaptic: {exc}", file=sys.stderr)
+        return 2
+    except ConfigError as exc:
         print(f"telehaptic: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("telehaptic: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - an internal failure: one line, status 1
+        if os.environ.get("TELEHAPTIC_DEBUG"):
+            raise
+        print(f"telehaptic: internal error: {type(exc).__name__}: {exc} "
+              f"(set TELEHAPTIC_DEBUG=1 for the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

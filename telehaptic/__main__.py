@@ -1,0 +1,5 @@
+import sys
+
+from telehaptic.cli import main
+
+sys.exit(main())
