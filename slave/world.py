@@ -1,5 +1,6 @@
 """The robot's world in pymunk: walls and obstacles from a map, the P3-DX body,
-the sonar ring's ray casts and collision detection.
+the sonar ring (its rays cast by `raycast.StaticScene`, checked against pymunk's
+own queries in the tests) and collision detection.
 
 The robot is a kinematic body placed each tick at the exactly integrated
 pose (pymunk gives no contact response to a kinematic body against static
@@ -19,6 +20,8 @@ from telehaptic.common.config import RobotConfig, SonarConfig
 from telehaptic.common.kinematics import Pose, integrate_unicycle
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.sonar import N_SONARS, SONAR_HEADING_RAD, SONAR_XY_M
+
+from .raycast import StaticScene
 
 _CAT_ROBOT, _CAT_WORLD = 0b01, 0b10
 _WORLD_ONLY = pymunk.ShapeFilter(mask=_CAT_WORLD)
@@ -68,7 +71,11 @@ class World:
         self.space.add(*shapes, self.body, self.shape)
         offsets = np.radians(np.linspace(-sonar.beam_width_deg / 2, sonar.beam_width_deg / 2,
                                          sonar.rays_per_beam)) if sonar.rays_per_beam > 1 else np.zeros(1)
-        self._ray_angles = SONAR_HEADING_RAD[:, None] + offsets[None, :]     # (16, rays)
+        angles = (SONAR_HEADING_RAD[:, None] + offsets[None, :]).reshape(-1)     # (16 * rays,)
+        self._rays = sonar.rays_per_beam
+        self._ray_dir_robot = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        self._ray_origin_robot = np.repeat(SONAR_XY_M, sonar.rays_per_beam, axis=0)
+        self.scene = StaticScene(spec, _BOUNDARY_RADIUS_M)
         self.pose = pose
         self._place(pose)
 
@@ -78,23 +85,15 @@ class World:
         self.space.reindex_shapes_for_body(self.body)
 
     def sense(self, rng: np.random.Generator | None) -> np.ndarray:
-        """The 16 sonar ranges: nearest hit across each beam's fan, plus Gaussian
-        noise from `rng`, clipped to [0, max range]."""
+        """The 16 sonar ranges: nearest hit across each beam's fan of rays, plus
+        Gaussian noise from `rng`, clipped to [0, max range]."""
         p = self.pose
         c, s = math.cos(p.phi_rad), math.sin(p.phi_rad)
+        rot = np.array([[c, -s], [s, c]])
+        origins = self._ray_origin_robot @ rot.T + np.array([p.x_m, p.y_m])
+        hits = self.scene.cast(origins, self._ray_dir_robot @ rot.T, self.sonar.max_range_m)
+        ranges = hits.reshape(N_SONARS, self._rays).min(axis=1)
         max_r = self.sonar.max_range_m
-        ranges = np.full(N_SONARS, max_r)
-        query = self.space.segment_query_first
-        for i in range(N_SONARS):
-            sx, sy = SONAR_XY_M[i]
-            ox, oy = p.x_m + c * sx - s * sy, p.y_m + s * sx + c * sy
-            best = max_r
-            for a in self._ray_angles[i]:
-                ang = p.phi_rad + a
-                hit = query((ox, oy), (ox + max_r * math.cos(ang), oy + max_r * math.sin(ang)), 0.0, _WORLD_ONLY)
-                if hit is not None and hit.alpha * max_r < best:
-                    best = hit.alpha * max_r
-            ranges[i] = best
         if rng is not None and self.sonar.noise_std_m > 0.0:
             ranges = ranges + self.sonar.noise_std_m * rng.standard_normal(N_SONARS)
         return np.clip(ranges, 0.0, max_r)

@@ -1,0 +1,56 @@
+"""Real-time factor of simulated sessions: simulated seconds per wall second.
+
+    .venv/bin/python bench/realtime_factor.py [--repeat N]
+
+A 30 s session (time limit 30 s) on map 2, seed 0, no delay, for PRF and
+VFH+ at the thesis profile (20 Hz) and at 1 kHz (perception every tick, and
+every 50th tick = 20 Hz, as DESIGN.md allows). Prints a Markdown table for
+BENCHMARKS.md; the median of N repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+
+from telehaptic.configfile import load_config
+from telehaptic.maps_io import load_map
+from telehaptic.session import SessionOptions
+from telehaptic.sim import run_sim
+
+CASES = [  # (algorithm, rate_hz, perception_divider)
+    ("prf", 20.0, 1), ("vfh", 20.0, 1),
+    ("prf", 1000.0, 50), ("vfh", 1000.0, 50),
+    ("prf", 1000.0, 1), ("vfh", 1000.0, 1),
+]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    spec = load_map("map2", load_config().robot.body_radius_m)
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"Python {platform.python_version()}")
+    print("| algorithm | loop rate | perception | simulated s | wall s (median) | real-time factor |")
+    print("|---|---|---|---|---|---|")
+    for algorithm, rate, divider in CASES:
+        cfg = load_config(overrides=[f"session.perception_divider={divider}"])
+        opts = SessionOptions(map="map2", algorithm=algorithm, rate_hz=rate, time_limit_s=30.0)
+        walls = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            summary = run_sim(opts, cfg, spec)
+            walls.append(time.perf_counter() - t0)
+        wall = statistics.median(walls)
+        print(f"| {algorithm} | {rate:g} Hz | {rate / divider:g} Hz | {summary['time_s']:.2f} | "
+              f"{wall:.3f} | {summary['time_s'] / wall:.1f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
