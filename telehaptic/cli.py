@@ -81,9 +81,10 @@ def build_parser() -> argparse.ArgumentParser:
         role.add_argument("--connect", action="append", default=[], metavar="EP")
     exp = sub.add_parser("experiment", help="a grid of simulated sessions")
     exp.add_argument("file", metavar="FILE.toml")
-    exp.add_argument("--jobs", type=_int, default=1)
-    exp.add_argument("--out", default="experiment-out")
-    exp.add_argument("--resume", action="store_true")
+    exp.add_argument("--jobs", type=_int, default=1, metavar="N", help="worker processes")
+    exp.add_argument("--out", default="experiment-out", metavar="DIR", help="where results go")
+    exp.add_argument("--resume", action="store_true", help="skip the runs DIR/results.jsonl already holds")
+    exp.add_argument("--no-figures", action="store_true", help="skip figures/ (the slowest part of the report)")
     cfg = sub.add_parser("config", help="print the merged configuration as TOML")
     add_config_options(cfg)
     return parser
@@ -149,6 +150,33 @@ def cmd_sim(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_experiment(args: argparse.Namespace) -> int:
+    import time
+
+    from telehaptic.experiment import load_experiment, run_experiment
+    from telehaptic.report import write_report
+
+    if args.jobs < 1:
+        raise UsageError(f"--jobs {args.jobs}: must be >= 1")
+    exp = load_experiment(Path(args.file))
+    out = Path(args.out)
+    print(f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {args.jobs} jobs -> {out}",
+          file=sys.stderr)
+    t0 = time.monotonic()
+    try:
+        records = run_experiment(exp, out, args.jobs, args.resume)
+    except KeyboardInterrupt:
+        print(f"\ntelehaptic: interrupted; finished runs are kept in {out / 'results.jsonl'}: "
+              f"rerun with --resume", file=sys.stderr)
+        return 130
+    wall = time.monotonic() - t0
+    titles = {s["name"]: s.get("title", "") for s in exp.sets}
+    write_report(out, exp.name, exp.description, records, titles, wall, figures=not args.no_figures)
+    failed = sum("error" in r for r in records)
+    print(f"{len(records)} runs ({failed} failed) in {wall:.1f} s: {out / 'tables.md'}")
+    return 0
+
+
 def cmd_config(args: argparse.Namespace) -> int:
     from telehaptic.common.config import config_to_dict
     from telehaptic.configfile import load_config
@@ -170,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_sim(args)
         if args.command == "config":
             return cmd_config(args)
+        if args.command == "experiment":
+            return cmd_experiment(args)
         print(f"telehaptic {args.command}: not yet available", file=sys.stderr)
         return 1
     except UsageError as exc:

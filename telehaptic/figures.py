@@ -1,0 +1,157 @@
+"""PNG figures of an experiment report (matplotlib, no display needed).
+
+Figures that show a single run re-run it with a trace (runs are
+deterministic for their seed): map 2, seed 0, 200 ms of delay.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from telehaptic.common.automaton import State  # noqa: E402
+from telehaptic.configfile import load_config  # noqa: E402
+from telehaptic.maps_io import load_map  # noqa: E402
+from telehaptic.session import SessionOptions  # noqa: E402
+from telehaptic.sim import Trace, run_sim  # noqa: E402
+
+COLORS = {"prf": "tab:blue", "vfh": "tab:orange"}
+NAMES = {"prf": "PRF", "vfh": "VFH+"}
+
+
+def _trace(map_name: str, algorithm: str, seed: int = 0, delay_ms: float = 200.0, deadband: str = "none"):
+    cfg = load_config()
+    spec = load_map(map_name, cfg.robot.body_radius_m)
+    tr = Trace()
+    summary = run_sim(SessionOptions(map=map_name, algorithm=algorithm, seed=seed, delay_ms=delay_ms,
+                                     deadband=deadband), cfg, spec, tr)
+    return spec, tr, summary
+
+
+def _draw_map(ax, spec) -> None:
+    w, h = spec.size_m
+    ax.plot([0, w, w, 0, 0], [0, 0, h, h, 0], color="k", lw=1.5)
+    for wall in spec.walls:
+        ax.plot([wall.start[0], wall.end[0]], [wall.start[1], wall.end[1]], color="k",
+                lw=max(1.5, wall.thickness_m * 30), solid_capstyle="round")
+    for c in spec.circles:
+        ax.add_patch(plt.Circle(c.center, c.radius_m, color="0.45"))
+    ax.add_patch(plt.Circle(spec.goal[:2], spec.goal[2], color="tab:red", alpha=0.6))
+    ax.plot(*spec.start[:2], marker="o", color="k", ms=4)
+    ax.set_xlim(-0.2, w + 0.2)
+    ax.set_ylim(-0.2, h + 0.2)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def force_prf_vs_vfh(path: Path) -> None:
+    """cf. Fig. 5-1: the repulsive force F_s of PRF and VFH+ on the same run set-up."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), sharey=True)
+    for ax, alg in zip(axes, ("prf", "vfh")):
+        _, tr, _ = _trace("map2", alg)
+        ax.plot(tr.t_s, tr.force_s, color=COLORS[alg], lw=1.2)
+        ax.set_title(f"{NAMES[alg]}: F_s on map 2, 200 ms delay")
+        ax.set_xlabel("time (s)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("repulsive force F_s (N)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def deadband_sent_vs_felt(path: Path) -> None:
+    """cf. Fig. 5-2: the force generated at the robot and the force felt at the wheel,
+    with the backward wave samples the relative deadband let through."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
+    for ax, alg in zip(axes, ("prf", "vfh")):
+        _, tr, s = _trace("map2", alg, deadband="relative:0.2")
+        ax.plot(tr.t_s, tr.force_s, color=COLORS[alg], lw=1.2, label="F_s generated at the robot")
+        ax.plot(tr.t_s, tr.force_m, color="k", lw=1.0, alpha=0.75, label="F_m felt at the wheel")
+        sent = [t for t, flag in zip(tr.t_s, tr.s2m_sent) if flag]
+        ax.plot(sent, [0.0] * len(sent), "|", color="tab:red", ms=8,
+                label=f"v_s samples sent ({s['streams']['s2m_wave']['reduction_pct']:.1f} % withheld)")
+        ax.set_title(f"{NAMES[alg]}, map 2, 200 ms delay, relative deadband 0.2")
+        ax.set_ylabel("force (N)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def trajectories(path: Path, seeds: int = 3) -> None:
+    """The robot's path on each map, PRF and VFH+, several seeds (no delay)."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 5.2))
+    for ax, map_name in zip(axes, ("map1", "map2", "map3")):
+        spec = None
+        for alg in ("prf", "vfh"):
+            for seed in range(seeds):
+                spec, tr, s = _trace(map_name, alg, seed=seed, delay_ms=0.0)
+                ax.plot(tr.x_m, tr.y_m, color=COLORS[alg], lw=0.9, alpha=0.8,
+                        label=NAMES[alg] if seed == 0 else None)
+                unsafe = [(x, y) for x, y, q in zip(tr.x_m, tr.y_m, tr.state) if q == State.UNSAFE]
+                if unsafe:
+                    ax.plot(*zip(*unsafe), ".", color="tab:red", ms=2)
+                if s["collided"]:
+                    ax.plot(tr.x_m[-1], tr.y_m[-1], "x", color="tab:red", ms=8)
+        _draw_map(ax, spec)
+        ax.set_title(f"{map_name}: {seeds} seeds each (red: unsafe take-over)")
+        ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def noise_curves(path: Path, cells: dict) -> bool:
+    """Reduction and collision rate against sonar noise (set 4), mean over the maps."""
+    from telehaptic.report import NOISE_LEVELS, find
+    fig, (ax_r, ax_c) = plt.subplots(1, 2, figsize=(11, 4))
+    drawn = False
+    for alg in ("prf", "vfh"):
+        for deadband, style in (("relative:0.2", "-"), ("constant:0.1", "--")):
+            xs, red, col = [], [], []
+            for noise in NOISE_LEVELS:
+                found = [find(cells, "set4", m, alg, deadband, noise) for m in ("map1", "map2", "map3")]
+                found = [c for c in found if c is not None]
+                if found:
+                    xs.append(noise)
+                    red.append(sum(c.reduction for c in found) / len(found))
+                    col.append(sum(c.collisions for c in found) / len(found))
+            if xs:
+                drawn = True
+                label = f"{NAMES[alg]}, {deadband}"
+                ax_r.plot(xs, red, style, marker="o", color=COLORS[alg], label=label)
+                ax_c.plot(xs, col, style, marker="o", color=COLORS[alg], label=label)
+    if drawn:
+        for ax, label in ((ax_r, "reduction of s2m_wave (%)"), (ax_c, "runs ending in a collision (%)")):
+            ax.set_xscale("log")
+            ax.set_xlabel("sonar noise σ (m)")
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3, which="both")
+            ax.legend(fontsize=8)
+        ax_r.set_title("Compression under noise (set 4, mean of maps 1-3)")
+        ax_c.set_title("Collisions under noise (set 4, mean of maps 1-3)")
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return drawn
+
+
+def make_figures(folder: Path, cells: dict) -> list[Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    made = []
+    for name, fn in (("force_prf_vs_vfh.png", force_prf_vs_vfh), ("deadband_sent_vs_felt.png", deadband_sent_vs_felt),
+                     ("trajectories.png", trajectories)):
+        fn(folder / name)
+        made.append(folder / name)
+    if noise_curves(folder / "noise.png", cells):
+        made.append(folder / "noise.png")
+    return made
+
+

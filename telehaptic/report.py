@@ -1,0 +1,245 @@
+"""The experiment report: results.json, results.csv, tables.md (ours beside the
+thesis's, Tables 5-1 ... 5-16) and a generated summary of where they agree.
+
+What sigma and Var are computed over (the thesis leaves it open): the
+standard deviation (ddof = 1) and variance, over the runs of one cell, of the
+per-run bandwidth of the backward wave stream `s2m_wave` in b/s — the
+deadband-coded feedback force stream whose bandwidth the tables report
+(32 bits per transmitted value, section 4-2).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import statistics
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+from telehaptic.configfile import data_path, read_toml
+
+STREAM = "s2m_wave"
+ALGORITHMS = (("prf", "PRF"), ("vfh", "VFH+"))
+NOISE_LEVELS = (0.01, 0.05, 0.1, 0.25, 0.5)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """Aggregates over the runs of one grid cell."""
+
+    n: int
+    bandwidth: float
+    sigma: float
+    var: float
+    time: float | None          # mean time of the runs that reached the goal
+    reduction: float
+    collisions: float           # % of runs that ended in a collision
+    goals: float                # % of runs that reached the goal
+
+
+def cell_key(s: dict[str, Any]) -> tuple:
+    return (s["set"], s["map"], s["algorithm"], s["deadband"], float(s["noise_m"]), float(s["delay_ms"]),
+            float(s["jitter_ms"]), float(s["loss"]), float(s["rate_hz"]))
+
+
+def aggregate(summaries: Iterable[dict[str, Any]]) -> dict[tuple, Cell]:
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for s in summaries:
+        groups.setdefault(cell_key(s), []).append(s)
+    cells = {}
+    for key, runs in groups.items():
+        bw = [r["streams"][STREAM]["payload_bps"] for r in runs]
+        times = [r["time_s"] for r in runs if r["reached_goal"]]
+        sigma = statistics.stdev(bw) if len(bw) > 1 else 0.0
+        cells[key] = Cell(
+            n=len(runs), bandwidth=statistics.mean(bw), sigma=sigma, var=sigma**2,
+            time=statistics.mean(times) if times else None,
+            reduction=statistics.mean(r["streams"][STREAM]["reduction_pct"] for r in runs),
+            collisions=100.0 * sum(r["collided"] for r in runs) / len(runs),
+            goals=100.0 * sum(r["reached_goal"] for r in runs) / len(runs))
+    return cells
+
+
+def find(cells: dict[tuple, Cell], set_name: str, map_name: str, algorithm: str,
+         deadband: str | None = None, noise: float | None = None) -> Cell | None:
+    """The cell of a thesis table (first match on the given fields)."""
+    for key, cell in sorted(cells.items()):
+        if key[0] == set_name and key[1] == map_name and key[2] == algorithm \
+                and (deadband is None or key[3] == deadband) and (noise is None or math.isclose(key[4], noise)):
+            return cell
+    return None
+
+
+def fmt(x: float | None, digits: int = 2) -> str:
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+def _pair(ours: float | None, theirs: float | None, digits: int = 2) -> str:
+    return f"{fmt(ours, digits)} / {'—' if theirs is None else f'{theirs:g}'}"
+
+
+ROWS = (("Bandwidth (b/s)", "bandwidth", 1), ("σ (b/s)", "sigma", 2), ("Var (b²/s²)", "var", 2),
+        ("Time (s)", "time", 2), ("Reduction (%)", "reduction", 1), ("Collisions (%)", "collisions", 0))
+
+
+def thesis_tables(cells: dict[tuple, Cell], thesis: dict[str, Any], titles: dict[str, str]) -> list[str]:
+    out: list[str] = []
+    for t in thesis["tables"]:
+        deadband = t.get("deadband")
+        found = {alg: find(cells, t["set"], t["map"], alg, deadband) for alg, _ in ALGORITHMS}
+        if not any(found.values()):
+            continue
+        n = max(c.n for c in found.values() if c)
+        head = f"### Table {t['table']} — {t['map']}, {t['set']}: {titles.get(t['set'], '')}"
+        if deadband:
+            head += f" — deadband {deadband}"
+        out += [head, "", f"ours / thesis; {n} runs per column", "",
+                "| Variable | PRF | VFH+ |", "|---|---|---|"]
+        for label, attr, digits in ROWS:
+            cols = []
+            for alg, _ in ALGORITHMS:
+                c = found[alg]
+                cols.append(_pair(getattr(c, attr) if c else None, t[alg].get(attr), digits))
+            out.append(f"| {label} | {cols[0]} | {cols[1]} |")
+        out.append("")
+    for t in thesis["noise_tables"]:
+        rows = []
+        for noise, theirs in zip(t["noise_m"], t["rows"]):
+            rel = find(cells, "set4", t["map"], t["algorithm"], "relative:0.2", noise)
+            con = find(cells, "set4", t["map"], t["algorithm"], "constant:0.1", noise)
+            if rel is None and con is None:
+                continue
+            rows.append(f"| {noise:g} m | {_pair(rel.collisions if rel else None, theirs[0], 0)} "
+                        f"| {_pair(rel.reduction if rel else None, theirs[1], 1)} "
+                        f"| {_pair(con.collisions if con else None, theirs[2], 0)} "
+                        f"| {_pair(con.reduction if con else None, theirs[3], 1)} |")
+        if rows:
+            name = dict(ALGORITHMS)[t["algorithm"]]
+            out += [f"### Table {t['table']} — {t['map']} with {name}, set4: sonar noise", "",
+                    "ours / thesis; C = collisions %, R = reduction %, R = relative:0.2, C = constant:0.1", "",
+                    "| Uncertainty | C_R | R_R | C_C | R_C |", "|---|---|---|---|---|", *rows, ""]
+    return out
+
+
+def _span(values: list[float]) -> str:
+    values = [v for v in values if v is not None]
+    if not values:
+        return "—"
+    lo, hi = min(values), max(values)
+    return f"{lo:.1f}" if math.isclose(lo, hi, abs_tol=0.05) else f"{lo:.1f}–{hi:.1f}"
+
+
+def _verdict(ours: list[float], theirs: list[float], tolerance: float) -> str:
+    ours = [v for v in ours if v is not None]
+    if not ours or not theirs:
+        return "no data"
+    lo, hi = min(theirs) - tolerance, max(theirs) + tolerance
+    inside = sum(lo <= v <= hi for v in ours)
+    if inside == len(ours):
+        return "agrees"
+    return "differs" if inside == 0 else "partly agrees"
+
+
+def summary_lines(cells: dict[tuple, Cell], thesis: dict[str, Any]) -> list[str]:
+    """Where we agree with the thesis and where we differ, one line per comparison."""
+    lines = []
+    checks = [  # (label, attr, set, deadband, tolerance)
+        ("bandwidth without compression (b/s)", "bandwidth", ("set1", "set2"), None, 15.0),
+        ("time to goal without compression (s)", "time", ("set1", "set2"), None, 3.0),
+        ("time to goal with relative:0.2 (s)", "time", ("set3",), "relative:0.2", 3.0),
+        ("reduction with relative:0.2 (%)", "reduction", ("set3",), "relative:0.2", 2.0),
+        ("reduction with constant:0.1 (%)", "reduction", ("set3",), "constant:0.1", 2.0),
+        ("collisions, sets 1-3 (%)", "collisions", ("set1", "set2", "set3"), None, 0.0),
+    ]
+    for label, attr, sets, deadband, tol in checks:
+        for alg, name in ALGORITHMS:
+            ours, theirs = [], []
+            for t in thesis["tables"]:
+                if t["set"] in sets and (deadband is None or t.get("deadband") == deadband) and attr in t[alg]:
+                    c = find(cells, t["set"], t["map"], alg, t.get("deadband"))
+                    if c is not None:
+                        ours.append(getattr(c, attr))
+                        theirs.append(t[alg][attr])
+            if ours:
+                lines.append(f"- {name} {label}: ours {_span(ours)} vs thesis {_span(theirs)} — "
+                             f"{_verdict(ours, theirs, tol)}.")
+    for alg, name in ALGORITHMS:
+        ours_c, theirs_c, ours_r, theirs_r = [], [], [], []
+        for t in thesis["noise_tables"]:
+            if t["algorithm"] != alg:
+                continue
+            for noise, row in zip(t["noise_m"], t["rows"]):
+                for deadband, ci, ri in (("relative:0.2", 0, 1), ("constant:0.1", 2, 3)):
+                    c = find(cells, "set4", t["map"], alg, deadband, noise)
+                    if c is not None:
+                        ours_c.append((noise, c.collisions)); theirs_c.append((noise, row[ci]))
+                        ours_r.append(c.reduction); theirs_r.append(row[ri])
+        if ours_c:
+            def rate(pairs, low):
+                vals = [v for n, v in pairs if (n <= 0.1) == low]
+                return statistics.mean(vals) if vals else None
+            lines.append(
+                f"- {name} under sonar noise: collision rate ≤ 0.1 m ours {fmt(rate(ours_c, True), 0)} % vs thesis "
+                f"{fmt(rate(theirs_c, True), 0)} %; ≥ 0.25 m ours {fmt(rate(ours_c, False), 0)} % vs thesis "
+                f"{fmt(rate(theirs_c, False), 0)} %; reduction ours {_span(ours_r)} % vs thesis {_span(theirs_r)} %.")
+    return lines
+
+
+def render_tables(exp_name: str, description: str, summaries: list[dict[str, Any]], errors: list[dict[str, Any]],
+                  titles: dict[str, str], wall_s: float | None = None) -> str:
+    thesis = read_toml(data_path("experiments", "thesis_results.toml"))
+    cells = aggregate(summaries)
+    out = [f"# Experiment `{exp_name}`: results beside the thesis's", "",
+           description, "",
+           f"{len(summaries)} runs" + (f", {len(errors)} failed" if errors else "")
+           + (f", {wall_s:.0f} s of wall time" if wall_s is not None else "") + ".", "",
+           "Each cell reads **ours / thesis**. Bandwidth is the payload of the backward wave stream "
+           "(`s2m_wave`, the deadband-coded feedback force: 32 bits per value sent, per second); σ and Var are "
+           "the standard deviation (ddof = 1) and variance of that per-run bandwidth over the runs of the "
+           "column; Time is the mean time of the runs that reached the goal; Reduction is the mean of "
+           "100·(1 − sent/samples) of that stream; Collisions the share of runs that ended in one.", "",
+           "## Summary", "", *summary_lines(cells, thesis), "", "## Tables", ""]
+    out += thesis_tables(cells, thesis, titles)
+    out += ["## Every cell", "", "| set | map | algorithm | deadband | noise m | delay ms | runs | goal % | "
+            "collisions % | time s | bandwidth b/s | σ | reduction % |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for key, c in sorted(cells.items()):
+        out.append(f"| {key[0]} | {key[1]} | {key[2]} | {key[3]} | {key[4]:g} | {key[5]:g} | {c.n} | {c.goals:.0f} | "
+                   f"{c.collisions:.0f} | {fmt(c.time)} | {c.bandwidth:.1f} | {c.sigma:.2f} | {c.reduction:.1f} |")
+    if errors:
+        out += ["", "## Failed runs", ""] + [f"- `{e['key']}`: {e['error']}" for e in errors]
+    return "\n".join(out) + "\n"
+
+
+CSV_FIELDS = ("set", "map", "algorithm", "seed", "delay_ms", "jitter_ms", "loss", "deadband", "noise_m", "rate_hz",
+              "reached_goal", "collided", "timed_out", "time_s", "path_length_m", "min_clearance_m",
+              "forward_min_j", "backward_min_j", "transparency_rmse_n")
+STREAM_FIELDS = ("samples", "sent", "reduction_pct", "payload_bps", "message_bps", "rejected")
+
+
+def render_csv(summaries: list[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    streams = sorted({name for s in summaries for name in s["streams"]})
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(list(CSV_FIELDS) + [f"{st}_{f}" for st in streams for f in STREAM_FIELDS])
+    for s in summaries:
+        flat = {**s, "forward_min_j": s["energy"]["forward_min_j"], "backward_min_j": s["energy"]["backward_min_j"]}
+        w.writerow([flat[f] for f in CSV_FIELDS] + [s["streams"][st][f] for st in streams for f in STREAM_FIELDS])
+    return buf.getvalue()
+
+
+def write_report(out: Path, exp_name: str, description: str, records: list[dict[str, Any]],
+                 titles: dict[str, str], wall_s: float | None, figures: bool = True) -> None:
+    """results.json, results.csv, tables.md and figures/ from the run records."""
+    from telehaptic.cli import write_atomically
+
+    summaries = [{**r["summary"], "set": r["set"]} for r in records if "summary" in r]
+    errors = [r for r in records if "error" in r]
+    write_atomically(str(out / "results.json"), json.dumps(summaries, indent=1) + "\n")
+    write_atomically(str(out / "results.csv"), render_csv(summaries))
+    write_atomically(str(out / "tables.md"), render_tables(exp_name, description, summaries, errors, titles, wall_s))
+    if figures:
+        from telehaptic.figures import make_figures
+        make_figures(out / "figures", aggregate(summaries))

@@ -1,0 +1,135 @@
+"""`telehaptic experiment`: the grid runner, its files, resuming, and refusing bad files."""
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from telehaptic.configfile import data_path
+from telehaptic.experiment import load_experiment, read_done, run_experiment
+from telehaptic.report import aggregate, find, fmt
+
+SMOKE = data_path("experiments", "smoke.toml")
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "telehaptic", *args], capture_output=True, text=True, **kw)
+
+
+@pytest.fixture(scope="module")
+def smoke_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke")
+    r = _cli("experiment", str(SMOKE), "--jobs", "2", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_smoke_writes_every_file(smoke_out):
+    exp = load_experiment(SMOKE)
+    summaries = json.loads((smoke_out / "results.json").read_text())
+    assert len(summaries) == len(exp.tasks) == 54
+    assert {s["set"] for s in summaries} == {"set1", "set2", "set3", "set4"}
+    assert all(s["reached_goal"] or s["collided"] or s["timed_out"] for s in summaries)
+    csv_lines = (smoke_out / "results.csv").read_text().splitlines()
+    assert len(csv_lines) == 1 + len(summaries) and csv_lines[0].startswith("set,map,algorithm,seed")
+    for name in ("force_prf_vs_vfh.png", "deadband_sent_vs_felt.png", "trajectories.png", "noise.png"):
+        data = (smoke_out / "figures" / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def _table_rows(md: str, table: str) -> dict[str, list[str]]:
+    block = md.split(f"### Table {table} ")[1].split("###")[0]
+    rows = {}
+    for line in block.splitlines():
+        if line.startswith("| ") and not line.startswith("| Variable") and not line.startswith("| Uncertainty"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            rows[cells[0]] = cells[1:]
+    return rows
+
+
+def test_tables_hold_the_numbers_of_results_json(smoke_out):
+    md = (smoke_out / "tables.md").read_text()
+    cells = aggregate(json.loads((smoke_out / "results.json").read_text()))
+    # Table 5-8: map 2, set 3, relative deadband; ours first, the thesis's second
+    rows = _table_rows(md, "5-8")
+    for alg, col in (("prf", 0), ("vfh", 1)):
+        c = find(cells, "set3", "map2", alg, "relative:0.2")
+        assert rows["Bandwidth (b/s)"][col].split(" / ")[0] == fmt(c.bandwidth, 1)
+        assert rows["Time (s)"][col].split(" / ")[0] == fmt(c.time, 2)
+        assert rows["Reduction (%)"][col].split(" / ")[0] == fmt(c.reduction, 1)
+        assert rows["Collisions (%)"][col].split(" / ")[0] == fmt(c.collisions, 0)
+    assert rows["Reduction (%)"][0].split(" / ")[1] == "96.25" and rows["Reduction (%)"][1].split(" / ")[1] == "53.79"
+    # Table 5-14 (map 2 block first): the noise rows
+    rows = _table_rows(md, "5-14")
+    c = find(cells, "set4", "map2", "prf", "constant:0.1", 0.25)
+    assert rows["0.25 m"][3] == f"{fmt(c.reduction, 1)} / 79.82"
+    # every reduction figure of the summary lines comes from some cell
+    assert re.search(r"PRF reduction with relative:0\.2 \(%\): ours [\d.–]+ vs thesis 95\.3–97\.1", md)
+
+
+def test_kill_and_resume_gives_the_same_results(tmp_path):
+    exp_file = tmp_path / "e.toml"
+    exp_file.write_text('name = "kr"\n[[sets]]\nname = "a"\nruns = 6\nmaps = ["map1", "map2"]\n'
+                        'algorithms = ["prf"]\ndelays_ms = [200.0]\ndeadbands = ["relative:0.2"]\ntime_limit_s = 60.0\n')
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert _cli("experiment", str(exp_file), "--out", str(whole), "--no-figures").returncode == 0
+    proc = subprocess.Popen([sys.executable, "-m", "telehaptic", "experiment", str(exp_file), "--jobs", "2",
+                             "--out", str(cut), "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(read_done(cut / "results.jsonl")) < 3:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    done = read_done(cut / "results.jsonl")
+    assert proc.returncode == 130 and "--resume" in err.decode()
+    assert 3 <= len(done) < 12 and not (cut / "results.json").exists()
+    with open(cut / "results.jsonl", "a") as fh:      # a run torn mid-write is redone, not trusted
+        fh.write('{"key": "torn')
+    refused = _cli("experiment", str(exp_file), "--out", str(cut), "--no-figures")
+    assert refused.returncode == 2 and "--resume" in refused.stderr
+    assert _cli("experiment", str(exp_file), "--out", str(cut), "--resume", "--no-figures").returncode == 0
+    assert (cut / "results.json").read_text() == (whole / "results.json").read_text()
+    assert (cut / "results.csv").read_text() == (whole / "results.csv").read_text()
+
+
+def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch):
+    import telehaptic.experiment as E
+    exp_file = tmp_path / "e.toml"
+    exp_file.write_text('name = "f"\n[[sets]]\nname = "a"\nruns = 3\nmaps = ["map1"]\ntime_limit_s = 5.0\n')
+    exp = load_experiment(exp_file)
+    real = E.run_task
+
+    def flaky(task):
+        if dict(task.options)["seed"] == 1:
+            raise RuntimeError("boom")
+        return real(task)
+    monkeypatch.setattr(E, "run_task", flaky)
+    records = run_experiment(exp, tmp_path / "out", jobs=1, resume=False)
+    assert [("error" in r) for r in records] == [False, True, False]
+    assert records[1]["error"] == "RuntimeError: boom"
+    assert len(read_done(tmp_path / "out" / "results.jsonl")) == 3
+
+
+@pytest.mark.parametrize("text, message", [
+    ('[[sets]]\nname = "a"\nruns = 2\nmaps = ["map1"]\nnoise = [0.1]\n', "unknown key 'sets[0].noise' (did you mean 'noises_m'?)"),
+    ('[[sets]]\nname = "a"\nruns = 2\nmaps = ["map1"]\ndelays_ms = []\n', "sets[0].delays_ms is an empty sweep"),
+    ('[[sets]]\nname = "a"\nruns = 2\nmaps = ["map1", "map9"]\n', "map9: not a shipped map"),
+    ('[[sets]]\nname = "a"\nruns = 0\nmaps = ["map1"]\n', "runs must be an integer >= 1"),
+    ('[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\ndeadbands = ["relative"]\n', "expected none, constant:D"),
+    ('[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\nset = ["prf.a_max=-1"]\n', "prf.a_max = -1"),
+    ('name = "x"\n', "no [[sets]]"),
+    ('[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\n[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\n',
+     "two sets are named 'a'"),
+])
+def test_bad_experiment_file_is_refused_before_any_run(tmp_path, text, message):
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    out = tmp_path / "out"
+    r = _cli("experiment", str(f), "--out", str(out))
+    assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert not out.exists()
