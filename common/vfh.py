@@ -64,14 +64,16 @@ def update_grid(grid: Grid, sensor_xy: np.ndarray, sensor_dir: np.ndarray,
     # Samples before the hit cell (strictly closer than the reading) are free.
     before = t[None, :] < (ranges[:, None] - grid.cell_size_m * 0.5)
     inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-    free = before & inside
-    free_flat = np.unique(iy[free] * nx + ix[free])
+    free = np.zeros(ny * nx, dtype=bool)                  # each cell changes once per update
+    sel = before & inside
+    free[iy[sel] * nx + ix[sel]] = True
     hit_ok = hit & (hx >= 0) & (hx < nx) & (hy >= 0) & (hy < ny)
-    hit_flat = np.unique(hy[hit_ok] * nx + hx[hit_ok])
-    free_flat = np.setdiff1d(free_flat, hit_flat, assume_unique=True)
+    hits = np.zeros(ny * nx, dtype=bool)
+    hits[hy[hit_ok] * nx + hx[hit_ok]] = True
+    free &= ~hits
     flat = cells.reshape(-1)
-    flat[free_flat] -= vfh.certainty_decrement
-    flat[hit_flat] += vfh.certainty_increment
+    flat[free] -= vfh.certainty_decrement
+    flat[hits] += vfh.certainty_increment
     np.clip(flat, 0, vfh.certainty_max, out=flat)
     return Grid(flat.reshape(ny, nx).astype(np.uint8), grid.origin_m, grid.cell_size_m)
 

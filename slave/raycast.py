@@ -34,30 +34,32 @@ class StaticScene:
     def cast(self, origins: np.ndarray, dirs: np.ndarray, max_range_m: float) -> np.ndarray:
         """Distance along each unit ray (R x 2) to the first surface, capped at max range.
         A ray that starts inside a surface reads 0 (as pymunk does)."""
-        o = origins[:, None, :]                                         # (R, 1, 2)
-        d = dirs[:, None, :]
-        best = np.full((origins.shape[0], self.a.shape[0]), np.inf)
-        r2 = self.r**2
+        ox, oy = origins[:, :1], origins[:, 1:]                          # (R, 1): rays down, shapes across
+        dx, dy = dirs[:, :1], dirs[:, 1:]
+        r, r2 = self.r[None], (self.r**2)[None]
+        best = np.full((origins.shape[0], self.r.size), np.inf)
         with np.errstate(invalid="ignore", divide="ignore"):
-            for end in (self.a, self.b):                                # the two end caps
-                w = o - end[None]
-                bq = np.sum(w * d, axis=2)
-                c = np.sum(w * w, axis=2) - r2[None]
+            for end in (self.a, self.b):                                 # the two end caps
+                wx, wy = ox - end[None, :, 0], oy - end[None, :, 1]
+                bq = wx * dx + wy * dy
+                c = wx * wx + wy * wy - r2
                 disc = bq * bq - c
                 t = -bq - np.sqrt(disc)
                 t = np.where(c <= 0.0, 0.0, np.where((disc >= 0.0) & (t >= 0.0), t, np.inf))
-                best = np.minimum(best, t)
-            has_side = self.length > 0.0
-            rel = o - self.a[None]
-            along = np.sum(rel * self.u[None], axis=2)
-            across = np.sum(rel * self.n[None], axis=2)
-            inside = has_side[None] & (np.abs(across) <= self.r[None]) & (along >= 0) & (along <= self.length[None])
-            best = np.where(inside, 0.0, best)
-            d_across = np.sum(d * self.n[None], axis=2)
-            d_along = np.sum(d * self.u[None], axis=2)
-            for side in (-1.0, 1.0):                                    # the two flat sides
-                t = (side * self.r[None] - across) / d_across
+                np.minimum(best, t, out=best)
+            ux, uy, nx, ny = (v[None] for v in (self.u[:, 0], self.u[:, 1], self.n[:, 0], self.n[:, 1]))
+            length = self.length[None]
+            has_side = length > 0.0
+            rx, ry = ox - self.a[None, :, 0], oy - self.a[None, :, 1]
+            along = rx * ux + ry * uy
+            across = rx * nx + ry * ny
+            inside = has_side & (np.abs(across) <= r) & (along >= 0.0) & (along <= length)
+            best[inside] = 0.0
+            d_across = dx * nx + dy * ny
+            d_along = dx * ux + dy * uy
+            for side in (-1.0, 1.0):                                     # the two flat sides
+                t = (side * r - across) / d_across
                 k = along + t * d_along
-                ok = has_side[None] & (t >= 0.0) & (k >= 0.0) & (k <= self.length[None]) & np.isfinite(t)
-                best = np.minimum(best, np.where(ok, t, np.inf))
+                ok = has_side & (t >= 0.0) & (k >= 0.0) & (k <= length) & np.isfinite(t)
+                np.minimum(best, np.where(ok, t, np.inf), out=best)
         return np.minimum(best.min(axis=1), max_range_m)

@@ -135,6 +135,8 @@ def noise_curves(path: Path, cells: dict) -> bool:
             ax.set_ylabel(label)
             ax.grid(alpha=0.3, which="both")
             ax.legend(fontsize=8)
+        ax_r.set_ylim(0, 100)
+        ax_c.set_ylim(-2, 102)
         ax_r.set_title("Compression under noise (set 4, mean of maps 1-3)")
         ax_c.set_title("Collisions under noise (set 4, mean of maps 1-3)")
         fig.tight_layout()
