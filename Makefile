@@ -22,6 +22,8 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/realtime_factor.py
+	$(BIN)/python bench/acceptance_sim.py
+	$(BIN)/python bench/thesis_grid.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

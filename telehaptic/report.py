@@ -167,7 +167,7 @@ def summary_lines(cells: dict[tuple, Cell], thesis: dict[str, Any]) -> list[str]
                 lines.append(f"- {name} {label}: ours {_span(ours)} vs thesis {_span(theirs)} — "
                              f"{_verdict(ours, theirs, tol)}.")
     for alg, name in ALGORITHMS:
-        ours_c, theirs_c, ours_r, theirs_r = [], [], [], []
+        ours_c, theirs_c, ours_r, theirs_r, ours_g = [], [], [], [], []
         for t in thesis["noise_tables"]:
             if t["algorithm"] != alg:
                 continue
@@ -175,8 +175,11 @@ def summary_lines(cells: dict[tuple, Cell], thesis: dict[str, Any]) -> list[str]
                 for deadband, ci, ri in (("relative:0.2", 0, 1), ("constant:0.1", 2, 3)):
                     c = find(cells, "set4", t["map"], alg, deadband, noise)
                     if c is not None:
-                        ours_c.append((noise, c.collisions)); theirs_c.append((noise, row[ci]))
-                        ours_r.append(c.reduction); theirs_r.append(row[ri])
+                        ours_c.append((noise, c.collisions))
+                        theirs_c.append((noise, row[ci]))
+                        ours_g.append((noise, c.goals))
+                        ours_r.append(c.reduction)
+                        theirs_r.append(row[ri])
         if ours_c:
             def rate(pairs, low):
                 vals = [v for n, v in pairs if (n <= 0.1) == low]
@@ -184,7 +187,9 @@ def summary_lines(cells: dict[tuple, Cell], thesis: dict[str, Any]) -> list[str]
             lines.append(
                 f"- {name} under sonar noise: collision rate ≤ 0.1 m ours {fmt(rate(ours_c, True), 0)} % vs thesis "
                 f"{fmt(rate(theirs_c, True), 0)} %; ≥ 0.25 m ours {fmt(rate(ours_c, False), 0)} % vs thesis "
-                f"{fmt(rate(theirs_c, False), 0)} %; reduction ours {_span(ours_r)} % vs thesis {_span(theirs_r)} %.")
+                f"{fmt(rate(theirs_c, False), 0)} %; reduction ours {_span(ours_r)} % vs thesis {_span(theirs_r)} %; "
+                f"ours reached the goal in {fmt(rate(ours_g, True), 0)} % of the runs at ≤ 0.1 m and "
+                f"{fmt(rate(ours_g, False), 0)} % at ≥ 0.25 m (the rest timed out).")
     return lines
 
 
