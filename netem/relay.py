@@ -1,0 +1,388 @@
+"""The netem relay: Zenoh's TCP or UDP traffic between the two roles, delayed,
+jittered, rate-capped, dropped and cut per direction, with byte and packet
+counters, and settings that can change while it runs.
+
+Kernel netem is not available on these machines; this is the project's own.
+Directions: "m2s" is what the listening side (the master connects here)
+sends towards the forward address (the slave), "s2m" the way back.
+
+Over TCP the byte stream is delayed in order (jitter never reorders a
+stream; loss does not apply: TCP would retransmit, so an outage holds the
+bytes until it ends). Over UDP datagrams are delayed, reordered when jitter
+says so, dropped (Bernoulli, Gilbert-Elliott bursts), duplicated, and
+discarded during an outage. Each direction has one scheduler thread that
+sleeps until the next departure: a departure is late by the thread's wake-up
+latency only (bench/relay_latency.py measures it).
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import math
+import socket
+import threading
+import time
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from .delayline import GilbertElliott
+
+DIRECTIONS = ("m2s", "s2m")
+
+
+@dataclass(frozen=True)
+class RelayParams:
+    """One direction's impairments (wall-clock seconds)."""
+
+    delay_s: float = 0.0
+    jitter_s: float = 0.0
+    loss: float = 0.0
+    burst: GilbertElliott | None = None
+    duplicate: float = 0.0
+    rate_bps: float = 0.0            # 0: no cap
+    outage: bool = False             # nothing passes while set
+
+    def __post_init__(self) -> None:
+        for name in ("delay_s", "jitter_s", "rate_bps"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"relay {name} must be a finite number >= 0, not {v!r}")
+        for name in ("loss", "duplicate"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"relay {name} must be in [0, 1], not {v!r}")
+
+
+@dataclass
+class DirectionStats:
+    packets_in: int = 0
+    bytes_in: int = 0
+    packets_out: int = 0
+    bytes_out: int = 0
+    dropped: int = 0
+    duplicated: int = 0
+    held_in_outage: int = 0
+    late_max_s: float = 0.0          # worst departure after its due time
+    late_sum_s: float = 0.0
+
+    def as_dict(self) -> dict:
+        out = dict(self.__dict__)
+        out["late_mean_s"] = self.late_sum_s / self.packets_out if self.packets_out else 0.0
+        del out["late_sum_s"]
+        return out
+
+
+class Scheduler:
+    """One direction: packets enter with `offer`, leave through `send` at their time."""
+
+    def __init__(self, name: str, params: RelayParams, rng: np.random.Generator, stream: bool,
+                 send: Callable[[object, bytes], None]) -> None:
+        self.name = name
+        self.params = params
+        self.rng = rng
+        self.stream = stream          # TCP: keep order, no loss
+        self.send = send
+        self.stats = DirectionStats()
+        self._heap: list = []
+        self._seq = 0
+        self._last_due = 0.0
+        self._next_free = 0.0         # rate cap: when the link is free again
+        self._bad = False
+        self._cv = threading.Condition()
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name=f"relay-{name}", daemon=True)
+        self._thread.start()
+
+    def set_params(self, params: RelayParams) -> None:
+        with self._cv:
+            self.params = params
+            self._cv.notify()
+
+    def _lost(self, p: RelayParams) -> bool:
+        lost = p.loss > 0.0 and self.rng.random() < p.loss
+        if p.burst is not None:
+            self._bad = (self.rng.random() >= p.burst.p_bg) if self._bad else (self.rng.random() < p.burst.p_gb)
+            lost = lost or self.rng.random() < (p.burst.loss_bad if self._bad else p.burst.loss_good)
+        return lost
+
+    def offer(self, dest: object, data: bytes) -> None:
+        now = time.monotonic()
+        with self._cv:
+            p = self.params
+            st = self.stats
+            st.packets_in += 1
+            st.bytes_in += len(data)
+            if not self.stream:
+                if p.outage:
+                    st.held_in_outage += 1
+                    st.dropped += 1
+                    return
+                if self._lost(p):
+                    st.dropped += 1
+                    return
+            copies = 1
+            if not self.stream and p.duplicate > 0.0 and self.rng.random() < p.duplicate:
+                copies = 2
+                st.duplicated += 1
+            for _ in range(copies):
+                delay = p.delay_s
+                if p.jitter_s > 0.0:
+                    delay = max(0.0, delay + p.jitter_s * float(self.rng.standard_normal()))
+                due = now + delay
+                if p.rate_bps > 0.0:
+                    start = max(now, self._next_free)
+                    self._next_free = start + 8.0 * len(data) / p.rate_bps
+                    due = max(due, self._next_free)
+                if self.stream:
+                    due = max(due, self._last_due)   # a byte stream stays in order
+                self._last_due = max(self._last_due, due)
+                heapq.heappush(self._heap, (due, self._seq, dest, data))
+                self._seq += 1
+            self._cv.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self._cv:
+                while not self._closed:
+                    if self._heap and not (self.stream and self.params.outage):
+                        wait = self._heap[0][0] - time.monotonic()
+                        if wait <= 0.0:
+                            break
+                        self._cv.wait(min(wait, 0.05))
+                    else:
+                        self._cv.wait(0.05)
+                if self._closed:
+                    return
+                due, _, dest, data = heapq.heappop(self._heap)
+            late = time.monotonic() - due
+            try:
+                self.send(dest, data)
+            except OSError:
+                continue
+            with self._cv:
+                st = self.stats
+                st.packets_out += 1
+                st.bytes_out += len(data)
+                st.late_max_s = max(st.late_max_s, late)
+                st.late_sum_s += late
+
+    def close(self) -> None:
+        with self._cv:
+            self._closed = True
+            self._cv.notify()
+
+
+@dataclass
+class Relay:
+    """A TCP or UDP relay from `listen` (host, port) to `forward` (host, port)."""
+
+    transport: str
+    listen: tuple[str, int]
+    forward: tuple[str, int]
+    params: dict[str, RelayParams]
+    seed: int = 0
+    schedulers: dict[str, Scheduler] = field(default_factory=dict)
+    _threads: list = field(default_factory=list)
+    _stop: threading.Event = field(default_factory=threading.Event)
+    connections: int = 0
+
+    def __post_init__(self) -> None:
+        if self.transport not in ("tcp", "udp"):
+            raise ValueError(f"relay transport must be tcp or udp, not {self.transport!r}")
+        seeds = np.random.SeedSequence(self.seed).spawn(2)
+        stream = self.transport == "tcp"
+        for name, s in zip(DIRECTIONS, seeds):
+            self.schedulers[name] = Scheduler(name, self.params[name], np.random.default_rng(s), stream,
+                                              self._send_tcp if stream else self._send_udp)
+        family = socket.AF_INET6 if ":" in self.listen[0] else socket.AF_INET
+        kind = socket.SOCK_STREAM if stream else socket.SOCK_DGRAM
+        self.sock = socket.socket(family, kind)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.sock.bind(self.listen)
+        if stream:
+            self.sock.listen(8)
+        self.sock.settimeout(0.2)
+        self._udp_peers: dict[tuple, socket.socket] = {}
+
+    # --- TCP ---------------------------------------------------------------------
+    @staticmethod
+    def _send_tcp(dest: object, data: bytes) -> None:
+        dest.sendall(data)  # type: ignore[attr-defined]
+
+    def _pump(self, src: socket.socket, dst: socket.socket, direction: str) -> None:
+        sched = self.schedulers[direction]
+        while not self._stop.is_set():
+            try:
+                data = src.recv(65536)
+            except socket.timeout:
+                continue
+            except OSError:
+                break
+            if not data:
+                break
+            sched.offer(dst, data)
+        # The peer closed: close the other side once what is queued has left.
+        def closer() -> None:
+            while sched._heap and not self._stop.is_set():
+                time.sleep(0.01)
+            for s in (src, dst):
+                try:
+                    s.shutdown(socket.SHUT_RDWR)
+                except OSError:
+                    pass
+        threading.Thread(target=closer, daemon=True).start()
+
+    def _accept_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                client, _ = self.sock.accept()
+            except socket.timeout:
+                continue
+            except OSError:
+                return
+            try:
+                upstream = socket.create_connection(self.forward, timeout=2.0)
+            except OSError:
+                client.close()
+                continue
+            for s in (client, upstream):
+                s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                s.settimeout(0.2)
+            self.connections += 1
+            for src, dst, direction in ((client, upstream, "m2s"), (upstream, client, "s2m")):
+                t = threading.Thread(target=self._pump, args=(src, dst, direction), daemon=True)
+                t.start()
+                self._threads.append(t)
+
+    # --- UDP ---------------------------------------------------------------------
+    def _send_udp(self, dest: object, data: bytes) -> None:
+        sock, addr = dest  # type: ignore[misc]
+        if addr is None:
+            sock.send(data)
+        else:
+            sock.sendto(data, addr)
+
+    def _udp_upstream(self, client_addr: tuple) -> socket.socket:
+        up = self._udp_peers.get(client_addr)
+        if up is None:
+            family = socket.AF_INET6 if ":" in self.forward[0] else socket.AF_INET
+            up = socket.socket(family, socket.SOCK_DGRAM)
+            up.connect(self.forward)
+            up.settimeout(0.2)
+            self._udp_peers[client_addr] = up
+            self.connections += 1
+            t = threading.Thread(target=self._udp_back, args=(up, client_addr), daemon=True)
+            t.start()
+            self._threads.append(t)
+        return up
+
+    def _udp_back(self, up: socket.socket, client_addr: tuple) -> None:
+        while not self._stop.is_set():
+            try:
+                data = up.recv(65536)
+            except socket.timeout:
+                continue
+            except OSError:
+                return
+            self.schedulers["s2m"].offer((self.sock, client_addr), data)
+
+    def _udp_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except socket.timeout:
+                continue
+            except OSError:
+                return
+            self.schedulers["m2s"].offer((self._udp_upstream(addr), None), data)
+
+    # --- control -----------------------------------------------------------------
+    def start(self) -> "Relay":
+        target = self._accept_loop if self.transport == "tcp" else self._udp_loop
+        t = threading.Thread(target=target, name="relay-listen", daemon=True)
+        t.start()
+        self._threads.append(t)
+        return self
+
+    def update(self, direction: str, **changes) -> None:
+        """Change one direction's settings ("both" for the two) while running."""
+        for name in (DIRECTIONS if direction == "both" else (direction,)):
+            if name not in self.schedulers:
+                raise ValueError(f"direction must be m2s, s2m or both, not {direction!r}")
+            sched = self.schedulers[name]
+            sched.set_params(replace(sched.params, **changes))
+
+    def stats(self) -> dict:
+        out = {name: s.stats.as_dict() for name, s in self.schedulers.items()}
+        out["connections"] = self.connections
+        return out
+
+    def close(self) -> None:
+        self._stop.set()
+        for s in self.schedulers.values():
+            s.close()
+        for sock in [self.sock, *self._udp_peers.values()]:
+            try:
+                sock.close()
+            except OSError:
+                pass
+
+
+def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> socket.socket:
+    """A line-oriented JSON control port (loopback only), one command per line:
+    {"set": "m2s"|"s2m"|"both", "delay_ms": 1000, "jitter_ms": 5, "loss": 0.1,
+     "outage": true, "rate_bps": 64000}  ->  {"ok": true}
+    {"stats": true}                      ->  the counters
+    """
+    srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    srv.bind((host, port))
+    srv.listen(4)
+    srv.settimeout(0.2)
+
+    def handle(conn: socket.socket) -> None:
+        with conn, conn.makefile("rw") as fh:
+            for line in fh:
+                try:
+                    cmd = json.loads(line)
+                    if "stats" in cmd:
+                        reply = relay.stats()
+                    else:
+                        changes = {}
+                        for key, scale, name in (("delay_ms", 1e-3, "delay_s"), ("jitter_ms", 1e-3, "jitter_s"),
+                                                 ("loss", 1.0, "loss"), ("duplicate", 1.0, "duplicate"),
+                                                 ("rate_bps", 1.0, "rate_bps")):
+                            if key in cmd:
+                                changes[name] = float(cmd[key]) * scale
+                        if "outage" in cmd:
+                            changes["outage"] = bool(cmd["outage"])
+                        relay.update(cmd.get("set", "both"), **changes)
+                        reply = {"ok": True}
+                except (ValueError, TypeError, KeyError) as exc:
+                    reply = {"ok": False, "error": str(exc)}
+                fh.write(json.dumps(reply) + "\n")
+                fh.flush()
+
+    def loop() -> None:
+        while not stop.is_set():
+            try:
+                conn, _ = srv.accept()
+            except socket.timeout:
+                continue
+            except OSError:
+                return
+            threading.Thread(target=handle, args=(conn,), daemon=True).start()
+
+    threading.Thread(target=loop, name="relay-control", daemon=True).start()
+    return srv
+
+
+def control(port: int, command: dict, host: str = "127.0.0.1", timeout_s: float = 2.0) -> dict:
+    """Send one command to a running relay's control port."""
+    with socket.create_connection((host, port), timeout=timeout_s) as s, s.makefile("rw") as fh:
+        fh.write(json.dumps(command) + "\n")
+        fh.flush()
+        return json.loads(fh.readline())

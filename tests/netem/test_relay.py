@@ -1,0 +1,143 @@
+"""The netem relay on loopback: delay accuracy, order, loss, duplication, outages, runtime control."""
+
+import socket
+import struct
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from telehaptic.netem.relay import Relay, RelayParams, control, serve_control
+
+
+def _free_port(kind=socket.SOCK_STREAM):
+    s = socket.socket(socket.AF_INET, kind)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _tcp_echo():
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(1)
+
+    def run():
+        conn, _ = srv.accept()
+        with conn:
+            while data := conn.recv(65536):
+                conn.sendall(data)
+    threading.Thread(target=run, daemon=True).start()
+    return srv.getsockname()[1]
+
+
+def _relay(transport, forward_port, m2s=RelayParams(), s2m=RelayParams(), seed=0):
+    port = _free_port(socket.SOCK_STREAM if transport == "tcp" else socket.SOCK_DGRAM)
+    relay = Relay(transport, ("127.0.0.1", port), ("127.0.0.1", forward_port), {"m2s": m2s, "s2m": s2m}, seed).start()
+    return relay, port
+
+
+def test_tcp_delays_the_stream_in_order_and_counts_bytes():
+    relay, port = _relay("tcp", _tcp_echo(), RelayParams(delay_s=0.2), RelayParams(delay_s=0.1))
+    try:
+        c = socket.create_connection(("127.0.0.1", port))
+        c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        n, rtts, got = 40, [], b""
+        sent_at = {}
+        reader_done = threading.Event()
+
+        def reader():
+            nonlocal got
+            while len(got) < n * 12:
+                got += c.recv(65536)
+                while len(got) >= 12 * (len(rtts) + 1):
+                    seq, = struct.unpack_from("!I", got, 12 * len(rtts))
+                    rtts.append(time.monotonic() - sent_at[seq])
+            reader_done.set()
+        threading.Thread(target=reader, daemon=True).start()
+        for i in range(n):
+            sent_at[i] = time.monotonic()
+            c.sendall(struct.pack("!Id", i, 0.0))
+            time.sleep(0.01)
+        assert reader_done.wait(5)
+        seqs = [struct.unpack_from("!I", got, 12 * i)[0] for i in range(n)]
+        assert seqs == list(range(n))                                       # in order
+        rtts = np.array(rtts)
+        assert np.all(rtts >= 0.3) and np.median(rtts) - 0.3 < 0.002        # 200 + 100 ms, late < 2 ms
+        st = relay.stats()
+        assert st["m2s"]["bytes_in"] == st["m2s"]["bytes_out"] == n * 12
+        assert st["s2m"]["bytes_out"] == n * 12 and st["m2s"]["late_max_s"] < 0.005
+        c.close()
+    finally:
+        relay.close()
+
+
+def _udp_sink():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(0.5)
+    return s
+
+
+def test_udp_loss_duplicates_and_reordering():
+    sink = _udp_sink()
+    relay, port = _relay("udp", sink.getsockname()[1],
+                         RelayParams(delay_s=0.02, jitter_s=0.005, loss=0.2, duplicate=0.1), seed=3)
+    try:
+        c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        n = 2000
+        got = []
+
+        def read():
+            try:
+                while True:
+                    got.append(struct.unpack("!I", sink.recv(64))[0])
+            except socket.timeout:
+                pass
+        reader = threading.Thread(target=read)
+        reader.start()
+        for i in range(n):
+            c.sendto(struct.pack("!I", i), ("127.0.0.1", port))
+            if i % 20 == 0:
+                time.sleep(0.001)
+        reader.join()
+        st = relay.stats()["m2s"]
+        assert st["packets_in"] == n
+        assert st["dropped"] / n == pytest.approx(0.2, abs=0.03)
+        assert st["duplicated"] / (n - st["dropped"]) == pytest.approx(0.1, abs=0.03)
+        assert len(got) == st["packets_out"] == n - st["dropped"] + st["duplicated"]
+        assert got != sorted(got)                       # jitter reorders datagrams
+    finally:
+        relay.close()
+
+
+def test_outage_and_delay_change_at_run_time():
+    sink = _udp_sink()
+    relay, port = _relay("udp", sink.getsockname()[1], RelayParams(delay_s=0.01))
+    stop = threading.Event()
+    ctl = serve_control(relay, "127.0.0.1", 0, stop)
+    cport = ctl.getsockname()[1]
+    try:
+        c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+        def one(tag):
+            t = time.monotonic()
+            c.sendto(tag, ("127.0.0.1", port))
+            try:
+                sink.recv(64)
+                return time.monotonic() - t
+            except socket.timeout:
+                return None
+        assert one(b"a") == pytest.approx(0.01, abs=0.003)
+        assert control(cport, {"set": "m2s", "outage": True}) == {"ok": True}
+        assert one(b"b") is None                                     # nothing passes
+        assert control(cport, {"set": "m2s", "outage": False, "delay_ms": 100}) == {"ok": True}
+        assert one(b"c") == pytest.approx(0.1, abs=0.005)
+        assert control(cport, {"set": "sideways"})["ok"] is False
+        assert control(cport, {"stats": True})["m2s"]["held_in_outage"] == 1
+    finally:
+        stop.set()
+        ctl.close()
+        relay.close()
