@@ -73,12 +73,27 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="a distributed session on loopback (slave, netem relay, master)")
     add_session_options(run, 200.0)
     run.add_argument("--transport", choices=("tcp", "udp"), default="tcp")
-    for name, text in (("slave", "the robot-side role alone"), ("master", "the operator-side role alone"),
-                       ("netem", "the delay/jitter/loss relay alone")):
+    run.add_argument("--runs-dir", default="runs", metavar="DIR", help="where runs/<timestamp>/ go")
+    for name, text in (("slave", "the robot-side role alone"), ("master", "the operator-side role alone")):
         role = sub.add_parser(name, help=text)
-        add_config_options(role)
-        role.add_argument("--listen", action="append", default=[], metavar="EP")
-        role.add_argument("--connect", action="append", default=[], metavar="EP")
+        add_session_options(role, 200.0)
+        role.add_argument("--listen", action="append", default=[], metavar="EP", help="e.g. tcp/0.0.0.0:7447")
+        role.add_argument("--connect", action="append", default=[], metavar="EP", help="e.g. tcp/10.0.0.2:7447")
+        role.add_argument("--session", default="default", help="session id in the key expressions")
+        role.add_argument("--report", metavar="FILE", help="write this role's report (JSON) at the end")
+    net = sub.add_parser("netem", help="the delay/jitter/loss relay alone")
+    net.add_argument("--listen", action="append", default=[], metavar="EP", help="where the master connects")
+    net.add_argument("--forward", action="append", default=[], metavar="EP", help="the slave's endpoint")
+    net.add_argument("--delay-ms", type=_float, default=0.0, metavar="MS", help="one-way delay, each direction")
+    net.add_argument("--jitter-ms", type=_float, default=0.0, metavar="MS")
+    net.add_argument("--loss", type=_float, default=0.0, metavar="P", help="UDP only")
+    net.add_argument("--burst", metavar="P_GB,P_BG", help="Gilbert-Elliott burst loss (UDP only)")
+    net.add_argument("--duplicate", type=_float, default=0.0, metavar="P", help="UDP only")
+    net.add_argument("--rate-bps", type=_float, default=0.0, metavar="BPS", help="rate cap, 0 for none")
+    net.add_argument("--seed", type=_int, default=0)
+    net.add_argument("--control", metavar="HOST:PORT", help="JSON control port for run-time changes")
+    net.add_argument("--report", metavar="FILE", help="write the counters (JSON), periodically and at the end")
+    net.add_argument("--report-every-s", type=_float, default=5.0, metavar="S")
     exp = sub.add_parser("experiment", help="a grid of simulated sessions")
     exp.add_argument("file", metavar="FILE.toml")
     exp.add_argument("--jobs", type=_int, default=1, metavar="N", help="worker processes")
@@ -108,7 +123,8 @@ def write_atomically(path: str, text: str) -> None:
 
 def _summary_table(summary: dict[str, Any]) -> str:
     s = summary
-    outcome = "reached the goal" if s["reached_goal"] else ("COLLIDED" if s["collided"] else "timed out")
+    outcome = ("reached the goal" if s["reached_goal"] else "COLLIDED" if s["collided"]
+               else "timed out" if s["timed_out"] else f"ABORTED ({s.get('end_reason', '?')})")
     lines = [
         f"{s['map']} {s['algorithm']} seed {s['seed']}: {outcome} after {s['time_s']:.2f} s "
         f"(path {s['path_length_m']:.2f} m, min clearance {s['min_clearance_m']:.3f} m)",
@@ -200,6 +216,15 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_config(args)
         if args.command == "experiment":
             return cmd_experiment(args)
+        if args.command in ("slave", "master"):
+            from telehaptic.launcher import run_role
+            return run_role(args.command, args)
+        if args.command == "netem":
+            from telehaptic.launcher import run_netem
+            return run_netem(args)
+        if args.command == "run":
+            from telehaptic.launcher import run_session
+            return run_session(args)
         print(f"telehaptic {args.command}: not yet available", file=sys.stderr)
         return 1
     except UsageError as exc:

@@ -20,7 +20,7 @@ import numpy as np
 from telehaptic.common.config import Config
 from telehaptic.common.kinematics import Pose
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.metrics import RunningRms, stream_figures
+from telehaptic.common.metrics import RunningRms
 from telehaptic.common.reconstruction import ChannelEnergy
 from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg, encode
 from telehaptic.master.operators import Autopilot
@@ -33,6 +33,7 @@ from telehaptic.slave.world import World
 
 from .inbox import Inbox
 from .session import SessionOptions, apply_options
+from .summary import build_summary
 
 
 @dataclass
@@ -156,23 +157,12 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
     time_s = (k + 1) * dt
     rejected = {"m2s_wave": in_wave_s.rejected, "m2s_cmd": in_cmd_s.rejected,
                 "s2m_wave": in_wave_m.rejected, "s2m_guide": in_guide_m.rejected}
-    return {
-        "map": spec.name, "algorithm": opts.algorithm, "seed": opts.seed,
-        "delay_ms": opts.delay_ms, "jitter_ms": opts.jitter_ms, "loss": opts.loss,
-        "deadband": band.label(), "noise_m": opts.noise_m, "rate_hz": rate,
-        "reached_goal": outcome == "reached_goal", "collided": outcome == "collided",
-        "timed_out": outcome == "timed_out",
-        "time_s": round(time_s, 6),
-        "path_length_m": round(path_length, 4),
-        "min_clearance_m": round(min_clearance, 4),
-        "streams": {name: stream_figures(t.samples, t.sent, t.bytes, time_s, rejected[name])
-                    for name, t in tallies.items()},
-        "energy": {"forward_min_j": round(fwd.min_j, 9), "backward_min_j": round(bwd.min_j, 9)},
-        "transparency_rmse_n": round(transparency.value, 6),
-        "collision": collision,
-        "passive_ticks": {"slave": slave.recon.passive_ticks, "master": master.recon.passive_ticks},
-        "link": {"m2s_lost": m2s.counters.lost_packets, "s2m_lost": s2m.counters.lost_packets},
-    }
+    return build_summary(
+        opts, band, rate, spec.name, outcome, time_s, path_length, min_clearance,
+        {name: (t.samples, t.sent, t.bytes) for name, t in tallies.items()}, rejected,
+        fwd.min_j, bwd.min_j, transparency.value, collision,
+        passive_ticks={"slave": slave.recon.passive_ticks, "master": master.recon.passive_ticks},
+        link={"m2s_lost": m2s.counters.lost_packets, "s2m_lost": s2m.counters.lost_packets})
 
 
 def _record(trace: Trace, t_s: float, pose: Pose, s_out, m_out) -> None:

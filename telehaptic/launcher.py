@@ -1,0 +1,258 @@
+"""`telehaptic run` and the single-role commands (slave, master, netem)."""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from telehaptic.common.errors import ConfigError
+
+ROLE_ORDER = ("netem", "slave", "master")
+
+
+def parse_endpoint(text: str) -> tuple[str, str, int]:
+    """`tcp/10.0.0.2:7447` or `udp/[::1]:7447` -> (protocol, host, port)."""
+    proto, sep, rest = text.partition("/")
+    host, colon, port = rest.rpartition(":")
+    if not sep or proto not in ("tcp", "udp") or not colon or not port.isdigit() or not host:
+        raise ConfigError(f"endpoint {text!r}: expected tcp/HOST:PORT or udp/HOST:PORT")
+    return proto, host.strip("[]"), int(port)
+
+
+def free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# --- the netem role ----------------------------------------------------------------
+
+def run_netem(args: Any) -> int:
+    from telehaptic.netem.delayline import GilbertElliott
+    from telehaptic.netem.relay import Relay, RelayParams, serve_control
+
+    if len(args.listen) != 1 or len(args.forward) != 1:
+        raise ConfigError("netem needs exactly one --listen EP and one --forward EP")
+    proto, lhost, lport = parse_endpoint(args.listen[0])
+    fproto, fhost, fport = parse_endpoint(args.forward[0])
+    if proto != fproto:
+        raise ConfigError(f"--listen is {proto} but --forward is {fproto}")
+    burst = None
+    if args.burst:
+        try:
+            p_gb, p_bg = (float(x) for x in args.burst.split(","))
+            burst = GilbertElliott(p_gb, p_bg)
+        except ValueError as exc:
+            raise ConfigError(f"--burst {args.burst}: expected P_GB,P_BG in [0, 1] ({exc})") from None
+    try:
+        base = RelayParams(delay_s=args.delay_ms / 1000.0, jitter_s=args.jitter_ms / 1000.0, loss=args.loss,
+                           burst=burst, duplicate=args.duplicate, rate_bps=args.rate_bps)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    relay = Relay(proto, (lhost, lport), (fhost, fport), {"m2s": base, "s2m": base}, args.seed).start()
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    ctl = None
+    if args.control:
+        chost, _, cport = args.control.rpartition(":")
+        ctl = serve_control(relay, chost or "127.0.0.1", int(cport), stop)
+    from telehaptic.cli import write_atomically
+
+    def report() -> None:
+        if args.report:
+            st = relay.stats()
+            write_atomically(args.report, json.dumps({"role": "netem", "transport": proto, "directions":
+                                                      {d: st[d] for d in ("m2s", "s2m")},
+                                                      "connections": st["connections"]}) + "\n")
+    last = time.monotonic()
+    while not stop.wait(0.5):
+        if time.monotonic() - last >= args.report_every_s:
+            last = time.monotonic()
+            report()
+            st = relay.stats()
+            print(f"netem: m2s {st['m2s']['bytes_out']} B / {st['m2s']['packets_out']} pkts, "
+                  f"s2m {st['s2m']['bytes_out']} B / {st['s2m']['packets_out']} pkts", file=sys.stderr, flush=True)
+    time.sleep(max(args.delay_ms / 1000.0, 0.05) + 0.05)   # let what is in flight leave
+    report()
+    relay.close()
+    if ctl is not None:
+        ctl.close()
+    return 0
+
+
+# --- the slave and master roles ------------------------------------------------------
+
+def run_role(role: str, args: Any) -> int:
+    from telehaptic.configfile import load_config
+    from telehaptic.maps_io import load_map
+    from telehaptic.roles import run_master, run_slave
+    from telehaptic.session import SessionOptions
+    from telehaptic.transport import Link
+
+    cfg = load_config(args.config, args.set)
+    opts = SessionOptions(map=args.map, algorithm=args.algorithm, delay_ms=args.delay_ms,
+                          jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
+                          noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed, time_limit_s=args.time_limit)
+    spec = load_map(args.map, cfg.robot.body_radius_m)
+    for ep in args.listen + args.connect:
+        parse_endpoint(ep)
+    link = Link(args.session, role, list(args.listen), list(args.connect))
+    try:
+        if role == "slave":
+            return run_slave(opts, cfg, spec, link, args.report)
+        return run_master(opts, cfg, link, args.report)
+    finally:
+        link.close()
+
+
+# --- telehaptic run ------------------------------------------------------------------
+
+def _session_args(args: Any) -> list[str]:
+    out = ["--map", args.map, "--algorithm", args.algorithm, "--delay-ms", str(args.delay_ms),
+           "--jitter-ms", str(args.jitter_ms), "--loss", str(args.loss), "--deadband", args.deadband,
+           "--noise", str(args.noise), "--rate-hz", str(args.rate_hz), "--seed", str(args.seed),
+           "--time-limit", str(args.time_limit)]
+    for c in args.config:
+        out += ["--config", str(Path(c).resolve())]
+    for s in args.set:
+        out += ["--set", s]
+    return out
+
+
+def new_run_dir(root: Path) -> Path:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    for n in range(100):
+        d = root / (stamp if n == 0 else f"{stamp}-{n}")
+        try:
+            d.mkdir(parents=True)
+            return d
+        except FileExistsError:
+            continue
+    raise ConfigError(f"{root}: cannot make a run folder")
+
+
+def run_session(args: Any) -> int:
+    """Slave, relay and master as three OS processes on loopback; merge their reports."""
+    from telehaptic.configfile import load_config
+    from telehaptic.maps_io import load_map
+    from telehaptic.merge import merge_reports
+    from telehaptic.roles import load_report
+    from telehaptic.session import SessionOptions, apply_options
+
+    cfg = load_config(args.config, args.set)          # bad input stops here, before any process
+    opts = SessionOptions(map=args.map, algorithm=args.algorithm, delay_ms=args.delay_ms,
+                          jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
+                          noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed, time_limit_s=args.time_limit)
+    load_map(args.map, cfg.robot.body_radius_m)
+    if args.rrd:
+        raise ConfigError("--rrd: recordings arrive with the telemetry work (issue 6); not yet available")
+    run_dir = new_run_dir(Path(args.runs_dir))
+    proto = args.transport
+    kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
+    slave_port, relay_port, control_port = free_port(kind), free_port(kind), free_port(socket.SOCK_STREAM)
+    session_id = f"run-{secrets.token_hex(4)}"
+    common = _session_args(args) + ["--session", session_id]
+    exe = [sys.executable, "-m", "telehaptic"]
+    cmds = {
+        "netem": exe + ["netem", "--listen", f"{proto}/127.0.0.1:{relay_port}",
+                        "--forward", f"{proto}/127.0.0.1:{slave_port}", "--delay-ms", str(args.delay_ms),
+                        "--jitter-ms", str(args.jitter_ms), "--loss", str(args.loss), "--seed", str(args.seed),
+                        "--control", f"127.0.0.1:{control_port}", "--report", str(run_dir / "netem.json")],
+        "slave": exe + ["slave", *common, "--listen", f"{proto}/127.0.0.1:{slave_port}",
+                        "--report", str(run_dir / "slave.json")],
+        "master": exe + ["master", *common, "--connect", f"{proto}/127.0.0.1:{relay_port}",
+                         "--report", str(run_dir / "master.json")],
+    }
+    (run_dir / "ports.json").write_text(json.dumps({"slave": slave_port, "relay": relay_port,
+                                                    "control": control_port, "session": session_id}) + "\n")
+    procs: dict[str, subprocess.Popen] = {}
+    message = None
+    try:
+        for role in ROLE_ORDER:
+            log = open(run_dir / f"{role}.log", "w")
+            procs[role] = subprocess.Popen(cmds[role], stdout=log, stderr=subprocess.STDOUT,
+                                           stdin=subprocess.DEVNULL)
+            if role == "netem":
+                time.sleep(0.2)
+        (run_dir / "pids.json").write_text(json.dumps({r: p.pid for r, p in procs.items()}) + "\n")
+        deadline = time.monotonic() + args.time_limit + PEER_GRACE_S
+        while procs["slave"].poll() is None:
+            for role in ("netem", "master"):
+                code = procs[role].poll()
+                if code is not None and message is None:
+                    message = f"the {role} process ended early (exit {code}); stopping the session"
+            if message and procs["slave"].poll() is None:
+                # The slave notices a lost master by itself (liveliness, watchdog); give it a moment.
+                try:
+                    procs["slave"].wait(timeout=5.0)
+                except subprocess.TimeoutExpired:
+                    procs["slave"].terminate()
+                break
+            if time.monotonic() > deadline:
+                message = "the session overran its time limit; stopping it"
+                procs["slave"].terminate()
+                break
+            time.sleep(0.1)
+        procs["slave"].wait(timeout=10.0)
+        try:
+            procs["master"].wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            procs["master"].terminate()
+    except KeyboardInterrupt:
+        message = "interrupted"
+    finally:
+        for role in ("master", "slave", "netem"):
+            p = procs.get(role)
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs.values():
+            try:
+                p.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    slave_rep = load_report(run_dir / "slave.json")
+    if slave_rep is None:
+        print(f"telehaptic run: the slave left no report; logs in {run_dir}", file=sys.stderr)
+        return 1
+    eff = apply_options(cfg, opts)
+    summary = merge_reports(opts, opts.band(eff), eff.session.rate_hz, slave_rep,
+                            load_report(run_dir / "master.json"), load_report(run_dir / "netem.json"))
+    summary["transport"] = proto
+    summary["run_dir"] = str(run_dir)
+    from telehaptic.cli import _summary_table, write_atomically
+    write_atomically(str(run_dir / "summary.json"), json.dumps(summary, indent=2) + "\n")
+    if args.json:
+        write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
+    if args.json != "-":
+        sys.stdout.write(_summary_table(summary))
+        w = summary.get("wire")
+        if w:
+            sys.stdout.write(f"  wire ({proto}, through the relay): m2s {w['m2s_bytes']} B ({w['m2s_bytes_per_s']:.0f} B/s), "
+                             f"s2m {w['s2m_bytes']} B ({w['s2m_bytes_per_s']:.0f} B/s)\n")
+        loops = summary["loops"]
+        for role in ("slave", "master"):
+            lp = loops.get(role) or {}
+            if lp.get("period_ms"):
+                sys.stdout.write(f"  {role} loop: p50 {lp['period_ms']['p50']:.3f} ms, p99 {lp['period_ms']['p99']:.3f} ms, "
+                                 f"max {lp['period_ms']['max']:.3f} ms, {lp['overruns']} overruns\n")
+        sys.stdout.write(f"  saved in {run_dir}\n")
+    if slave_rep["outcome"] == "aborted" or message:
+        print(f"telehaptic run: {message or slave_rep['reason']}; "
+              f"the slave's data up to then is in {run_dir}", file=sys.stderr)
+        return 1
+    return 0
+
+
+PEER_GRACE_S = 45.0

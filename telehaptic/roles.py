@@ -1,0 +1,217 @@
+"""The slave and master processes: the same step functions as `telehaptic sim`,
+on the wall clock at --rate-hz, over Zenoh.
+
+Each role writes a report (JSON) that `telehaptic run` merges into the run
+summary: its half of the streams, its loop statistics, and the time series
+the passivity observer and the transparency error need from both ends.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import secrets
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from telehaptic.common.config import Config
+from telehaptic.common.maps import MapSpec
+from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg, encode
+from telehaptic.master.operators import Autopilot
+from telehaptic.master.step import MasterParams, master_step
+from telehaptic.master.step import initial_state as master_initial
+from telehaptic.slave.step import SlaveParams, slave_step
+from telehaptic.slave.step import initial_state as slave_initial
+from telehaptic.slave.world import World
+
+from .inbox import Inbox
+from .loop import FixedRateLoop
+from .session import SessionOptions, apply_options
+from .sim import start_pose
+from .transport import Link
+
+WATCHDOG_S = 0.5          # the slave stops the robot when no command arrived for this long
+PEER_WAIT_S = 30.0        # how long a role waits for the other to appear
+
+
+class Stop:
+    """Set by SIGTERM/SIGINT: the loop ends at the next tick and the report is written."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, lambda *_: self.event.set())
+
+
+def _write_report(path: str | None, report: dict[str, Any]) -> None:
+    if path:
+        from telehaptic.cli import write_atomically
+        write_atomically(path, json.dumps(report) + "\n")
+
+
+def _wait_for_peer(link: Link, stop: Stop, role: str) -> bool:
+    deadline = time.monotonic() + PEER_WAIT_S
+    while not link.peer_seen.wait(0.1):
+        if stop.event.is_set() or time.monotonic() > deadline:
+            print(f"telehaptic {role}: no {'master' if role == 'slave' else 'slave'} appeared within "
+                  f"{PEER_WAIT_S:.0f} s on session '{link.session_id}'", file=sys.stderr)
+            return False
+    return True
+
+
+def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link, report_path: str | None) -> int:
+    """The robot side. Exit 0 when the session ended (goal, collision or time limit), 1 when
+    the master was lost or never came."""
+    stop = Stop()
+    cfg = apply_options(base_cfg, opts)
+    band = opts.band(cfg)
+    rate = cfg.session.rate_hz
+    dt = 1.0 / rate
+    rng_start, rng_sonar = (np.random.default_rng(s) for s in np.random.SeedSequence(opts.seed).spawn(2))
+    world = World(spec, cfg.robot, cfg.sonar, start_pose(spec, cfg, rng_start))
+    sp = SlaveParams(cfg, opts.algorithm, spec.goal, spec.size_m, dt, band, secrets.randbits(32))
+    state = slave_initial(sp)
+    if not _wait_for_peer(link, stop, "slave"):
+        return 1
+    in_wave, in_cmd = Inbox(WaveMsg), Inbox(CmdMsg)
+    tally = {"s2m_wave": [0, 0, 0], "s2m_guide": [0, 0, 0]}
+    series: dict[str, list] = {"t_ns": [], "fwd_out_j": [], "bwd_in_j": [], "force_s": []}
+    fwd_out = 0.0
+    ctx = {"outcome": "timed_out", "reason": "time limit", "collision": None, "path": 0.0,
+           "clearance": world.clearance_m(), "watchdog_ticks": 0, "last_cmd": time.monotonic()}
+    max_ticks = int(math.ceil(cfg.session.time_limit_s * rate))
+    divider = cfg.session.perception_divider
+    loop = FixedRateLoop(rate)
+
+    def step(k: int) -> bool:
+        nonlocal state, fwd_out
+        now_ns = time.time_ns()
+        wave_in = in_wave.take(link.drain("m2s/wave"))
+        cmd_in = in_cmd.take(link.drain("m2s/cmd"))
+        if cmd_in is not None:
+            ctx["last_cmd"] = time.monotonic()
+        ranges = world.sense(rng_sonar) if k % divider == 0 else None
+        pose = world.pose
+        out, state = slave_step(state, sp, pose, ranges, wave_in, cmd_in, now_ns)
+        tally["s2m_wave"][0] += 1
+        if out.wave_msg is not None:
+            data = encode(out.wave_msg)
+            link.send("s2m/wave", data)
+            tally["s2m_wave"][1] += 1
+            tally["s2m_wave"][2] += len(data)
+        if out.guide_msg is not None:
+            data = encode(out.guide_msg)
+            link.send("s2m/guide", data)
+            tally["s2m_guide"][0] += 6
+            tally["s2m_guide"][1] += 6
+            tally["s2m_guide"][2] += len(data)
+        v, omega = out.v_mps, out.omega_radps
+        if time.monotonic() - ctx["last_cmd"] > WATCHDOG_S or not link.peer_alive.is_set():
+            v, omega = 0.0, 0.0                          # stale commands: stop (watchdog)
+            ctx["watchdog_ticks"] += 1
+        new = world.move(v, omega, dt)
+        ctx["path"] += math.hypot(new.x_m - pose.x_m, new.y_m - pose.y_m)
+        ctx["clearance"] = min(ctx["clearance"], world.clearance_m())
+        fwd_out += 0.5 * out.u_s * out.u_s * dt
+        series["t_ns"].append(now_ns)
+        series["fwd_out_j"].append(fwd_out)
+        series["bwd_in_j"].append(state.energy_sent_j)
+        series["force_s"].append(out.force_s)
+        hit = world.contact()
+        if hit is not None:
+            ctx.update(outcome="collided", reason="collision", collision={
+                "time_s": round((k + 1) * dt, 6), "x_m": round(new.x_m, 4), "y_m": round(new.y_m, 4), "hit": hit})
+            return False
+        if math.hypot(new.x_m - spec.goal[0], new.y_m - spec.goal[1]) <= spec.goal[2]:
+            ctx.update(outcome="reached_goal", reason="goal")
+            return False
+        if link.peer_lost.is_set() and not link.peer_alive.is_set():
+            ctx.update(outcome="aborted", reason="master lost")
+            return False
+        if stop.event.is_set():
+            ctx.update(outcome="aborted", reason="stopped")
+            return False
+        return k + 1 < max_ticks
+
+    loop.run(step)
+    ticks = loop.stats()["ticks"]
+    report = {
+        "role": "slave", "map": spec.name, "outcome": ctx["outcome"], "reason": ctx["reason"],
+        "time_s": ticks * dt, "path_length_m": ctx["path"], "min_clearance_m": ctx["clearance"],
+        "collision": ctx["collision"], "tally": tally,
+        "rejected": {"m2s_wave": in_wave.rejected, "m2s_cmd": in_cmd.rejected},
+        "watchdog_stopped_s": ctx["watchdog_ticks"] * dt, "loop": loop.stats(),
+        "passive_ticks": state.recon.passive_ticks, "series": series,
+    }
+    _write_report(report_path, report)
+    return 1 if ctx["outcome"] == "aborted" else 0
+
+
+def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: str | None) -> int:
+    """The operator side: runs until the slave has come and gone (or the time limit and a grace)."""
+    stop = Stop()
+    cfg = apply_options(base_cfg, opts)
+    band = opts.band(cfg)
+    rate = cfg.session.rate_hz
+    dt = 1.0 / rate
+    mp = MasterParams(cfg, dt, band, secrets.randbits(32), Autopilot(cfg.operator, cfg.wheel))
+    state = master_initial(mp)
+    if not _wait_for_peer(link, stop, "master"):
+        return 1
+    in_wave, in_guide = Inbox(WaveMsg), Inbox(GuideMsg)
+    tally = {"m2s_wave": [0, 0, 0], "m2s_cmd": [0, 0, 0]}
+    series: dict[str, list] = {"t_ns": [], "fwd_in_j": [], "bwd_out_j": [], "force_m": []}
+    bwd_out = 0.0
+    max_ticks = int(math.ceil((cfg.session.time_limit_s + 10.0) * rate))
+    reason = {"why": "time limit"}
+    loop = FixedRateLoop(rate)
+
+    def step(k: int) -> bool:
+        nonlocal state, bwd_out
+        now_ns = time.time_ns()
+        wave_in = in_wave.take(link.drain("s2m/wave"))
+        guide_in = in_guide.take(link.drain("s2m/guide"))
+        out, state = master_step(state, mp, wave_in, guide_in, now_ns)
+        tally["m2s_wave"][0] += 1
+        if out.wave_msg is not None:
+            data = encode(out.wave_msg)
+            link.send("m2s/wave", data)
+            tally["m2s_wave"][1] += 1
+            tally["m2s_wave"][2] += len(data)
+        data = encode(out.cmd_msg)
+        link.send("m2s/cmd", data)
+        tally["m2s_cmd"][0] += 1
+        tally["m2s_cmd"][1] += 1
+        tally["m2s_cmd"][2] += len(data)
+        bwd_out += 0.5 * out.v_m * out.v_m * dt
+        series["t_ns"].append(now_ns)
+        series["fwd_in_j"].append(state.energy_sent_j)
+        series["bwd_out_j"].append(bwd_out)
+        series["force_m"].append(out.force_m)
+        if link.peer_lost.is_set() and not link.peer_alive.is_set():
+            reason["why"] = "slave gone"
+            return False
+        if stop.event.is_set():
+            reason["why"] = "stopped"
+            return False
+        return k + 1 < max_ticks
+
+    loop.run(step)
+    report = {"role": "master", "reason": reason["why"], "tally": tally, "time_s": loop.stats()["ticks"] * dt,
+              "rejected": {"s2m_wave": in_wave.rejected, "s2m_guide": in_guide.rejected},
+              "loop": loop.stats(), "passive_ticks": state.recon.passive_ticks, "series": series}
+    _write_report(report_path, report)
+    return 0
+
+
+def load_report(path: Path) -> dict[str, Any] | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None

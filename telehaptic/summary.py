@@ -1,0 +1,40 @@
+"""The run summary of CONTRACT.md, built the same way for simulated and distributed sessions."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from telehaptic.common.deadband import Deadband
+from telehaptic.common.metrics import stream_figures
+
+from .session import SessionOptions
+
+STREAMS = ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")
+
+
+def build_summary(opts: SessionOptions, band: Deadband, rate_hz: float, map_name: str, outcome: str,
+                  time_s: float, path_length_m: float, min_clearance_m: float,
+                  tallies: dict[str, tuple[int, int, int]], rejected: dict[str, int],
+                  forward_min_j: float, backward_min_j: float, transparency_rmse_n: float,
+                  collision: dict[str, Any] | None, stream_time_s: dict[str, float] | None = None,
+                  **extra: Any) -> dict[str, Any]:
+    """`tallies[stream]` = (values offered, values sent, message bytes sent); rates are per
+    second of `stream_time_s[stream]` (the sending process's own duration), else of time_s."""
+    stream_time_s = stream_time_s or {}
+    summary = {
+        "map": map_name, "algorithm": opts.algorithm, "seed": opts.seed,
+        "delay_ms": opts.delay_ms, "jitter_ms": opts.jitter_ms, "loss": opts.loss,
+        "deadband": band.label(), "noise_m": opts.noise_m, "rate_hz": rate_hz,
+        "reached_goal": outcome == "reached_goal", "collided": outcome == "collided",
+        "timed_out": outcome == "timed_out",
+        "time_s": round(time_s, 6),
+        "path_length_m": round(path_length_m, 4),
+        "min_clearance_m": round(min_clearance_m, 4),
+        "streams": {name: stream_figures(*tallies[name], stream_time_s.get(name, time_s), rejected.get(name, 0))
+                    for name in STREAMS},
+        "energy": {"forward_min_j": round(forward_min_j, 9), "backward_min_j": round(backward_min_j, 9)},
+        "transparency_rmse_n": round(transparency_rmse_n, 6),
+        "collision": collision,
+    }
+    summary.update(extra)
+    return summary

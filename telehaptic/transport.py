@@ -1,0 +1,113 @@
+"""Zenoh sessions and streams of the two roles (CONTRACT.md key expressions).
+
+Settings, and why:
+  * mode peer, explicit listen/connect endpoints, multicast scouting off and
+    gossip off: a peer that learns the other's locators by gossip would
+    connect to it directly and bypass the netem relay (and a bare Config
+    listens on every interface and joins multicast).
+  * lease 3 s, keep-alive every lease/4 = 0.75 s: keep-alives still arrive
+    every 0.75 s over a 1 s one-way link, so it is not declared dead; a
+    killed process is seen at once anyway (its socket closes), a frozen one
+    after at most the lease. The slave's own command watchdog (0.5 s) is the
+    fast safety net.
+  * wave and cmd publishers: priority REAL_TIME, express (no batching: small
+    20 Hz-1 kHz messages would otherwise wait for a batch to fill) and
+    congestion control DROP (a stale haptic sample is worth nothing; the
+    control loop must never block on a full queue). guide: INTERACTIVE_HIGH,
+    express, DROP.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections import deque
+from dataclasses import dataclass, field
+
+import zenoh
+
+LEASE_MS = 3000
+KEEP_ALIVE = 4
+STREAMS = ("m2s/wave", "m2s/cmd", "s2m/wave", "s2m/guide")
+OWN = {"master": ("m2s/wave", "m2s/cmd"), "slave": ("s2m/wave", "s2m/guide")}
+PEER = {"master": "slave", "slave": "master"}
+
+
+def key(session: str, stream: str) -> str:
+    return f"telehaptic/{session}/{stream}"
+
+
+def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer") -> zenoh.Config:
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    c.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("scouting/gossip/enabled", "false")
+    c.insert_json5("transport/link/tx/lease", json.dumps(LEASE_MS))
+    c.insert_json5("transport/link/tx/keep_alive", json.dumps(KEEP_ALIVE))
+    return c
+
+
+@dataclass
+class Link:
+    """One role's side: publishers for its streams, inboxes for the peer's, liveliness."""
+
+    session_id: str
+    role: str
+    listen: list[str]
+    connect: list[str]
+    inbox: dict[str, deque] = field(default_factory=dict)
+    sent_bytes: dict[str, int] = field(default_factory=dict)
+    peer_alive: threading.Event = field(default_factory=threading.Event)
+    peer_seen: threading.Event = field(default_factory=threading.Event)
+    peer_lost: threading.Event = field(default_factory=threading.Event)
+
+    def __post_init__(self) -> None:
+        if self.role not in OWN:
+            raise ValueError(f"role must be master or slave, not {self.role!r}")
+        self.z = zenoh.open(zenoh_config(self.listen, self.connect))
+        self._pubs = {}
+        for stream in OWN[self.role]:
+            realtime = stream.endswith(("wave", "cmd"))
+            self._pubs[stream] = self.z.declare_publisher(
+                key(self.session_id, stream), congestion_control=zenoh.CongestionControl.DROP,
+                priority=zenoh.Priority.REAL_TIME if realtime else zenoh.Priority.INTERACTIVE_HIGH,
+                express=True)
+            self.sent_bytes[stream] = 0
+        self._subs = []
+        for stream in STREAMS:
+            if stream in OWN[self.role]:
+                continue
+            box: deque = deque(maxlen=4096)       # bounded: a flood cannot exhaust memory
+            self.inbox[stream] = box
+            self._subs.append(self.z.declare_subscriber(
+                key(self.session_id, stream), lambda smp, box=box: box.append(smp.payload.to_bytes())))
+        self._token = self.z.liveliness().declare_token(key(self.session_id, f"alive/{self.role}"))
+        self._live_sub = self.z.liveliness().declare_subscriber(
+            key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True)
+
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            self.peer_seen.set()
+            self.peer_alive.set()
+        else:
+            self.peer_alive.clear()
+            self.peer_lost.set()
+
+    def send(self, stream: str, data: bytes) -> None:
+        self._pubs[stream].put(data)
+        self.sent_bytes[stream] += len(data)
+
+    def drain(self, stream: str) -> list[bytes]:
+        box = self.inbox[stream]
+        out = []
+        while box:
+            out.append(box.popleft())
+        return out
+
+    def close(self) -> None:
+        try:
+            self.z.close()
+        except Exception:  # noqa: BLE001 - closing twice or after a peer crash is fine
+            pass

@@ -1,0 +1,80 @@
+"""Distributed sessions: slave, netem relay and master as real processes over Zenoh on loopback."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.system
+
+
+def _run(tmp_path, *args, timeout=150):
+    return subprocess.run([sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _summary(tmp_path):
+    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    return run_dir, json.loads((run_dir / "summary.json").read_text())
+
+
+def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
+    """What `make run` does: map1, PRF, 200 ms, relative deadband 0.2."""
+    r = _run(tmp_path, "--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2")
+    assert r.returncode == 0, r.stderr
+    run_dir, s = _summary(tmp_path)
+    assert s["reached_goal"] and not s["collided"] and s["transport"] == "tcp"
+    assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
+    assert s["streams"]["s2m_wave"]["reduction_pct"] > 80.0
+    # every message crossed the relay: it carried at least the bytes the roles published
+    w = s["wire"]
+    assert w["m2s_bytes"] >= sum(s["streams"][k]["message_bps"] for k in ("m2s_wave", "m2s_cmd")) / 8 * s["time_s"] * 0.9
+    assert w["s2m_bytes"] > 0
+    for role in ("slave", "master"):                 # both loops ran at 20 Hz (figures: BENCHMARKS.md)
+        lp = s["loops"][role]
+        assert abs(lp["period_ms"]["p50"] - 50.0) < 2.0 and lp["ticks"] > 20 * 20
+    assert "reached the goal" in r.stdout and "saved in" in r.stdout
+    for name in ("slave.json", "master.json", "netem.json", "summary.json"):
+        assert (run_dir / name).exists()
+
+
+def test_udp_with_one_percent_loss(tmp_path):
+    r = _run(tmp_path, "--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2",
+             "--transport", "udp", "--loss", "0.01")
+    assert r.returncode == 0, r.stderr
+    _, s = _summary(tmp_path)
+    assert not s["collided"] and s["transport"] == "udp"
+    assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
+
+
+def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", "map1",
+                             "--delay-ms", "200"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    pids = None
+    while time.monotonic() < deadline:
+        found = list(tmp_path.glob("*/pids.json"))
+        if found:
+            pids = json.loads(found[0].read_text())
+            break
+        time.sleep(0.1)
+    assert pids is not None
+    time.sleep(6.0)                                  # the robot is under way
+    killed_at = time.time_ns()
+    os.kill(pids["master"], signal.SIGKILL)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert "master" in err and "slave's data" in err
+    run_dir = found[0].parent
+    slave = json.loads((run_dir / "slave.json").read_text())
+    assert slave["outcome"] == "aborted" and slave["reason"] == "master lost"
+    stopped_after_s = (slave["series"]["t_ns"][-1] - killed_at) / 1e9
+    assert stopped_after_s < 1.0                     # the bound: liveliness (socket close) + one tick
+    for pid in pids.values():                        # no orphans
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
