@@ -1,0 +1,112 @@
+"""Slave and master in two network namespaces joined by a veth pair: the bytes the
+relay counted agree with the interface counters of the veth.
+
+The relay runs beside the master (namespace B) and forwards to the slave
+(namespace A) across the veth, so everything on the veth is relay <-> slave
+TCP: each frame carries 14 (Ethernet) + 20 (IPv4) + 32 (TCP with timestamps)
+= 66 bytes of headers, SYNs a few more, ARP frames none of TCP's.
+"""
+
+import json
+import os
+import secrets
+import shutil
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.system
+
+HEADER_BYTES = 66
+
+
+def _sh(*cmd, check=True):
+    return subprocess.run(list(cmd), capture_output=True, text=True, check=check)
+
+
+def _can_make_namespaces() -> str | None:
+    if os.geteuid() != 0:
+        return "needs root to make network namespaces"
+    if shutil.which("ip") is None:
+        return "needs iproute2's ip"
+    probe = f"thp{secrets.token_hex(3)}"
+    r = _sh("ip", "netns", "add", probe, check=False)
+    if r.returncode != 0:
+        return f"ip netns add failed: {r.stderr.strip()}"
+    _sh("ip", "netns", "del", probe, check=False)
+    return None
+
+
+@pytest.fixture
+def two_hosts():
+    reason = _can_make_namespaces()
+    if reason:
+        pytest.skip(reason)
+    tag = secrets.token_hex(3)
+    a, b, va, vb = f"ths{tag}", f"thm{tag}", f"vs{tag}", f"vm{tag}"
+    try:
+        _sh("ip", "netns", "add", a)
+        _sh("ip", "netns", "add", b)
+        _sh("ip", "link", "add", va, "type", "veth", "peer", "name", vb)
+        _sh("ip", "link", "set", va, "netns", a)
+        _sh("ip", "link", "set", vb, "netns", b)
+        for ns, dev, addr in ((a, va, "10.213.0.1/30"), (b, vb, "10.213.0.2/30")):
+            _sh("ip", "netns", "exec", ns, "sysctl", "-q", f"net.ipv6.conf.{dev}.disable_ipv6=1", check=False)
+            _sh("ip", "-n", ns, "addr", "add", addr, "dev", dev)
+            _sh("ip", "-n", ns, "link", "set", dev, "up")
+            _sh("ip", "-n", ns, "link", "set", "lo", "up")
+        yield a, b, vb
+    finally:
+        _sh("ip", "netns", "del", a, check=False)
+        _sh("ip", "netns", "del", b, check=False)
+
+
+def _counters(ns, dev):
+    out = {}
+    for name in ("tx_bytes", "rx_bytes", "tx_packets", "rx_packets"):
+        out[name] = int(_sh("ip", "netns", "exec", ns, "cat", f"/sys/class/net/{dev}/statistics/{name}").stdout)
+    return out
+
+
+def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
+    ns_slave, ns_master, dev = two_hosts
+    exe = [sys.executable, "-m", "telehaptic"]
+    common = ["--map", "map1", "--delay-ms", "100", "--deadband", "relative:0.2", "--time-limit", "8",
+              "--session", "netns"]
+    before = _counters(ns_master, dev)
+    procs = []
+    try:
+        procs.append(subprocess.Popen(["ip", "netns", "exec", ns_slave, *exe, "slave", *common,
+                                       "--listen", "tcp/10.213.0.1:7447", "--report", str(tmp_path / "slave.json")],
+                                      stdout=subprocess.DEVNULL, stderr=open(tmp_path / "slave.log", "w")))
+        procs.append(subprocess.Popen(["ip", "netns", "exec", ns_master, *exe, "netem", "--listen",
+                                       "tcp/127.0.0.1:7448", "--forward", "tcp/10.213.0.1:7447", "--delay-ms", "100",
+                                       "--report", str(tmp_path / "netem.json")],
+                                      stdout=subprocess.DEVNULL, stderr=open(tmp_path / "netem.log", "w")))
+        time.sleep(0.5)
+        master = subprocess.Popen(["ip", "netns", "exec", ns_master, *exe, "master", *common,
+                                   "--connect", "tcp/127.0.0.1:7448", "--report", str(tmp_path / "master.json")],
+                                  stdout=subprocess.DEVNULL, stderr=open(tmp_path / "master.log", "w"))
+        procs.append(master)
+        assert procs[0].wait(timeout=60) == 0, (tmp_path / "slave.log").read_text()
+        assert master.wait(timeout=30) == 0
+        procs[1].terminate()
+        procs[1].wait(timeout=10)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    after = _counters(ns_master, dev)
+    relay = json.loads((tmp_path / "netem.json").read_text())["directions"]
+    slave = json.loads((tmp_path / "slave.json").read_text())
+    assert slave["time_s"] > 7.0 and slave["tally"]["s2m_wave"][0] > 100        # a session ran across
+    d = {k: after[k] - before[k] for k in after}
+    # TCP payload on the veth = frame bytes minus the headers of every frame
+    sent_payload = d["tx_bytes"] - HEADER_BYTES * d["tx_packets"]
+    recv_payload = d["rx_bytes"] - HEADER_BYTES * d["rx_packets"]
+    assert relay["m2s"]["bytes_out"] > 2_000 and relay["s2m"]["bytes_in"] > 2_000
+    # a few SYN options and ARP frames are all that may differ: under 100 bytes either way
+    assert abs(sent_payload - relay["m2s"]["bytes_out"]) < 100, (d, relay["m2s"])
+    assert abs(recv_payload - relay["s2m"]["bytes_in"]) < 100, (d, relay["s2m"])
