@@ -190,7 +190,12 @@ class SessionConfig:
     time_limit_s: float = _num(0.0, lo_open=True)
     start_jitter_m: float = _num(0.0)
     start_jitter_deg: float = _num(0.0)
-    keepalive_hz: float = _num(0.0, lo_open=True)
+    cmd_rate_hz: float = _num(5.0)
+
+    def cmd_divider(self) -> int:
+        """Send omega_m every N wave ticks: N = floor(rate / cmd_rate), so the command
+        stream (also the keep-alive) never runs slower than cmd_rate_hz."""
+        return max(1, int(self.rate_hz // self.cmd_rate_hz))
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ class MasterOutput:
     v_m: float
     omega_radps: float
     wave_msg: WaveMsg | None
-    cmd_msg: CmdMsg
+    cmd_msg: CmdMsg | None             # every cfg.session.cmd_divider() ticks
 
 
 def initial_state(params: MasterParams) -> MasterState:
@@ -78,7 +78,10 @@ def master_step(state: MasterState, params: MasterParams, wave_in: WaveMsg | Non
     if send:
         wave_seq += 1
         wave_msg = WaveMsg(params.epoch, wave_seq, state.tick, time_ns, (u_m,), energy_sent)
-    cmd_msg = CmdMsg(params.epoch, state.cmd_seq + 1, state.tick, time_ns, omega)
+    cmd_seq, cmd_msg = state.cmd_seq, None
+    if state.tick % cfg.session.cmd_divider() == 0:
+        cmd_seq += 1
+        cmd_msg = CmdMsg(params.epoch, cmd_seq, state.tick, time_ns, omega)
     out = MasterOutput(force_m, xdot_m, u_m, v_m, omega, wave_msg, cmd_msg)
     return out, MasterState(op_state, state.tick + 1, xdot_m, recon, coder, energy_sent, guide_msg,
-                            wave_seq, state.cmd_seq + 1)
+                            wave_seq, cmd_seq)

@@ -184,11 +184,12 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
             link.send("m2s/wave", data)
             tally["m2s_wave"][1] += 1
             tally["m2s_wave"][2] += len(data)
-        data = encode(out.cmd_msg)
-        link.send("m2s/cmd", data)
-        tally["m2s_cmd"][0] += 1
-        tally["m2s_cmd"][1] += 1
-        tally["m2s_cmd"][2] += len(data)
+        if out.cmd_msg is not None:
+            data = encode(out.cmd_msg)
+            link.send("m2s/cmd", data)
+            tally["m2s_cmd"][0] += 1
+            tally["m2s_cmd"][1] += 1
+            tally["m2s_cmd"][2] += len(data)
         bwd_out += 0.5 * out.v_m * out.v_m * dt
         series["t_ns"].append(now_ns)
         series["fwd_in_j"].append(state.energy_sent_j)

@@ -134,10 +134,11 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
             data = encode(m_out.wave_msg)
             tallies["m2s_wave"].add(data, 1)
             m2s.send(t_ns, data, "wave")
-        data = encode(m_out.cmd_msg)
-        tallies["m2s_cmd"].samples += 1
-        tallies["m2s_cmd"].add(data, 1)
-        m2s.send(t_ns, data, "cmd")
+        if m_out.cmd_msg is not None:
+            data = encode(m_out.cmd_msg)
+            tallies["m2s_cmd"].samples += 1
+            tallies["m2s_cmd"].add(data, 1)
+            m2s.send(t_ns, data, "cmd")
         # --- observers ---------------------------------------------------------
         fwd = fwd.step(m_out.u_m, s_out.u_s, dt)                            # eq. 3-18, forward
         bwd = bwd.step(s_out.v_s, m_out.v_m, dt)                            # and backward

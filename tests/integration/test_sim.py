@@ -57,6 +57,17 @@ def test_prf_with_delay_and_deadband(cfg, specs, map_name, deadband):
     assert s["deadband"] == deadband
 
 
+@pytest.mark.parametrize("algorithm", ["prf", "vfh"])
+def test_1khz_wave_loop_with_20hz_perception(cfg, specs, algorithm):
+    import dataclasses
+    fast = dataclasses.replace(cfg, session=dataclasses.replace(cfg.session, perception_divider=50))
+    s = run_sim(SessionOptions(map="map2", algorithm=algorithm, rate_hz=1000.0, delay_ms=200), fast, specs["map2"])
+    assert s["reached_goal"] and not s["collided"]
+    _check_passive(s)
+    cmd = s["streams"]["m2s_cmd"]
+    assert cmd["sent"] == pytest.approx(20 * s["time_s"], abs=2)     # omega_m at cmd_rate_hz, not 1 kHz
+
+
 def test_same_seed_same_bytes_other_seed_other_path(cfg, specs):
     opts = SessionOptions(map="map2", algorithm="vfh", seed=4, delay_ms=200, deadband="relative:0.2",
                           noise_m=0.05, jitter_ms=5, loss=0.01)
