@@ -35,6 +35,14 @@ def _choice(*choices: str) -> Any:
     return field(metadata={"kind": "choice", "choices": choices})
 
 
+def _text() -> Any:
+    return field(metadata={"kind": "text"})
+
+
+def _texts() -> Any:
+    return field(metadata={"kind": "texts"})
+
+
 def _vec(length: int, lo: float | None = None, hi: float | None = None) -> Any:
     return field(metadata={"kind": "vec", "length": length, "lo": lo, "hi": hi})
 
@@ -199,6 +207,19 @@ class SessionConfig:
 
 
 @dataclass(frozen=True)
+class TransportConfig:
+    """Zenoh and the distributed roles; --listen/--connect/--session on the command line win."""
+
+    mode: str = _choice("peer", "client")
+    listen: tuple[str, ...] = _texts()
+    connect: tuple[str, ...] = _texts()
+    session: str = _text()
+    lease_ms: int = _int(100, 600_000)
+    keep_alive: int = _int(1, 100)
+    watchdog_s: float = _num(0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration; one attribute per TOML section."""
 
@@ -213,6 +234,7 @@ class Config:
     deadband: DeadbandConfig
     reconstruction: ReconstructionConfig
     session: SessionConfig
+    transport: TransportConfig
 
     def __post_init__(self) -> None:
         if self.vfh.tau_low > self.vfh.tau_high:
@@ -235,7 +257,7 @@ _SECTION_TYPES = {
     "robot": RobotConfig, "sonar": SonarConfig, "prf": PrfConfig, "vfh": VfhConfig,
     "automaton": AutomatonConfig, "operator": OperatorConfig, "wheel": WheelConfig,
     "wave": WaveConfig, "deadband": DeadbandConfig, "reconstruction": ReconstructionConfig,
-    "session": SessionConfig,
+    "session": SessionConfig, "transport": TransportConfig,
 }
 
 
@@ -248,6 +270,10 @@ def _allowed_text(meta: Mapping[str, Any]) -> str:
     kind = meta["kind"]
     if kind == "choice":
         return "one of " + ", ".join(repr(c) for c in meta["choices"])
+    if kind == "text":
+        return "a non-empty string"
+    if kind == "texts":
+        return "a list of strings"
     lo, hi = meta.get("lo"), meta.get("hi")
     what = {"num": "a number", "int": "an integer", "vec": f"a list of {meta.get('length')} numbers"}[kind]
     if lo is not None and hi is not None:
@@ -289,6 +315,14 @@ def _convert(value: Any, meta: Mapping[str, Any]) -> Any:
         if value not in meta["choices"]:
             raise ValueError
         return value
+    if kind == "text":
+        if not isinstance(value, str) or not value:
+            raise ValueError
+        return value
+    if kind == "texts":
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) and v for v in value):
+            raise ValueError
+        return tuple(value)
     if kind == "vec":
         if (not isinstance(value, (list, tuple)) or len(value) != meta["length"]
                 or not all(_is_number(v) and _in_range(float(v), meta) for v in value)):

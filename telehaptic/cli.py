@@ -79,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
         add_session_options(role, 200.0)
         role.add_argument("--listen", action="append", default=[], metavar="EP", help="e.g. tcp/0.0.0.0:7447")
         role.add_argument("--connect", action="append", default=[], metavar="EP", help="e.g. tcp/10.0.0.2:7447")
-        role.add_argument("--session", default="default", help="session id in the key expressions")
+        role.add_argument("--session", default=None, help="session id in the key expressions (transport.session)")
         role.add_argument("--report", metavar="FILE", help="write this role's report (JSON) at the end")
     net = sub.add_parser("netem", help="the delay/jitter/loss relay alone")
     net.add_argument("--listen", action="append", default=[], metavar="EP", help="where the master connects")

@@ -105,12 +105,17 @@ def run_role(role: str, args: Any) -> int:
                           jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
                           noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed, time_limit_s=args.time_limit)
     spec = load_map(args.map, cfg.robot.body_radius_m)
-    for ep in args.listen + args.connect:
+    t = cfg.transport
+    listen = list(args.listen) or list(t.listen)
+    connect = list(args.connect) or list(t.connect)
+    if not listen and not connect:
+        raise ConfigError(f"{role}: no endpoint: give --listen EP or --connect EP (or transport.listen/connect)")
+    for ep in listen + connect:
         parse_endpoint(ep)
-    link = Link(args.session, role, list(args.listen), list(args.connect))
+    link = Link(args.session or t.session, role, listen, connect, t.mode, t.lease_ms, t.keep_alive)
     try:
         if role == "slave":
-            return run_slave(opts, cfg, spec, link, args.report)
+            return run_slave(opts, cfg, spec, link, args.report, t.watchdog_s)
         return run_master(opts, cfg, link, args.report)
     finally:
         link.close()

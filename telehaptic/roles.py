@@ -36,7 +36,6 @@ from .session import SessionOptions, apply_options
 from .sim import start_pose
 from .transport import Link
 
-WATCHDOG_S = 0.5          # the slave stops the robot when no command arrived for this long
 PEER_WAIT_S = 30.0        # how long a role waits for the other to appear
 
 
@@ -65,7 +64,8 @@ def _wait_for_peer(link: Link, stop: Stop, role: str) -> bool:
     return True
 
 
-def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link, report_path: str | None) -> int:
+def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link, report_path: str | None,
+              watchdog_s: float) -> int:
     """The robot side. Exit 0 when the session ended (goal, collision or time limit), 1 when
     the master was lost or never came."""
     stop = Stop()
@@ -112,7 +112,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
             tally["s2m_guide"][1] += 6
             tally["s2m_guide"][2] += len(data)
         v, omega = out.v_mps, out.omega_radps
-        if time.monotonic() - ctx["last_cmd"] > WATCHDOG_S or not link.peer_alive.is_set():
+        if time.monotonic() - ctx["last_cmd"] > watchdog_s or not link.peer_alive.is_set():
             v, omega = 0.0, 0.0                          # stale commands: stop (watchdog)
             ctx["watchdog_ticks"] += 1
         new = world.move(v, omega, dt)

@@ -37,15 +37,16 @@ def key(session: str, stream: str) -> str:
     return f"telehaptic/{session}/{stream}"
 
 
-def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer") -> zenoh.Config:
+def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer", lease_ms: int = LEASE_MS,
+                 keep_alive: int = KEEP_ALIVE) -> zenoh.Config:
     c = zenoh.Config()
     c.insert_json5("mode", json.dumps(mode))
     c.insert_json5("listen/endpoints", json.dumps(list(listen)))
     c.insert_json5("connect/endpoints", json.dumps(list(connect)))
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("scouting/gossip/enabled", "false")
-    c.insert_json5("transport/link/tx/lease", json.dumps(LEASE_MS))
-    c.insert_json5("transport/link/tx/keep_alive", json.dumps(KEEP_ALIVE))
+    c.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
+    c.insert_json5("transport/link/tx/keep_alive", json.dumps(keep_alive))
     return c
 
 
@@ -57,6 +58,9 @@ class Link:
     role: str
     listen: list[str]
     connect: list[str]
+    mode: str = "peer"
+    lease_ms: int = LEASE_MS
+    keep_alive: int = KEEP_ALIVE
     inbox: dict[str, deque] = field(default_factory=dict)
     sent_bytes: dict[str, int] = field(default_factory=dict)
     peer_alive: threading.Event = field(default_factory=threading.Event)
@@ -66,7 +70,12 @@ class Link:
     def __post_init__(self) -> None:
         if self.role not in OWN:
             raise ValueError(f"role must be master or slave, not {self.role!r}")
-        self.z = zenoh.open(zenoh_config(self.listen, self.connect))
+        try:
+            self.z = zenoh.open(zenoh_config(self.listen, self.connect, self.mode, self.lease_ms, self.keep_alive))
+        except zenoh.ZError as exc:
+            from telehaptic.common.errors import ConfigError
+            raise ConfigError(f"cannot open the Zenoh session ({self.mode}, listen {self.listen}, "
+                              f"connect {self.connect}): {exc}") from None
         self._pubs = {}
         for stream in OWN[self.role]:
             realtime = stream.endswith(("wave", "cmd"))
