@@ -156,9 +156,18 @@ def cmd_sim(args: argparse.Namespace) -> int:
                           noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed,
                           time_limit_s=args.time_limit)
     spec = load_map(args.map, cfg.robot.body_radius_m)
+    trace = None
     if args.rrd:
-        raise UsageError("--rrd: recordings arrive with the telemetry work (issue 6); not yet available")
-    summary = run_sim(opts, cfg, spec)
+        from telehaptic.sim import Trace
+        trace = Trace()
+    summary = run_sim(opts, cfg, spec, trace)
+    if args.rrd:
+        from telehaptic.telemetry import write_sim_recording
+        try:
+            write_sim_recording(Path(args.rrd), spec, trace, f"sim-{opts.map}-{opts.algorithm}-{opts.seed}",
+                                cfg.robot.body_radius_m)
+        except Exception as exc:  # noqa: BLE001 - reported once; the summary is still written
+            print(f"telehaptic: could not write the recording {args.rrd}: {exc}", file=sys.stderr)
     if args.json:
         write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
     if args.json != "-":

@@ -160,8 +160,6 @@ def run_session(args: Any) -> int:
                           jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
                           noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed, time_limit_s=args.time_limit)
     load_map(args.map, cfg.robot.body_radius_m)
-    if args.rrd:
-        raise ConfigError("--rrd: recordings arrive with the telemetry work (issue 6); not yet available")
     run_dir = new_run_dir(Path(args.runs_dir))
     proto = args.transport
     kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
@@ -236,6 +234,15 @@ def run_session(args: Any) -> int:
                             load_report(run_dir / "master.json"), load_report(run_dir / "netem.json"))
     summary["transport"] = proto
     summary["run_dir"] = str(run_dir)
+    try:
+        from telehaptic.telemetry import write_run_recording
+        spec = load_map(args.map, cfg.robot.body_radius_m)
+        master_rep = load_report(run_dir / "master.json")
+        for target in [run_dir / "session.rrd"] + ([Path(args.rrd)] if args.rrd else []):
+            write_run_recording(target, spec, slave_rep, master_rep, session_id, cfg.robot.body_radius_m)
+        summary["recording"] = str(run_dir / "session.rrd")
+    except Exception as exc:  # noqa: BLE001 - a telemetry failure is reported once; the session's data stays
+        print(f"telehaptic run: could not write the recording: {exc}", file=sys.stderr)
     from telehaptic.cli import _summary_table, write_atomically
     write_atomically(str(run_dir / "summary.json"), json.dumps(summary, indent=2) + "\n")
     if args.json:

@@ -81,7 +81,8 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
         return 1
     in_wave, in_cmd = Inbox(WaveMsg), Inbox(CmdMsg)
     tally = {"s2m_wave": [0, 0, 0], "s2m_guide": [0, 0, 0]}
-    series: dict[str, list] = {"t_ns": [], "fwd_out_j": [], "bwd_in_j": [], "force_s": []}
+    series: dict[str, list] = {"t_ns": [], "fwd_out_j": [], "bwd_in_j": [], "force_s": [], "x_m": [], "y_m": [],
+                               "v_mps": [], "state": [], "sent": []}
     fwd_out = 0.0
     ctx = {"outcome": "timed_out", "reason": "time limit", "collision": None, "path": 0.0,
            "clearance": world.clearance_m(), "watchdog_ticks": 0, "last_cmd": time.monotonic()}
@@ -123,6 +124,11 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
         series["fwd_out_j"].append(fwd_out)
         series["bwd_in_j"].append(state.energy_sent_j)
         series["force_s"].append(out.force_s)
+        series["x_m"].append(new.x_m)
+        series["y_m"].append(new.y_m)
+        series["v_mps"].append(v)
+        series["state"].append(int(out.guidance.state))
+        series["sent"].append(out.wave_msg is not None)
         hit = world.contact()
         if hit is not None:
             ctx.update(outcome="collided", reason="collision", collision={
@@ -166,7 +172,7 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
         return 1
     in_wave, in_guide = Inbox(WaveMsg), Inbox(GuideMsg)
     tally = {"m2s_wave": [0, 0, 0], "m2s_cmd": [0, 0, 0]}
-    series: dict[str, list] = {"t_ns": [], "fwd_in_j": [], "bwd_out_j": [], "force_m": []}
+    series: dict[str, list] = {"t_ns": [], "fwd_in_j": [], "bwd_out_j": [], "force_m": [], "sent": []}
     bwd_out = 0.0
     max_ticks = int(math.ceil((cfg.session.time_limit_s + 10.0) * rate))
     reason = {"why": "time limit"}
@@ -195,6 +201,7 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
         series["fwd_in_j"].append(state.energy_sent_j)
         series["bwd_out_j"].append(bwd_out)
         series["force_m"].append(out.force_m)
+        series["sent"].append(out.wave_msg is not None)
         if link.peer_lost.is_set() and not link.peer_alive.is_set():
             reason["why"] = "slave gone"
             return False

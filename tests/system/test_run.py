@@ -39,8 +39,10 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
         lp = s["loops"][role]
         assert abs(lp["period_ms"]["p50"] - 50.0) < 2.0 and lp["ticks"] > 20 * 20
     assert "reached the goal" in r.stdout and "saved in" in r.stdout
-    for name in ("slave.json", "master.json", "netem.json", "summary.json"):
+    for name in ("slave.json", "master.json", "netem.json", "summary.json", "session.rrd"):
         assert (run_dir / name).exists()
+    from tests.app.test_telemetry import check_recording
+    check_recording(run_dir / "session.rrd", s)
 
 
 def test_udp_with_one_percent_loss(tmp_path):
