@@ -263,7 +263,7 @@ def run_session(args: Any) -> int:
     if slave_rep["outcome"] == "aborted" or message:
         print(f"telehaptic run: {message or slave_rep['reason']}; "
               f"the slave's data up to then is in {run_dir}", file=sys.stderr)
-        return 1
+        return 130 if message == "interrupted" else 1
     return 0
 
 

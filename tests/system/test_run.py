@@ -80,3 +80,23 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
     for pid in pids.values():                        # no orphans
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def test_ctrl_c_stops_all_three_and_keeps_the_data(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", "map1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and not list(tmp_path.glob("*/pids.json")):
+        time.sleep(0.1)
+    (pids_file,) = list(tmp_path.glob("*/pids.json"))
+    pids = json.loads(pids_file.read_text())
+    time.sleep(4.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted" in err
+    slave = json.loads((pids_file.parent / "slave.json").read_text())
+    assert slave["outcome"] == "aborted" and slave["time_s"] > 2.0
+    assert (pids_file.parent / "summary.json").exists()
+    for pid in pids.values():
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
