@@ -100,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--out", default="experiment-out", metavar="DIR", help="where results go")
     exp.add_argument("--resume", action="store_true", help="skip the runs DIR/results.jsonl already holds")
     exp.add_argument("--no-figures", action="store_true", help="skip figures/ (the slowest part of the report)")
+    view = sub.add_parser("view", help="open Rerun recordings (.rrd) in the Rerun viewer")
+    view.add_argument("paths", nargs="+", metavar="PATH", help="recordings, or run folders holding session.rrd")
     cfg = sub.add_parser("config", help="print the merged configuration as TOML")
     add_config_options(cfg)
     return parser
@@ -202,6 +204,25 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    import shutil
+    import subprocess
+
+    files = []
+    for p in map(Path, args.paths):
+        f = p / "session.rrd" if p.is_dir() else p
+        if not f.is_file():
+            raise UsageError(f"view: {p}: no such recording")
+        files.append(str(f))
+    viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    if not Path(viewer).exists():
+        raise UsageError("view: the Rerun viewer ('rerun') is not installed")
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UsageError("view: no display (DISPLAY/WAYLAND_DISPLAY unset); copy the recording to a machine "
+                         f"with one and run: rerun {' '.join(files)}")
+    return subprocess.call([viewer, *files])
+
+
 def cmd_config(args: argparse.Namespace) -> int:
     from telehaptic.common.config import config_to_dict
     from telehaptic.configfile import load_config
@@ -223,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_sim(args)
         if args.command == "config":
             return cmd_config(args)
+        if args.command == "view":
+            return cmd_view(args)
         if args.command == "experiment":
             return cmd_experiment(args)
         if args.command in ("slave", "master"):

@@ -9,18 +9,14 @@ sonar rays, the PRF field and the VFH+ histograms come with it.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
 
-os.environ.setdefault("RERUN_TELEMETRY_ENABLED", "false")   # no analytics from anything we start
-
-import rerun as rr  # noqa: E402
-import rerun.blueprint as rrb  # noqa: E402
-
-from telehaptic.common.automaton import State  # noqa: E402
-from telehaptic.common.maps import MapSpec  # noqa: E402
+from telehaptic.common.automaton import State
+from telehaptic.common.maps import MapSpec
 
 APP = "telehaptic"
 

@@ -152,6 +152,9 @@ def test_bad_map_is_refused_with_one_line(tmp_path, text, message):
     (["sim", "--rate-hz", "-5"], "--rate-hz"),
     (["sim", "--algorithm", "apf"], "invalid choice"),
     (["sim", "--loss", "2"], "--loss"),
+    (["view", "/nonexistent/x.rrd"], "no such recording"),
+    (["slave", "--map", "map1"], "no endpoint"),
+    (["netem", "--listen", "tcp/127.0.0.1:1", "--forward", "udp/127.0.0.1:2"], "--listen is tcp but --forward is udp"),
 ])
 def test_bad_usage_exits_2_with_one_line(args, message):
     r = _cli(*args)
