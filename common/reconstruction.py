@@ -16,6 +16,13 @@ up to that sample), so the receiver's estimate
 is a lower bound of the true channel energy (lb = max(0, |u*| - Delta) is
 the least an unsent sample can carry). HLS is used only when it keeps
 E_est >= 0, which keeps the true energy >= 0 at every instant.
+
+Without a deadband every sample is sent, so a tick without one means a late
+or lost sample, which may carry less than the last: nothing is credited for
+it, and the passive value is the hold bounded by the energy left,
+sign(u*) min(|u*|, sqrt(2 E_est / dt)) — passive under any delay variation.
+(With a deadband a late sample is taken for a withheld one; the guarantee
+then assumes a constant delay, and the observer measures the rest.)
 """
 
 from __future__ import annotations
@@ -56,7 +63,7 @@ def reconstruct(state: ReconState, received: tuple[float, float] | None, dt_s: f
         return value, ReconState(value, max(energy_in, state.energy_in_j), 0.0, out_energy,
                                  state.passive_ticks)
     last = state.last_value
-    lb = lower_bound(last, band)
+    lb = lower_bound(last, band) if band.kind != "none" else 0.0   # nothing withheld without a deadband
     unsent = state.energy_unsent_j + 0.5 * lb * lb * dt_s
     hls_out = state.energy_out_j + 0.5 * last * last * dt_s
     if strategy == "hls":
@@ -69,7 +76,11 @@ def reconstruct(state: ReconState, received: tuple[float, float] | None, dt_s: f
         raise ValueError(f"unknown reconstruction strategy {strategy!r}")
     if use_hls:
         return last, ReconState(last, state.energy_in_j, unsent, hls_out, state.passive_ticks)
-    value = modified_hls(last, band)
+    if band.kind == "none":
+        budget = max(0.0, state.energy_in_j + unsent - state.energy_out_j)
+        value = math.copysign(min(abs(last), math.sqrt(2.0 * budget / dt_s)), last)
+    else:
+        value = modified_hls(last, band)
     out_energy = state.energy_out_j + 0.5 * value * value * dt_s
     return value, ReconState(last, state.energy_in_j, unsent, out_energy, state.passive_ticks + 1)
 

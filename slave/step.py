@@ -72,40 +72,61 @@ def initial_state(params: SlaveParams) -> SlaveState:
     return SlaveState(vfh=grid)
 
 
-def _perceive(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.ndarray
-              ) -> tuple[float, tuple[float, float], Guidance, vfh.VfhResult | None, vfh.VfhState | None]:
-    """Force generation and the automaton from fresh sonar ranges."""
+@dataclass(frozen=True)
+class Perception:
+    """What one perception step concluded: the force and the automaton's guidance."""
+
+    pose: Pose                             # where the robot was when the sonars fired
+    force_s: float
+    force_vec: tuple[float, float]
+    guidance: Guidance
+    vfh_state: vfh.VfhState | None
+    vfh_result: vfh.VfhResult | None = field(default=None, repr=False)
+
+
+def perceive(prev: Guidance, vfh_state: vfh.VfhState | None, speed_mps: float, params: SlaveParams,
+             pose: Pose, ranges: np.ndarray) -> Perception:
+    """Force generation (PRF or VFH+) and the automaton from fresh sonar ranges.
+
+    Pure like the step; the slave process may run it on its own thread at the
+    perception rate while the wave loop runs faster (DESIGN.md).
+    """
     cfg = params.cfg
     pts_robot = sonar_points(ranges)
     pts_world = to_world(pts_robot, pose.x_m, pose.y_m, pose.phi_rad)
     goal_xy = params.goal[:2]
-    vfh_result, vfh_state, avoid_dir = None, state.vfh, None
+    vfh_result, avoid_dir = None, None
     if params.algorithm == "prf":
         seen = ranges < cfg.sonar.max_range_m
-        force_vec, force = prf.prf_force(pts_robot[seen], np.array([state.speed_mps, 0.0]), cfg.prf)
+        force_vec, force = prf.prf_force(pts_robot[seen], np.array([speed_mps, 0.0]), cfg.prf)
     else:
         c, s = math.cos(pose.phi_rad), math.sin(pose.phi_rad)
         rot = np.array([[c, -s], [s, c]])
         sensor_xy = SONAR_XY_M @ rot.T + np.array([pose.x_m, pose.y_m])
         vfh_result, vfh_state = vfh.vfh_step(
-            state.vfh, pose.x_m, pose.y_m, pose.phi_rad, state.speed_mps, goal_xy, sensor_xy,
+            vfh_state, pose.x_m, pose.y_m, pose.phi_rad, speed_mps, goal_xy, sensor_xy,
             SONAR_DIR @ rot.T, ranges, cfg.sonar.max_range_m, cfg.robot.swing_radius_m,
             cfg.robot.max_turn_rate_radps, cfg.vfh)
         force_vec, force, avoid_dir = vfh_result.force_vec, vfh_result.force, vfh_result.direction_rad
-    guidance = guide(state.guidance, pose.x_m, pose.y_m, pose.phi_rad, goal_xy, params.goal[2],
+    guidance = guide(prev, pose.x_m, pose.y_m, pose.phi_rad, goal_xy, params.goal[2],
                      body_distances(pts_robot, cfg.robot.body_radius_m), pts_world, cfg.automaton, avoid_dir)
-    return force, (float(force_vec[0]), float(force_vec[1])), guidance, vfh_result, vfh_state
+    return Perception(pose, force, (float(force_vec[0]), float(force_vec[1])), guidance, vfh_state, vfh_result)
 
 
 def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.ndarray | None,
-               wave_in: WaveMsg | None, cmd_in: CmdMsg | None, time_ns: int
-               ) -> tuple[SlaveOutput, SlaveState]:
-    """One tick. `ranges` is None on ticks without perception (the force is held)."""
+               wave_in: WaveMsg | None, cmd_in: CmdMsg | None, time_ns: int,
+               perception: Perception | None = None) -> tuple[SlaveOutput, SlaveState]:
+    """One tick. With `ranges` the step perceives first; a `perception` made elsewhere
+    (the slave process's perception thread) is used as it is; with neither, the
+    force and the guidance are held."""
     cfg, dt, b = params.cfg, params.dt_s, params.cfg.wave.b
-    force, force_vec, guidance = state.force_s, state.force_vec, state.guidance
-    vfh_result, vfh_state = None, state.vfh
     if ranges is not None:
-        force, force_vec, guidance, vfh_result, vfh_state = _perceive(state, params, pose, ranges)
+        perception = perceive(state.guidance, state.vfh, state.speed_mps, params, pose, ranges)
+    force, force_vec, guidance, vfh_state = state.force_s, state.force_vec, state.guidance, state.vfh
+    vfh_result = None
+    if perception is not None:
+        force, force_vec, guidance = perception.force_s, perception.force_vec, perception.guidance
+        vfh_state, vfh_result = perception.vfh_state, perception.vfh_result
     omega_cmd = cmd_in.omega_radps if cmd_in is not None else state.omega_cmd_radps
     # wave in: u_s(t) = u_m(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
@@ -125,10 +146,11 @@ def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.nd
     if send:
         wave_seq += 1
         wave_msg = WaveMsg(params.epoch, wave_seq, state.tick, time_ns, (v_s,), energy_sent)
-    if ranges is not None:
+    if perception is not None:
         guide_seq += 1
+        p = perception.pose
         guide_msg = GuideMsg(params.epoch, guide_seq, state.tick, time_ns, guidance.gamma_rad,
-                             int(guidance.state), guidance.speed_cap_mps, pose.x_m, pose.y_m, pose.phi_rad)
+                             int(guidance.state), guidance.speed_cap_mps, p.x_m, p.y_m, p.phi_rad)
     out = SlaveOutput(v, omega, u_s, xdot_cmd, v_s, force, guidance, wave_msg, guide_msg, vfh_result)
     return out, SlaveState(state.tick + 1, guidance, vfh_state, force, force_vec, recon, coder,
                            energy_sent, omega_cmd, v, wave_seq, guide_seq)

@@ -26,7 +26,7 @@ from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg, encode
 from telehaptic.master.operators import Autopilot
 from telehaptic.master.step import MasterParams, master_step
 from telehaptic.master.step import initial_state as master_initial
-from telehaptic.slave.step import SlaveParams, slave_step
+from telehaptic.slave.step import Perception, SlaveParams, perceive, slave_step
 from telehaptic.slave.step import initial_state as slave_initial
 from telehaptic.slave.world import World
 
@@ -89,17 +89,53 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     max_ticks = int(math.ceil(cfg.session.time_limit_s * rate))
     divider = cfg.session.perception_divider
     loop = FixedRateLoop(rate)
+    # Perception slower than the wave loop runs on its own thread at its own rate,
+    # so that its ~0.5 ms does not delay the haptic ticks; the loop takes the
+    # newest result. At divider 1 it stays inline, as in the simulated session.
+    threaded = divider > 1
+    latest: dict[str, Any] = {"perception": None, "taken": None}
+    done = threading.Event()
+
+    def perception_thread() -> None:
+        prev, grid = state.guidance, state.vfh
+
+        def pstep(_: int) -> bool:
+            nonlocal prev, grid
+            pose = world.pose
+            p = perceive(prev, grid, latest.get("speed", 0.0), sp, pose, world.sense(rng_sonar))
+            prev, grid = p.guidance, p.vfh_state
+            latest["perception"] = p
+            return not done.is_set()
+        FixedRateLoop(rate / divider).run(pstep)
+
+    if threaded:
+        sys.setswitchinterval(0.0002)            # let the wave loop take the GIL back promptly
+        worker = threading.Thread(target=perception_thread, name="perception", daemon=True)
+        worker.start()
+
+    t0_ns = time.time_ns()
 
     def step(k: int) -> bool:
         nonlocal state, fwd_out
-        now_ns = time.time_ns()
+        # Messages and series carry the tick's nominal time: each side integrates u^2 dt
+        # per tick, so the passivity observer must compare them on the ticks' schedule
+        # (a late tick that catches up would otherwise look like a burst of energy).
+        now_ns = t0_ns + int(round(k * 1e9 * dt))
         wave_in = in_wave.take(link.drain("m2s/wave"))
         cmd_in = in_cmd.take(link.drain("m2s/cmd"))
         if cmd_in is not None:
             ctx["last_cmd"] = time.monotonic()
-        ranges = world.sense(rng_sonar) if k % divider == 0 else None
         pose = world.pose
-        out, state = slave_step(state, sp, pose, ranges, wave_in, cmd_in, now_ns)
+        perception: Perception | None = None
+        if threaded:
+            p = latest["perception"]
+            if p is not None and p is not latest["taken"]:
+                perception = latest["taken"] = p
+            ranges = None
+        else:
+            ranges = world.sense(rng_sonar) if k % divider == 0 else None
+        out, state = slave_step(state, sp, pose, ranges, wave_in, cmd_in, now_ns, perception)
+        latest["speed"] = out.v_mps
         tally["s2m_wave"][0] += 1
         if out.wave_msg is not None:
             data = encode(out.wave_msg)
@@ -145,7 +181,10 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
             return False
         return k + 1 < max_ticks
 
-    loop.run(step)
+    try:
+        loop.run(step)
+    finally:
+        done.set()
     ticks = loop.stats()["ticks"]
     report = {
         "role": "slave", "map": spec.name, "outcome": ctx["outcome"], "reason": ctx["reason"],
@@ -178,9 +217,11 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
     reason = {"why": "time limit"}
     loop = FixedRateLoop(rate)
 
+    t0_ns = time.time_ns()
+
     def step(k: int) -> bool:
         nonlocal state, bwd_out
-        now_ns = time.time_ns()
+        now_ns = t0_ns + int(round(k * 1e9 * dt))             # the tick's nominal time (see run_slave)
         wave_in = in_wave.take(link.drain("s2m/wave"))
         guide_in = in_guide.take(link.drain("s2m/guide"))
         out, state = master_step(state, mp, wave_in, guide_in, now_ns)

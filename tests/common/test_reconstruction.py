@@ -78,3 +78,22 @@ def test_supervisor_uses_hls_when_energy_allows():
 def test_received_value_passes_through():
     out, s = reconstruct(ReconState(), (1.5, 0.05625), DT, Deadband("constant", delta=0.1))
     assert out == 1.5 and s.last_value == 1.5 and s.energy_estimate_j == pytest.approx(0.0)
+
+
+@settings(max_examples=200)
+@given(xs=signal, delays=st.lists(st.integers(0, 5), min_size=150, max_size=150), data=st.data())
+def test_no_deadband_stays_passive_under_variable_delay(xs, delays, data):
+    """Without a deadband, late samples (a delay that varies per sample, FIFO) are not taken for
+    withheld ones: the supervisor keeps the true channel energy >= 0 whatever the timing."""
+    band = Deadband()
+    recon, energy = ReconState(), ChannelEnergy()
+    arrivals: dict[int, list] = {}
+    sent_energy, last_arrival = 0.0, 0
+    for k, x in enumerate(xs):
+        sent_energy += 0.5 * x * x * DT
+        last_arrival = max(last_arrival, k + delays[k])           # FIFO: never overtakes
+        arrivals.setdefault(last_arrival, []).append((x, sent_energy))
+        got = arrivals.pop(k, [])
+        out, recon = reconstruct(recon, got[-1] if got else None, DT, band, "supervised")
+        energy = energy.step(x, out, DT)
+        assert energy.energy_j >= -1e-9
