@@ -18,6 +18,7 @@ from typing import Any
 from telehaptic.common.errors import ConfigError
 
 ROLE_ORDER = ("netem", "slave", "master")
+PEER_GRACE_S = 45.0       # beyond the time limit: waiting for the peers, writing reports
 
 
 def parse_endpoint(text: str) -> tuple[str, str, int]:
@@ -266,5 +267,3 @@ def run_session(args: Any) -> int:
         return 130 if message == "interrupted" else 1
     return 0
 
-
-PEER_GRACE_S = 45.0
