@@ -22,7 +22,7 @@ import numpy as np
 
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg, encode
+from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
 from telehaptic.master.operators import Autopilot
 from telehaptic.master.step import MasterParams, master_step
 from telehaptic.master.step import initial_state as master_initial
@@ -33,6 +33,7 @@ from telehaptic.slave.world import World
 from .inbox import Inbox
 from .loop import FixedRateLoop
 from .session import SessionOptions, apply_options
+from .summary import StreamTally
 from .sim import start_pose
 from .transport import Link
 
@@ -80,7 +81,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     if not _wait_for_peer(link, stop, "slave"):
         return 1
     in_wave, in_cmd = Inbox(WaveMsg), Inbox(CmdMsg)
-    tally = {"s2m_wave": [0, 0, 0], "s2m_guide": [0, 0, 0]}
+    tally = {"s2m_wave": StreamTally(), "s2m_guide": StreamTally()}
     series: dict[str, list] = {"t_ns": [], "fwd_out_j": [], "bwd_in_j": [], "force_s": [], "x_m": [], "y_m": [],
                                "v_mps": [], "state": [], "sent": []}
     fwd_out = 0.0
@@ -136,18 +137,8 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
             ranges = world.sense(rng_sonar) if k % divider == 0 else None
         out, state = slave_step(state, sp, pose, ranges, wave_in, cmd_in, now_ns, perception)
         latest["speed"] = out.v_mps
-        tally["s2m_wave"][0] += 1
-        if out.wave_msg is not None:
-            data = encode(out.wave_msg)
-            link.send("s2m/wave", data)
-            tally["s2m_wave"][1] += 1
-            tally["s2m_wave"][2] += len(data)
-        if out.guide_msg is not None:
-            data = encode(out.guide_msg)
-            link.send("s2m/guide", data)
-            tally["s2m_guide"][0] += 6
-            tally["s2m_guide"][1] += 6
-            tally["s2m_guide"][2] += len(data)
+        tally["s2m_wave"].tick(out.wave_msg, lambda d: link.send("s2m/wave", d))
+        tally["s2m_guide"].tick(out.guide_msg, lambda d: link.send("s2m/guide", d), values=6, coded=False)
         v, omega = out.v_mps, out.omega_radps
         if time.monotonic() - ctx["last_cmd"] > watchdog_s or not link.peer_alive.is_set():
             v, omega = 0.0, 0.0                          # stale commands: stop (watchdog)
@@ -189,7 +180,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     report = {
         "role": "slave", "map": spec.name, "outcome": ctx["outcome"], "reason": ctx["reason"],
         "time_s": ticks * dt, "path_length_m": ctx["path"], "min_clearance_m": ctx["clearance"],
-        "collision": ctx["collision"], "tally": tally,
+        "collision": ctx["collision"], "tally": {k: list(t.as_tuple()) for k, t in tally.items()},
         "rejected": {"m2s_wave": in_wave.rejected, "m2s_cmd": in_cmd.rejected},
         "watchdog_stopped_s": ctx["watchdog_ticks"] * dt, "loop": loop.stats(),
         "passive_ticks": state.recon.passive_ticks, "series": series,
@@ -210,7 +201,7 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
     if not _wait_for_peer(link, stop, "master"):
         return 1
     in_wave, in_guide = Inbox(WaveMsg), Inbox(GuideMsg)
-    tally = {"m2s_wave": [0, 0, 0], "m2s_cmd": [0, 0, 0]}
+    tally = {"m2s_wave": StreamTally(), "m2s_cmd": StreamTally()}
     series: dict[str, list] = {"t_ns": [], "fwd_in_j": [], "bwd_out_j": [], "force_m": [], "sent": []}
     bwd_out = 0.0
     max_ticks = int(math.ceil((cfg.session.time_limit_s + 10.0) * rate))
@@ -225,18 +216,8 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
         wave_in = in_wave.take(link.drain("s2m/wave"))
         guide_in = in_guide.take(link.drain("s2m/guide"))
         out, state = master_step(state, mp, wave_in, guide_in, now_ns)
-        tally["m2s_wave"][0] += 1
-        if out.wave_msg is not None:
-            data = encode(out.wave_msg)
-            link.send("m2s/wave", data)
-            tally["m2s_wave"][1] += 1
-            tally["m2s_wave"][2] += len(data)
-        if out.cmd_msg is not None:
-            data = encode(out.cmd_msg)
-            link.send("m2s/cmd", data)
-            tally["m2s_cmd"][0] += 1
-            tally["m2s_cmd"][1] += 1
-            tally["m2s_cmd"][2] += len(data)
+        tally["m2s_wave"].tick(out.wave_msg, lambda d: link.send("m2s/wave", d))
+        tally["m2s_cmd"].tick(out.cmd_msg, lambda d: link.send("m2s/cmd", d), coded=False)
         bwd_out += 0.5 * out.v_m * out.v_m * dt
         series["t_ns"].append(now_ns)
         series["fwd_in_j"].append(state.energy_sent_j)
@@ -252,7 +233,7 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
         return k + 1 < max_ticks
 
     loop.run(step)
-    report = {"role": "master", "reason": reason["why"], "tally": tally, "time_s": loop.stats()["ticks"] * dt,
+    report = {"role": "master", "reason": reason["why"], "tally": {k: list(t.as_tuple()) for k, t in tally.items()}, "time_s": loop.stats()["ticks"] * dt,
               "rejected": {"s2m_wave": in_wave.rejected, "s2m_guide": in_guide.rejected},
               "loop": loop.stats(), "passive_ticks": state.recon.passive_ticks, "series": series}
     _write_report(report_path, report)

@@ -22,7 +22,7 @@ from telehaptic.common.kinematics import Pose
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.metrics import RunningRms
 from telehaptic.common.reconstruction import ChannelEnergy
-from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg, encode
+from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
 from telehaptic.master.operators import Autopilot
 from telehaptic.master.step import MasterParams, master_step
 from telehaptic.master.step import initial_state as master_initial
@@ -33,20 +33,7 @@ from telehaptic.slave.world import World
 
 from .inbox import Inbox
 from .session import SessionOptions, apply_options
-from .summary import build_summary
-
-
-@dataclass
-class StreamTally:
-    """Bytes handed to the link for one stream, and the values they carried."""
-
-    samples: int = 0
-    sent: int = 0
-    bytes: int = 0
-
-    def add(self, payload: bytes, values: int) -> None:
-        self.sent += values
-        self.bytes += len(payload)
+from .summary import StreamTally, build_summary
 
 
 @dataclass
@@ -110,16 +97,8 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
         ranges = world.sense(rng_sonar) if k % divider == 0 else None
         pose = world.pose
         s_out, slave = slave_step(slave, sp, pose, ranges, wave_in, cmd_in, t_ns)
-        tallies["s2m_wave"].samples += 1
-        if s_out.wave_msg is not None:
-            data = encode(s_out.wave_msg)
-            tallies["s2m_wave"].add(data, 1)
-            s2m.send(t_ns, data, "wave")
-        if s_out.guide_msg is not None:
-            data = encode(s_out.guide_msg)
-            tallies["s2m_guide"].samples += 6
-            tallies["s2m_guide"].add(data, 6)
-            s2m.send(t_ns, data, "guide")
+        tallies["s2m_wave"].tick(s_out.wave_msg, lambda d: s2m.send(t_ns, d, "wave"))
+        tallies["s2m_guide"].tick(s_out.guide_msg, lambda d: s2m.send(t_ns, d, "guide"), values=6, coded=False)
         # --- world -------------------------------------------------------------
         new_pose = world.move(s_out.v_mps, s_out.omega_radps, dt)
         path_length += math.hypot(new_pose.x_m - pose.x_m, new_pose.y_m - pose.y_m)
@@ -129,16 +108,8 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
         wave_in_m = in_wave_m.take([p for key, p in arrived if key == "wave"])
         guide_in = in_guide_m.take([p for key, p in arrived if key == "guide"])
         m_out, master = master_step(master, mp, wave_in_m, guide_in, t_ns)
-        tallies["m2s_wave"].samples += 1
-        if m_out.wave_msg is not None:
-            data = encode(m_out.wave_msg)
-            tallies["m2s_wave"].add(data, 1)
-            m2s.send(t_ns, data, "wave")
-        if m_out.cmd_msg is not None:
-            data = encode(m_out.cmd_msg)
-            tallies["m2s_cmd"].samples += 1
-            tallies["m2s_cmd"].add(data, 1)
-            m2s.send(t_ns, data, "cmd")
+        tallies["m2s_wave"].tick(m_out.wave_msg, lambda d: m2s.send(t_ns, d, "wave"))
+        tallies["m2s_cmd"].tick(m_out.cmd_msg, lambda d: m2s.send(t_ns, d, "cmd"), coded=False)
         # --- observers ---------------------------------------------------------
         fwd = fwd.step(m_out.u_m, s_out.u_s, dt)                            # eq. 3-18, forward
         bwd = bwd.step(s_out.v_s, m_out.v_m, dt)                            # and backward
@@ -160,7 +131,7 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
                 "s2m_wave": in_wave_m.rejected, "s2m_guide": in_guide_m.rejected}
     return build_summary(
         opts, band, rate, spec.name, outcome, time_s, path_length, min_clearance,
-        {name: (t.samples, t.sent, t.bytes) for name, t in tallies.items()}, rejected,
+        {name: t.as_tuple() for name, t in tallies.items()}, rejected,
         fwd.min_j, bwd.min_j, transparency.value, collision,
         passive_ticks={"slave": slave.recon.passive_ticks, "master": master.recon.passive_ticks},
         link={"m2s_lost": m2s.counters.lost_packets, "s2m_lost": s2m.counters.lost_packets})

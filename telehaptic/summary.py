@@ -2,14 +2,42 @@
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Callable
 
 from telehaptic.common.deadband import Deadband
+from telehaptic.common.wire import Message, encode
 from telehaptic.common.metrics import stream_figures
 
 from .session import SessionOptions
 
 STREAMS = ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")
+
+
+@dataclass
+class StreamTally:
+    """One stream's counts: values offered, values sent, message bytes sent."""
+
+    samples: int = 0
+    sent: int = 0
+    bytes: int = 0
+
+    def tick(self, msg: Message | None, send: Callable[[bytes], None], values: int = 1, coded: bool = True) -> None:
+        """A tick's message (or None), encoded and handed to `send`. A coded stream
+        (the waves) was offered a value this tick whether or not it sent one."""
+        if coded:
+            self.samples += values
+        if msg is None:
+            return
+        if not coded:
+            self.samples += values
+        data = encode(msg)
+        self.sent += values
+        self.bytes += len(data)
+        send(data)
+
+    def as_tuple(self) -> tuple[int, int, int]:
+        return self.samples, self.sent, self.bytes
 
 
 def build_summary(opts: SessionOptions, band: Deadband, rate_hz: float, map_name: str, outcome: str,

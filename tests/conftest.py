@@ -2,6 +2,11 @@
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
+
+# No per-example deadline: CI machines are shared and a slow example is not a failure.
+settings.register_profile("telehaptic", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("telehaptic")
 
 from telehaptic.configfile import load_config
 
