@@ -17,12 +17,13 @@ is a lower bound of the true channel energy (lb = max(0, |u*| - Delta) is
 the least an unsent sample can carry). HLS is used only when it keeps
 E_est >= 0, which keeps the true energy >= 0 at every instant.
 
-Without a deadband every sample is sent, so a tick without one means a late
-or lost sample, which may carry less than the last: nothing is credited for
-it, and the passive value is the hold bounded by the energy left,
-sign(u*) min(|u*|, sqrt(2 E_est / dt)) — passive under any delay variation.
-(With a deadband a late sample is taken for a withheld one; the guarantee
-then assumes a constant delay, and the observer measures the rest.)
+Crediting lb for a tick without a sample assumes the sample was withheld,
+which holds on a link with a constant delay and no loss. Without a deadband
+(every sample is sent), or with `credit_unsent=False` (a link that may lose
+or delay samples unevenly: every distributed session), nothing is credited
+and the passive value is bounded by the energy left,
+sign(u*) min(|zeta_p|, sqrt(2 E_est / dt)): passive under loss and any
+delay variation.
 """
 
 from __future__ import annotations
@@ -52,7 +53,8 @@ def modified_hls(last_value: float, band: Deadband) -> float:
 
 
 def reconstruct(state: ReconState, received: tuple[float, float] | None, dt_s: float,
-                band: Deadband, strategy: str = "supervised") -> tuple[float, ReconState]:
+                band: Deadband, strategy: str = "supervised", credit_unsent: bool = True
+                ) -> tuple[float, ReconState]:
     """One receiver tick, eq. 3-12: the value that arrived, else zeta(u(t*), t).
 
     `received` is (value, sender cumulative energy in J) or None.
@@ -63,7 +65,8 @@ def reconstruct(state: ReconState, received: tuple[float, float] | None, dt_s: f
         return value, ReconState(value, max(energy_in, state.energy_in_j), 0.0, out_energy,
                                  state.passive_ticks)
     last = state.last_value
-    lb = lower_bound(last, band) if band.kind != "none" else 0.0   # nothing withheld without a deadband
+    credit = credit_unsent and band.kind != "none"        # nothing is withheld without a deadband
+    lb = lower_bound(last, band) if credit else 0.0
     unsent = state.energy_unsent_j + 0.5 * lb * lb * dt_s
     hls_out = state.energy_out_j + 0.5 * last * last * dt_s
     if strategy == "hls":
@@ -76,11 +79,11 @@ def reconstruct(state: ReconState, received: tuple[float, float] | None, dt_s: f
         raise ValueError(f"unknown reconstruction strategy {strategy!r}")
     if use_hls:
         return last, ReconState(last, state.energy_in_j, unsent, hls_out, state.passive_ticks)
-    if band.kind == "none":
-        budget = max(0.0, state.energy_in_j + unsent - state.energy_out_j)
-        value = math.copysign(min(abs(last), math.sqrt(2.0 * budget / dt_s)), last)
-    else:
+    if credit:
         value = modified_hls(last, band)
+    else:
+        budget = max(0.0, state.energy_in_j + unsent - state.energy_out_j)
+        value = math.copysign(min(abs(modified_hls(last, band)), math.sqrt(2.0 * budget / dt_s)), last)
     out_energy = state.energy_out_j + 0.5 * value * value * dt_s
     return value, ReconState(last, state.energy_in_j, unsent, out_energy, state.passive_ticks + 1)
 

@@ -30,6 +30,7 @@ class MasterParams:
     band: Deadband
     epoch: int
     operator: Operator
+    exact_link: bool = True     # constant delay, no loss: unsent ticks are withheld samples
 
 
 @dataclass(frozen=True)
@@ -66,7 +67,8 @@ def master_step(state: MasterState, params: MasterParams, wave_in: WaveMsg | Non
     guide_msg = guide_in if guide_in is not None else state.guide
     # wave in: v_m(t) = v_s(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
-    v_m, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy)
+    v_m, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy,
+                              params.exact_link)
     omega, hand, op_state = params.operator.act(state.operator_state, guide_msg, state.wheel_velocity_mps, dt)
     xdot_m = wheel_step(state.wheel_velocity_mps, hand, v_m, b, dt, cfg.wheel)     # Fig. 4-7
     force_m = wave.master_decode_force(xdot_m, v_m, b)                       # eq. 3-7

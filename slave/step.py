@@ -30,6 +30,7 @@ class SlaveParams:
     dt_s: float
     band: Deadband
     epoch: int
+    exact_link: bool = True     # constant delay, no loss: unsent ticks are withheld samples
 
     def __post_init__(self) -> None:
         if self.algorithm not in ("prf", "vfh"):
@@ -130,7 +131,8 @@ def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.nd
     omega_cmd = cmd_in.omega_radps if cmd_in is not None else state.omega_cmd_radps
     # wave in: u_s(t) = u_m(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
-    u_s, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy)
+    u_s, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy,
+                              params.exact_link)
     xdot_cmd = wave.slave_decode_velocity(u_s, force, b)                     # eq. 3-7
     if guidance.takeover_v_mps is not None:                                  # unsafe: the slave drives
         v, omega = guidance.takeover_v_mps, guidance.takeover_omega_radps

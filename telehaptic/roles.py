@@ -76,7 +76,8 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     dt = 1.0 / rate
     rng_start, rng_sonar = (np.random.default_rng(s) for s in np.random.SeedSequence(opts.seed).spawn(2))
     world = World(spec, cfg.robot, cfg.sonar, start_pose(spec, cfg, rng_start))
-    sp = SlaveParams(cfg, opts.algorithm, spec.goal, spec.size_m, dt, band, secrets.randbits(32))
+    # A real link may lose or bunch samples: the reconstruction credits nothing it cannot prove.
+    sp = SlaveParams(cfg, opts.algorithm, spec.goal, spec.size_m, dt, band, secrets.randbits(32), exact_link=False)
     state = slave_initial(sp)
     if not _wait_for_peer(link, stop, "slave"):
         return 1
@@ -196,7 +197,7 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
     band = opts.band(cfg)
     rate = cfg.session.rate_hz
     dt = 1.0 / rate
-    mp = MasterParams(cfg, dt, band, secrets.randbits(32), Autopilot(cfg.operator, cfg.wheel))
+    mp = MasterParams(cfg, dt, band, secrets.randbits(32), Autopilot(cfg.operator, cfg.wheel), exact_link=False)
     state = master_initial(mp)
     if not _wait_for_peer(link, stop, "master"):
         return 1

@@ -73,8 +73,9 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
     m2s, s2m = DelayLine(link, rng_m2s), DelayLine(link, rng_s2m)
 
     world = World(spec, cfg.robot, cfg.sonar, start_pose(spec, cfg, rng_start))
-    sp = SlaveParams(cfg, opts.algorithm, spec.goal, spec.size_m, dt, band, epoch_slave)
-    mp = MasterParams(cfg, dt, band, epoch_master, Autopilot(cfg.operator, cfg.wheel))
+    exact = opts.loss == 0.0 and opts.jitter_ms == 0.0        # the supervisor's credit is exact
+    sp = SlaveParams(cfg, opts.algorithm, spec.goal, spec.size_m, dt, band, epoch_slave, exact)
+    mp = MasterParams(cfg, dt, band, epoch_master, Autopilot(cfg.operator, cfg.wheel), exact)
     slave, master = slave_initial(sp), master_initial(mp)
     in_wave_s, in_cmd_s = Inbox(WaveMsg), Inbox(CmdMsg)
     in_wave_m, in_guide_m = Inbox(WaveMsg), Inbox(GuideMsg)

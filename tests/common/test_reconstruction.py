@@ -97,3 +97,24 @@ def test_no_deadband_stays_passive_under_variable_delay(xs, delays, data):
         out, recon = reconstruct(recon, got[-1] if got else None, DT, band, "supervised")
         energy = energy.step(x, out, DT)
         assert energy.energy_j >= -1e-9
+
+
+@settings(max_examples=200)
+@given(xs=signal, band=bands, delays=st.lists(st.integers(0, 4), min_size=150, max_size=150),
+       lost=st.lists(st.booleans(), min_size=150, max_size=150))
+def test_without_credit_passive_under_loss_and_jitter(xs, band, delays, lost):
+    """A deadband coder on a link that loses and bunches samples: with credit_unsent=False the
+    supervisor keeps the true channel energy >= 0 (a lost sample is never taken for a withheld one)."""
+    coder, recon, energy = CoderState(), ReconState(), ChannelEnergy()
+    arrivals: dict[int, list] = {}
+    sent_energy, last_arrival = 0.0, 0
+    for k, x in enumerate(xs):
+        sent_energy += 0.5 * x * x * DT
+        send, coder = code(coder, x, band)
+        if send and not lost[k]:
+            last_arrival = max(last_arrival, k + delays[k])
+            arrivals.setdefault(last_arrival, []).append((x, sent_energy))
+        got = arrivals.pop(k, [])
+        out, recon = reconstruct(recon, got[-1] if got else None, DT, band, "supervised", credit_unsent=False)
+        energy = energy.step(x, out, DT)
+        assert energy.energy_j >= -1e-9
