@@ -90,12 +90,12 @@ def test_ctrl_c_stops_all_three_and_keeps_the_data(tmp_path):
         time.sleep(0.1)
     (pids_file,) = list(tmp_path.glob("*/pids.json"))
     pids = json.loads(pids_file.read_text())
-    time.sleep(4.0)
+    time.sleep(6.0)                                  # the processes start (~2 s) and run a while
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err
     slave = json.loads((pids_file.parent / "slave.json").read_text())
-    assert slave["outcome"] == "aborted" and slave["time_s"] > 2.0
+    assert slave["outcome"] == "aborted" and slave["loop"]["ticks"] > 10          # its data up to then
     assert (pids_file.parent / "summary.json").exists()
     for pid in pids.values():
         with pytest.raises(ProcessLookupError):
