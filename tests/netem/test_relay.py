@@ -76,6 +76,7 @@ def test_tcp_delays_the_stream_in_order_and_counts_bytes():
 
 def _udp_sink():
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)   # a slow reader must not lose datagrams
     s.bind(("127.0.0.1", 0))
     s.settimeout(0.5)
     return s
@@ -100,7 +101,7 @@ def test_udp_loss_duplicates_and_reordering():
         reader.start()
         for i in range(n):
             c.sendto(struct.pack("!I", i), ("127.0.0.1", port))
-            if i % 20 == 0:
+            if i % 10 == 0:
                 time.sleep(0.001)
         reader.join()
         st = relay.stats()["m2s"]
