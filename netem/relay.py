@@ -31,6 +31,7 @@ import numpy as np
 from .delayline import GilbertElliott
 
 DIRECTIONS = ("m2s", "s2m")
+UDP_BUFFER_BYTES = 4 << 20
 
 
 @dataclass(frozen=True)
@@ -201,6 +202,8 @@ class Relay:
         kind = socket.SOCK_STREAM if stream else socket.SOCK_DGRAM
         self.sock = socket.socket(family, kind)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if not stream:   # a burst must wait in the kernel, not be dropped, while a thread is busy
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_BUFFER_BYTES)
         self.sock.bind(self.listen)
         if stream:
             self.sock.listen(8)
@@ -270,6 +273,7 @@ class Relay:
         if up is None:
             family = socket.AF_INET6 if ":" in self.forward[0] else socket.AF_INET
             up = socket.socket(family, socket.SOCK_DGRAM)
+            up.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_BUFFER_BYTES)
             up.connect(self.forward)
             up.settimeout(0.2)
             self._udp_peers[client_addr] = up
