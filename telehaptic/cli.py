@@ -11,6 +11,7 @@ import json
 import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -61,6 +62,13 @@ def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float) -> 
     p.add_argument("--time-limit", type=_float, default=120.0, metavar="S", help="seconds before giving up")
     p.add_argument("--json", metavar="FILE", help="write the run summary ('-' for stdout)")
     p.add_argument("--rrd", metavar="FILE", help="write the Rerun recording")
+    p.add_argument("--viewer", nargs="?", const="spawn", metavar="ADDR",
+                   help="stream live to a Rerun viewer: spawn one, or send to HOST:PORT / rerun+http://HOST:PORT/proxy")
+
+
+def add_web_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--web", action="store_true", help="serve the Rerun web viewer and stream the session to it")
+    p.add_argument("--web-port", type=_int, default=9090, metavar="PORT", help="the web viewer's HTTP port")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -70,8 +78,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     sim = sub.add_parser("sim", help="a simulated session (one process, virtual time)")
     add_session_options(sim, 0.0)
+    add_web_options(sim)
     run = sub.add_parser("run", help="a distributed session on loopback (slave, netem relay, master)")
     add_session_options(run, 200.0)
+    add_web_options(run)
     run.add_argument("--transport", choices=("tcp", "udp"), default="tcp")
     run.add_argument("--runs-dir", default="runs", metavar="DIR", help="where runs/<timestamp>/ go")
     for name, text in (("slave", "the robot-side role alone"), ("master", "the operator-side role alone")):
@@ -81,6 +91,8 @@ def build_parser() -> argparse.ArgumentParser:
         role.add_argument("--connect", action="append", default=[], metavar="EP", help="e.g. tcp/10.0.0.2:7447")
         role.add_argument("--session", default=None, help="session id in the key expressions (transport.session)")
         role.add_argument("--report", metavar="FILE", help="write this role's report (JSON) at the end")
+        role.add_argument("--recording-id", metavar="ID",
+                          help="Rerun recording id, the same for both roles (default: from the session id)")
     net = sub.add_parser("netem", help="the delay/jitter/loss relay alone")
     net.add_argument("--listen", action="append", default=[], metavar="EP", help="where the master connects")
     net.add_argument("--forward", action="append", default=[], metavar="EP", help="the slave's endpoint")
@@ -102,6 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--no-figures", action="store_true", help="skip figures/ (the slowest part of the report)")
     view = sub.add_parser("view", help="open Rerun recordings (.rrd) in the Rerun viewer")
     view.add_argument("paths", nargs="+", metavar="PATH", help="recordings, or run folders holding session.rrd")
+    add_web_options(view)
     cfg = sub.add_parser("config", help="print the merged configuration as TOML")
     add_config_options(cfg)
     return parser
@@ -147,10 +160,14 @@ def _summary_table(summary: dict[str, Any]) -> str:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
+    import secrets
+
     from telehaptic.configfile import load_config
     from telehaptic.maps_io import load_map
-    from telehaptic.session import SessionOptions
+    from telehaptic.session import SessionOptions, apply_options
     from telehaptic.sim import run_sim
+    from telehaptic.telemetry import SIM_TIME, Sinks, Telemetry
+    from telehaptic.viewer import open_viewer
 
     cfg = load_config(args.config, args.set)
     opts = SessionOptions(map=args.map, algorithm=args.algorithm, delay_ms=args.delay_ms,
@@ -158,28 +175,39 @@ def cmd_sim(args: argparse.Namespace) -> int:
                           noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed,
                           time_limit_s=args.time_limit)
     spec = load_map(args.map, cfg.robot.body_radius_m)
-    trace = None
-    if args.rrd:
-        from telehaptic.sim import Trace
-        trace = Trace()
-    summary = run_sim(opts, cfg, spec, trace)
-    if args.rrd:
-        from telehaptic.telemetry import write_sim_recording
-        try:
-            write_sim_recording(Path(args.rrd), spec, trace, f"sim-{opts.map}-{opts.algorithm}-{opts.seed}",
-                                cfg.robot.body_radius_m)
-        except Exception as exc:  # noqa: BLE001 - reported once; the summary is still written
-            print(f"telehaptic: could not write the recording {args.rrd}: {exc}", file=sys.stderr)
+    viewer = open_viewer(args.viewer, args.web, args.web_port)
+    tel = None
+    sinks = Sinks(Path(args.rrd) if args.rrd else None, viewer.grpc_url if viewer else None)
+    if sinks.any():
+        rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
+        tel = Telemetry(sinks, rid, "sim", apply_options(cfg, opts), spec, SIM_TIME, opts.algorithm)
+    try:
+        summary = run_sim(opts, cfg, spec, telemetry=tel)
+    finally:
+        if tel is not None:
+            tel.close()
     if args.json:
         write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
     if args.json != "-":
         sys.stdout.write(_summary_table(summary))
+    if viewer is not None and viewer.web_url:
+        serve_until_interrupted(viewer)
     return 0
 
 
-def cmd_experiment(args: argparse.Namespace) -> int:
-    import time
+def serve_until_interrupted(viewer) -> None:
+    """Keep the web viewer up for the user to look at the session; Ctrl-C ends it."""
+    print(f"web viewer: {viewer.web_url}  (Ctrl-C to stop)", file=sys.stderr, flush=True)
+    try:
+        while viewer.process.poll() is None:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
 
+
+def cmd_experiment(args: argparse.Namespace) -> int:
     from telehaptic.experiment import load_experiment, run_experiment
     from telehaptic.report import write_report
 
@@ -205,8 +233,10 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    import shutil
+    """Open recordings in the native viewer, or serve them to a browser with --web."""
     import subprocess
+
+    from telehaptic.viewer import rerun_executable, serve_web, viewer_env
 
     files = []
     for p in map(Path, args.paths):
@@ -214,13 +244,14 @@ def cmd_view(args: argparse.Namespace) -> int:
         if not f.is_file():
             raise UsageError(f"view: {p}: no such recording")
         files.append(str(f))
-    viewer = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    if not Path(viewer).exists():
-        raise UsageError("view: the Rerun viewer ('rerun') is not installed")
+    if args.web:
+        serve_until_interrupted(serve_web(args.web_port, recordings=files))
+        return 0
+    viewer = rerun_executable()
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise UsageError("view: no display (DISPLAY/WAYLAND_DISPLAY unset); copy the recording to a machine "
-                         f"with one and run: rerun {' '.join(files)}")
-    return subprocess.call([viewer, *files])
+        raise UsageError("view: no display (DISPLAY/WAYLAND_DISPLAY unset); use --web, or copy the recording "
+                         f"to a machine with one and run: rerun {' '.join(files)}")
+    return subprocess.call([viewer, *files], env=viewer_env())
 
 
 def cmd_config(args: argparse.Namespace) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -113,13 +114,35 @@ def run_role(role: str, args: Any) -> int:
         raise ConfigError(f"{role}: no endpoint: give --listen EP or --connect EP (or transport.listen/connect)")
     for ep in listen + connect:
         parse_endpoint(ep)
-    link = Link(args.session or t.session, role, listen, connect, t.mode, t.lease_ms, t.keep_alive)
+    session = args.session or t.session
+    tel = _role_telemetry(role, args, cfg, opts, spec, session)
+    link = Link(session, role, listen, connect, t.mode, t.lease_ms, t.keep_alive)
     try:
         if role == "slave":
-            return run_slave(opts, cfg, spec, link, args.report, t.watchdog_s)
-        return run_master(opts, cfg, link, args.report)
+            return run_slave(opts, cfg, spec, link, args.report, t.watchdog_s, tel)
+        return run_master(opts, cfg, link, args.report, tel)
     finally:
         link.close()
+        if tel is not None:
+            tel.close()
+
+
+def _role_telemetry(role: str, args: Any, cfg, opts, spec, session: str):
+    """The role's part of the session recording: --rrd FILE and/or --viewer ADDR, on the
+    wall clock, with a recording id both roles share (default: from the session id)."""
+    from telehaptic.session import apply_options
+    from telehaptic.telemetry import WALL_TIME, Sinks, Telemetry
+    from telehaptic.viewer import check_reachable, parse_viewer_address
+
+    if args.viewer == "spawn":
+        raise ConfigError(f"{role}: --viewer needs the address of a running viewer (HOST:PORT)")
+    url = check_reachable(parse_viewer_address(args.viewer), role) if args.viewer else None
+    sinks = Sinks(Path(args.rrd) if args.rrd else None, url)
+    if not sinks.any():
+        return None
+    rid = args.recording_id or f"telehaptic-{session}"
+    return Telemetry(sinks, rid, role, apply_options(cfg, opts), spec, WALL_TIME, opts.algorithm,
+                     with_map=(role == "slave"))
 
 
 # --- telehaptic run ------------------------------------------------------------------
@@ -160,13 +183,16 @@ def run_session(args: Any) -> int:
     opts = SessionOptions(map=args.map, algorithm=args.algorithm, delay_ms=args.delay_ms,
                           jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
                           noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed, time_limit_s=args.time_limit)
-    load_map(args.map, cfg.robot.body_radius_m)
+    spec = load_map(args.map, cfg.robot.body_radius_m)
+    from telehaptic.viewer import open_viewer
+    viewer = open_viewer(args.viewer, args.web, args.web_port)
     run_dir = new_run_dir(Path(args.runs_dir))
     proto = args.transport
     kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
     slave_port, relay_port, control_port = free_port(kind), free_port(kind), free_port(socket.SOCK_STREAM)
     session_id = f"run-{secrets.token_hex(4)}"
-    common = _session_args(args) + ["--session", session_id]
+    common = _session_args(args) + ["--session", session_id, "--recording-id", session_id]
+    live = ["--viewer", viewer.grpc_url] if viewer is not None else []
     exe = [sys.executable, "-m", "telehaptic"]
     cmds = {
         "netem": exe + ["netem", "--listen", f"{proto}/127.0.0.1:{relay_port}",
@@ -174,9 +200,9 @@ def run_session(args: Any) -> int:
                         "--jitter-ms", str(args.jitter_ms), "--loss", str(args.loss), "--seed", str(args.seed),
                         "--control", f"127.0.0.1:{control_port}", "--report", str(run_dir / "netem.json")],
         "slave": exe + ["slave", *common, "--listen", f"{proto}/127.0.0.1:{slave_port}",
-                        "--report", str(run_dir / "slave.json")],
+                        "--report", str(run_dir / "slave.json"), "--rrd", str(run_dir / "slave.rrd"), *live],
         "master": exe + ["master", *common, "--connect", f"{proto}/127.0.0.1:{relay_port}",
-                         "--report", str(run_dir / "master.json")],
+                         "--report", str(run_dir / "master.json"), "--rrd", str(run_dir / "master.rrd"), *live],
     }
     (run_dir / "ports.json").write_text(json.dumps({"slave": slave_port, "relay": relay_port,
                                                     "control": control_port, "session": session_id}) + "\n")
@@ -235,15 +261,15 @@ def run_session(args: Any) -> int:
                             load_report(run_dir / "master.json"), load_report(run_dir / "netem.json"))
     summary["transport"] = proto
     summary["run_dir"] = str(run_dir)
-    try:
-        from telehaptic.telemetry import write_run_recording
-        spec = load_map(args.map, cfg.robot.body_radius_m)
-        master_rep = load_report(run_dir / "master.json")
-        for target in [run_dir / "session.rrd"] + ([Path(args.rrd)] if args.rrd else []):
-            write_run_recording(target, spec, slave_rep, master_rep, session_id, cfg.robot.body_radius_m)
-        summary["recording"] = str(run_dir / "session.rrd")
-    except Exception as exc:  # noqa: BLE001 - a telemetry failure is reported once; the session's data stays
-        print(f"telehaptic run: could not write the recording: {exc}", file=sys.stderr)
+    master_rep = load_report(run_dir / "master.json")
+    recording = merge_recordings(run_dir, slave_rep, master_rep, session_id, viewer)
+    if recording is not None:
+        summary["recording"] = str(recording)
+        if args.rrd:
+            try:
+                shutil.copyfile(recording, args.rrd)
+            except OSError as exc:
+                print(f"telehaptic run: could not copy the recording to {args.rrd}: {exc.strerror}", file=sys.stderr)
     from telehaptic.cli import _summary_table, write_atomically
     write_atomically(str(run_dir / "summary.json"), json.dumps(summary, indent=2) + "\n")
     if args.json:
@@ -261,9 +287,49 @@ def run_session(args: Any) -> int:
                 sys.stdout.write(f"  {role} loop: p50 {lp['period_ms']['p50']:.3f} ms, p99 {lp['period_ms']['p99']:.3f} ms, "
                                  f"max {lp['period_ms']['max']:.3f} ms, {lp['overruns']} overruns\n")
         sys.stdout.write(f"  saved in {run_dir}\n")
+    status = 0
     if slave_rep["outcome"] == "aborted" or message:
         print(f"telehaptic run: {message or slave_rep['reason']}; "
               f"the slave's data up to then is in {run_dir}", file=sys.stderr)
-        return 130 if message == "interrupted" else 1
-    return 0
+        status = 130 if message == "interrupted" else 1
+    if viewer is not None and viewer.web_url and message != "interrupted":
+        from telehaptic.cli import serve_until_interrupted
+        serve_until_interrupted(viewer)
+    elif viewer is not None:
+        viewer.stop()
+    return status
+
+
+def merge_recordings(run_dir: Path, slave: dict, master: dict | None, recording_id: str, viewer) -> Path | None:
+    """session.rrd: the slave's and the master's recordings and the passivity observer's
+    channel energies (eq. 3-18, computed here from both ends), merged with `rerun rrd merge`."""
+    from telehaptic.merge import channel_energy_series
+    from telehaptic.telemetry import WALL_TIME, write_series_recording
+    from telehaptic.viewer import rerun_executable
+
+    parts = [run_dir / f"{r}.rrd" for r in ("slave", "master") if (run_dir / f"{r}.rrd").is_file()]
+    if not parts:
+        print(f"telehaptic run: no recording was written (see the logs in {run_dir})", file=sys.stderr)
+        return None
+    target = run_dir / "session.rrd"
+    tmp = run_dir / ".session.rrd.tmp"
+    try:
+        s = slave["series"]
+        m = (master or {}).get("series") or {"t_ns": [], "fwd_in_j": [], "bwd_out_j": []}
+        observer = {"/energy/forward_j": channel_energy_series(m["t_ns"], m["fwd_in_j"], s["t_ns"], s["fwd_out_j"]),
+                    "/energy/backward_j": channel_energy_series(s["t_ns"], s["bwd_in_j"], m["t_ns"], m["bwd_out_j"])}
+        write_series_recording(run_dir / "observer.rrd", recording_id, WALL_TIME, observer,
+                               viewer.grpc_url if viewer is not None else None)
+        parts.append(run_dir / "observer.rrd")
+        done = subprocess.run([rerun_executable(), "rrd", "merge", *map(str, parts), "-o", str(tmp)],
+                              capture_output=True, text=True, timeout=300)
+        if done.returncode != 0 or not tmp.is_file():
+            raise RuntimeError(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "rrd merge failed")
+        os.replace(tmp, target)
+        return target
+    except Exception as exc:  # noqa: BLE001 - a telemetry failure is reported once; the session's data stays
+        tmp.unlink(missing_ok=True)
+        print(f"telehaptic run: could not merge the recordings ({exc}); the roles' files are in {run_dir}",
+              file=sys.stderr)
+        return None
 

@@ -13,10 +13,17 @@ from .summary import build_summary
 
 
 def channel_energy_min(t_in: list[int], e_in: list[float], t_out: list[int], e_out: list[float]) -> float:
-    """min over t of E(t) = E_in(t) - E_out(t) (eq. 3-18): each side's cumulative
-    energy, sampled on its own clock, held between its samples."""
+    """min over t of E(t) = E_in(t) - E_out(t) (eq. 3-18), 0 when it never went below."""
+    _, energy = channel_energy_series(t_in, e_in, t_out, e_out)
+    return float(min(0.0, energy.min())) if len(energy) else 0.0
+
+
+def channel_energy_series(t_in: list[int], e_in: list[float], t_out: list[int],
+                          e_out: list[float]) -> tuple[np.ndarray, np.ndarray]:
+    """E(t) = E_in(t) - E_out(t) (eq. 3-18) on the union of both sides' times: each
+    side's cumulative energy, sampled on its own clock, held between its samples."""
     if not t_in or not t_out:
-        return 0.0
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
     ti, ei = np.asarray(t_in), np.asarray(e_in)
     to, eo = np.asarray(t_out), np.asarray(e_out)
     times = np.union1d(ti, to)
@@ -24,7 +31,7 @@ def channel_energy_min(t_in: list[int], e_in: list[float], t_out: list[int], e_o
     def held(t: np.ndarray, e: np.ndarray) -> np.ndarray:
         idx = np.searchsorted(t, times, side="right") - 1
         return np.where(idx >= 0, e[np.clip(idx, 0, None)], 0.0)
-    return float(min(0.0, (held(ti, ei) - held(to, eo)).min()))
+    return times, held(ti, ei) - held(to, eo)
 
 
 def transparency_rmse(t_m: list[int], force_m: list[float], t_s: list[int], force_s: list[float],

@@ -34,7 +34,7 @@ from .inbox import Inbox
 from .loop import FixedRateLoop
 from .session import SessionOptions, apply_options
 from .summary import StreamTally
-from .sim import start_pose
+from .sim import master_values, slave_values, start_pose
 from .transport import Link
 
 PEER_WAIT_S = 30.0        # how long a role waits for the other to appear
@@ -65,10 +65,21 @@ def _wait_for_peer(link: Link, stop: Stop, role: str) -> bool:
     return True
 
 
+def _sender(link: Link, key: str, stream: str, tel, t_ns: int):
+    if tel is None:
+        return lambda d: link.send(key, d)
+    return lambda d: (link.send(key, d), tel.sent(stream, t_ns, len(d)))
+
+
+def _period_ms(loop: FixedRateLoop) -> float:
+    s = loop.starts_ns
+    return (s[-1] - s[-2]) / 1e6 if len(s) > 1 else loop.dt_ns / 1e6
+
+
 def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link, report_path: str | None,
-              watchdog_s: float) -> int:
+              watchdog_s: float, tel=None) -> int:
     """The robot side. Exit 0 when the session ended (goal, collision or time limit), 1 when
-    the master was lost or never came."""
+    the master was lost or never came. `tel` (a telemetry.Telemetry) logs the session."""
     stop = Stop()
     cfg = apply_options(base_cfg, opts)
     band = opts.band(cfg)
@@ -104,9 +115,13 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
         def pstep(_: int) -> bool:
             nonlocal prev, grid
             pose = world.pose
-            p = perceive(prev, grid, latest.get("speed", 0.0), sp, pose, world.sense(rng_sonar))
+            speed = latest.get("speed", 0.0)
+            ranges = world.sense(rng_sonar)
+            p = perceive(prev, grid, speed, sp, pose, ranges)
             prev, grid = p.guidance, p.vfh_state
             latest["perception"] = p
+            if tel is not None:
+                tel.perception(time.time_ns(), pose, ranges, speed, p.guidance, p.vfh_result, p.vfh_state)
             return not done.is_set()
         FixedRateLoop(rate / divider).run(pstep)
 
@@ -136,12 +151,17 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
             ranges = None
         else:
             ranges = world.sense(rng_sonar) if k % divider == 0 else None
+        speed_before = state.speed_mps
         out, state = slave_step(state, sp, pose, ranges, wave_in, cmd_in, now_ns, perception)
         latest["speed"] = out.v_mps
-        tally["s2m_wave"].tick(out.wave_msg, lambda d: link.send("s2m/wave", d))
-        tally["s2m_guide"].tick(out.guide_msg, lambda d: link.send("s2m/guide", d), values=6, coded=False)
+        if tel is not None and ranges is not None:
+            tel.perception(now_ns, pose, ranges, speed_before, out.guidance, out.vfh_result, state.vfh)
+        tally["s2m_wave"].tick(out.wave_msg, _sender(link, "s2m/wave", "s2m_wave", tel, now_ns))
+        tally["s2m_guide"].tick(out.guide_msg, _sender(link, "s2m/guide", "s2m_guide", tel, now_ns),
+                                values=6, coded=False)
         v, omega = out.v_mps, out.omega_radps
-        if time.monotonic() - ctx["last_cmd"] > watchdog_s or not link.peer_alive.is_set():
+        stopped = time.monotonic() - ctx["last_cmd"] > watchdog_s or not link.peer_alive.is_set()
+        if stopped:
             v, omega = 0.0, 0.0                          # stale commands: stop (watchdog)
             ctx["watchdog_ticks"] += 1
         new = world.move(v, omega, dt)
@@ -157,6 +177,12 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
         series["v_mps"].append(v)
         series["state"].append(int(out.guidance.state))
         series["sent"].append(out.wave_msg is not None)
+        if tel is not None:
+            tel.state(now_ns, int(out.guidance.state))
+            tel.tick(now_ns, slave_values(out, state.omega_cmd_radps, pose, new, dt) | {
+                "/robot/watchdog_stop": float(stopped),
+                "/energy/slave/forward_out_j": fwd_out, "/energy/slave/backward_in_j": state.energy_sent_j,
+                "/loop/slave_period_ms": _period_ms(loop)}, (new.x_m, new.y_m, new.phi_rad))
         hit = world.contact()
         if hit is not None:
             ctx.update(outcome="collided", reason="collision", collision={
@@ -190,7 +216,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     return 1 if ctx["outcome"] == "aborted" else 0
 
 
-def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: str | None) -> int:
+def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: str | None, tel=None) -> int:
     """The operator side: runs until the slave has come and gone (or the time limit and a grace)."""
     stop = Stop()
     cfg = apply_options(base_cfg, opts)
@@ -217,14 +243,18 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
         wave_in = in_wave.take(link.drain("s2m/wave"))
         guide_in = in_guide.take(link.drain("s2m/guide"))
         out, state = master_step(state, mp, wave_in, guide_in, now_ns)
-        tally["m2s_wave"].tick(out.wave_msg, lambda d: link.send("m2s/wave", d))
-        tally["m2s_cmd"].tick(out.cmd_msg, lambda d: link.send("m2s/cmd", d), coded=False)
+        tally["m2s_wave"].tick(out.wave_msg, _sender(link, "m2s/wave", "m2s_wave", tel, now_ns))
+        tally["m2s_cmd"].tick(out.cmd_msg, _sender(link, "m2s/cmd", "m2s_cmd", tel, now_ns), coded=False)
         bwd_out += 0.5 * out.v_m * out.v_m * dt
         series["t_ns"].append(now_ns)
         series["fwd_in_j"].append(state.energy_sent_j)
         series["bwd_out_j"].append(bwd_out)
         series["force_m"].append(out.force_m)
         series["sent"].append(out.wave_msg is not None)
+        if tel is not None:
+            tel.tick(now_ns, master_values(out) | {
+                "/energy/master/forward_in_j": state.energy_sent_j, "/energy/master/backward_out_j": bwd_out,
+                "/loop/master_period_ms": _period_ms(loop)})
         if link.peer_lost.is_set() and not link.peer_alive.is_set():
             reason["why"] = "slave gone"
             return False

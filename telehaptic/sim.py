@@ -60,8 +60,10 @@ def start_pose(spec: MapSpec, cfg: Config, rng: np.random.Generator) -> Pose:
     return Pose(spec.start[0] + r * math.cos(a), spec.start[1] + r * math.sin(a), spec.start_theta_rad + dphi)
 
 
-def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace | None = None) -> dict:
-    """Run one simulated session and return its summary (CONTRACT.md)."""
+def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace | None = None,
+            telemetry=None) -> dict:
+    """Run one simulated session and return its summary (CONTRACT.md); with a
+    `telemetry.Telemetry`, log it on the virtual clock as it runs."""
     cfg = apply_options(base_cfg, opts)
     band = opts.band(cfg)
     rate = cfg.session.rate_hz
@@ -88,6 +90,12 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
     max_ticks = int(math.ceil(cfg.session.time_limit_s * rate))
     divider = cfg.session.perception_divider
     outcome, collision, k = "timed_out", None, 0
+    tel = telemetry
+
+    def sender(line: DelayLine, key: str, stream: str, t_ns: int):
+        if tel is None:
+            return lambda d: line.send(t_ns, d, key)
+        return lambda d: (line.send(t_ns, d, key), tel.sent(stream, t_ns, len(d)))
 
     for k in range(max_ticks):
         t_ns = int(round(k * 1e9 / rate))
@@ -97,9 +105,12 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
         cmd_in = in_cmd_s.take([p for key, p in arrived if key == "cmd"])
         ranges = world.sense(rng_sonar) if k % divider == 0 else None
         pose = world.pose
+        speed_before = slave.speed_mps                     # the speed the perception uses
         s_out, slave = slave_step(slave, sp, pose, ranges, wave_in, cmd_in, t_ns)
-        tallies["s2m_wave"].tick(s_out.wave_msg, lambda d: s2m.send(t_ns, d, "wave"))
-        tallies["s2m_guide"].tick(s_out.guide_msg, lambda d: s2m.send(t_ns, d, "guide"), values=6, coded=False)
+        if tel is not None and ranges is not None:
+            tel.perception(t_ns, pose, ranges, speed_before, s_out.guidance, s_out.vfh_result, slave.vfh)
+        tallies["s2m_wave"].tick(s_out.wave_msg, sender(s2m, "wave", "s2m_wave", t_ns))
+        tallies["s2m_guide"].tick(s_out.guide_msg, sender(s2m, "guide", "s2m_guide", t_ns), values=6, coded=False)
         # --- world -------------------------------------------------------------
         new_pose = world.move(s_out.v_mps, s_out.omega_radps, dt)
         path_length += math.hypot(new_pose.x_m - pose.x_m, new_pose.y_m - pose.y_m)
@@ -109,8 +120,8 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
         wave_in_m = in_wave_m.take([p for key, p in arrived if key == "wave"])
         guide_in = in_guide_m.take([p for key, p in arrived if key == "guide"])
         m_out, master = master_step(master, mp, wave_in_m, guide_in, t_ns)
-        tallies["m2s_wave"].tick(m_out.wave_msg, lambda d: m2s.send(t_ns, d, "wave"))
-        tallies["m2s_cmd"].tick(m_out.cmd_msg, lambda d: m2s.send(t_ns, d, "cmd"), coded=False)
+        tallies["m2s_wave"].tick(m_out.wave_msg, sender(m2s, "wave", "m2s_wave", t_ns))
+        tallies["m2s_cmd"].tick(m_out.cmd_msg, sender(m2s, "cmd", "m2s_cmd", t_ns), coded=False)
         # --- observers ---------------------------------------------------------
         fwd = fwd.step(m_out.u_m, s_out.u_s, dt)                            # eq. 3-18, forward
         bwd = bwd.step(s_out.v_s, m_out.v_m, dt)                            # and backward
@@ -118,6 +129,11 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
         transparency.add(m_out.force_m - force_history[0])
         if trace is not None:
             _record(trace, (k + 1) * dt, new_pose, s_out, m_out)
+        if tel is not None:
+            tel.state(t_ns, int(s_out.guidance.state))
+            tel.tick(t_ns, slave_values(s_out, slave.omega_cmd_radps, pose, new_pose, dt) | master_values(m_out) | {
+                "/energy/forward_j": fwd.energy_j, "/energy/backward_j": bwd.energy_j},
+                (new_pose.x_m, new_pose.y_m, new_pose.phi_rad))
         hit = world.contact()
         if hit is not None:
             outcome = "collided"
@@ -136,6 +152,25 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
         fwd.min_j, bwd.min_j, transparency.value, collision,
         passive_ticks={"slave": slave.recon.passive_ticks, "master": master.recon.passive_ticks},
         link={"m2s_lost": m2s.counters.lost_packets, "s2m_lost": s2m.counters.lost_packets})
+
+
+def actual_motion(before: Pose, after: Pose, dt_s: float) -> tuple[float, float]:
+    """The robot's measured (v, omega) over one tick, from its poses."""
+    dx, dy = after.x_m - before.x_m, after.y_m - before.y_m
+    v = (dx * math.cos(before.phi_rad) + dy * math.sin(before.phi_rad)) / dt_s
+    dphi = math.remainder(after.phi_rad - before.phi_rad, 2.0 * math.pi)
+    return v, dphi / dt_s
+
+
+def slave_values(s_out, omega_cmd: float, before: Pose, after: Pose, dt_s: float) -> dict[str, float]:
+    """The slave's telemetry scalars of one tick (entity -> value)."""
+    v, omega = actual_motion(before, after, dt_s)
+    return {"/force/F_s": s_out.force_s, "/wave/u_s": s_out.u_s, "/wave/v_s": s_out.v_s,
+            "/robot/v_cmd": s_out.xdot_s, "/robot/omega_cmd": omega_cmd, "/robot/v": v, "/robot/omega": omega}
+
+
+def master_values(m_out) -> dict[str, float]:
+    return {"/force/F_m": m_out.force_m, "/wave/u_m": m_out.u_m, "/wave/v_m": m_out.v_m}
 
 
 def _record(trace: Trace, t_s: float, pose: Pose, s_out, m_out) -> None:

@@ -1,105 +1,495 @@
-"""Rerun recordings of a session, written after it from its series (off the
-control loop entirely): the map, the robot's pose and trail, F_s generated
-and F_m felt, the speed, each coder's sent events, and automaton state
-changes as text. Both roles of a distributed session go into one recording.
+"""Telemetry: a session in Rerun, live (a viewer, the web viewer) and on disk.
 
-This is the first part of the telemetry work: live streaming to a viewer,
-sonar rays, the PRF field and the VFH+ histograms come with it.
+Each process (the simulated session, or the slave and the master) owns one
+`Telemetry`. The control loop only appends plain values to a queue (a few
+microseconds a tick); a flusher thread drains it every FLUSH_PERIOD_S,
+turns the scalars into columns (`send_columns`, one call per entity and
+batch, not one per sample) and does the geometry of the sonar rays, the PRF
+regions and the VFH+ cells there, off the loop's critical path.
+
+Both roles of a distributed session log with the same recording id on the
+wall clock (`wall_time`), so the viewer shows them as one recording and the
+launcher merges their files into `session.rrd`; a simulated session logs on
+its virtual clock (`sim_time`). A failure (no viewer, disk full) is reported
+once and the session goes on without telemetry.
+
+Entities (the README explains the panels):
+  /map/walls, /map/obstacles, /map/goal, /map/start      static, from the map
+  /map/robot (footprint), /map/robot/heading, /map/trail
+  /map/sonar/rays, /map/sonar/hits                         measured ranges, noise and all
+  /map/prf/critical, /map/prf/outline                      eq. 2-9, 2-10 at the current speed
+  /map/vfh/cells, /map/vfh/direction                       active window c_ij; gamma_c
+  /map/guidance                                            the automaton's gamma
+  /vfh/polar, /vfh/binary, /vfh/masked                     eq. 2-19, 2-20, 2-25 (bar charts)
+  /force/F_s, /force/F_m                                   generated vs felt
+  /wave/u_m, /wave/u_s, /wave/v_s, /wave/v_m               eq. 3-7, both sides
+  /robot/v_cmd, /robot/v, /robot/omega_cmd, /robot/omega
+  /events/<stream>_sent                                    one point (its bytes) per packet
+  /rates/<stream>/packets_per_s, /rates/<stream>/bytes_per_s
+  /energy/...                                              eq. 3-18
+  /loop/<role>_period_ms                                   distributed sessions
+  /automaton                                               state changes (text log)
 """
 
 from __future__ import annotations
 
+import math
+import os
+import sys
+import threading
+from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from telehaptic.common import vfh
 from telehaptic.common.automaton import State
+from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
+from telehaptic.common.prf import lookahead_distance, stopping_distance
+from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M, sonar_points, to_world
 
 APP = "telehaptic"
+SIM_TIME, WALL_TIME = "sim_time", "wall_time"
+FLUSH_PERIOD_S = 0.25
+RATE_BIN_NS = 1_000_000_000          # packet and byte rates over 1 s bins
+TRAIL_EVERY_NS = 100_000_000         # one trail point per 0.1 s,
+TRAIL_LOG_NS = 1_000_000_000         # the trail so far logged once a second,
+TRAIL_MAX_POINTS = 2000              # thinned to at most this many points
+
+COLOR_RAY, COLOR_RAY_HIT, COLOR_HIT = [120, 120, 120, 90], [250, 170, 40, 200], [250, 120, 20]
+COLOR_CRITICAL, COLOR_OUTLINE = [220, 50, 50], [240, 180, 60]
+COLOR_GAMMA_C, COLOR_GUIDE = [40, 200, 120], [90, 140, 255]
 
 
-def _blueprint(spec: MapSpec) -> rrb.Blueprint:
+@dataclass(frozen=True)
+class Sinks:
+    """Where a recording goes: a file, a viewer's gRPC address, or both."""
+
+    rrd_path: Path | None = None
+    grpc_url: str | None = None
+
+    def any(self) -> bool:
+        return self.rrd_path is not None or self.grpc_url is not None
+
+
+def blueprint(spec: MapSpec) -> rrb.Blueprint:
+    """The map view large, force and energy beside it, the histograms and rates below."""
     w, h = spec.size_m
-    return rrb.Blueprint(rrb.Horizontal(
-        rrb.Spatial2DView(origin="/map", name="map", visual_bounds=rrb.VisualBounds2D(x_range=[0, w], y_range=[0, h])),
-        rrb.Vertical(rrb.TimeSeriesView(origin="/force", name="force"),
-                     rrb.TimeSeriesView(origin="/robot/speed", name="speed"),
+    return rrb.Blueprint(rrb.Vertical(
+        rrb.Horizontal(
+            rrb.Spatial2DView(origin="/map", name="map",
+                              visual_bounds=rrb.VisualBounds2D(x_range=[0, w], y_range=[0, h])),
+            rrb.Vertical(rrb.TimeSeriesView(origin="/force", name="force F_s vs F_m (N)"),
+                         rrb.TimeSeriesView(origin="/energy", name="channel energy (J)"),
+                         rrb.TimeSeriesView(origin="/wave", name="wave variables"),
+                         rrb.TextLogView(origin="/automaton", name="automaton")),
+            column_shares=[3, 2]),
+        rrb.Horizontal(
+            rrb.BarChartView(origin="/vfh/polar", name="VFH+ polar"),
+            rrb.BarChartView(origin="/vfh/binary", name="binary"),
+            rrb.BarChartView(origin="/vfh/masked", name="masked"),
+            rrb.Tabs(rrb.TimeSeriesView(origin="/robot", name="v, omega"),
+                     rrb.TimeSeriesView(origin="/rates", name="packet and byte rates"),
                      rrb.TimeSeriesView(origin="/events", name="sent events"),
-                     rrb.TextLogView(origin="/automaton", name="automaton")),
-        column_shares=[3, 2]))
+                     rrb.TimeSeriesView(origin="/loop", name="loop period (ms)"))),
+        row_shares=[3, 1]), collapse_panels=True)
 
 
-def _log_map(rec: rr.RecordingStream, spec: MapSpec) -> None:
+def log_map(rec: rr.RecordingStream, spec: MapSpec) -> None:
     w, h = spec.size_m
     strips = [[[0, 0], [w, 0], [w, h], [0, h], [0, 0]]] + [[list(x.start), list(x.end)] for x in spec.walls]
-    rec.log("/map/walls", rr.LineStrips2D(strips, radii=[0.02] + [x.thickness_m / 2 for x in spec.walls]), static=True)
+    rec.log("/map/walls", rr.LineStrips2D(strips, radii=[0.02] + [x.thickness_m / 2 for x in spec.walls],
+                                          colors=[200, 200, 200]), static=True)
     if spec.circles:
         rec.log("/map/obstacles", rr.Points2D([c.center for c in spec.circles],
-                                              radii=[c.radius_m for c in spec.circles]), static=True)
-    rec.log("/map/goal", rr.Points2D([spec.goal[:2]], radii=[spec.goal[2]], colors=[220, 40, 40]), static=True)
-    rec.log("/map/start", rr.Points2D([spec.start[:2]], radii=[0.05]), static=True)
+                                              radii=[c.radius_m for c in spec.circles], colors=[170, 170, 170]),
+                static=True)
+    rec.log("/map/goal", rr.Points2D([spec.goal[:2]], radii=[spec.goal[2]], colors=[220, 40, 40, 120],
+                                     labels=["goal"]), static=True)
+    rec.log("/map/start", rr.Points2D([spec.start[:2]], radii=[0.05], labels=["start"]), static=True)
 
 
-def write_recording(path: Path, spec: MapSpec, recording_id: str, t_s: np.ndarray, x: np.ndarray, y: np.ndarray,
-                    state: np.ndarray, scalars: dict[str, tuple[np.ndarray, np.ndarray]],
-                    events: dict[str, np.ndarray], body_radius_m: float) -> None:
-    """`scalars[entity] = (times_s, values)`; `events[entity] = times_s` of sent packets."""
+def stadium(x_m: float, y_m: float, phi_rad: float, length_m: float, radius_m: float, n: int = 24) -> np.ndarray:
+    """Outline of all points within radius_m of the segment of length_m along phi:
+    the PRF critical region (eq. 2-9) and outline (eq. 2-10) in the world frame."""
+    a = np.linspace(-math.pi / 2, math.pi / 2, n)
+    front = np.stack([length_m + radius_m * np.cos(a), radius_m * np.sin(a)], axis=1)
+    back = np.stack([-radius_m * np.cos(a), -radius_m * np.sin(a)], axis=1)
+    pts = np.concatenate([front, back, front[:1]])
+    return to_world(pts, x_m, y_m, phi_rad)
+
+
+class RateBins:
+    """Packets and bytes per second of one stream, over fixed bins of the session clock."""
+
+    def __init__(self, width_ns: int = RATE_BIN_NS) -> None:
+        self.width_ns = width_ns
+        self.start_ns: int | None = None
+        self.packets = 0
+        self.bytes = 0
+
+    def _close_until(self, t_ns: int, out: list) -> None:
+        while self.start_ns is not None and t_ns >= self.start_ns + self.width_ns:
+            end = self.start_ns + self.width_ns
+            scale = 1e9 / self.width_ns
+            out.append((end, self.packets * scale, self.bytes * scale))
+            self.start_ns, self.packets, self.bytes = end, 0, 0
+
+    def add(self, t_ns: int, nbytes: int, out: list) -> None:
+        self.advance(t_ns, out)
+        self.packets += 1
+        self.bytes += nbytes
+
+    def advance(self, t_ns: int, out: list) -> None:
+        """Close every bin that ended by t_ns into `out` as (end_ns, packets/s, bytes/s)."""
+        if self.start_ns is None:
+            self.start_ns = t_ns
+        self._close_until(t_ns, out)
+
+
+class _Fanout:
+    """The same calls on one recording stream per sink (same recording id): a sink
+    that fails (a viewer gone, a disk full) is dropped and reported once, and the
+    others go on. Two streams cost the flusher thread twice the encoding, never the loop."""
+
+    def __init__(self, recording_id: str, named_sinks: list[tuple[str, Any]], bp, report) -> None:
+        self._report = report
+        self._streams: list[tuple[str, rr.RecordingStream]] = []
+        for name, sink in named_sinks:
+            rec = rr.RecordingStream(APP, recording_id=recording_id)
+            try:
+                rec.set_sinks(sink, default_blueprint=bp)
+                self._streams.append((name, rec))
+            except Exception as exc:  # noqa: BLE001
+                report(name, exc)
+
+    def alive(self) -> bool:
+        return bool(self._streams)
+
+    def has(self, name: str) -> bool:
+        return any(n == name for n, _ in self._streams)
+
+    def __getattr__(self, method: str):
+        def call(*args, **kwargs) -> None:
+            for entry in list(self._streams):
+                try:
+                    getattr(entry[1], method)(*args, **kwargs)
+                except Exception as exc:  # noqa: BLE001 - this sink is dropped, once
+                    self._streams.remove(entry)
+                    self._report(entry[0], exc)
+        return call
+
+
+class Telemetry:
+    """One process's part of a session recording. The `tick`, `sent`, `state` and
+    `perception` calls are cheap and safe from the control loop; all Rerun work
+    happens on the flusher thread."""
+
+    def __init__(self, sinks: Sinks, recording_id: str, role: str, cfg: Config, spec: MapSpec,
+                 timeline: str, algorithm: str = "prf", with_map: bool = True) -> None:
+        self.role, self.cfg, self.spec, self.timeline, self.algorithm = role, cfg, spec, timeline, algorithm
+        self.enabled = False
+        self.failure: str | None = None
+        self._queue: deque = deque()
+        self._wake = threading.Event()
+        self._done = threading.Event()
+        self._last_state: int | None = None
+        self._rates: dict[str, RateBins] = {}
+        self._trail: list[tuple[float, float]] = []
+        self._trail_next_ns = 0
+        self._trail_logged_ns: int | None = None
+        self._last_t_ns = 0
+        self.logged_events: dict[str, int] = {}
+        # the file is written beside its name and renamed at the end: whole or not at all
+        self.path = sinks.rrd_path
+        self._tmp = None if self.path is None else self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        named: list[tuple[str, Any]] = []
+        if self._tmp is not None:
+            try:
+                self._tmp.parent.mkdir(parents=True, exist_ok=True)
+                named.append((f"the file {self.path}", rr.FileSink(str(self._tmp))))
+            except Exception as exc:  # noqa: BLE001 - reported once, the session goes on
+                self._report(f"the file {self.path}", exc)
+        if sinks.grpc_url is not None:
+            named.append((f"the viewer at {sinks.grpc_url}", rr.GrpcSink(sinks.grpc_url)))
+        self._rec = _Fanout(recording_id, named, blueprint(spec) if with_map else None, self._report)
+        if with_map:
+            log_map(self._rec, spec)
+        self._rec.log(f"/loop/{role}_period_ms", rr.SeriesLines(names=f"{role} loop period"), static=True)
+        self.enabled = self._rec.alive()
+        self._thread = threading.Thread(target=self._run, name=f"telemetry-{role}", daemon=True)
+        self._thread.start()
+
+    # --- called from the control loop -------------------------------------------------
+
+    def tick(self, t_ns: int, values: dict[str, float], pose: tuple[float, float, float] | None = None) -> None:
+        """A tick's scalars (entity -> value) and, on the slave, the robot's pose."""
+        if self.enabled:
+            self._queue.append(("tick", t_ns, values, pose))
+
+    def sent(self, stream: str, t_ns: int, nbytes: int) -> None:
+        """One packet of `stream` left this process."""
+        if self.enabled:
+            self._queue.append(("sent", t_ns, stream, nbytes))
+
+    def state(self, t_ns: int, state: int) -> None:
+        """The automaton's state; a text entry when it changes."""
+        if self.enabled and state != self._last_state:
+            self._last_state = state
+            self._queue.append(("state", t_ns, state))
+
+    def perception(self, t_ns: int, pose, ranges: np.ndarray, speed_mps: float, guidance,
+                   vfh_result: vfh.VfhResult | None, vfh_state: vfh.VfhState | None) -> None:
+        """What one perception step saw and concluded (references only: all immutable)."""
+        if self.enabled:
+            self._queue.append(("perception", t_ns, pose, ranges, speed_mps, guidance, vfh_result, vfh_state))
+
+    def close(self) -> bool:
+        """Flush what is queued and close the sinks; the file gets its footer and its
+        name. False (and no file) when telemetry failed on the way."""
+        self._done.set()
+        self._wake.set()
+        self._thread.join()
+        if self.enabled:
+            try:
+                self._log_trail(self._last_t_ns)
+            except Exception as exc:  # noqa: BLE001
+                self._fail(exc)
+            self._rec.flush()
+            self._rec.disconnect()
+        file_ok = self._tmp is not None and self._rec.has(f"the file {self.path}")
+        if file_ok:
+            try:
+                os.replace(self._tmp, self.path)
+            except OSError as exc:
+                self._report(f"the file {self.path}", exc)
+                file_ok = False
+        if not file_ok and self._tmp is not None:
+            try:
+                self._tmp.unlink(missing_ok=True)
+            except OSError:
+                pass                  # its folder could not be made: there is nothing to remove
+        return file_ok or (self._tmp is None and self._rec.alive())
+
+    # --- the flusher thread ---------------------------------------------------------------
+
+    def _report(self, sink: str, exc: BaseException) -> None:
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        self.failure = text
+        print(f"telehaptic {self.role}: telemetry stopped for {sink} ({text}); the session goes on",
+              file=sys.stderr, flush=True)
+
+    def _fail(self, exc: BaseException) -> None:
+        """A failure of our own code (not of one sink): all telemetry stops, once."""
+        if self.enabled:
+            self.enabled = False
+            self._queue.clear()
+            self._report("every sink", exc)
+
+    def _run(self) -> None:
+        while True:
+            finished = self._done.is_set()
+            if self.enabled:
+                try:
+                    self._flush()
+                except Exception as exc:  # noqa: BLE001 - reported once, the session goes on
+                    self._fail(exc)
+                if not self._rec.alive():
+                    self.enabled = False
+                    self._queue.clear()
+            if finished:
+                return
+            self._wake.wait(FLUSH_PERIOD_S)
+
+    def _time(self, t_ns: int) -> dict:
+        if self.timeline == SIM_TIME:
+            return {"duration": np.timedelta64(int(t_ns), "ns")}
+        return {"timestamp": np.datetime64(int(t_ns), "ns")}
+
+    def _column(self, times_ns: list[int]) -> rr.TimeColumn:
+        t = np.asarray(times_ns, dtype=np.int64)
+        if self.timeline == SIM_TIME:
+            return rr.TimeColumn(SIM_TIME, duration=t.astype("timedelta64[ns]"))
+        return rr.TimeColumn(WALL_TIME, timestamp=t.astype("datetime64[ns]"))
+
+    def _scalars(self, entity: str, times_ns: list[int], values: list[float]) -> None:
+        self._rec.send_columns(entity, indexes=[self._column(times_ns)],
+                               columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+
+    def _flush(self) -> None:
+        items = []
+        while self._queue:
+            items.append(self._queue.popleft())
+        if not items:
+            return
+        series: dict[str, tuple[list, list]] = {}
+        poses_t, poses = [], []
+        events: dict[str, tuple[list, list]] = {}
+        rates: list[tuple[str, list]] = []
+        perceptions: list[tuple] = []
+        for item in items:
+            kind, t_ns = item[0], item[1]
+            self._last_t_ns = max(self._last_t_ns, t_ns)
+            if kind == "tick":
+                for entity, value in item[2].items():
+                    ts, vs = series.setdefault(entity, ([], []))
+                    ts.append(t_ns)
+                    vs.append(value)
+                if item[3] is not None:
+                    poses_t.append(t_ns)
+                    poses.append(item[3])
+            elif kind == "sent":
+                stream, nbytes = item[2], item[3]
+                ts, bs = events.setdefault(stream, ([], []))
+                ts.append(t_ns)
+                bs.append(nbytes)
+                out: list = []
+                self._rates.setdefault(stream, RateBins()).add(t_ns, nbytes, out)
+                rates.append((stream, out))
+            elif kind == "state":
+                self._rec.set_time(self.timeline, **self._time(t_ns))
+                state = State(int(item[2]))
+                level = rr.TextLogLevel.WARN if state == State.UNSAFE else rr.TextLogLevel.INFO
+                self._rec.log("/automaton", rr.TextLog(state.name.lower().replace("_", " "), level=level))
+            elif kind == "perception":
+                perceptions.append(item[1:])
+        for entity, (ts, vs) in series.items():
+            self._scalars(entity, ts, vs)
+        if poses:
+            self._log_poses(poses_t, poses)
+        if perceptions:
+            self._log_perceptions(perceptions)
+        for stream, (ts, bs) in events.items():
+            self._scalars(f"/events/{stream}_sent", ts, bs)
+            self.logged_events[stream] = self.logged_events.get(stream, 0) + len(ts)
+        closed: dict[str, list] = {}
+        for stream, out in rates:
+            closed.setdefault(stream, []).extend(out)
+        for stream, bins in self._rates.items():      # streams that went quiet still close their bins
+            out = []
+            bins.advance(self._last_t_ns, out)
+            closed.setdefault(stream, []).extend(out)
+        for stream, out in closed.items():
+            if out:
+                ends = [e for e, _, _ in out]
+                self._scalars(f"/rates/{stream}/packets_per_s", ends, [p for _, p, _ in out])
+                self._scalars(f"/rates/{stream}/bytes_per_s", ends, [b for _, _, b in out])
+
+    def _log_poses(self, times_ns: list[int], poses: list[tuple[float, float, float]]) -> None:
+        xy = np.array([(p[0], p[1]) for p in poses])
+        phi = np.array([p[2] for p in poses])
+        n = len(poses)
+        r = self.cfg.robot.body_radius_m
+        idx = [self._column(times_ns)]
+        self._rec.send_columns("/map/robot", indexes=idx, columns=rr.Points2D.columns(
+            positions=xy, radii=np.full(n, r), colors=np.tile([60, 130, 230, 160], (n, 1))).partition([1] * n))
+        heading = np.stack([np.cos(phi), np.sin(phi)], axis=1) * r
+        self._rec.send_columns("/map/robot/heading", indexes=idx, columns=rr.Arrows2D.columns(
+            origins=xy, vectors=heading).partition([1] * n))
+        for t, (x, y, _) in zip(times_ns, poses):
+            if t >= self._trail_next_ns:
+                self._trail.append((x, y))
+                self._trail_next_ns = t + TRAIL_EVERY_NS
+            if self._trail_logged_ns is None or t >= self._trail_logged_ns + TRAIL_LOG_NS:
+                self._log_trail(t)
+
+    def _log_trail(self, t_ns: int) -> None:
+        if len(self._trail) < 2:
+            return
+        self._trail_logged_ns = t_ns
+        step = -(-len(self._trail) // TRAIL_MAX_POINTS)
+        pts = self._trail[::step] + ([self._trail[-1]] if (len(self._trail) - 1) % step else [])
+        self._rec.set_time(self.timeline, **self._time(t_ns))
+        self._rec.log("/map/trail", rr.LineStrips2D([pts], radii=[0.01], colors=[60, 130, 230]))
+
+    def _log_perceptions(self, batch: list[tuple]) -> None:
+        """The perception steps of one flush, as columns: one `send_columns` per entity."""
+        cfg = self.cfg
+        times = [b[0] for b in batch]
+        idx = [self._column(times)]
+        arrow = 0.6
+        rays, ray_colors, hits, hit_counts, guide_o, guide_v = [], [], [], [], [], []
+        crit, outline = [], []
+        for t_ns, pose, ranges, speed_mps, guidance, _, _ in batch:
+            x, y, phi = pose.x_m, pose.y_m, pose.phi_rad
+            ranges = np.asarray(ranges, dtype=float)
+            origin = to_world(SONAR_XY_M, x, y, phi)
+            end = to_world(sonar_points(np.minimum(ranges, cfg.sonar.max_range_m)), x, y, phi)
+            seen = ranges < cfg.sonar.max_range_m
+            rays.extend(np.stack([origin, end], axis=1))
+            ray_colors.extend(COLOR_RAY_HIT if s else COLOR_RAY for s in seen)
+            hits.append(end[seen])
+            hit_counts.append(int(seen.sum()))
+            guide_o.append((x, y))
+            guide_v.append((arrow * math.cos(guidance.gamma_rad), arrow * math.sin(guidance.gamma_rad)))
+            if self.algorithm == "prf":
+                p = cfg.prf
+                l_crit = stopping_distance(speed_mps, p.a_max)                          # eq. 2-9
+                l_out = l_crit + lookahead_distance(speed_mps, p.t_ahead_s)             # eq. 2-10
+                heading = phi if speed_mps >= 0.0 else phi + math.pi
+                crit.append(stadium(x, y, heading, l_crit, p.r_pz_m))
+                outline.append(stadium(x, y, heading, l_out, p.r_pz_m + p.d_min_m))
+        n = len(batch)
+        send = self._rec.send_columns
+        send("/map/sonar/rays", indexes=idx, columns=rr.LineStrips2D.columns(
+            strips=rays, colors=np.array(ray_colors, dtype=np.uint8)).partition([16] * n))
+        send("/map/sonar/hits", indexes=idx, columns=rr.Points2D.columns(
+            positions=np.concatenate(hits) if sum(hit_counts) else np.zeros((0, 2))).partition(hit_counts))
+        send("/map/guidance", indexes=idx, columns=rr.Arrows2D.columns(
+            origins=np.array(guide_o), vectors=np.array(guide_v)).partition([1] * n))
+        if crit:
+            send("/map/prf/critical", indexes=idx, columns=rr.LineStrips2D.columns(strips=crit).partition([1] * n))
+            send("/map/prf/outline", indexes=idx, columns=rr.LineStrips2D.columns(strips=outline).partition([1] * n))
+        if self.algorithm == "vfh":
+            self._log_vfh(batch, idx)
+
+    def _log_vfh(self, batch: list[tuple], idx: list) -> None:
+        cfg, rec = self.cfg, self._rec
+        centers, colors, counts, dir_o, dir_v, dir_counts = [], [], [], [], [], []
+        for t_ns, pose, _, _, _, result, state in batch:
+            cells = vfh.active_window(state.grid, pose.x_m, pose.y_m, cfg.vfh) if state is not None else None
+            k = 0 if cells is None else len(cells.certainty)
+            counts.append(k)
+            if k:
+                c = cells.certainty / float(cfg.vfh.certainty_max)
+                centers.append(cells.xy)
+                colors.append(np.stack([80 + 175 * c, 80 * (1 - c), 200 * (1 - c), np.full_like(c, 220)], axis=1))
+            g = None if result is None else result.direction_rad                            # gamma_c
+            dir_counts.append(0 if g is None else 1)
+            if g is not None:
+                dir_o.append((pose.x_m, pose.y_m))
+                dir_v.append((0.6 * math.cos(g), 0.6 * math.sin(g)))
+            if result is not None:     # bar charts have no columnar form: one call each
+                rec.set_time(self.timeline, **self._time(t_ns))
+                rec.log("/vfh/polar", rr.BarChart(np.asarray(result.polar, dtype=np.float32)))
+                rec.log("/vfh/binary", rr.BarChart(np.asarray(result.binary, dtype=np.uint8)))
+                rec.log("/vfh/masked", rr.BarChart(np.asarray(result.masked, dtype=np.uint8)))
+        half = cfg.vfh.cell_size_m / 2
+        total = sum(counts)
+        rec.send_columns("/map/vfh/cells", indexes=idx, columns=rr.Boxes2D.columns(
+            centers=np.concatenate(centers) if total else np.zeros((0, 2)),
+            half_sizes=np.full((total, 2), half),
+            colors=(np.concatenate(colors) if total else np.zeros((0, 4))).astype(np.uint8)).partition(counts))
+        rec.send_columns("/map/vfh/direction", indexes=idx, columns=rr.Arrows2D.columns(
+            origins=np.array(dir_o).reshape(-1, 2), vectors=np.array(dir_v).reshape(-1, 2)).partition(dir_counts))
+
+
+def write_series_recording(path: Path, recording_id: str, timeline: str,
+                           series: dict[str, tuple[np.ndarray, np.ndarray]], grpc_url: str | None = None) -> None:
+    """A small recording of derived series (the launcher's passivity observer),
+    with the same recording id, to merge into the session's (and to the live viewer)."""
     rec = rr.RecordingStream(APP, recording_id=recording_id)
-    rec.save(str(path), default_blueprint=_blueprint(spec))
-    _log_map(rec, spec)
-    n = len(t_s)
-    if n:
-        idx = [rr.TimeColumn("sim_time", duration=t_s), rr.TimeColumn("tick", sequence=np.arange(n))]
-        rec.send_columns("/map/robot", indexes=idx,
-                         columns=rr.Points2D.columns(positions=np.stack([x, y], axis=1),
-                                                     radii=np.full(n, body_radius_m)).partition([1] * n))
-        rec.log("/map/trail", rr.LineStrips2D([np.stack([x, y], axis=1)], radii=[0.01]), static=True)
-    for entity, (times, values) in scalars.items():
-        if len(times):
-            rec.send_columns(entity, indexes=[rr.TimeColumn("sim_time", duration=np.asarray(times))],
-                             columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
-    for entity, times in events.items():
-        if len(times):
-            rec.send_columns(entity, indexes=[rr.TimeColumn("sim_time", duration=np.asarray(times))],
-                             columns=rr.Scalars.columns(scalars=np.ones(len(times))))
-    prev = None
-    for t, s in zip(t_s, state):
-        if s != prev:
-            rec.set_time("sim_time", duration=float(t))
-            level = rr.TextLogLevel.WARN if s == State.UNSAFE else rr.TextLogLevel.INFO
-            rec.log("/automaton", rr.TextLog(State(int(s)).name.lower().replace("_", " "), level=level))
-            prev = s
+    rec.set_sinks(rr.FileSink(str(path)), *([rr.GrpcSink(grpc_url)] if grpc_url else []))
+    for entity, (t_ns, values) in series.items():
+        if len(t_ns):
+            t = np.asarray(t_ns, dtype=np.int64)
+            col = (rr.TimeColumn(timeline, timestamp=t.astype("datetime64[ns]")) if timeline == WALL_TIME
+                   else rr.TimeColumn(timeline, duration=t.astype("timedelta64[ns]")))
+            rec.send_columns(entity, indexes=[col], columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
     rec.flush()
     rec.disconnect()
-
-
-def write_sim_recording(path: Path, spec: MapSpec, trace, recording_id: str, body_radius_m: float) -> None:
-    t = np.asarray(trace.t_s)
-    sent_s = t[np.asarray(trace.s2m_sent, dtype=bool)] if len(t) else t
-    sent_m = t[np.asarray(trace.m2s_sent, dtype=bool)] if len(t) else t
-    write_recording(path, spec, recording_id, t, np.asarray(trace.x_m), np.asarray(trace.y_m),
-                    np.asarray(trace.state),
-                    {"/force/F_s": (t, trace.force_s), "/force/F_m": (t, trace.force_m),
-                     "/robot/speed": (t, trace.v_mps)},
-                    {"/events/s2m_wave_sent": sent_s, "/events/m2s_wave_sent": sent_m}, body_radius_m)
-
-
-def write_run_recording(path: Path, spec: MapSpec, slave: dict, master: dict | None, recording_id: str,
-                        body_radius_m: float) -> None:
-    s = slave["series"]
-    t0 = s["t_ns"][0] if s["t_ns"] else 0
-    ts = (np.asarray(s["t_ns"], dtype=float) - t0) / 1e9
-    scalars = {"/force/F_s": (ts, s["force_s"]), "/robot/speed": (ts, s["v_mps"]),
-               "/energy/backward_in_j": (ts, s["bwd_in_j"]), "/energy/forward_out_j": (ts, s["fwd_out_j"])}
-    events = {"/events/s2m_wave_sent": ts[np.asarray(s["sent"], dtype=bool)]}
-    if master is not None and master["series"]["t_ns"]:
-        m = master["series"]
-        tm = (np.asarray(m["t_ns"], dtype=float) - t0) / 1e9
-        scalars.update({"/force/F_m": (tm, m["force_m"]), "/energy/forward_in_j": (tm, m["fwd_in_j"]),
-                        "/energy/backward_out_j": (tm, m["bwd_out_j"])})
-        events["/events/m2s_wave_sent"] = tm[np.asarray(m["sent"], dtype=bool)]
-    write_recording(path, spec, recording_id, ts, np.asarray(s["x_m"]), np.asarray(s["y_m"]),
-                    np.asarray(s["state"]), scalars, events, body_radius_m)

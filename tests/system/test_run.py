@@ -42,7 +42,7 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
     for name in ("slave.json", "master.json", "netem.json", "summary.json", "session.rrd"):
         assert (run_dir / name).exists()
     from tests.app.test_telemetry import check_recording
-    check_recording(run_dir / "session.rrd", s)
+    check_recording(run_dir / "session.rrd", s, "prf", distributed=True)
 
 
 def test_udp_with_one_percent_loss(tmp_path):
