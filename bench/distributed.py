@@ -86,15 +86,19 @@ def _run(*args: str) -> dict:
 
 
 def loop() -> None:
-    s = _run("--map", "map1", "--rate-hz", "1000", "--set", "session.perception_divider=50",
-             "--time-limit", "20", "--delay-ms", "200")
-    print("| role | target | p50 | p99 | max | overruns | ticks |")
-    print("|---|---|---|---|---|---|---|")
-    for role in ("slave", "master"):
-        lp = s["loops"][role]
-        pm = lp["period_ms"]
-        print(f"| {role} | 1.000 ms | {pm['p50']:.3f} ms | {pm['p99']:.3f} ms | {pm['max']:.3f} ms | "
-              f"{lp['overruns']} | {lp['ticks']} |", flush=True)
+    """Twice each, with telemetry (the default: both roles record) and without (--no-recording)."""
+    print("| telemetry | role | target | p50 | p99 | max | late ticks | ticks |")
+    print("|---|---|---|---|---|---|---|---|")
+    for rep in range(2):
+        for telemetry in (True, False):
+            s = _run("--map", "map1", "--rate-hz", "1000", "--set", "session.perception_divider=50",
+                     "--time-limit", "20", "--delay-ms", "200", *([] if telemetry else ["--no-recording"]))
+            for role in ("slave", "master"):
+                lp = s["loops"][role]
+                pm = lp["period_ms"]
+                print(f"| {'on' if telemetry else 'off'} | {role} | 1.000 ms | {pm['p50']:.3f} ms | {pm['p99']:.3f} ms | "
+                      f"{pm['max']:.3f} ms | {lp['overruns']} ({100 * lp['overruns'] / lp['ticks']:.1f} %) | "
+                      f"{lp['ticks']} |", flush=True)
 
 
 def wire() -> None:

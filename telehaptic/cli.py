@@ -84,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_web_options(run)
     run.add_argument("--transport", choices=("tcp", "udp"), default="tcp")
     run.add_argument("--runs-dir", default="runs", metavar="DIR", help="where runs/<timestamp>/ go")
+    run.add_argument("--no-recording", action="store_true",
+                     help="no telemetry at all (no session.rrd; for measuring what telemetry costs)")
     for name, text in (("slave", "the robot-side role alone"), ("master", "the operator-side role alone")):
         role = sub.add_parser(name, help=text)
         add_session_options(role, 200.0)

@@ -193,16 +193,21 @@ def run_session(args: Any) -> int:
     session_id = f"run-{secrets.token_hex(4)}"
     common = _session_args(args) + ["--session", session_id, "--recording-id", session_id]
     live = ["--viewer", viewer.grpc_url] if viewer is not None else []
+    if args.no_recording and (viewer is not None or args.rrd):
+        raise ConfigError("--no-recording: not with --rrd, --viewer or --web")
     exe = [sys.executable, "-m", "telehaptic"]
+
+    def rrd_arg(role: str) -> list[str]:
+        return [] if args.no_recording else ["--rrd", str(run_dir / f"{role}.rrd")]
     cmds = {
         "netem": exe + ["netem", "--listen", f"{proto}/127.0.0.1:{relay_port}",
                         "--forward", f"{proto}/127.0.0.1:{slave_port}", "--delay-ms", str(args.delay_ms),
                         "--jitter-ms", str(args.jitter_ms), "--loss", str(args.loss), "--seed", str(args.seed),
                         "--control", f"127.0.0.1:{control_port}", "--report", str(run_dir / "netem.json")],
         "slave": exe + ["slave", *common, "--listen", f"{proto}/127.0.0.1:{slave_port}",
-                        "--report", str(run_dir / "slave.json"), "--rrd", str(run_dir / "slave.rrd"), *live],
+                        "--report", str(run_dir / "slave.json"), *rrd_arg("slave"), *live],
         "master": exe + ["master", *common, "--connect", f"{proto}/127.0.0.1:{relay_port}",
-                         "--report", str(run_dir / "master.json"), "--rrd", str(run_dir / "master.rrd"), *live],
+                         "--report", str(run_dir / "master.json"), *rrd_arg("master"), *live],
     }
     (run_dir / "ports.json").write_text(json.dumps({"slave": slave_port, "relay": relay_port,
                                                     "control": control_port, "session": session_id}) + "\n")
@@ -262,7 +267,7 @@ def run_session(args: Any) -> int:
     summary["transport"] = proto
     summary["run_dir"] = str(run_dir)
     master_rep = load_report(run_dir / "master.json")
-    recording = merge_recordings(run_dir, slave_rep, master_rep, session_id, viewer)
+    recording = None if args.no_recording else merge_recordings(run_dir, slave_rep, master_rep, session_id, viewer)
     if recording is not None:
         summary["recording"] = str(recording)
         if args.rrd:

@@ -224,6 +224,8 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
     rate = cfg.session.rate_hz
     dt = 1.0 / rate
     mp = MasterParams(cfg, dt, band, secrets.randbits(32), Autopilot(cfg.operator, cfg.wheel), exact_link=False)
+    if tel is not None:
+        sys.setswitchinterval(0.0002)        # the telemetry thread gives the GIL back to the loop promptly
     state = master_initial(mp)
     if not _wait_for_peer(link, stop, "master"):
         return 1

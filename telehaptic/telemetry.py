@@ -327,19 +327,18 @@ class Telemetry:
             items.append(self._queue.popleft())
         if not items:
             return
-        series: dict[str, tuple[list, list]] = {}
         poses_t, poses = [], []
         events: dict[str, tuple[list, list]] = {}
         rates: list[tuple[str, list]] = []
         perceptions: list[tuple] = []
+        tick_t: list[int] = []
+        tick_values: list[dict] = []
         for item in items:
             kind, t_ns = item[0], item[1]
             self._last_t_ns = max(self._last_t_ns, t_ns)
             if kind == "tick":
-                for entity, value in item[2].items():
-                    ts, vs = series.setdefault(entity, ([], []))
-                    ts.append(t_ns)
-                    vs.append(value)
+                tick_t.append(t_ns)
+                tick_values.append(item[2])
                 if item[3] is not None:
                     poses_t.append(t_ns)
                     poses.append(item[3])
@@ -358,8 +357,7 @@ class Telemetry:
                 self._rec.log("/automaton", rr.TextLog(state.name.lower().replace("_", " "), level=level))
             elif kind == "perception":
                 perceptions.append(item[1:])
-        for entity, (ts, vs) in series.items():
-            self._scalars(entity, ts, vs)
+        self._tick_series(tick_t, tick_values)
         if poses:
             self._log_poses(poses_t, poses)
         if perceptions:
@@ -379,6 +377,26 @@ class Telemetry:
                 ends = [e for e, _, _ in out]
                 self._scalars(f"/rates/{stream}/packets_per_s", ends, [p for _, p, _ in out])
                 self._scalars(f"/rates/{stream}/bytes_per_s", ends, [b for _, _, b in out])
+
+    def _tick_series(self, times_ns: list[int], rows: list[dict]) -> None:
+        """The ticks' scalars, one column per entity. A role's ticks all carry the same
+        entities, so the rows become one array at C speed; mixed rows go one by one."""
+        if not rows:
+            return
+        keys = rows[0].keys()
+        if all(r.keys() == keys for r in rows):
+            table = np.array([list(r.values()) for r in rows], dtype=float)
+            for j, entity in enumerate(keys):
+                self._scalars(entity, times_ns, table[:, j])
+            return
+        series: dict[str, tuple[list, list]] = {}
+        for t_ns, row in zip(times_ns, rows):
+            for entity, value in row.items():
+                ts, vs = series.setdefault(entity, ([], []))
+                ts.append(t_ns)
+                vs.append(value)
+        for entity, (ts, vs) in series.items():
+            self._scalars(entity, ts, vs)
 
     def _log_poses(self, times_ns: list[int], poses: list[tuple[float, float, float]]) -> None:
         xy = np.array([(p[0], p[1]) for p in poses])
