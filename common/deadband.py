@@ -82,12 +82,22 @@ class CoderState:
     last_sent: float | None = None
     samples: int = 0
     sent: int = 0
+    since_sent: int = 0          # samples offered since the last one transmitted
 
 
-def code(state: CoderState, value: float, band: Deadband) -> tuple[bool, CoderState]:
-    """Offer one sample; returns whether it is transmitted."""
-    send = must_send(value, state.last_sent, band)
-    return send, CoderState(value if send else state.last_sent, state.samples + 1, state.sent + int(send))
+def code(state: CoderState, value: float, band: Deadband, refresh_after: int = 0) -> tuple[bool, CoderState]:
+    """Offer one sample; returns whether it is transmitted.
+
+    `refresh_after` > 0 also transmits a sample that many samples after the last
+    one even inside the deadband. Not in the thesis: on a real link a receiver
+    that lost samples (an outage, loss) may have spent the energy credit of the
+    last one it got, and holds 0 until a new sample brings the sender's
+    cumulative energy; a sender that stays inside its deadband would never
+    bring it (found with a 10 s outage: the robot never moved again).
+    """
+    send = must_send(value, state.last_sent, band) or (0 < refresh_after <= state.since_sent + 1)
+    return send, CoderState(value if send else state.last_sent, state.samples + 1, state.sent + int(send),
+                            0 if send else state.since_sent + 1)
 
 
 # --- isotropic multi-DoF deadzone, section B-1-1 ----------------------------------

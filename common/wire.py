@@ -142,20 +142,28 @@ def decode(data: bytes, expect: type | None = None) -> Message:
 
 @dataclass(frozen=True)
 class SeqGuard:
-    """Drops stale messages: accepts one only if its (epoch, seq) is newer.
+    """Drops stale and replayed messages.
 
-    A message from another epoch starts a new sequence (the peer restarted);
-    refusing commands from *before* this process started is the caller's
-    rule (issue: reliability), made by choosing `min_time_ns`.
+    Within an epoch (one run of the sender) a message is accepted only if its
+    seq is newer. A message of another epoch is a restarted sender only if it
+    was sent after the last accepted one: a replay of an older epoch's
+    messages is refused. Nothing sent before `min_time_ns` is accepted: a
+    receiver sets it to its own start, so that a restarted slave never acts
+    on commands sent before it started.
     """
 
     epoch: int | None = None
     last_seq: int | None = None
     min_time_ns: int = 0
+    last_time_ns: int = 0
 
     def accept(self, msg: Message) -> "SeqGuard":
         if msg.time_ns < self.min_time_ns:
             raise StaleMessage(f"message sent at {msg.time_ns} ns, before {self.min_time_ns} ns")
-        if msg.epoch == self.epoch and self.last_seq is not None and msg.seq <= self.last_seq:
-            raise StaleMessage(f"seq {msg.seq} is not newer than {self.last_seq}")
-        return SeqGuard(msg.epoch, msg.seq, self.min_time_ns)
+        if msg.epoch == self.epoch:
+            if self.last_seq is not None and msg.seq <= self.last_seq:
+                raise StaleMessage(f"seq {msg.seq} is not newer than {self.last_seq}")
+        elif self.epoch is not None and msg.time_ns <= self.last_time_ns:
+            raise StaleMessage(f"epoch {msg.epoch} message sent at {msg.time_ns} ns, not after the last "
+                               f"accepted one ({self.last_time_ns} ns): a replay")
+        return SeqGuard(msg.epoch, msg.seq, self.min_time_ns, max(self.last_time_ns, msg.time_ns))

@@ -31,6 +31,7 @@ class MasterParams:
     epoch: int
     operator: Operator
     exact_link: bool = True     # constant delay, no loss: unsent ticks are withheld samples
+    refresh_ticks: int = 0      # > 0: also send a wave sample this many ticks after the last (real links)
 
 
 @dataclass(frozen=True)
@@ -73,7 +74,7 @@ def master_step(state: MasterState, params: MasterParams, wave_in: WaveMsg | Non
     xdot_m = wheel_step(state.wheel_velocity_mps, hand, v_m, b, dt, cfg.wheel)     # Fig. 4-7
     force_m = wave.master_decode_force(xdot_m, v_m, b)                       # eq. 3-7
     u_m = wave.master_encode(xdot_m, force_m, b)                             # eq. 3-7
-    send, coder = code(state.coder, u_m, params.band)
+    send, coder = code(state.coder, u_m, params.band, params.refresh_ticks)
     energy_sent = state.energy_sent_j + 0.5 * u_m * u_m * dt
     wave_seq = state.wave_seq
     wave_msg = None

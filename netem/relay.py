@@ -338,7 +338,7 @@ class Relay:
 def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> socket.socket:
     """A line-oriented JSON control port (loopback only), one command per line:
     {"set": "m2s"|"s2m"|"both", "delay_ms": 1000, "jitter_ms": 5, "loss": 0.1,
-     "outage": true, "rate_bps": 64000}  ->  {"ok": true}
+     "outage": true, "rate_bps": 64000, "burst": [0.05, 0.3]}  ->  {"ok": true}
     {"stats": true}                      ->  the counters
     """
     srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
@@ -363,6 +363,8 @@ def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> 
                                 changes[name] = float(cmd[key]) * scale
                         if "outage" in cmd:
                             changes["outage"] = bool(cmd["outage"])
+                        if "burst" in cmd:          # [P_GB, P_BG] (Gilbert-Elliott), or null for none
+                            changes["burst"] = GilbertElliott(*map(float, cmd["burst"])) if cmd["burst"] else None
                         relay.update(cmd.get("set", "both"), **changes)
                         reply = {"ok": True}
                 except (ValueError, TypeError, KeyError) as exc:

@@ -31,6 +31,7 @@ class SlaveParams:
     band: Deadband
     epoch: int
     exact_link: bool = True     # constant delay, no loss: unsent ticks are withheld samples
+    refresh_ticks: int = 0      # > 0: also send a wave sample this many ticks after the last (real links)
 
     def __post_init__(self) -> None:
         if self.algorithm not in ("prf", "vfh"):
@@ -141,7 +142,7 @@ def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.nd
         v, omega = limit_command(max(-cap, min(cap, xdot_cmd)), omega_cmd, cfg.robot)
     # wave out: the port's velocity is what the robot is commanded to do
     v_s = wave.slave_encode(v, force, b)                                     # eq. 3-7
-    send, coder = code(state.coder, v_s, params.band)
+    send, coder = code(state.coder, v_s, params.band, params.refresh_ticks)
     energy_sent = state.energy_sent_j + 0.5 * v_s * v_s * dt
     wave_seq, guide_seq = state.wave_seq, state.guide_seq
     wave_msg = guide_msg = None

@@ -17,6 +17,11 @@ class Inbox:
     accepted: int = 0
     rejected: int = 0
 
+    @classmethod
+    def since(cls, expect: type, start_ns: int) -> "Inbox":
+        """An inbox that refuses anything sent before start_ns (this process's start)."""
+        return cls(expect, SeqGuard(min_time_ns=start_ns))
+
     def take(self, payloads: list[bytes]) -> Message | None:
         newest = None
         for data in payloads:

@@ -228,9 +228,10 @@ def run_session(args: Any) -> int:
                 if code is not None and message is None:
                     message = f"the {role} process ended early (exit {code}); stopping the session"
             if message and procs["slave"].poll() is None:
-                # The slave notices a lost master by itself (liveliness, watchdog); give it a moment.
+                # The slave notices a lost master by itself (liveliness, watchdog: the robot
+                # stops at once) and waits transport.peer_timeout_s for it; give it that.
                 try:
-                    procs["slave"].wait(timeout=5.0)
+                    procs["slave"].wait(timeout=cfg.transport.peer_timeout_s + 5.0)
                 except subprocess.TimeoutExpired:
                     procs["slave"].terminate()
                 break
@@ -240,6 +241,8 @@ def run_session(args: Any) -> int:
                 break
             time.sleep(0.1)
         procs["slave"].wait(timeout=10.0)
+        if procs["master"].poll() is None:      # the session is over: the master ends now
+            procs["master"].send_signal(signal.SIGTERM)
         try:
             procs["master"].wait(timeout=10.0)
         except subprocess.TimeoutExpired:

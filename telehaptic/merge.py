@@ -57,6 +57,8 @@ def merge_reports(opts: SessionOptions, band: Deadband, rate_hz: float, slave: d
     extra: dict[str, Any] = {
         "loops": {"slave": slave["loop"], "master": master.get("loop", {})},
         "watchdog_stopped_s": round(slave["watchdog_stopped_s"], 3),
+        "stops": {"count": slave["stops"]["count"], "longest_s": round(slave["stops"]["longest_s"], 3),
+                  "at_s": slave["stops"]["at_s"]} if "stops" in slave else None,
         "end_reason": slave["reason"],
     }
     if relay is not None:

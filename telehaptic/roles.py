@@ -88,17 +88,22 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     rng_start, rng_sonar = (np.random.default_rng(s) for s in np.random.SeedSequence(opts.seed).spawn(2))
     world = World(spec, cfg.robot, cfg.sonar, start_pose(spec, cfg, rng_start))
     # A real link may lose or bunch samples: the reconstruction credits nothing it cannot prove.
-    sp = SlaveParams(cfg, opts.algorithm, spec.goal, spec.size_m, dt, band, secrets.randbits(32), exact_link=False)
+    refresh = int(round(cfg.transport.wave_refresh_s * rate))
+    sp = SlaveParams(cfg, opts.algorithm, spec.goal, spec.size_m, dt, band, secrets.randbits(32), exact_link=False,
+                     refresh_ticks=refresh)
     state = slave_initial(sp)
+    started_ns = time.time_ns()           # nothing sent before this process started is acted on
+    peer_timeout_s = cfg.transport.peer_timeout_s
     if not _wait_for_peer(link, stop, "slave"):
         return 1
-    in_wave, in_cmd = Inbox(WaveMsg), Inbox(CmdMsg)
+    in_wave, in_cmd = Inbox.since(WaveMsg, started_ns), Inbox.since(CmdMsg, started_ns)
     tally = {"s2m_wave": StreamTally(), "s2m_guide": StreamTally()}
     series: dict[str, list] = {"t_ns": [], "fwd_out_j": [], "bwd_in_j": [], "force_s": [], "x_m": [], "y_m": [],
                                "v_mps": [], "state": [], "sent": []}
     fwd_out = 0.0
     ctx = {"outcome": "timed_out", "reason": "time limit", "collision": None, "path": 0.0,
-           "clearance": world.clearance_m(), "watchdog_ticks": 0, "last_cmd": time.monotonic()}
+           "clearance": world.clearance_m(), "watchdog_ticks": 0, "last_cmd": time.monotonic(),
+           "stops": [], "stopped_since": None, "peer_gone_since": None}
     max_ticks = int(math.ceil(cfg.session.time_limit_s * rate))
     divider = cfg.session.perception_divider
     loop = FixedRateLoop(rate)
@@ -142,6 +147,8 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
         cmd_in = in_cmd.take(link.drain("m2s/cmd"))
         if cmd_in is not None:
             ctx["last_cmd"] = time.monotonic()
+            if ctx.get("first_cmd_ns") is None:
+                ctx["first_cmd_ns"] = cmd_in.time_ns
         pose = world.pose
         perception: Perception | None = None
         if threaded:
@@ -160,10 +167,16 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
         tally["s2m_guide"].tick(out.guide_msg, _sender(link, "s2m/guide", "s2m_guide", tel, now_ns),
                                 values=6, coded=False)
         v, omega = out.v_mps, out.omega_radps
-        stopped = time.monotonic() - ctx["last_cmd"] > watchdog_s or not link.peer_alive.is_set()
+        now = time.monotonic()
+        stopped = now - ctx["last_cmd"] > watchdog_s or not link.peer_alive.is_set()
         if stopped:
-            v, omega = 0.0, 0.0                          # stale commands: stop (watchdog)
+            v, omega = 0.0, 0.0                          # stale commands or no master: stop (watchdog)
             ctx["watchdog_ticks"] += 1
+            if ctx["stopped_since"] is None:
+                ctx["stopped_since"] = k
+        elif ctx["stopped_since"] is not None:           # commands again: the stop was an outage
+            ctx["stops"].append((ctx["stopped_since"], k))
+            ctx["stopped_since"] = None
         new = world.move(v, omega, dt)
         ctx["path"] += math.hypot(new.x_m - pose.x_m, new.y_m - pose.y_m)
         ctx["clearance"] = min(ctx["clearance"], world.clearance_m())
@@ -191,7 +204,11 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
         if math.hypot(new.x_m - spec.goal[0], new.y_m - spec.goal[1]) <= spec.goal[2]:
             ctx.update(outcome="reached_goal", reason="goal")
             return False
-        if link.peer_lost.is_set() and not link.peer_alive.is_set():
+        if link.peer_alive.is_set():
+            ctx["peer_gone_since"] = None
+        elif ctx["peer_gone_since"] is None:
+            ctx["peer_gone_since"] = now
+        elif now - ctx["peer_gone_since"] > peer_timeout_s:   # waited, stopped, for it to come back
             ctx.update(outcome="aborted", reason="master lost")
             return False
         if stop.event.is_set():
@@ -204,12 +221,18 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     finally:
         done.set()
     ticks = loop.stats()["ticks"]
+    if ctx["stopped_since"] is not None:
+        ctx["stops"].append((ctx["stopped_since"], ticks))
+    stops_s = [(b - a) * dt for a, b in ctx["stops"]]
     report = {
         "role": "slave", "map": spec.name, "outcome": ctx["outcome"], "reason": ctx["reason"],
         "time_s": ticks * dt, "path_length_m": ctx["path"], "min_clearance_m": ctx["clearance"],
         "collision": ctx["collision"], "tally": {k: list(t.as_tuple()) for k, t in tally.items()},
         "rejected": {"m2s_wave": in_wave.rejected, "m2s_cmd": in_cmd.rejected},
         "watchdog_stopped_s": ctx["watchdog_ticks"] * dt, "loop": loop.stats(),
+        "started_ns": started_ns, "first_cmd_sent_ns": ctx.get("first_cmd_ns"),
+        "stops": {"count": len(stops_s), "longest_s": max(stops_s, default=0.0),
+                  "at_s": [round(a * dt, 3) for a, _ in ctx["stops"]]},
         "passive_ticks": state.recon.passive_ticks, "series": series,
     }
     _write_report(report_path, report)
@@ -223,13 +246,17 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
     band = opts.band(cfg)
     rate = cfg.session.rate_hz
     dt = 1.0 / rate
-    mp = MasterParams(cfg, dt, band, secrets.randbits(32), Autopilot(cfg.operator, cfg.wheel), exact_link=False)
+    mp = MasterParams(cfg, dt, band, secrets.randbits(32), Autopilot(cfg.operator, cfg.wheel), exact_link=False,
+                      refresh_ticks=int(round(cfg.transport.wave_refresh_s * rate)))
     if tel is not None:
         sys.setswitchinterval(0.0002)        # the telemetry thread gives the GIL back to the loop promptly
     state = master_initial(mp)
+    started_ns = time.time_ns()
+    peer_timeout_s = cfg.transport.peer_timeout_s
     if not _wait_for_peer(link, stop, "master"):
         return 1
-    in_wave, in_guide = Inbox(WaveMsg), Inbox(GuideMsg)
+    in_wave, in_guide = Inbox.since(WaveMsg, started_ns), Inbox.since(GuideMsg, started_ns)
+    gone = {"since": None}
     tally = {"m2s_wave": StreamTally(), "m2s_cmd": StreamTally()}
     series: dict[str, list] = {"t_ns": [], "fwd_in_j": [], "bwd_out_j": [], "force_m": [], "sent": []}
     bwd_out = 0.0
@@ -257,7 +284,11 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
             tel.tick(now_ns, master_values(out) | {
                 "/energy/master/forward_in_j": state.energy_sent_j, "/energy/master/backward_out_j": bwd_out,
                 "/loop/master_period_ms": _period_ms(loop)})
-        if link.peer_lost.is_set() and not link.peer_alive.is_set():
+        if link.peer_alive.is_set():
+            gone["since"] = None
+        elif gone["since"] is None:
+            gone["since"] = time.monotonic()
+        elif time.monotonic() - gone["since"] > peer_timeout_s:
             reason["why"] = "slave gone"
             return False
         if stop.event.is_set():

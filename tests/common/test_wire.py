@@ -99,7 +99,12 @@ def test_seq_guard_drops_stale_and_replayed():
         g.accept(CmdMsg(5, 3, 3, 30, 0.0))                  # replay
     with pytest.raises(StaleMessage):
         g.accept(CmdMsg(5, 2, 2, 20, 0.0))                  # out of order
-    assert g.accept(CmdMsg(6, 0, 0, 40, 0.0)).epoch == 6   # the peer restarted
+    with pytest.raises(StaleMessage, match="replay"):
+        g.accept(CmdMsg(4, 99, 99, 25, 0.0))               # an older run's message, replayed
+    g = g.accept(CmdMsg(6, 0, 0, 40, 0.0))                  # the peer restarted
+    assert g.epoch == 6
+    with pytest.raises(StaleMessage, match="replay"):
+        g.accept(CmdMsg(5, 4, 4, 35, 0.0))                  # the old run cannot come back
     with pytest.raises(StaleMessage, match="before"):
         SeqGuard(min_time_ns=100).accept(CmdMsg(5, 9, 9, 99, 0.0))
     assert issubclass(StaleMessage, WireError)

@@ -56,7 +56,8 @@ def test_udp_with_one_percent_loss(tmp_path):
 
 def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", "map1",
-                             "--delay-ms", "200"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--delay-ms", "200", "--set", "transport.peer_timeout_s=2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 30
     pids = None
     while time.monotonic() < deadline:
@@ -75,8 +76,13 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
     run_dir = found[0].parent
     slave = json.loads((run_dir / "slave.json").read_text())
     assert slave["outcome"] == "aborted" and slave["reason"] == "master lost"
-    stopped_after_s = (slave["series"]["t_ns"][-1] - killed_at) / 1e9
-    assert stopped_after_s < 1.0                     # the bound: liveliness (socket close) + one tick
+    t, v = slave["series"]["t_ns"], slave["series"]["v_mps"]
+    # the robot stops within the bound (liveliness: the socket closes; then one tick) ...
+    moving = [x for tt, x in zip(t, v) if tt > killed_at + 0.2e9 and x != 0.0]
+    assert not moving and any(tt < killed_at and x != 0.0 for tt, x in zip(t, v))
+    # ... and the slave waits transport.peer_timeout_s, stopped, for a master to come back
+    waited_s = (t[-1] - killed_at) / 1e9
+    assert 2.0 <= waited_s < 3.5
     for pid in pids.values():                        # no orphans
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)

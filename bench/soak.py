@@ -1,0 +1,149 @@
+"""Soak: distributed sessions back to back for --minutes, with random link faults
+and a fuzzer on the slave's endpoint; reports what was survived.
+
+    .venv/bin/python bench/soak.py [--minutes 10] [--seed 0]
+
+Each session (`telehaptic run`, map1-3 and PRF/VFH+ in turn, TCP or UDP,
+relative deadband 0.2) gets, through the relay's control port, outages of
+0.3-10 s in a random direction, delay steps to 0.2-1 s and back, jitter and,
+on UDP, Gilbert-Elliott bursts; meanwhile a Zenoh session connected straight
+to the slave publishes hostile m2s messages (telehaptic.hostile) at 20 Hz.
+Printed at the end: sessions, goals, collisions (must be 0), outages
+injected and robot stops, hostile messages sent and rejected, and the
+minimum channel energy in each direction (must be >= 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from telehaptic.common.wire import CmdMsg, WaveMsg  # noqa: E402
+from telehaptic.hostile import KINDS, hostile  # noqa: E402
+from telehaptic.netem.relay import control  # noqa: E402
+from telehaptic.transport import key, zenoh_config  # noqa: E402
+
+M2S = {"m2s/wave": WaveMsg, "m2s/cmd": CmdMsg}
+
+
+def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Event, log: list) -> None:
+    while not stop.wait(float(rng.uniform(2.0, 6.0))):
+        what = rng.choice(["outage", "delay", "jitter", "burst"] if proto == "udp" else ["outage", "delay", "jitter"])
+        d = str(rng.choice(["m2s", "s2m", "both"]))
+        try:
+            if what == "outage":
+                length = float(rng.choice([0.3, 0.5, 2.0, 10.0]))
+                control(port, {"set": d, "outage": True})
+                stop.wait(length)
+                control(port, {"set": d, "outage": False})
+                log.append(("outage", d, length))
+            elif what == "delay":
+                control(port, {"set": "both", "delay_ms": float(rng.uniform(200, 1000))})
+                stop.wait(float(rng.uniform(1, 5)))
+                control(port, {"set": "both", "delay_ms": 200})
+                log.append(("delay", "both", 0))
+            elif what == "jitter":
+                control(port, {"set": d, "jitter_ms": float(rng.uniform(5, 50))})
+                stop.wait(float(rng.uniform(1, 5)))
+                control(port, {"set": d, "jitter_ms": 0})
+                log.append(("jitter", d, 0))
+            else:
+                control(port, {"set": d, "burst": [0.05, 0.2]})
+                stop.wait(float(rng.uniform(2, 6)))
+                control(port, {"set": d, "burst": None})
+                log.append(("burst", d, 0))
+        except OSError:
+            return                                    # the session ended: the relay is gone
+
+
+def fuzz(slave_port: int, session: str, rng: np.random.Generator, stop: threading.Event, sent: dict) -> None:
+    import zenoh
+    z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{slave_port}"]))
+    subs = []                        # it would only hear its own puts: see below
+    # Peers do not forward for each other, so a fuzzer connected only to the slave sees
+    # no m2s traffic: it makes its payloads from a template (replay and out-of-order
+    # need a real message, and become random bytes without one).
+    pubs = {s: z.declare_publisher(key(session, s)) for s in M2S}
+    template = {"m2s/wave": WaveMsg(1, 1, 1, time.time_ns(), (0.1,), 0.0), "m2s/cmd": CmdMsg(1, 1, 1, time.time_ns(), 0.0)}
+    from telehaptic.common.wire import encode
+    k = 0
+    while not stop.wait(0.05):
+        for s, expect in M2S.items():
+            old: list[bytes] = []
+            real = encode(template[s])
+            kind = KINDS[k % len(KINDS)]
+            if not old and kind in ("replay", "out_of_order"):
+                kind = "random"
+            try:
+                pubs[s].put(hostile(kind, real, expect, rng))
+                sent[s] += 1
+            except Exception:  # noqa: BLE001 - the slave went away at the end
+                pass
+        k += 1
+    del subs
+    z.close()
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    rng = np.random.default_rng(args.seed)
+    end = time.monotonic() + 60 * args.minutes
+    totals = {"sessions": 0, "goals": 0, "collisions": 0, "outages": 0, "stops": 0, "hostile_sent": 0,
+              "hostile_rejected": 0, "forward_min_j": 0.0, "backward_min_j": 0.0, "other_faults": 0}
+    n = 0
+    while time.monotonic() < end:
+        proto = ("tcp", "udp")[n % 2]
+        m, alg = f"map{1 + n % 3}", ("prf", "vfh")[(n // 3) % 2]
+        with tempfile.TemporaryDirectory() as d:
+            p = subprocess.Popen([str(ROOT / ".venv/bin/telehaptic"), "run", "--runs-dir", d, "--map", m,
+                                  "--algorithm", alg, "--transport", proto, "--delay-ms", "200",
+                                  "--deadband", "relative:0.2", "--time-limit", "150", "--no-recording",
+                                  "--seed", str(n)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            while not glob.glob(f"{d}/*/pids.json") and p.poll() is None:
+                time.sleep(0.1)
+            ports = json.loads(Path(glob.glob(f"{d}/*/ports.json")[0]).read_text())
+            stop, log, sent = threading.Event(), [], {s: 0 for s in M2S}
+            threads = [threading.Thread(target=faults, args=(ports["control"], rng, proto, stop, log)),
+                       threading.Thread(target=fuzz, args=(ports["slave"], ports["session"], rng, stop, sent))]
+            time.sleep(3.0)
+            for t in threads:
+                t.start()
+            p.communicate(timeout=400)
+            stop.set()
+            for t in threads:
+                t.join()
+            s = json.loads(Path(glob.glob(f"{d}/*/summary.json")[0]).read_text())
+        totals["sessions"] += 1
+        totals["goals"] += int(s["reached_goal"])
+        totals["collisions"] += int(s["collided"])
+        totals["outages"] += sum(1 for f in log if f[0] == "outage")
+        totals["other_faults"] += sum(1 for f in log if f[0] != "outage")
+        totals["stops"] += (s.get("stops") or {}).get("count", 0)
+        totals["hostile_sent"] += sum(sent.values())
+        totals["hostile_rejected"] += s["streams"]["m2s_wave"]["rejected"] + s["streams"]["m2s_cmd"]["rejected"]
+        totals["forward_min_j"] = min(totals["forward_min_j"], s["energy"]["forward_min_j"])
+        totals["backward_min_j"] = min(totals["backward_min_j"], s["energy"]["backward_min_j"])
+        print(f"session {n}: {m} {alg} {proto}: {'goal' if s['reached_goal'] else s.get('end_reason')} "
+              f"in {s['time_s']:.1f} s, faults {log}, hostile {sum(sent.values())}", flush=True)
+        n += 1
+    print(json.dumps(totals, indent=2))
+    return 0 if totals["collisions"] == 0 and totals["forward_min_j"] >= 0 and totals["backward_min_j"] >= 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

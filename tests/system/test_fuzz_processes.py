@@ -1,0 +1,104 @@
+"""A raw-bytes fuzzer against the running processes: its own Zenoh session,
+connected to the slave's and the master's endpoints, publishes hostile
+payloads (telehaptic.hostile, every kind) on all four key expressions while a
+session runs. Neither process crashes, none is acted on, each is counted in
+`rejected`, and the session still reaches the goal without a collision."""
+
+import json
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections import deque
+
+import numpy as np
+import pytest
+import zenoh
+
+from telehaptic.common.errors import WireError
+from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg, decode
+from telehaptic.hostile import KINDS, hostile
+from telehaptic.transport import key, zenoh_config
+
+pytestmark = pytest.mark.system
+STREAMS = {"m2s/wave": WaveMsg, "m2s/cmd": CmdMsg, "s2m/wave": WaveMsg, "s2m/guide": GuideMsg}
+
+
+def _port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_fuzzing_the_running_roles(tmp_path):
+    sp, mp, rp = _port(), _port(), _port()
+    session = "fuzz"
+    common = ["--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--session", session]
+    log = open(tmp_path / "roles.log", "w")
+    run = lambda *a: subprocess.Popen([sys.executable, "-m", "telehaptic", *a], stdout=log, stderr=subprocess.STDOUT)
+    procs = [run("netem", "--listen", f"tcp/127.0.0.1:{rp}", "--forward", f"tcp/127.0.0.1:{sp}", "--delay-ms", "200"),
+             run("slave", *common, "--listen", f"tcp/127.0.0.1:{sp}", "--report", str(tmp_path / "slave.json")),
+             run("master", *common, "--listen", f"tcp/127.0.0.1:{mp}", "--connect", f"tcp/127.0.0.1:{rp}",
+                 "--report", str(tmp_path / "master.json"))]
+    z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{sp}", f"tcp/127.0.0.1:{mp}"]))
+    seen = {s: deque(maxlen=200) for s in STREAMS}          # (arrival, payload) of the real streams
+
+    def on_sample(smp, stream):
+        data = smp.payload.to_bytes()
+        try:                                  # the fuzzer's own puts come back to it: keep real ones
+            decode(data, STREAMS[stream])
+        except WireError:
+            return
+        seen[stream].append((time.monotonic(), data))
+    subs = [z.declare_subscriber(key(session, s), lambda smp, s=s: on_sample(smp, s)) for s in STREAMS]
+    pubs = {s: z.declare_publisher(key(session, s), congestion_control=zenoh.CongestionControl.BLOCK)
+            for s in STREAMS}
+    sent = {s: 0 for s in STREAMS}
+    kinds_sent: dict[str, int] = {}
+    rng = np.random.default_rng(7)
+    stop = threading.Event()
+
+    def fuzz():
+        k = 0
+        while not stop.wait(0.02):                              # 50 a second on each key
+            for stream, expect in STREAMS.items():
+                # a real message at least 1 s old: the receiver has it already, even through the relay
+                old = [p for t, p in list(seen[stream]) if t < time.monotonic() - 1.0]
+                if not old:
+                    continue
+                kind = KINDS[k % len(KINDS)]
+                pubs[stream].put(hostile(kind, old[-1], expect, rng))
+                sent[stream] += 1
+                kinds_sent[kind] = kinds_sent.get(kind, 0) + 1
+            k += 1
+    try:
+        time.sleep(3.0)
+        fuzzer = threading.Thread(target=fuzz)
+        fuzzer.start()
+        assert procs[1].wait(timeout=120) == 0                  # the slave ended normally
+        stop.set()
+        fuzzer.join()
+        time.sleep(0.5)
+        procs[2].terminate()
+        assert procs[2].wait(timeout=20) == 0                   # so did the master (SIGTERM)
+    finally:
+        stop.set()
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        del subs
+        z.close()
+        log.close()
+    slave = json.loads((tmp_path / "slave.json").read_text())
+    master = json.loads((tmp_path / "master.json").read_text())
+    assert slave["outcome"] == "reached_goal" and slave["collision"] is None
+    assert sum(sent.values()) > 1000 and set(kinds_sent) == set(KINDS)
+    rejected = {**slave["rejected"], **master["rejected"]}
+    for stream, n in sent.items():
+        # every hostile message that reached a receiver was rejected; a few sent in the
+        # last moments may have found the slave gone
+        name = stream.replace("/", "_")
+        assert n * 0.97 <= rejected[name] <= n, (stream, n, rejected[name])
+    print(f"hostile messages: {sum(sent.values())} {sent} by kind {kinds_sent}; rejected {rejected}")

@@ -1,0 +1,61 @@
+"""Killing and restarting a role, on real processes: the other side detects it
+(liveliness) and goes safe, and a restarted slave acts on nothing sent before it started."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.system
+
+
+def _port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _role(name, *args, log):
+    return subprocess.Popen([sys.executable, "-m", "telehaptic", name, *args], stdout=log, stderr=subprocess.STDOUT)
+
+
+def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
+    sp, rp, cp = _port(), _port(), _port()
+    common = ["--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--session", "restart"]
+    log = open(tmp_path / "roles.log", "w")
+    netem = _role("netem", "--listen", f"tcp/127.0.0.1:{rp}", "--forward", f"tcp/127.0.0.1:{sp}",
+                  "--delay-ms", "200", "--control", f"127.0.0.1:{cp}", log=log)
+    slave_args = [*common, "--listen", f"tcp/127.0.0.1:{sp}"]
+    first = _role("slave", *slave_args, "--report", str(tmp_path / "slave1.json"), log=log)
+    master = _role("master", *common, "--connect", f"tcp/127.0.0.1:{rp}", "--report", str(tmp_path / "master.json"),
+                   log=log)
+    procs = [netem, first, master]
+    try:
+        time.sleep(8.0)                                   # under way
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+        time.sleep(1.5)
+        assert master.poll() is None                      # the master waits (transport.peer_timeout_s)
+        second = _role("slave", *slave_args, "--report", str(tmp_path / "slave2.json"), log=log)
+        procs.append(second)
+        assert second.wait(timeout=120) == 0
+        master.send_signal(signal.SIGTERM)
+        assert master.wait(timeout=20) == 0
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        log.close()
+    s2 = json.loads((tmp_path / "slave2.json").read_text())
+    assert s2["outcome"] == "reached_goal" and s2["collision"] is None, (s2["outcome"], s2["reason"])
+    # the first command it acted on was sent after it started: nothing older is accepted
+    assert s2["first_cmd_sent_ns"] is not None and s2["first_cmd_sent_ns"] >= s2["started_ns"]
+    m = json.loads((tmp_path / "master.json").read_text())
+    assert m["reason"] == "stopped"
+    assert not (tmp_path / "slave1.json").exists()        # SIGKILL: no report, nothing half-written
