@@ -116,6 +116,9 @@ def main() -> int:
                                   "--seed", str(n)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             while not glob.glob(f"{d}/*/pids.json") and p.poll() is None:
                 time.sleep(0.1)
+            if not glob.glob(f"{d}/*/ports.json"):
+                _, err = p.communicate()
+                raise SystemExit(f"session {n} did not start: {err.strip()}")
             ports = json.loads(Path(glob.glob(f"{d}/*/ports.json")[0]).read_text())
             stop, log, sent = threading.Event(), [], {s: 0 for s in M2S}
             threads = [threading.Thread(target=faults, args=(ports["control"], rng, proto, stop, log)),

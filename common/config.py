@@ -39,6 +39,14 @@ def _text() -> Any:
     return field(metadata={"kind": "text"})
 
 
+def _bool() -> Any:
+    return field(metadata={"kind": "bool"})
+
+
+def _path() -> Any:
+    return field(metadata={"kind": "path"})         # a file's path, "" for none
+
+
 def _texts() -> Any:
     return field(metadata={"kind": "texts"})
 
@@ -222,6 +230,21 @@ class TransportConfig:
 
 
 @dataclass(frozen=True)
+class SecurityConfig:
+    """Zenoh TLS, user/password and access control (telehaptic/transport.py; docs/reliability.md)."""
+
+    tls: bool = _bool()
+    ca_cert: str = _path()
+    slave_cert: str = _path()
+    slave_key: str = _path()
+    master_cert: str = _path()
+    master_key: str = _path()
+    auth: bool = _bool()
+    users_file: str = _path()
+    acl: bool = _bool()
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration; one attribute per TOML section."""
 
@@ -237,6 +260,7 @@ class Config:
     reconstruction: ReconstructionConfig
     session: SessionConfig
     transport: TransportConfig
+    security: SecurityConfig
 
     def __post_init__(self) -> None:
         if self.vfh.tau_low > self.vfh.tau_high:
@@ -259,7 +283,7 @@ _SECTION_TYPES = {
     "robot": RobotConfig, "sonar": SonarConfig, "prf": PrfConfig, "vfh": VfhConfig,
     "automaton": AutomatonConfig, "operator": OperatorConfig, "wheel": WheelConfig,
     "wave": WaveConfig, "deadband": DeadbandConfig, "reconstruction": ReconstructionConfig,
-    "session": SessionConfig, "transport": TransportConfig,
+    "session": SessionConfig, "transport": TransportConfig, "security": SecurityConfig,
 }
 
 
@@ -276,6 +300,10 @@ def _allowed_text(meta: Mapping[str, Any]) -> str:
         return "a non-empty string"
     if kind == "texts":
         return "a list of strings"
+    if kind == "bool":
+        return "true or false"
+    if kind == "path":
+        return "a file's path (a string; \"\" for none)"
     lo, hi = meta.get("lo"), meta.get("hi")
     what = {"num": "a number", "int": "an integer", "vec": f"a list of {meta.get('length')} numbers"}[kind]
     if lo is not None and hi is not None:
@@ -319,6 +347,14 @@ def _convert(value: Any, meta: Mapping[str, Any]) -> Any:
         return value
     if kind == "text":
         if not isinstance(value, str) or not value:
+            raise ValueError
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ValueError
+        return value
+    if kind == "path":
+        if not isinstance(value, str):
             raise ValueError
         return value
     if kind == "texts":

@@ -117,6 +117,10 @@ def build_parser() -> argparse.ArgumentParser:
     view = sub.add_parser("view", help="open Rerun recordings (.rrd) in the Rerun viewer")
     view.add_argument("paths", nargs="+", metavar="PATH", help="recordings, or run folders holding session.rrd")
     add_web_options(view)
+    certs = sub.add_parser("certs", help="make a CA, the roles' certificates and passwords for a secured session")
+    certs.add_argument("dir", metavar="DIR", help="an empty (or new) folder")
+    certs.add_argument("--host", action="append", default=[], metavar="NAME_OR_IP",
+                       help="the slave's address as the master dials it (repeatable; localhost is always in)")
     cfg = sub.add_parser("config", help="print the merged configuration as TOML")
     add_config_options(cfg)
     return parser
@@ -155,6 +159,10 @@ def _summary_table(summary: dict[str, Any]) -> str:
     e = s["energy"]
     lines.append(f"  channel energy min: forward {e['forward_min_j']:.4f} J, backward {e['backward_min_j']:.4f} J; "
                  f"transparency RMSE {s['transparency_rmse_n']:.4f} N")
+    if s.get("stops") and s["stops"]["count"]:
+        st = s["stops"]
+        lines.append(f"  robot stopped {st['count']} times by the watchdog (link or peer lost), "
+                     f"{s.get('watchdog_stopped_s', 0.0):.2f} s in all, longest {st['longest_s']:.2f} s")
     if s.get("collision"):
         c = s["collision"]
         lines.append(f"  collision at {c['time_s']:.2f} s, ({c['x_m']:.2f}, {c['y_m']:.2f}), hit {c['hit']}")
@@ -279,6 +287,11 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_config(args)
         if args.command == "view":
             return cmd_view(args)
+        if args.command == "certs":
+            from telehaptic.certs import make_certs
+            out = make_certs(Path(args.dir), args.host)
+            print(f"made the CA, both roles' certificates and passwords in {args.dir}; use --config {out}")
+            return 0
         if args.command == "experiment":
             return cmd_experiment(args)
         if args.command in ("slave", "master"):

@@ -22,12 +22,12 @@ ROLE_ORDER = ("netem", "slave", "master")
 PEER_GRACE_S = 45.0       # beyond the time limit: waiting for the peers, writing reports
 
 
-def parse_endpoint(text: str) -> tuple[str, str, int]:
-    """`tcp/10.0.0.2:7447` or `udp/[::1]:7447` -> (protocol, host, port)."""
+def parse_endpoint(text: str, protocols: tuple[str, ...] = ("tcp", "udp")) -> tuple[str, str, int]:
+    """`tcp/10.0.0.2:7447` or `udp/[::1]:7447` (or `tls/...` for a role) -> (protocol, host, port)."""
     proto, sep, rest = text.partition("/")
     host, colon, port = rest.rpartition(":")
-    if not sep or proto not in ("tcp", "udp") or not colon or not port.isdigit() or not host:
-        raise ConfigError(f"endpoint {text!r}: expected tcp/HOST:PORT or udp/HOST:PORT")
+    if not sep or proto not in protocols or not colon or not port.isdigit() or not host:
+        raise ConfigError(f"endpoint {text!r}: expected " + " or ".join(f"{p}/HOST:PORT" for p in protocols))
     return proto, host.strip("[]"), int(port)
 
 
@@ -113,10 +113,13 @@ def run_role(role: str, args: Any) -> int:
     if not listen and not connect:
         raise ConfigError(f"{role}: no endpoint: give --listen EP or --connect EP (or transport.listen/connect)")
     for ep in listen + connect:
-        parse_endpoint(ep)
+        proto = parse_endpoint(ep, ("tcp", "udp", "tls"))[0]
+        if (proto == "tls") != cfg.security.tls:
+            raise ConfigError(f"endpoint {ep}: security.tls is {'on' if cfg.security.tls else 'off'}, so use "
+                              f"{'tls' if cfg.security.tls else 'tcp or udp'}/HOST:PORT")
     session = args.session or t.session
     tel = _role_telemetry(role, args, cfg, opts, spec, session)
-    link = Link(session, role, listen, connect, t.mode, t.lease_ms, t.keep_alive)
+    link = Link(session, role, listen, connect, t.mode, t.lease_ms, t.keep_alive, cfg.security)
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, args.report, t.watchdog_s, tel)
@@ -188,6 +191,12 @@ def run_session(args: Any) -> int:
     viewer = open_viewer(args.viewer, args.web, args.web_port)
     run_dir = new_run_dir(Path(args.runs_dir))
     proto = args.transport
+    if cfg.security.tls and proto != "tcp":
+        raise ConfigError("security.tls: TLS runs over TCP; use --transport tcp")
+    from telehaptic.transport import check_security
+    for role in ("slave", "master"):
+        check_security(cfg.security, role)
+    zproto = "tls" if cfg.security.tls else proto      # what the roles speak; the relay carries its bytes
     kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
     slave_port, relay_port, control_port = free_port(kind), free_port(kind), free_port(socket.SOCK_STREAM)
     session_id = f"run-{secrets.token_hex(4)}"
@@ -204,9 +213,9 @@ def run_session(args: Any) -> int:
                         "--forward", f"{proto}/127.0.0.1:{slave_port}", "--delay-ms", str(args.delay_ms),
                         "--jitter-ms", str(args.jitter_ms), "--loss", str(args.loss), "--seed", str(args.seed),
                         "--control", f"127.0.0.1:{control_port}", "--report", str(run_dir / "netem.json")],
-        "slave": exe + ["slave", *common, "--listen", f"{proto}/127.0.0.1:{slave_port}",
+        "slave": exe + ["slave", *common, "--listen", f"{zproto}/127.0.0.1:{slave_port}",
                         "--report", str(run_dir / "slave.json"), *rrd_arg("slave"), *live],
-        "master": exe + ["master", *common, "--connect", f"{proto}/127.0.0.1:{relay_port}",
+        "master": exe + ["master", *common, "--connect", f"{zproto}/127.0.0.1:{relay_port}",
                          "--report", str(run_dir / "master.json"), *rrd_arg("master"), *live],
     }
     (run_dir / "ports.json").write_text(json.dumps({"slave": slave_port, "relay": relay_port,

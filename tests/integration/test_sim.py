@@ -159,3 +159,23 @@ def test_bad_map_is_refused_with_one_line(tmp_path, text, message):
 def test_bad_usage_exits_2_with_one_line(args, message):
     r = _cli(*args)
     assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+@pytest.mark.parametrize("kind, text, message", [
+    ("config", "[prf\nr_pz_m = 0.3\n", "not valid TOML"),
+    ("config", "[prf]\nr_pz_mm = 0.3\n", "did you mean"),
+    ("config", "[transport]\npeer_timeout_s = -1\n", "peer_timeout_s"),
+    ("map", "name = 'x'\nsize_m = [10, 10]\n", "map"),
+    ("map", "this is = not toml", "map"),
+    ("map", "", "map"),
+])
+def test_bad_config_and_map_files_exit_2_with_one_line(tmp_path, kind, text, message):
+    f = tmp_path / f"bad_{kind}.toml"
+    f.write_text(text)
+    for command in ("sim", "run"):
+        args = [command, "--config", str(f)] if kind == "config" else [command, "--map", str(f)]
+        r = _cli(*args, "--runs-dir", str(tmp_path / "runs")) if command == "run" else _cli(*args)
+        assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
+        assert message in r.stderr or message == "map", r.stderr
+        assert str(f.name) in r.stderr or kind == "config" and "peer_timeout_s" in r.stderr
+    assert not (tmp_path / "runs").exists() or not list((tmp_path / "runs").iterdir())   # nothing started

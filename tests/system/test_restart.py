@@ -59,3 +59,41 @@ def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
     m = json.loads((tmp_path / "master.json").read_text())
     assert m["reason"] == "stopped"
     assert not (tmp_path / "slave1.json").exists()        # SIGKILL: no report, nothing half-written
+
+
+def test_a_restarted_master_is_followed_and_the_robot_waits_for_it(tmp_path):
+    sp, rp = _port(), _port()
+    common = ["--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--session", "restart-m"]
+    log = open(tmp_path / "roles.log", "w")
+    netem = _role("netem", "--listen", f"tcp/127.0.0.1:{rp}", "--forward", f"tcp/127.0.0.1:{sp}",
+                  "--delay-ms", "200", log=log)
+    slave = _role("slave", *common, "--listen", f"tcp/127.0.0.1:{sp}", "--report", str(tmp_path / "slave.json"),
+                  log=log)
+    master_args = [*common, "--connect", f"tcp/127.0.0.1:{rp}"]
+    first = _role("master", *master_args, "--report", str(tmp_path / "master1.json"), log=log)
+    procs = [netem, slave, first]
+    try:
+        time.sleep(8.0)
+        killed_at = time.time_ns()
+        first.send_signal(signal.SIGKILL)
+        first.wait()
+        time.sleep(3.0)
+        assert slave.poll() is None                       # waiting, robot stopped
+        restarted_at = time.time_ns()
+        second = _role("master", *master_args, "--report", str(tmp_path / "master2.json"), log=log)
+        procs.append(second)
+        assert slave.wait(timeout=120) == 0
+        second.send_signal(signal.SIGTERM)
+        second.wait(timeout=20)
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+        log.close()
+    s = json.loads((tmp_path / "slave.json").read_text())
+    assert s["outcome"] == "reached_goal" and s["collision"] is None
+    t, v = s["series"]["t_ns"], s["series"]["v_mps"]
+    # stopped from just after the kill until the new master's commands came
+    assert all(x == 0.0 for tt, x in zip(t, v) if killed_at + 0.2e9 < tt < restarted_at)
+    assert s["stops"]["count"] >= 1 and s["stops"]["longest_s"] >= 3.0
