@@ -10,6 +10,10 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
     MPLBACKEND=Agg
 
+# openssl: `telehaptic certs` makes the TLS certificates with it
+RUN apt-get update && apt-get install -y --no-install-recommends openssl \
+ && rm -rf /var/lib/apt/lists/*
+
 WORKDIR /opt/telehaptic
 # Dependencies first, so that a code change does not reinstall them.
 COPY pyproject.toml README.md ./
