@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import glob
 import json
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -68,9 +69,13 @@ def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Even
             return                                    # the session ended: the relay is gone
 
 
-def fuzz(slave_port: int, session: str, rng: np.random.Generator, stop: threading.Event, sent: dict) -> None:
+def fuzz(slave_port: int, proto: str, session: str, rng: np.random.Generator, stop: threading.Event,
+         sent: dict) -> None:
     import zenoh
-    z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{slave_port}"]))
+    z = zenoh.open(zenoh_config([], [f"{proto}/127.0.0.1:{slave_port}"]))
+    deadline = time.monotonic() + 10
+    while not z.info.peers_zid() and time.monotonic() < deadline:     # count only what can arrive
+        time.sleep(0.05)
     subs = []                        # it would only hear its own puts: see below
     # Peers do not forward for each other, so a fuzzer connected only to the slave sees
     # no m2s traffic: it makes its payloads from a template (replay and out-of-order
@@ -100,6 +105,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--only", metavar="MAP,ALGORITHM,TRANSPORT", help="e.g. map3,vfh,udp: every session alike")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     end = time.monotonic() + 60 * args.minutes
@@ -109,6 +115,8 @@ def main() -> int:
     while time.monotonic() < end:
         proto = ("tcp", "udp")[n % 2]
         m, alg = f"map{1 + n % 3}", ("prf", "vfh")[(n // 3) % 2]
+        if args.only:
+            m, alg, proto = args.only.split(",")
         with tempfile.TemporaryDirectory() as d:
             p = subprocess.Popen([str(ROOT / ".venv/bin/telehaptic"), "run", "--runs-dir", d, "--map", m,
                                   "--algorithm", alg, "--transport", proto, "--delay-ms", "200",
@@ -122,7 +130,7 @@ def main() -> int:
             ports = json.loads(Path(glob.glob(f"{d}/*/ports.json")[0]).read_text())
             stop, log, sent = threading.Event(), [], {s: 0 for s in M2S}
             threads = [threading.Thread(target=faults, args=(ports["control"], rng, proto, stop, log)),
-                       threading.Thread(target=fuzz, args=(ports["slave"], ports["session"], rng, stop, sent))]
+                       threading.Thread(target=fuzz, args=(ports["slave"], proto, ports["session"], rng, stop, sent))]
             time.sleep(3.0)
             for t in threads:
                 t.start()
@@ -131,6 +139,11 @@ def main() -> int:
             for t in threads:
                 t.join()
             s = json.loads(Path(glob.glob(f"{d}/*/summary.json")[0]).read_text())
+            if s["collided"] or not s["reached_goal"]:          # keep what it left, to look at
+                keep = Path(tempfile.gettempdir()) / f"soak-session-{n}"
+                shutil.copytree(Path(glob.glob(f"{d}/*/summary.json")[0]).parent, keep, dirs_exist_ok=True)
+                (keep / "faults.json").write_text(json.dumps(log))
+                print(f"  kept in {keep}: {s.get('collision') or s.get('end_reason')}", flush=True)
         totals["sessions"] += 1
         totals["goals"] += int(s["reached_goal"])
         totals["collisions"] += int(s["collided"])
