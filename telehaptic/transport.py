@@ -10,6 +10,9 @@ Settings, and why:
     killed process is seen at once anyway (its socket closes), a frozen one
     after at most the lease. The slave's own command watchdog (0.5 s) is the
     fast safety net.
+  * redial every 0.5-1 s, and give up a handshake after 2.5 s (Zenoh's 10 s
+    default kept a UDP link down ~7 s after a 10 s outage had ended: the dial
+    made during the outage waited for its lost handshake).
   * wave and cmd publishers: priority REAL_TIME, express (no batching: small
     20 Hz-1 kHz messages would otherwise wait for a batch to fill) and
     congestion control DROP (a stale haptic sample is worth nothing; the
@@ -28,6 +31,8 @@ from dataclasses import dataclass, field
 import zenoh
 
 LEASE_MS = 3000
+OPEN_TIMEOUT_MS = 2500
+RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
 KEEP_ALIVE = 4
 STREAMS = ("m2s/wave", "m2s/cmd", "s2m/wave", "s2m/guide")
 OWN = {"master": ("m2s/wave", "m2s/cmd"), "slave": ("s2m/wave", "s2m/guide")}
@@ -120,7 +125,7 @@ def apply_security(c: zenoh.Config, sec, role: str) -> None:
 
 
 def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer", lease_ms: int = LEASE_MS,
-                 keep_alive: int = KEEP_ALIVE) -> zenoh.Config:
+                 keep_alive: int = KEEP_ALIVE, open_timeout_ms: int = OPEN_TIMEOUT_MS) -> zenoh.Config:
     c = zenoh.Config()
     c.insert_json5("mode", json.dumps(mode))
     c.insert_json5("listen/endpoints", json.dumps(list(listen)))
@@ -129,6 +134,15 @@ def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer", leas
     c.insert_json5("scouting/gossip/enabled", "false")
     c.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
     c.insert_json5("transport/link/tx/keep_alive", json.dumps(keep_alive))
+    # Redial a lost peer every 0.5-1 s (Zenoh's default backs off further): after an
+    # outage the link should come back as soon as the network does.
+    c.insert_json5("connect/retry", json.dumps(RETRY))
+    # A dial whose handshake was lost (an outage on UDP: nothing holds the packets)
+    # waits this long before the next one; Zenoh's 10 s default kept the link down
+    # ~7 s after a 10 s outage had ended. 2.5 s covers the handshake's two round
+    # trips over the 200 ms links of the thesis (0.8 s) with room. A link slower than
+    # about 600 ms one way needs more (OPEN_TIMEOUT_MS): its handshakes would time out.
+    c.insert_json5("transport/unicast/open_timeout", json.dumps(open_timeout_ms))
     return c
 
 
