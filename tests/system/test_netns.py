@@ -107,6 +107,9 @@ def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
     sent_payload = d["tx_bytes"] - HEADER_BYTES * d["tx_packets"]
     recv_payload = d["rx_bytes"] - HEADER_BYTES * d["rx_packets"]
     assert relay["m2s"]["bytes_out"] > 2_000 and relay["s2m"]["bytes_in"] > 2_000
-    # a few SYN options and ARP frames are all that may differ: under 100 bytes either way
-    assert abs(sent_payload - relay["m2s"]["bytes_out"]) < 100, (d, relay["m2s"])
-    assert abs(recv_payload - relay["s2m"]["bytes_in"]) < 100, (d, relay["s2m"])
+    # what may differ: SYN options, ARP frames and TCP options (SACK blocks on a few
+    # frames) that the fixed header size does not see: 4, 40 and 160 bytes were seen in
+    # ~15 kB, so the bound is 1.5 % (or 100 bytes)
+    for payload, relayed, what in ((sent_payload, relay["m2s"]["bytes_out"], "m2s"),
+                                   (recv_payload, relay["s2m"]["bytes_in"], "s2m")):
+        assert abs(payload - relayed) < max(100, 0.015 * relayed), (what, d, relay[what])
