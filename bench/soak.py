@@ -31,7 +31,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from telehaptic.common.wire import CmdMsg, WaveMsg  # noqa: E402
+from telehaptic.common.wire import CmdMsg, WaveMsg, encode  # noqa: E402
 from telehaptic.hostile import KINDS, hostile  # noqa: E402
 from telehaptic.netem.relay import control  # noqa: E402
 from telehaptic.transport import key, zenoh_config  # noqa: E402
@@ -71,33 +71,27 @@ def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Even
 
 def fuzz(slave_port: int, proto: str, session: str, rng: np.random.Generator, stop: threading.Event,
          sent: dict) -> None:
+    """Hostile m2s messages straight to the slave. Peers do not forward for each other,
+    so a fuzzer connected only to the slave sees no m2s traffic: its payloads are made
+    from a template message (replay and out-of-order need a real one, so are left out)."""
     import zenoh
     z = zenoh.open(zenoh_config([], [f"{proto}/127.0.0.1:{slave_port}"]))
     deadline = time.monotonic() + 10
     while not z.info.peers_zid() and time.monotonic() < deadline:     # count only what can arrive
         time.sleep(0.05)
-    subs = []                        # it would only hear its own puts: see below
-    # Peers do not forward for each other, so a fuzzer connected only to the slave sees
-    # no m2s traffic: it makes its payloads from a template (replay and out-of-order
-    # need a real message, and become random bytes without one).
     pubs = {s: z.declare_publisher(key(session, s)) for s in M2S}
-    template = {"m2s/wave": WaveMsg(1, 1, 1, time.time_ns(), (0.1,), 0.0), "m2s/cmd": CmdMsg(1, 1, 1, time.time_ns(), 0.0)}
-    from telehaptic.common.wire import encode
+    now = time.time_ns()
+    template = {"m2s/wave": encode(WaveMsg(1, 1, 1, now, (0.1,), 0.0)), "m2s/cmd": encode(CmdMsg(1, 1, 1, now, 0.0))}
+    kinds = [k for k in KINDS if k not in ("replay", "out_of_order")]
     k = 0
     while not stop.wait(0.05):
         for s, expect in M2S.items():
-            old: list[bytes] = []
-            real = encode(template[s])
-            kind = KINDS[k % len(KINDS)]
-            if not old and kind in ("replay", "out_of_order"):
-                kind = "random"
             try:
-                pubs[s].put(hostile(kind, real, expect, rng))
+                pubs[s].put(hostile(kinds[k % len(kinds)], template[s], expect, rng))
                 sent[s] += 1
             except Exception:  # noqa: BLE001 - the slave went away at the end
                 pass
         k += 1
-    del subs
     z.close()
 
 

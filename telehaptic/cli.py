@@ -176,7 +176,6 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from telehaptic.maps_io import load_map
     from telehaptic.session import SessionOptions, apply_options
     from telehaptic.sim import run_sim
-    from telehaptic.telemetry import SIM_TIME, Sinks, Telemetry
     from telehaptic.viewer import open_viewer
 
     cfg = load_config(args.config, args.set)
@@ -187,8 +186,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
     spec = load_map(args.map, cfg.robot.body_radius_m)
     viewer = open_viewer(args.viewer, args.web, args.web_port)
     tel = None
-    sinks = Sinks(Path(args.rrd) if args.rrd else None, viewer.grpc_url if viewer else None)
-    if sinks.any():
+    if args.rrd or viewer is not None:          # only then is Rerun loaded at all
+        from telehaptic.telemetry import SIM_TIME, Sinks, Telemetry
+        sinks = Sinks(Path(args.rrd) if args.rrd else None, viewer.grpc_url if viewer else None)
         rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
         tel = Telemetry(sinks, rid, "sim", apply_options(cfg, opts), spec, SIM_TIME, opts.algorithm)
     try:

@@ -134,15 +134,15 @@ def _role_telemetry(role: str, args: Any, cfg, opts, spec, session: str):
     """The role's part of the session recording: --rrd FILE and/or --viewer ADDR, on the
     wall clock, with a recording id both roles share (default: from the session id)."""
     from telehaptic.session import apply_options
-    from telehaptic.telemetry import WALL_TIME, Sinks, Telemetry
     from telehaptic.viewer import check_reachable, parse_viewer_address
 
     if args.viewer == "spawn":
         raise ConfigError(f"{role}: --viewer needs the address of a running viewer (HOST:PORT)")
     url = check_reachable(parse_viewer_address(args.viewer), role) if args.viewer else None
-    sinks = Sinks(Path(args.rrd) if args.rrd else None, url)
-    if not sinks.any():
+    if not args.rrd and url is None:
         return None
+    from telehaptic.telemetry import WALL_TIME, Sinks, Telemetry          # loads Rerun: only when needed
+    sinks = Sinks(Path(args.rrd) if args.rrd else None, url)
     rid = args.recording_id or f"telehaptic-{session}"
     return Telemetry(sinks, rid, role, apply_options(cfg, opts), spec, WALL_TIME, opts.algorithm,
                      with_map=(role == "slave"))

@@ -33,7 +33,7 @@ from telehaptic.slave.world import World
 from .inbox import Inbox
 from .loop import FixedRateLoop
 from .session import SessionOptions, apply_options
-from .summary import StreamTally
+from .summary import StreamTally, counted
 from .sim import master_values, slave_values, start_pose
 from .transport import Link
 
@@ -65,10 +65,24 @@ def _wait_for_peer(link: Link, stop: Stop, role: str) -> bool:
     return True
 
 
+class PeerWait:
+    """How long a role has been without its peer (liveliness); `expired` once that
+    exceeds the timeout, so that a role waits, safe, for the peer to come back."""
+
+    def __init__(self, timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+        self.gone_since: float | None = None
+
+    def expired(self, alive: bool, now: float) -> bool:
+        if alive:
+            self.gone_since = None
+        elif self.gone_since is None:
+            self.gone_since = now
+        return self.gone_since is not None and now - self.gone_since > self.timeout_s
+
+
 def _sender(link: Link, key: str, stream: str, tel, t_ns: int):
-    if tel is None:
-        return lambda d: link.send(key, d)
-    return lambda d: (link.send(key, d), tel.sent(stream, t_ns, len(d)))
+    return counted(lambda d: link.send(key, d), tel, stream, t_ns)
 
 
 def _period_ms(loop: FixedRateLoop) -> float:
@@ -93,7 +107,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
                      refresh_ticks=refresh)
     state = slave_initial(sp)
     started_ns = time.time_ns()           # nothing sent before this process started is acted on
-    peer_timeout_s = cfg.transport.peer_timeout_s
+    peer_wait = PeerWait(cfg.transport.peer_timeout_s)
     if not _wait_for_peer(link, stop, "slave"):
         return 1
     in_wave, in_cmd = Inbox.since(WaveMsg, started_ns), Inbox.since(CmdMsg, started_ns)
@@ -103,7 +117,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     fwd_out = 0.0
     ctx = {"outcome": "timed_out", "reason": "time limit", "collision": None, "path": 0.0,
            "clearance": world.clearance_m(), "watchdog_ticks": 0, "last_cmd": time.monotonic(),
-           "stops": [], "stopped_since": None, "peer_gone_since": None}
+           "stops": [], "stopped_since": None}
     max_ticks = int(math.ceil(cfg.session.time_limit_s * rate))
     divider = cfg.session.perception_divider
     loop = FixedRateLoop(rate)
@@ -204,11 +218,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
         if math.hypot(new.x_m - spec.goal[0], new.y_m - spec.goal[1]) <= spec.goal[2]:
             ctx.update(outcome="reached_goal", reason="goal")
             return False
-        if link.peer_alive.is_set():
-            ctx["peer_gone_since"] = None
-        elif ctx["peer_gone_since"] is None:
-            ctx["peer_gone_since"] = now
-        elif now - ctx["peer_gone_since"] > peer_timeout_s:   # waited, stopped, for it to come back
+        if peer_wait.expired(link.peer_alive.is_set(), now):   # waited, stopped, for it to come back
             ctx.update(outcome="aborted", reason="master lost")
             return False
         if stop.event.is_set():
@@ -252,11 +262,10 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
         sys.setswitchinterval(0.0002)        # the telemetry thread gives the GIL back to the loop promptly
     state = master_initial(mp)
     started_ns = time.time_ns()
-    peer_timeout_s = cfg.transport.peer_timeout_s
+    peer_wait = PeerWait(cfg.transport.peer_timeout_s)
     if not _wait_for_peer(link, stop, "master"):
         return 1
     in_wave, in_guide = Inbox.since(WaveMsg, started_ns), Inbox.since(GuideMsg, started_ns)
-    gone = {"since": None}
     tally = {"m2s_wave": StreamTally(), "m2s_cmd": StreamTally()}
     series: dict[str, list] = {"t_ns": [], "fwd_in_j": [], "bwd_out_j": [], "force_m": [], "sent": []}
     bwd_out = 0.0
@@ -284,11 +293,7 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
             tel.tick(now_ns, master_values(out) | {
                 "/energy/master/forward_in_j": state.energy_sent_j, "/energy/master/backward_out_j": bwd_out,
                 "/loop/master_period_ms": _period_ms(loop)})
-        if link.peer_alive.is_set():
-            gone["since"] = None
-        elif gone["since"] is None:
-            gone["since"] = time.monotonic()
-        elif time.monotonic() - gone["since"] > peer_timeout_s:
+        if peer_wait.expired(link.peer_alive.is_set(), time.monotonic()):
             reason["why"] = "slave gone"
             return False
         if stop.event.is_set():

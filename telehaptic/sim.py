@@ -33,7 +33,7 @@ from telehaptic.slave.world import World
 
 from .inbox import Inbox
 from .session import SessionOptions, apply_options
-from .summary import StreamTally, build_summary
+from .summary import StreamTally, build_summary, counted
 
 
 @dataclass
@@ -93,9 +93,7 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
     tel = telemetry
 
     def sender(line: DelayLine, key: str, stream: str, t_ns: int):
-        if tel is None:
-            return lambda d: line.send(t_ns, d, key)
-        return lambda d: (line.send(t_ns, d, key), tel.sent(stream, t_ns, len(d)))
+        return counted(lambda d: line.send(t_ns, d, key), tel, stream, t_ns)
 
     for k in range(max_ticks):
         t_ns = int(round(k * 1e9 / rate))

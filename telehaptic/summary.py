@@ -14,6 +14,14 @@ from .session import SessionOptions
 STREAMS = ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")
 
 
+def counted(send: Callable[[bytes], None], tel: Any, stream: str, t_ns: int) -> Callable[[bytes], None]:
+    """`send`, also telling `tel` (a telemetry.Telemetry, or None) of each packet of
+    `stream`: the sent events of the recording are the packets the tally counted."""
+    if tel is None:
+        return send
+    return lambda data: (send(data), tel.sent(stream, t_ns, len(data)))
+
+
 @dataclass
 class StreamTally:
     """One stream's counts: values offered, values sent, message bytes sent."""

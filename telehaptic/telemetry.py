@@ -73,9 +73,6 @@ class Sinks:
     rrd_path: Path | None = None
     grpc_url: str | None = None
 
-    def any(self) -> bool:
-        return self.rrd_path is not None or self.grpc_url is not None
-
 
 def blueprint(spec: MapSpec) -> rrb.Blueprint:
     """The map view large, force and energy beside it, the histograms and rates below."""
@@ -122,6 +119,21 @@ def stadium(x_m: float, y_m: float, phi_rad: float, length_m: float, radius_m: f
     back = np.stack([-radius_m * np.cos(a), -radius_m * np.sin(a)], axis=1)
     pts = np.concatenate([front, back, front[:1]])
     return to_world(pts, x_m, y_m, phi_rad)
+
+
+def time_point(timeline: str, t_ns: int) -> dict:
+    """`set_time` keywords for one instant of the session clock."""
+    if timeline == SIM_TIME:
+        return {"duration": np.timedelta64(int(t_ns), "ns")}
+    return {"timestamp": np.datetime64(int(t_ns), "ns")}
+
+
+def time_column(timeline: str, times_ns) -> rr.TimeColumn:
+    """The session clock as a column, for `send_columns`."""
+    t = np.asarray(times_ns, dtype=np.int64)
+    if timeline == SIM_TIME:
+        return rr.TimeColumn(SIM_TIME, duration=t.astype("timedelta64[ns]"))
+    return rr.TimeColumn(WALL_TIME, timestamp=t.astype("datetime64[ns]"))
 
 
 class RateBins:
@@ -192,9 +204,8 @@ class Telemetry:
 
     def __init__(self, sinks: Sinks, recording_id: str, role: str, cfg: Config, spec: MapSpec,
                  timeline: str, algorithm: str = "prf", with_map: bool = True) -> None:
-        self.role, self.cfg, self.spec, self.timeline, self.algorithm = role, cfg, spec, timeline, algorithm
+        self.role, self.cfg, self.timeline, self.algorithm = role, cfg, timeline, algorithm
         self.enabled = False
-        self.failure: str | None = None
         self._queue: deque = deque()
         self._wake = threading.Event()
         self._done = threading.Event()
@@ -204,7 +215,6 @@ class Telemetry:
         self._trail_next_ns = 0
         self._trail_logged_ns: int | None = None
         self._last_t_ns = 0
-        self.logged_events: dict[str, int] = {}
         # the file is written beside its name and renamed at the end: whole or not at all
         self.path = sinks.rrd_path
         self._tmp = None if self.path is None else self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
@@ -280,7 +290,6 @@ class Telemetry:
 
     def _report(self, sink: str, exc: BaseException) -> None:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        self.failure = text
         print(f"telehaptic {self.role}: telemetry stopped for {sink} ({text}); the session goes on",
               file=sys.stderr, flush=True)
 
@@ -307,15 +316,10 @@ class Telemetry:
             self._wake.wait(FLUSH_PERIOD_S)
 
     def _time(self, t_ns: int) -> dict:
-        if self.timeline == SIM_TIME:
-            return {"duration": np.timedelta64(int(t_ns), "ns")}
-        return {"timestamp": np.datetime64(int(t_ns), "ns")}
+        return time_point(self.timeline, t_ns)
 
     def _column(self, times_ns: list[int]) -> rr.TimeColumn:
-        t = np.asarray(times_ns, dtype=np.int64)
-        if self.timeline == SIM_TIME:
-            return rr.TimeColumn(SIM_TIME, duration=t.astype("timedelta64[ns]"))
-        return rr.TimeColumn(WALL_TIME, timestamp=t.astype("datetime64[ns]"))
+        return time_column(self.timeline, times_ns)
 
     def _scalars(self, entity: str, times_ns: list[int], values: list[float]) -> None:
         self._rec.send_columns(entity, indexes=[self._column(times_ns)],
@@ -329,7 +333,7 @@ class Telemetry:
             return
         poses_t, poses = [], []
         events: dict[str, tuple[list, list]] = {}
-        rates: list[tuple[str, list]] = []
+        closed: dict[str, list] = {}          # stream -> rate bins closed in this batch
         perceptions: list[tuple] = []
         tick_t: list[int] = []
         tick_values: list[dict] = []
@@ -347,9 +351,7 @@ class Telemetry:
                 ts, bs = events.setdefault(stream, ([], []))
                 ts.append(t_ns)
                 bs.append(nbytes)
-                out: list = []
-                self._rates.setdefault(stream, RateBins()).add(t_ns, nbytes, out)
-                rates.append((stream, out))
+                self._rates.setdefault(stream, RateBins()).add(t_ns, nbytes, closed.setdefault(stream, []))
             elif kind == "state":
                 self._rec.set_time(self.timeline, **self._time(t_ns))
                 state = State(int(item[2]))
@@ -364,14 +366,8 @@ class Telemetry:
             self._log_perceptions(perceptions)
         for stream, (ts, bs) in events.items():
             self._scalars(f"/events/{stream}_sent", ts, bs)
-            self.logged_events[stream] = self.logged_events.get(stream, 0) + len(ts)
-        closed: dict[str, list] = {}
-        for stream, out in rates:
-            closed.setdefault(stream, []).extend(out)
         for stream, bins in self._rates.items():      # streams that went quiet still close their bins
-            out = []
-            bins.advance(self._last_t_ns, out)
-            closed.setdefault(stream, []).extend(out)
+            bins.advance(self._last_t_ns, closed.setdefault(stream, []))
         for stream, out in closed.items():
             if out:
                 ends = [e for e, _, _ in out]
@@ -505,9 +501,7 @@ def write_series_recording(path: Path, recording_id: str, timeline: str,
     rec.set_sinks(rr.FileSink(str(path)), *([rr.GrpcSink(grpc_url)] if grpc_url else []))
     for entity, (t_ns, values) in series.items():
         if len(t_ns):
-            t = np.asarray(t_ns, dtype=np.int64)
-            col = (rr.TimeColumn(timeline, timestamp=t.astype("datetime64[ns]")) if timeline == WALL_TIME
-                   else rr.TimeColumn(timeline, duration=t.astype("timedelta64[ns]")))
-            rec.send_columns(entity, indexes=[col], columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
+            rec.send_columns(entity, indexes=[time_column(timeline, t_ns)],
+                             columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
     rec.flush()
     rec.disconnect()

@@ -127,7 +127,8 @@ def _wait_listening(proc: subprocess.Popen, ports: list[int], what: str) -> None
     deadline = time.monotonic() + START_TIMEOUT_S
     while not all(listening("127.0.0.1", p, 0.2) for p in ports):
         if proc.poll() is not None or time.monotonic() > deadline:
-            proc.kill() if proc.poll() is None else None
+            if proc.poll() is None:
+                proc.kill()
             raise ConfigError(f"{what} did not start (exit {proc.poll()})")
         time.sleep(0.05)
 

@@ -24,6 +24,14 @@ def _role(name, *args, log):
     return subprocess.Popen([sys.executable, "-m", "telehaptic", name, *args], stdout=log, stderr=subprocess.STDOUT)
 
 
+def _stop_all(procs, log):
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    log.close()
+
+
 def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
     sp, rp, cp = _port(), _port(), _port()
     common = ["--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--session", "restart"]
@@ -47,11 +55,7 @@ def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
         master.send_signal(signal.SIGTERM)
         assert master.wait(timeout=20) == 0
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-        log.close()
+        _stop_all(procs, log)
     s2 = json.loads((tmp_path / "slave2.json").read_text())
     assert s2["outcome"] == "reached_goal" and s2["collision"] is None, (s2["outcome"], s2["reason"])
     # the first command it acted on was sent after it started: nothing older is accepted
@@ -86,11 +90,7 @@ def test_a_restarted_master_is_followed_and_the_robot_waits_for_it(tmp_path):
         second.send_signal(signal.SIGTERM)
         second.wait(timeout=20)
     finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-        log.close()
+        _stop_all(procs, log)
     s = json.loads((tmp_path / "slave.json").read_text())
     assert s["outcome"] == "reached_goal" and s["collision"] is None
     t, v = s["series"]["t_ns"], s["series"]["v_mps"]
