@@ -103,8 +103,8 @@ def loop() -> None:
 
 def wire() -> None:
     print("| deadband | transport | m2s wire B/s | s2m wire B/s | m2s_wave + m2s_cmd payload B/s "
-          "| s2m_wave + s2m_guide payload B/s | overhead m2s | overhead s2m |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| s2m_wave + s2m_guide payload B/s | overhead m2s | overhead s2m | m2s_wave / s2m_wave reduction |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for deadband in ("none", "relative:0.2", "constant:0.1"):
         for proto in ("tcp", "udp"):
             s = _run("--map", "map1", "--delay-ms", "200", "--deadband", deadband, "--transport", proto)
@@ -112,7 +112,8 @@ def wire() -> None:
             pay_m = (st["m2s_wave"]["payload_bps"] + st["m2s_cmd"]["payload_bps"]) / 8
             pay_s = (st["s2m_wave"]["payload_bps"] + st["s2m_guide"]["payload_bps"]) / 8
             print(f"| {deadband} | {proto} | {w['m2s_bytes_per_s']:.0f} | {w['s2m_bytes_per_s']:.0f} | {pay_m:.0f} | "
-                  f"{pay_s:.0f} | {w['m2s_bytes_per_s'] / pay_m:.1f}x | {w['s2m_bytes_per_s'] / pay_s:.1f}x |",
+                  f"{pay_s:.0f} | {w['m2s_bytes_per_s'] / pay_m:.1f}x | {w['s2m_bytes_per_s'] / pay_s:.1f}x | "
+                  f"{st['m2s_wave']['reduction_pct']:.1f} / {st['s2m_wave']['reduction_pct']:.1f} % |",
                   flush=True)
 
 
