@@ -9,6 +9,10 @@ States and guards, in order of precedence:
   close to goal  within d_a of the goal;
   no obstacle    otherwise.
 The front sonars are 0-7, the ones the gain vector K weighs (section 4-1-6).
+Rear guard (CHOICE; the thesis's guards look only ahead): the wave transform
+drives the robot backwards whenever the force outweighs the operator's wave
+(eq. 3-7), and nothing above sees behind it; so reversing is allowed only
+while every rear sonar (8-15) reads at least d_min.
 A sonar's distance is measured from the robot's body (the collision circle)
 to the point it saw, not from the transducer: the P3-DX's sonars sit up to
 12 cm inside its swing circle, and 10 cm from a transducer would already be a
@@ -24,7 +28,7 @@ from enum import IntEnum
 import numpy as np
 
 from .config import AutomatonConfig
-from .sonar import FRONT
+from .sonar import FRONT, REAR
 
 
 class State(IntEnum):
@@ -44,6 +48,7 @@ class Guidance:
     speed_cap_mps: float      # |v| allowed to the operator's command
     takeover_v_mps: float | None = None       # unsafe: the slave drives itself at this v ...
     takeover_omega_radps: float = 0.0         # ... and this turn rate
+    reverse_cap_mps: float = 0.0              # |v| allowed backwards (rear guard)
 
 
 def next_state(prev: State, front_min_m: float, goal_dist_m: float, goal_radius_m: float,
@@ -106,6 +111,7 @@ def guide(prev: Guidance, x_m: float, y_m: float, phi_rad: float, goal_xy: tuple
     """
     ranges = np.asarray(distances_m, dtype=float)
     front_min = float(ranges[FRONT].min())
+    rear_clear = float(ranges[REAR].min()) >= cfg.d_min_m
     u_gtg = go_to_goal(x_m, y_m, goal_xy)
     goal_dist = float(np.hypot(u_gtg[0], u_gtg[1]))
     state = next_state(prev.state, front_min, goal_dist, goal_radius_m, cfg)
@@ -128,7 +134,8 @@ def guide(prev: Guidance, x_m: float, y_m: float, phi_rad: float, goal_xy: tuple
             gamma = avoid_direction_rad
         else:
             gamma = blend(u_gtg, avoid_obstacles(points_world, x_m, y_m, cfg.gains_k), cfg.alpha)
-        return Guidance(state, gamma, cap)
+        return Guidance(state, gamma, cap, reverse_cap_mps=cap if rear_clear else 0.0)
     if state == State.CLOSE_TO_GOAL:
-        return Guidance(state, gamma_gtg, cfg.iota * cfg.v_max_mps)
-    return Guidance(state, gamma_gtg, cap)
+        cap = cfg.iota * cfg.v_max_mps
+        return Guidance(state, gamma_gtg, cap, reverse_cap_mps=cap if rear_clear else 0.0)
+    return Guidance(state, gamma_gtg, cap, reverse_cap_mps=cap if rear_clear else 0.0)

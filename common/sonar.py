@@ -16,6 +16,7 @@ SONAR_XY_M = np.array([(x / 1000.0, y / 1000.0) for x, y, _ in _RING_MM_DEG])
 SONAR_HEADING_RAD = np.radians([h for _, _, h in _RING_MM_DEG])
 SONAR_DIR = np.stack([np.cos(SONAR_HEADING_RAD), np.sin(SONAR_HEADING_RAD)], axis=1)
 FRONT = slice(0, 8)  # the sonars weighed by the gain vector K (section 4-1-6)
+REAR = slice(8, 16)  # the rear half of the ring: sides and back, what a reversing robot runs into
 
 
 def sonar_points(ranges_m: np.ndarray) -> np.ndarray:

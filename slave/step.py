@@ -138,8 +138,9 @@ def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.nd
     if guidance.takeover_v_mps is not None:                                  # unsafe: the slave drives
         v, omega = guidance.takeover_v_mps, guidance.takeover_omega_radps
     else:
-        cap = guidance.speed_cap_mps
-        v, omega = limit_command(max(-cap, min(cap, xdot_cmd)), omega_cmd, cfg.robot)
+        # the automaton's caps: ahead, and behind (its rear guard)
+        v = max(-guidance.reverse_cap_mps, min(guidance.speed_cap_mps, xdot_cmd))
+        v, omega = limit_command(v, omega_cmd, cfg.robot)
     # wave out: the port's velocity is what the robot is commanded to do
     v_s = wave.slave_encode(v, force, b)                                     # eq. 3-7
     send, coder = code(state.coder, v_s, params.band, params.refresh_ticks)

@@ -78,3 +78,25 @@ def test_states_set_direction_and_caps(cfg):
     assert g.state == State.CLOSE_TO_GOAL and g.speed_cap_mps == pytest.approx(a.iota * a.v_max_mps)
     g = _guide(cfg, np.full(16, 2.0), pose=(7.9, 1.0, 0.0))
     assert g.state == State.AT_GOAL and g.speed_cap_mps == 0.0
+
+
+def test_rear_guard_stops_reversing_when_something_is_behind(cfg):
+    """The guards of Fig. 3-1 look ahead only; reversing is capped at 0 once a rear
+    sonar (8-15) reads below d_min, and allowed up to the speed cap otherwise."""
+    a = cfg.automaton
+    clear = _guide(cfg, np.full(16, 2.0))
+    assert clear.reverse_cap_mps == clear.speed_cap_mps == a.v_max_mps
+    for sonar in range(8, 16):
+        ranges = np.full(16, 2.0)
+        ranges[sonar] = a.d_min_m - 0.01
+        g = _guide(cfg, ranges)
+        assert g.state == State.NO_OBSTACLE and g.speed_cap_mps == a.v_max_mps   # ahead: unchanged
+        assert g.reverse_cap_mps == 0.0
+    ranges = np.full(16, 2.0)
+    ranges[11] = a.d_min_m                       # exactly d_min: still clear
+    assert _guide(cfg, ranges).reverse_cap_mps == a.v_max_mps
+    ranges[[0, 1]] = 0.5                         # at obstacle, and close to goal, keep the rule
+    ranges[12] = 0.05
+    assert _guide(cfg, ranges).state == State.AT_OBSTACLE and _guide(cfg, ranges).reverse_cap_mps == 0.0
+    near = _guide(cfg, np.full(16, 2.0), pose=(7.5, 1.0, 0.0))
+    assert near.state == State.CLOSE_TO_GOAL and near.reverse_cap_mps == pytest.approx(a.iota * a.v_max_mps)
