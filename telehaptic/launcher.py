@@ -119,6 +119,9 @@ def run_role(role: str, args: Any) -> int:
                               f"{'tls' if cfg.security.tls else 'tcp or udp'}/HOST:PORT")
     session = args.session or t.session
     tel = _role_telemetry(role, args, cfg, opts, spec, session)
+    if os.environ.get("RUST_LOG"):         # Zenoh's own log, to the role's stderr (its .log under `run`)
+        import zenoh
+        zenoh.try_init_log_from_env()
     link = Link(session, role, listen, connect, t.mode, t.lease_ms, t.keep_alive, cfg.security)
     try:
         if role == "slave":
@@ -222,11 +225,12 @@ def run_session(args: Any) -> int:
                                                     "control": control_port, "session": session_id}) + "\n")
     procs: dict[str, subprocess.Popen] = {}
     message = None
+    role_env = {"NO_COLOR": "1", **os.environ}          # the logs are files: no colour codes (RUST_LOG)
     try:
         for role in ROLE_ORDER:
             log = open(run_dir / f"{role}.log", "w")
             procs[role] = subprocess.Popen(cmds[role], stdout=log, stderr=subprocess.STDOUT,
-                                           stdin=subprocess.DEVNULL)
+                                           stdin=subprocess.DEVNULL, env=role_env)
             if role == "netem":
                 time.sleep(0.2)
         (run_dir / "pids.json").write_text(json.dumps({r: p.pid for r, p in procs.items()}) + "\n")

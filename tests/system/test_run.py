@@ -13,9 +13,10 @@ import pytest
 pytestmark = pytest.mark.system
 
 
-def _run(tmp_path, *args, timeout=150):
+def _run(tmp_path, *args, timeout=150, env=None):
+    env = env or {k: v for k, v in os.environ.items() if k != "RUST_LOG"}
     return subprocess.run([sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), *args],
-                          capture_output=True, text=True, timeout=timeout)
+                          capture_output=True, text=True, timeout=timeout, env=env)
 
 
 def _summary(tmp_path):
@@ -41,16 +42,20 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
     assert "reached the goal" in r.stdout and "saved in" in r.stdout
     for name in ("slave.json", "master.json", "netem.json", "summary.json", "session.rrd"):
         assert (run_dir / name).exists()
+    assert "zenoh" not in (run_dir / "slave.log").read_text()      # Zenoh's own log only when asked
     from tests.app.test_telemetry import check_recording
     check_recording(run_dir / "session.rrd", s, "prf", distributed=True)
 
 
 def test_udp_with_one_percent_loss(tmp_path):
     r = _run(tmp_path, "--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2",
-             "--transport", "udp", "--loss", "0.01")
+             "--transport", "udp", "--loss", "0.01", env={**os.environ, "RUST_LOG": "zenoh_transport=debug"})
     assert r.returncode == 0, r.stderr
-    _, s = _summary(tmp_path)
+    run_dir, s = _summary(tmp_path)
     assert not s["collided"] and s["transport"] == "udp"
+    for role in ("slave", "master"):                 # RUST_LOG: Zenoh's own log, in each role's log
+        log = (run_dir / f"{role}.log").read_text()
+        assert "New transport opened" in log and "\x1b[" not in log      # a file: no colour codes
     assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
 
 
