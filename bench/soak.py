@@ -10,7 +10,11 @@ on UDP, Gilbert-Elliott bursts; meanwhile a Zenoh session connected straight
 to the slave publishes hostile m2s messages (telehaptic.hostile) at 20 Hz.
 Printed at the end: sessions, goals, collisions (must be 0), outages
 injected and robot stops, hostile messages sent and rejected, and the
-minimum channel energy in each direction (must be >= 0).
+minimum channel energy in each direction (must be >= 0), and the smallest
+clearance any robot had. A session that collided, did not reach the goal or
+came within 5 cm of an obstacle is kept in $TMPDIR/soak-session-N/ (reports,
+role logs, faults.json with each fault's wall-clock start; with RUST_LOG set,
+the roles' logs hold Zenoh's own).
 """
 
 from __future__ import annotations
@@ -37,34 +41,40 @@ from telehaptic.netem.relay import control  # noqa: E402
 from telehaptic.transport import key, zenoh_config  # noqa: E402
 
 M2S = {"m2s/wave": WaveMsg, "m2s/cmd": CmdMsg}
+NEAR_MISS_M = 0.05          # a session that came this close to an obstacle is kept too
 
 
 def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Event, log: list) -> None:
+    """Random faults through the relay's control port; each is logged as
+    (kind, direction, length or value, wall-clock time it began)."""
     while not stop.wait(float(rng.uniform(2.0, 6.0))):
         what = rng.choice(["outage", "delay", "jitter", "burst"] if proto == "udp" else ["outage", "delay", "jitter"])
         d = str(rng.choice(["m2s", "s2m", "both"]))
+        at = time.time()                              # to set beside the slave's t_ns series
         try:
             if what == "outage":
                 length = float(rng.choice([0.3, 0.5, 2.0, 10.0]))
                 control(port, {"set": d, "outage": True})
                 stop.wait(length)
                 control(port, {"set": d, "outage": False})
-                log.append(("outage", d, length))
+                log.append(("outage", d, length, at))
             elif what == "delay":
-                control(port, {"set": "both", "delay_ms": float(rng.uniform(200, 1000))})
+                delay_ms = round(float(rng.uniform(200, 1000)))
+                control(port, {"set": "both", "delay_ms": delay_ms})
                 stop.wait(float(rng.uniform(1, 5)))
                 control(port, {"set": "both", "delay_ms": 200})
-                log.append(("delay", "both", 0))
+                log.append(("delay", "both", delay_ms, at))
             elif what == "jitter":
-                control(port, {"set": d, "jitter_ms": float(rng.uniform(5, 50))})
+                jitter_ms = round(float(rng.uniform(5, 50)))
+                control(port, {"set": d, "jitter_ms": jitter_ms})
                 stop.wait(float(rng.uniform(1, 5)))
                 control(port, {"set": d, "jitter_ms": 0})
-                log.append(("jitter", d, 0))
+                log.append(("jitter", d, jitter_ms, at))
             else:
                 control(port, {"set": d, "burst": [0.05, 0.2]})
                 stop.wait(float(rng.uniform(2, 6)))
                 control(port, {"set": d, "burst": None})
-                log.append(("burst", d, 0))
+                log.append(("burst", d, 0.2, at))
         except OSError:
             return                                    # the session ended: the relay is gone
 
@@ -104,7 +114,8 @@ def main() -> int:
     rng = np.random.default_rng(args.seed)
     end = time.monotonic() + 60 * args.minutes
     totals = {"sessions": 0, "goals": 0, "collisions": 0, "outages": 0, "stops": 0, "hostile_sent": 0,
-              "hostile_rejected": 0, "forward_min_j": 0.0, "backward_min_j": 0.0, "other_faults": 0}
+              "hostile_rejected": 0, "forward_min_j": 0.0, "backward_min_j": 0.0, "other_faults": 0,
+              "min_clearance_m": float("inf")}
     n = 0
     while time.monotonic() < end:
         proto = ("tcp", "udp")[n % 2]
@@ -133,11 +144,12 @@ def main() -> int:
             for t in threads:
                 t.join()
             s = json.loads(Path(glob.glob(f"{d}/*/summary.json")[0]).read_text())
-            if s["collided"] or not s["reached_goal"]:          # keep what it left, to look at
+            if s["collided"] or not s["reached_goal"] or s["min_clearance_m"] < NEAR_MISS_M:   # to look at
                 keep = Path(tempfile.gettempdir()) / f"soak-session-{n}"
                 shutil.copytree(Path(glob.glob(f"{d}/*/summary.json")[0]).parent, keep, dirs_exist_ok=True)
                 (keep / "faults.json").write_text(json.dumps(log))
-                print(f"  kept in {keep}: {s.get('collision') or s.get('end_reason')}", flush=True)
+                print(f"  kept in {keep}: {s.get('collision') or s.get('end_reason')}, "
+                      f"clearance {s['min_clearance_m']:.3f} m", flush=True)
         totals["sessions"] += 1
         totals["goals"] += int(s["reached_goal"])
         totals["collisions"] += int(s["collided"])
@@ -148,8 +160,9 @@ def main() -> int:
         totals["hostile_rejected"] += s["streams"]["m2s_wave"]["rejected"] + s["streams"]["m2s_cmd"]["rejected"]
         totals["forward_min_j"] = min(totals["forward_min_j"], s["energy"]["forward_min_j"])
         totals["backward_min_j"] = min(totals["backward_min_j"], s["energy"]["backward_min_j"])
+        totals["min_clearance_m"] = min(totals["min_clearance_m"], s["min_clearance_m"])
         print(f"session {n}: {m} {alg} {proto}: {'goal' if s['reached_goal'] else s.get('end_reason')} "
-              f"in {s['time_s']:.1f} s, faults {log}, hostile {sum(sent.values())}", flush=True)
+              f"in {s['time_s']:.1f} s, faults {[f[:3] for f in log]}, hostile {sum(sent.values())}", flush=True)
         n += 1
     print(json.dumps(totals, indent=2))
     return 0 if totals["collisions"] == 0 and totals["forward_min_j"] >= 0 and totals["backward_min_j"] >= 0 else 1
