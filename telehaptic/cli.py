@@ -163,6 +163,8 @@ def _summary_table(summary: dict[str, Any]) -> str:
         st = s["stops"]
         lines.append(f"  robot stopped {st['count']} times by the watchdog (link or peer lost), "
                      f"{s.get('watchdog_stopped_s', 0.0):.2f} s in all, longest {st['longest_s']:.2f} s")
+    if s.get("master_blind_s"):
+        lines.append(f"  master without feedback (commands held) {s['master_blind_s']:.2f} s")
     if s.get("collision"):
         c = s["collision"]
         lines.append(f"  collision at {c['time_s']:.2f} s, ({c['x_m']:.2f}, {c['y_m']:.2f}), hit {c['hit']}")

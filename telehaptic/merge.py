@@ -61,6 +61,8 @@ def merge_reports(opts: SessionOptions, band: Deadband, rate_hz: float, slave: d
                   "at_s": slave["stops"]["at_s"]} if "stops" in slave else None,
         "end_reason": slave["reason"],
     }
+    if "blind_s" in master:                      # the master held its commands for lack of feedback
+        extra["master_blind_s"] = round(master["blind_s"], 3)
     if relay is not None:
         carried = {d: relay["directions"][d]["bytes_out"] for d in ("m2s", "s2m")}
         extra["wire"] = {"m2s_bytes": carried["m2s"], "s2m_bytes": carried["s2m"],

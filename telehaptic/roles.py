@@ -250,7 +250,13 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
 
 
 def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: str | None, tel=None) -> int:
-    """The operator side: runs until the slave has come and gone (or the time limit and a grace)."""
+    """The operator side: runs until the slave has come and gone (or the time limit and a grace).
+
+    Feedback watchdog: while no guidance has arrived for transport.watchdog_s the
+    operator is blind (no force, no guidance), so the master holds its commands
+    (the keepalive) and the slave's own watchdog stops the robot; it sends again
+    with the first guidance that arrives. Without it, an s2m-only outage left the
+    robot driving on blind commands until the Zenoh lease (3 s) ran out."""
     stop = Stop()
     cfg = apply_options(base_cfg, opts)
     band = opts.band(cfg)
@@ -272,6 +278,8 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
     max_ticks = int(math.ceil((cfg.session.time_limit_s + 10.0) * rate))
     reason = {"why": "time limit"}
     loop = FixedRateLoop(rate)
+    watchdog_s = cfg.transport.watchdog_s
+    blind = {"last_guide": time.monotonic(), "ticks": 0}
 
     t0_ns = time.time_ns()
 
@@ -280,9 +288,16 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
         now_ns = t0_ns + int(round(k * 1e9 * dt))             # the tick's nominal time (see run_slave)
         wave_in = in_wave.take(link.drain("s2m/wave"))
         guide_in = in_guide.take(link.drain("s2m/guide"))
+        now = time.monotonic()
+        if guide_in is not None:
+            blind["last_guide"] = now
         out, state = master_step(state, mp, wave_in, guide_in, now_ns)
+        cmd_msg = out.cmd_msg
+        if now - blind["last_guide"] > watchdog_s:            # blind: hold the commands (feedback watchdog)
+            cmd_msg = None
+            blind["ticks"] += 1
         tally["m2s_wave"].tick(out.wave_msg, _sender(link, "m2s/wave", "m2s_wave", tel, now_ns))
-        tally["m2s_cmd"].tick(out.cmd_msg, _sender(link, "m2s/cmd", "m2s_cmd", tel, now_ns), coded=False)
+        tally["m2s_cmd"].tick(cmd_msg, _sender(link, "m2s/cmd", "m2s_cmd", tel, now_ns), coded=False)
         bwd_out += 0.5 * out.v_m * out.v_m * dt
         series["t_ns"].append(now_ns)
         series["fwd_in_j"].append(state.energy_sent_j)
@@ -302,7 +317,8 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
         return k + 1 < max_ticks
 
     loop.run(step)
-    report = {"role": "master", "reason": reason["why"], "tally": {k: list(t.as_tuple()) for k, t in tally.items()}, "time_s": loop.stats()["ticks"] * dt,
+    report = {"role": "master", "reason": reason["why"], "tally": {k: list(t.as_tuple()) for k, t in tally.items()},
+              "time_s": loop.stats()["ticks"] * dt, "blind_s": blind["ticks"] * dt,
               "rejected": {"s2m_wave": in_wave.rejected, "s2m_guide": in_guide.rejected},
               "loop": loop.stats(), "passive_ticks": state.recon.passive_ticks, "series": series}
     _write_report(report_path, report)

@@ -104,10 +104,20 @@ def _outage_windows(applied, direction):
     return list(zip(starts, ends))
 
 
+def _print_stop_onsets(series, windows):
+    """For docs/reliability.md: when, after each outage began, the robot stood still to its end."""
+    for start, end in windows:
+        ticks = [(t, v) for t, v in zip(series["t_ns"], series["v_mps"]) if start <= t <= end]
+        moving = [t for t, v in ticks if v != 0.0]
+        onset = ((moving[-1] - start) / 1e9 + TICK_S) if moving else 0.0
+        print(f"  {(end - start) / 1e9:.1f} s outage: robot still from {onset:.2f} s after it began")
+
+
 def test_m2s_outages_stop_the_robot_within_the_watchdog_and_the_session_resumes(sessions):
     r = sessions["m2s_outages"]
     s = _safe_and_done(r)
     series = r["slave"]["series"]
+    _print_stop_onsets(series, _outage_windows(r["applied"], "m2s"))
     for start, end in _outage_windows(r["applied"], "m2s"):
         # the last command before the outage arrives DELAY_S after it began; the watchdog
         # stops the robot WATCHDOG_S later, at the next tick
@@ -121,12 +131,23 @@ def test_m2s_outages_stop_the_robot_within_the_watchdog_and_the_session_resumes(
     assert s["watchdog_stopped_s"] >= 2.0 + 9.0
 
 
-def test_s2m_outages_and_delay_steps_stay_passive(sessions):
+def test_s2m_outages_stop_the_robot_and_delay_steps_stay_passive(sessions):
     r = sessions["s2m_outages_and_delay_steps"]
     s = _safe_and_done(r)
-    # a 10 s outage outlives the Zenoh lease (3 s): the link is declared dead, the slave
-    # stops the robot (liveliness) and the session comes back by itself when it returns
-    assert s["stops"]["count"] >= 1 and s["stops"]["longest_s"] >= 5.0
+    series = r["slave"]["series"]
+    _print_stop_onsets(series, _outage_windows(r["applied"], "s2m"))
+    print(f"  master without feedback {s['master_blind_s']:.2f} s")
+    for start, end in _outage_windows(r["applied"], "s2m"):
+        # the last guidance reaches the master DELAY_S after the outage began; WATCHDOG_S
+        # later it holds its commands (blind), the last one sent reaches the slave DELAY_S
+        # after that, and the slave's watchdog stops the robot WATCHDOG_S later
+        bound = start + (2 * DELAY_S + 2 * WATCHDOG_S + 2 * TICK_S) * 1e9
+        moving = [v for t, v in zip(series["t_ns"], series["v_mps"]) if bound <= t <= end and v != 0.0]
+        if end > bound:
+            assert not moving, f"the robot moved {len(moving)} ticks into a {(end - start) / 1e9:.1f} s s2m outage"
+    # the 2 s and the 10 s outage each stopped it; the session came back by itself
+    assert s["stops"]["count"] >= 2 and s["stops"]["longest_s"] >= 8.0
+    assert s["master_blind_s"] >= 1.0 + 9.0
 
 
 def test_udp_loss_bursts_and_jitter_without_deadband(sessions):
