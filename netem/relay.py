@@ -32,6 +32,12 @@ from .delayline import GilbertElliott
 
 DIRECTIONS = ("m2s", "s2m")
 UDP_BUFFER_BYTES = 4 << 20
+# A UDP client (source address) with no traffic either way for this long is
+# forgotten, its upstream socket closed: every Zenoh redial comes from a new
+# port, so a relay that lives through many outages would otherwise keep a
+# socket and a thread per dial. A live link never idles this long (keep-alives
+# every lease/4 = 0.75 s).
+UDP_IDLE_S = 60.0
 
 
 @dataclass(frozen=True)
@@ -189,6 +195,7 @@ class Relay:
     _threads: list = field(default_factory=list)
     _stop: threading.Event = field(default_factory=threading.Event)
     connections: int = 0
+    udp_idle_s: float = UDP_IDLE_S
 
     def __post_init__(self) -> None:
         if self.transport not in ("tcp", "udp"):
@@ -209,6 +216,8 @@ class Relay:
             self.sock.listen(8)
         self.sock.settimeout(0.2)
         self._udp_peers: dict[tuple, socket.socket] = {}
+        self._udp_last: dict[tuple, float] = {}          # client -> time of its last packet, either way
+        self._udp_lock = threading.Lock()
 
     # --- TCP ---------------------------------------------------------------------
     @staticmethod
@@ -269,8 +278,11 @@ class Relay:
             sock.sendto(data, addr)
 
     def _udp_upstream(self, client_addr: tuple) -> socket.socket:
-        up = self._udp_peers.get(client_addr)
-        if up is None:
+        with self._udp_lock:
+            self._udp_last[client_addr] = time.monotonic()
+            up = self._udp_peers.get(client_addr)
+            if up is not None:
+                return up
             family = socket.AF_INET6 if ":" in self.forward[0] else socket.AF_INET
             up = socket.socket(family, socket.SOCK_DGRAM)
             up.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_BUFFER_BYTES)
@@ -278,9 +290,9 @@ class Relay:
             up.settimeout(0.2)
             self._udp_peers[client_addr] = up
             self.connections += 1
-            t = threading.Thread(target=self._udp_back, args=(up, client_addr), daemon=True)
-            t.start()
-            self._threads.append(t)
+        t = threading.Thread(target=self._udp_back, args=(up, client_addr), daemon=True)
+        t.start()
+        self._threads = [x for x in self._threads if x.is_alive()] + [t]
         return up
 
     def _udp_back(self, up: socket.socket, client_addr: tuple) -> None:
@@ -288,10 +300,23 @@ class Relay:
             try:
                 data = up.recv(65536)
             except socket.timeout:
+                if self._forget_if_idle(up, client_addr):
+                    return
                 continue
             except OSError:
                 return
+            self._udp_last[client_addr] = time.monotonic()
             self.schedulers["s2m"].offer((self.sock, client_addr), data)
+
+    def _forget_if_idle(self, up: socket.socket, client_addr: tuple) -> bool:
+        with self._udp_lock:
+            if time.monotonic() - self._udp_last.get(client_addr, 0.0) <= self.udp_idle_s:
+                return False
+            if self._udp_peers.get(client_addr) is up:
+                del self._udp_peers[client_addr]
+                del self._udp_last[client_addr]
+        up.close()          # a datagram still queued for it is dropped (the scheduler skips OSError)
+        return True
 
     def _udp_loop(self) -> None:
         while not self._stop.is_set():
@@ -322,13 +347,17 @@ class Relay:
     def stats(self) -> dict:
         out = {name: s.stats.as_dict() for name, s in self.schedulers.items()}
         out["connections"] = self.connections
+        if self.transport == "udp":
+            out["udp_clients"] = len(self._udp_peers)   # the ones not yet forgotten (UDP_IDLE_S)
         return out
 
     def close(self) -> None:
         self._stop.set()
         for s in self.schedulers.values():
             s.close()
-        for sock in [self.sock, *self._udp_peers.values()]:
+        with self._udp_lock:
+            socks = [self.sock, *self._udp_peers.values()]
+        for sock in socks:
             try:
                 sock.close()
             except OSError:

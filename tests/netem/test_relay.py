@@ -142,3 +142,35 @@ def test_outage_and_delay_change_at_run_time():
         stop.set()
         ctl.close()
         relay.close()
+
+
+def test_udp_clients_that_went_quiet_are_forgotten_and_a_live_one_is_kept():
+    """Every Zenoh redial comes from a new port: the relay drops a client's upstream
+    socket once it has been idle for udp_idle_s, and keeps one that is still talking."""
+    sink = _udp_sink()
+    relay, port = _relay("udp", sink.getsockname()[1])
+    relay.udp_idle_s = 0.5
+    try:
+        quiet, live = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+        for c in (quiet, live):
+            c.settimeout(2.0)
+            c.sendto(b"hello", ("127.0.0.1", port))
+            _, up = sink.recvfrom(64)
+            sink.sendto(b"back", up)                   # the way back reaches the client
+            assert c.recv(64) == b"back"
+        assert relay.stats()["udp_clients"] == 2
+        deadline = time.monotonic() + 1.5
+        while time.monotonic() < deadline:             # one keeps talking, the other is silent
+            live.sendto(b"tick", ("127.0.0.1", port))
+            sink.recvfrom(64)
+            time.sleep(0.1)
+        assert relay.stats()["udp_clients"] == 1
+        live.sendto(b"still here", ("127.0.0.1", port))
+        assert sink.recvfrom(64)[1] == up              # the live client kept its upstream socket
+        quiet.sendto(b"back again", ("127.0.0.1", port))
+        data, new_up = sink.recvfrom(64)
+        assert data == b"back again" and relay.stats()["connections"] == 3   # a new mapping
+        sink.sendto(b"reply", new_up)
+        assert quiet.recv(64) == b"reply"
+    finally:
+        relay.close()
