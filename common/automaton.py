@@ -5,14 +5,21 @@ States and guards, in order of precedence:
   unsafe         a front sonar reads below d_min; held until every front
                  sonar reads at least unsafe_release_m (the thesis drives
                  away "until at obstacle is reached");
-  at obstacle    a front sonar reads below d_obs;
+  at obstacle    any sonar reads below d_obs (section 3-1-1: "the sensed
+                 distance d_s,i"; "no obstacle" is "no obstacle detected
+                 within d_obs");
   close to goal  within d_a of the goal;
   no obstacle    otherwise.
 The front sonars are 0-7, the ones the gain vector K weighs (section 4-1-6).
-Rear guard (CHOICE; the thesis's guards look only ahead): the wave transform
-drives the robot backwards whenever the force outweighs the operator's wave
-(eq. 3-7), and nothing above sees behind it; so reversing is allowed only
-while every rear sonar (8-15) reads at least d_min.
+Unsafe looks ahead only (CHOICE): its take-over turns the front away, which
+helps only against what is in front. A robot that had just turned away from
+an obstacle used to fall back to "no obstacle" and be steered straight back
+into it (a VFH+ run caught for good in front of a sphere under delay); seen
+by every sonar, the obstacle keeps it "at obstacle", on VFH+'s direction.
+Rear guard (CHOICE): the wave transform drives the robot backwards whenever
+the force outweighs the operator's wave (eq. 3-7), and unsafe does not see
+behind it; so reversing is allowed only while every rear sonar (8-15) reads
+at least d_min.
 A sonar's distance is measured from the robot's body (the collision circle)
 to the point it saw, not from the transducer: the P3-DX's sonars sit up to
 12 cm inside its swing circle, and 10 cm from a transducer would already be a
@@ -52,13 +59,14 @@ class Guidance:
 
 
 def next_state(prev: State, front_min_m: float, goal_dist_m: float, goal_radius_m: float,
-               cfg: AutomatonConfig) -> State:
-    """The guards of Fig. 3-1."""
+               cfg: AutomatonConfig, nearest_m: float | None = None) -> State:
+    """The guards of Fig. 3-1. `nearest_m`: the nearest reading of any sonar (default: the front's)."""
+    nearest = front_min_m if nearest_m is None else nearest_m
     if goal_dist_m <= goal_radius_m:
         return State.AT_GOAL
     if front_min_m < cfg.d_min_m or (prev == State.UNSAFE and front_min_m < cfg.unsafe_release_m):
         return State.UNSAFE
-    if front_min_m < cfg.d_obs_m:
+    if nearest < cfg.d_obs_m:
         return State.AT_OBSTACLE
     if goal_dist_m <= cfg.d_near_goal_m:
         return State.CLOSE_TO_GOAL
@@ -114,7 +122,7 @@ def guide(prev: Guidance, x_m: float, y_m: float, phi_rad: float, goal_xy: tuple
     rear_clear = float(ranges[REAR].min()) >= cfg.d_min_m
     u_gtg = go_to_goal(x_m, y_m, goal_xy)
     goal_dist = float(np.hypot(u_gtg[0], u_gtg[1]))
-    state = next_state(prev.state, front_min, goal_dist, goal_radius_m, cfg)
+    state = next_state(prev.state, front_min, goal_dist, goal_radius_m, cfg, float(ranges.min()))
     gamma_gtg = math.atan2(u_gtg[1], u_gtg[0])                              # eq. 3-2
     cap = cfg.v_max_mps * (cfg.iota if goal_dist <= cfg.d_near_goal_m else 1.0)
     if state == State.AT_GOAL:

@@ -90,7 +90,7 @@ def test_rear_guard_stops_reversing_when_something_is_behind(cfg):
         ranges = np.full(16, 2.0)
         ranges[sonar] = a.d_min_m - 0.01
         g = _guide(cfg, ranges)
-        assert g.state == State.NO_OBSTACLE and g.speed_cap_mps == a.v_max_mps   # ahead: unchanged
+        assert g.takeover_v_mps is None and g.speed_cap_mps == a.v_max_mps   # ahead: unchanged
         assert g.reverse_cap_mps == 0.0
     ranges = np.full(16, 2.0)
     ranges[11] = a.d_min_m                       # exactly d_min: still clear
@@ -100,3 +100,18 @@ def test_rear_guard_stops_reversing_when_something_is_behind(cfg):
     assert _guide(cfg, ranges).state == State.AT_OBSTACLE and _guide(cfg, ranges).reverse_cap_mps == 0.0
     near = _guide(cfg, np.full(16, 2.0), pose=(7.5, 1.0, 0.0))
     assert near.state == State.CLOSE_TO_GOAL and near.reverse_cap_mps == pytest.approx(a.iota * a.v_max_mps)
+
+
+def test_at_obstacle_is_seen_by_every_sonar_unsafe_only_ahead(cfg):
+    """Section 3-1-1: "at obstacle" when a sensed distance d_s,i is below d_obs, any i;
+    the take-over of "unsafe" (which turns the front away) only for what is ahead."""
+    a = cfg.automaton
+    assert next_state(State.NO_OBSTACLE, 2.0, 5.0, 0.2, a, nearest_m=0.5) == State.AT_OBSTACLE
+    assert next_state(State.NO_OBSTACLE, 2.0, 5.0, 0.2, a, nearest_m=0.05) == State.AT_OBSTACLE
+    behind = np.full(16, 2.0)
+    behind[12] = 0.5                                   # a sphere behind, the front clear
+    g = _guide(cfg, behind, avoid_direction_rad=1.2)
+    assert g.state == State.AT_OBSTACLE and g.gamma_rad == 1.2 and g.takeover_v_mps is None
+    behind[12] = 0.05                                  # touching behind: no take-over, no reversing
+    g = _guide(cfg, behind)
+    assert g.state == State.AT_OBSTACLE and g.takeover_v_mps is None and g.reverse_cap_mps == 0.0

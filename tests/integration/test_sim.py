@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -42,6 +43,23 @@ def test_reaches_goal_without_delay(cfg, specs, map_name, algorithm, seed):
 def test_reaches_goal_with_200ms_delay(cfg, specs, map_name, algorithm):
     s = run_sim(SessionOptions(map=map_name, algorithm=algorithm, seed=3, delay_ms=200), cfg, specs[map_name])
     assert s["reached_goal"] and not s["collided"]
+    _check_passive(s)
+
+
+@pytest.mark.parametrize("theta_deg", [0, 45, 120])
+def test_vfh_gets_past_a_sphere_it_starts_close_to(cfg, tmp_path, theta_deg):
+    """Found by the soak: map3 with the robot 10 cm from its first sphere, the goal
+    behind it, 200 ms of delay. With "at obstacle" on the front sonars only, unsafe
+    turned the robot away, "no obstacle" steered it straight back, for good (the run
+    timed out from every heading); seen by every sonar, it goes round."""
+    text = (Path(__file__).resolve().parents[2] / "config/maps/map3.toml").read_text()
+    start = "start = { x = 1.2, y = 1.2, theta_deg = 45.0 }"
+    assert start in text
+    trap = tmp_path / "map3_trap.toml"
+    trap.write_text(text.replace(start, f"start = {{ x = 2.9, y = 3.0, theta_deg = {theta_deg} }}"))
+    spec = load_map(str(trap), cfg.robot.body_radius_m)
+    s = run_sim(SessionOptions(map=str(trap), algorithm="vfh", delay_ms=200, deadband="relative:0.2"), cfg, spec)
+    assert s["reached_goal"] and not s["collided"] and s["time_s"] < 60.0, (s["time_s"], s["collision"])
     _check_passive(s)
 
 
