@@ -125,7 +125,7 @@ def run_role(role: str, args: Any) -> int:
     link = Link(session, role, listen, connect, t.mode, t.lease_ms, t.keep_alive, cfg.security)
     try:
         if role == "slave":
-            return run_slave(opts, cfg, spec, link, args.report, t.watchdog_s, tel)
+            return run_slave(opts, cfg, spec, link, args.report, tel)
         return run_master(opts, cfg, link, args.report, tel)
     finally:
         link.close()

@@ -91,7 +91,7 @@ def _period_ms(loop: FixedRateLoop) -> float:
 
 
 def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link, report_path: str | None,
-              watchdog_s: float, tel=None) -> int:
+              tel=None) -> int:
     """The robot side. Exit 0 when the session ended (goal, collision or time limit), 1 when
     the master was lost or never came. `tel` (a telemetry.Telemetry) logs the session."""
     stop = Stop()
@@ -99,6 +99,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     band = opts.band(cfg)
     rate = cfg.session.rate_hz
     dt = 1.0 / rate
+    watchdog_s = cfg.transport.watchdog_s
     rng_start, rng_sonar = (np.random.default_rng(s) for s in np.random.SeedSequence(opts.seed).spawn(2))
     world = World(spec, cfg.robot, cfg.sonar, start_pose(spec, cfg, rng_start))
     # A real link may lose or bunch samples: the reconstruction credits nothing it cannot prove.
@@ -308,7 +309,7 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
             tel.tick(now_ns, master_values(out) | {
                 "/energy/master/forward_in_j": state.energy_sent_j, "/energy/master/backward_out_j": bwd_out,
                 "/loop/master_period_ms": _period_ms(loop)})
-        if peer_wait.expired(link.peer_alive.is_set(), time.monotonic()):
+        if peer_wait.expired(link.peer_alive.is_set(), now):
             reason["why"] = "slave gone"
             return False
         if stop.event.is_set():

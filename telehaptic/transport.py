@@ -162,7 +162,6 @@ class Link:
     sent_bytes: dict[str, int] = field(default_factory=dict)
     peer_alive: threading.Event = field(default_factory=threading.Event)
     peer_seen: threading.Event = field(default_factory=threading.Event)
-    peer_lost: threading.Event = field(default_factory=threading.Event)
 
     def __post_init__(self) -> None:
         if self.role not in OWN:
@@ -201,7 +200,6 @@ class Link:
             self.peer_alive.set()
         else:
             self.peer_alive.clear()
-            self.peer_lost.set()
 
     def send(self, stream: str, data: bytes) -> None:
         self._pubs[stream].put(data)

@@ -104,27 +104,26 @@ def _outage_windows(applied, direction):
     return list(zip(starts, ends))
 
 
-def _print_stop_onsets(series, windows):
-    """For docs/reliability.md: when, after each outage began, the robot stood still to its end."""
-    for start, end in windows:
-        ticks = [(t, v) for t, v in zip(series["t_ns"], series["v_mps"]) if start <= t <= end]
-        moving = [t for t, v in ticks if v != 0.0]
+def _assert_still_in_outages(r, direction, bound_s):
+    """The robot moves on no tick from bound_s after each outage in `direction` began to
+    its end (outages shorter than bound_s are the watchdog's tolerance); prints, for
+    docs/reliability.md, when it stood still to the end in each."""
+    series = r["slave"]["series"]
+    ticks = list(zip(series["t_ns"], series["v_mps"]))
+    for start, end in _outage_windows(r["applied"], direction):
+        moving = [t for t, v in ticks if start <= t <= end and v != 0.0]
         onset = ((moving[-1] - start) / 1e9 + TICK_S) if moving else 0.0
-        print(f"  {(end - start) / 1e9:.1f} s outage: robot still from {onset:.2f} s after it began")
+        print(f"  {(end - start) / 1e9:.1f} s {direction} outage: robot still from {onset:.2f} s after it began")
+        late = [t for t in moving if t >= start + bound_s * 1e9]
+        assert not late, f"the robot moved {len(late)} ticks into a {(end - start) / 1e9:.1f} s {direction} outage"
 
 
 def test_m2s_outages_stop_the_robot_within_the_watchdog_and_the_session_resumes(sessions):
     r = sessions["m2s_outages"]
     s = _safe_and_done(r)
-    series = r["slave"]["series"]
-    _print_stop_onsets(series, _outage_windows(r["applied"], "m2s"))
-    for start, end in _outage_windows(r["applied"], "m2s"):
-        # the last command before the outage arrives DELAY_S after it began; the watchdog
-        # stops the robot WATCHDOG_S later, at the next tick
-        bound = start + (DELAY_S + WATCHDOG_S + 2 * TICK_S) * 1e9
-        moving = [v for t, v in zip(series["t_ns"], series["v_mps"]) if bound <= t <= end and v != 0.0]
-        if end > bound:
-            assert not moving, f"the robot moved {len(moving)} ticks into a {(end - start) / 1e9:.1f} s outage"
+    # the last command before the outage arrives DELAY_S after it began; the watchdog
+    # stops the robot WATCHDOG_S later, at the next tick
+    _assert_still_in_outages(r, "m2s", DELAY_S + WATCHDOG_S + 2 * TICK_S)
     # the 2 s and 10 s outages each stopped the robot once; the 0.5 s one may not
     # (the watchdog is 0.5 s): counted and timed in the summary
     assert s["stops"]["count"] >= 2 and s["stops"]["longest_s"] >= 9.0
@@ -134,17 +133,11 @@ def test_m2s_outages_stop_the_robot_within_the_watchdog_and_the_session_resumes(
 def test_s2m_outages_stop_the_robot_and_delay_steps_stay_passive(sessions):
     r = sessions["s2m_outages_and_delay_steps"]
     s = _safe_and_done(r)
-    series = r["slave"]["series"]
-    _print_stop_onsets(series, _outage_windows(r["applied"], "s2m"))
+    # the last guidance reaches the master DELAY_S after the outage began; WATCHDOG_S
+    # later it holds its commands (blind), the last one sent reaches the slave DELAY_S
+    # after that, and the slave's watchdog stops the robot WATCHDOG_S later
+    _assert_still_in_outages(r, "s2m", 2 * DELAY_S + 2 * WATCHDOG_S + 2 * TICK_S)
     print(f"  master without feedback {s['master_blind_s']:.2f} s")
-    for start, end in _outage_windows(r["applied"], "s2m"):
-        # the last guidance reaches the master DELAY_S after the outage began; WATCHDOG_S
-        # later it holds its commands (blind), the last one sent reaches the slave DELAY_S
-        # after that, and the slave's watchdog stops the robot WATCHDOG_S later
-        bound = start + (2 * DELAY_S + 2 * WATCHDOG_S + 2 * TICK_S) * 1e9
-        moving = [v for t, v in zip(series["t_ns"], series["v_mps"]) if bound <= t <= end and v != 0.0]
-        if end > bound:
-            assert not moving, f"the robot moved {len(moving)} ticks into a {(end - start) / 1e9:.1f} s s2m outage"
     # the 2 s and the 10 s outage each stopped it; the session came back by itself
     assert s["stops"]["count"] >= 2 and s["stops"]["longest_s"] >= 8.0
     assert s["master_blind_s"] >= 1.0 + 9.0
