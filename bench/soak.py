@@ -134,8 +134,10 @@ def main() -> int:
                 raise SystemExit(f"session {n} did not start: {err.strip()}")
             ports = json.loads(Path(glob.glob(f"{d}/*/ports.json")[0]).read_text())
             stop, log, sent = threading.Event(), [], {s: 0 for s in M2S}
-            threads = [threading.Thread(target=faults, args=(ports["control"], rng, proto, stop, log)),
-                       threading.Thread(target=fuzz, args=(ports["slave"], proto, ports["session"], rng, stop, sent))]
+            rng_faults, rng_fuzz = rng.spawn(2)          # a Generator is not shared between threads
+            threads = [threading.Thread(target=faults, args=(ports["control"], rng_faults, proto, stop, log)),
+                       threading.Thread(target=fuzz, args=(ports["slave"], proto, ports["session"], rng_fuzz, stop,
+                                                           sent))]
             time.sleep(3.0)
             for t in threads:
                 t.start()
