@@ -55,6 +55,10 @@ def _vec(length: int, lo: float | None = None, hi: float | None = None) -> Any:
     return field(metadata={"kind": "vec", "length": length, "lo": lo, "hi": hi})
 
 
+def _windows() -> Any:
+    return field(metadata={"kind": "windows"})      # [[start_s, end_s], ...] with 0 <= start < end
+
+
 # --- sections --------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -201,7 +205,7 @@ class ReconstructionConfig:
 class SessionConfig:
     """Timing and per-run randomisation of a session."""
 
-    rate_hz: float = _num(0.0, lo_open=True)
+    rate_hz: float = _num(0.0, 10_000.0, lo_open=True)
     perception_divider: int = _int(1, 1000)
     time_limit_s: float = _num(0.0, lo_open=True)
     start_jitter_m: float = _num(0.0)
@@ -212,6 +216,22 @@ class SessionConfig:
         """Send omega_m every N wave ticks: N = floor(rate / cmd_rate), so the command
         stream (also the keep-alive) never runs slower than cmd_rate_hz."""
         return max(1, int(self.rate_hz // self.cmd_rate_hz))
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """The network between the two sides, each direction alike: the delay line of a
+    simulated session, the relay of `telehaptic run` (its start values)."""
+
+    delay_ms: float = _num(0.0)
+    jitter_ms: float = _num(0.0)
+    loss: float = _num(0.0, 1.0)
+    rate_bps: float = _num(0.0)
+    outages_s: tuple[tuple[float, float], ...] = _windows()
+
+    @property
+    def delay_s(self) -> float:
+        return self.delay_ms / 1000.0
 
 
 @dataclass(frozen=True)
@@ -259,6 +279,7 @@ class Config:
     deadband: DeadbandConfig
     reconstruction: ReconstructionConfig
     session: SessionConfig
+    link: LinkConfig
     transport: TransportConfig
     security: SecurityConfig
 
@@ -283,7 +304,7 @@ _SECTION_TYPES = {
     "robot": RobotConfig, "sonar": SonarConfig, "prf": PrfConfig, "vfh": VfhConfig,
     "automaton": AutomatonConfig, "operator": OperatorConfig, "wheel": WheelConfig,
     "wave": WaveConfig, "deadband": DeadbandConfig, "reconstruction": ReconstructionConfig,
-    "session": SessionConfig, "transport": TransportConfig, "security": SecurityConfig,
+    "session": SessionConfig, "link": LinkConfig, "transport": TransportConfig, "security": SecurityConfig,
 }
 
 
@@ -304,6 +325,8 @@ def _allowed_text(meta: Mapping[str, Any]) -> str:
         return "true or false"
     if kind == "path":
         return "a file's path (a string; \"\" for none)"
+    if kind == "windows":
+        return "a list of [start_s, end_s] pairs with 0 <= start < end"
     lo, hi = meta.get("lo"), meta.get("hi")
     what = {"num": "a number", "int": "an integer", "vec": f"a list of {meta.get('length')} numbers"}[kind]
     if lo is not None and hi is not None:
@@ -361,6 +384,16 @@ def _convert(value: Any, meta: Mapping[str, Any]) -> Any:
         if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) and v for v in value):
             raise ValueError
         return tuple(value)
+    if kind == "windows":
+        if not isinstance(value, (list, tuple)):
+            raise ValueError
+        pairs = []
+        for pair in value:
+            if (not isinstance(pair, (list, tuple)) or len(pair) != 2 or not all(_is_number(v) for v in pair)
+                    or not (0.0 <= float(pair[0]) < float(pair[1]) and math.isfinite(float(pair[1])))):
+                raise ValueError
+            pairs.append((float(pair[0]), float(pair[1])))
+        return tuple(pairs)
     if kind == "vec":
         if (not isinstance(value, (list, tuple)) or len(value) != meta["length"]
                 or not all(_is_number(v) and _in_range(float(v), meta) for v in value)):
@@ -414,11 +447,14 @@ def config_from_dict(data: Mapping[str, Any], source: str = "<config>",
         raise ConfigError(f"{source}: {exc}") from None
 
 
+def _plain(value: Any) -> Any:
+    return [_plain(v) for v in value] if isinstance(value, (tuple, list)) else value
+
+
 def config_to_dict(cfg: Config) -> dict[str, dict[str, Any]]:
     """The inverse of `config_from_dict` (tuples become lists)."""
     out: dict[str, dict[str, Any]] = {}
     for f in dataclasses.fields(cfg):
         sec = getattr(cfg, f.name)
-        out[f.name] = {k: list(v) if isinstance(v, tuple) else v
-                       for k, v in dataclasses.asdict(sec).items()}
+        out[f.name] = {k: _plain(v) for k, v in dataclasses.asdict(sec).items()}
     return out

@@ -49,21 +49,41 @@ def add_config_options(p: argparse.ArgumentParser) -> None:
 
 
 def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float) -> None:
+    """The options of CONTRACT.md. Those that set a config key (delay, jitter, loss,
+    deadband, noise, rate, time limit) default to the config's value: they are
+    applied after --config and --set, and one that is not given changes nothing."""
     add_config_options(p)
     p.add_argument("--map", default="map1", metavar="NAME_OR_FILE", help="map1, map2, map3 or a map TOML")
     p.add_argument("--algorithm", default="prf", choices=("prf", "vfh"), help="force generator")
-    p.add_argument("--delay-ms", type=_float, default=default_delay_ms, metavar="MS", help="one-way delay")
-    p.add_argument("--jitter-ms", type=_float, default=0.0, metavar="MS", help="delay jitter (std. dev.)")
-    p.add_argument("--loss", type=_float, default=0.0, metavar="P", help="packet loss probability")
-    p.add_argument("--deadband", default="none", metavar="none|constant:D|relative:E", help="wave coder")
-    p.add_argument("--noise", type=_float, default=0.0, metavar="SIGMA_M", help="sonar range noise (m)")
-    p.add_argument("--rate-hz", type=_float, default=20.0, metavar="HZ", help="wave/haptic loop rate")
+    p.add_argument("--delay-ms", type=_float, metavar="MS",
+                   help=f"one-way delay (link.delay_ms; {default_delay_ms:g} unless configured)")
+    p.add_argument("--jitter-ms", type=_float, metavar="MS", help="delay jitter, std. dev. (link.jitter_ms)")
+    p.add_argument("--loss", type=_float, metavar="P", help="packet loss probability (link.loss)")
+    p.add_argument("--deadband", metavar="none|constant:D|relative:E", help="wave coder (deadband.*)")
+    p.add_argument("--noise", type=_float, metavar="SIGMA_M", help="sonar range noise in m (sonar.noise_std_m)")
+    p.add_argument("--rate-hz", type=_float, metavar="HZ", help="wave/haptic loop rate (session.rate_hz)")
     p.add_argument("--seed", type=_int, default=0, metavar="N", help="seed of everything random")
-    p.add_argument("--time-limit", type=_float, default=120.0, metavar="S", help="seconds before giving up")
+    p.add_argument("--time-limit", type=_float, metavar="S",
+                   help="seconds before giving up (session.time_limit_s)")
     p.add_argument("--json", metavar="FILE", help="write the run summary ('-' for stdout)")
     p.add_argument("--rrd", metavar="FILE", help="write the Rerun recording")
     p.add_argument("--viewer", nargs="?", const="spawn", metavar="ADDR",
                    help="stream live to a Rerun viewer: spawn one, or send to HOST:PORT / rerun+http://HOST:PORT/proxy")
+
+
+def session_from_args(args: argparse.Namespace, distributed: bool):
+    """(config, options, map) of a session command: the options given are layered
+    over --config and --set (CONTRACT.md), `run`/`slave`/`master` start from 200 ms."""
+    from telehaptic.configfile import DISTRIBUTED_PROFILE, load_config
+    from telehaptic.maps_io import load_map
+    from telehaptic.session import SessionOptions
+
+    given = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed, delay_ms=args.delay_ms,
+                           jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
+                           noise_m=args.noise, rate_hz=args.rate_hz, time_limit_s=args.time_limit)
+    cfg = load_config(args.config, args.set, given.layers(), DISTRIBUTED_PROFILE if distributed else None)
+    opts = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed)   # the rest is in cfg now
+    return cfg, opts, load_map(args.map, cfg.robot.body_radius_m)
 
 
 def add_web_options(p: argparse.ArgumentParser) -> None:
@@ -174,25 +194,17 @@ def _summary_table(summary: dict[str, Any]) -> str:
 def cmd_sim(args: argparse.Namespace) -> int:
     import secrets
 
-    from telehaptic.configfile import load_config
-    from telehaptic.maps_io import load_map
-    from telehaptic.session import SessionOptions, apply_options
     from telehaptic.sim import run_sim
     from telehaptic.viewer import open_viewer
 
-    cfg = load_config(args.config, args.set)
-    opts = SessionOptions(map=args.map, algorithm=args.algorithm, delay_ms=args.delay_ms,
-                          jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
-                          noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed,
-                          time_limit_s=args.time_limit)
-    spec = load_map(args.map, cfg.robot.body_radius_m)
+    cfg, opts, spec = session_from_args(args, distributed=False)
     viewer = open_viewer(args.viewer, args.web, args.web_port)
     tel = None
     if args.rrd or viewer is not None:          # only then is Rerun loaded at all
         from telehaptic.telemetry import SIM_TIME, Sinks, Telemetry
         sinks = Sinks(Path(args.rrd) if args.rrd else None, viewer.grpc_url if viewer else None)
         rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
-        tel = Telemetry(sinks, rid, "sim", apply_options(cfg, opts), spec, SIM_TIME, opts.algorithm)
+        tel = Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
     try:
         summary = run_sim(opts, cfg, spec, telemetry=tel)
     finally:
@@ -238,7 +250,8 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         return 130
     wall = time.monotonic() - t0
     titles = {s["name"]: s.get("title", "") for s in exp.sets}
-    write_report(out, exp.name, exp.description, records, titles, wall, figures=not args.no_figures)
+    write_report(out, exp.name, exp.description, records, titles, wall, figures=not args.no_figures,
+                 overrides=tuple(exp.sets[0]["set"]))
     failed = sum("error" in r for r in records)
     print(f"{len(records)} runs ({failed} failed) in {wall:.1f} s: {out / 'tables.md'}")
     return 0
@@ -267,16 +280,9 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    from telehaptic.common.config import config_to_dict
-    from telehaptic.configfile import load_config
+    from telehaptic.configfile import config_toml, load_config
 
-    data = config_to_dict(load_config(args.config, args.set))
-    out = []
-    for section, body in data.items():
-        out.append(f"[{section}]")
-        out += [f"{k} = {json.dumps(v)}" for k, v in body.items()]
-        out.append("")
-    sys.stdout.write("\n".join(out))
+    sys.stdout.write(config_toml(load_config(args.config, args.set)))
     return 0
 
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable
 
-from telehaptic.common.config import Config, config_from_dict, suggest
+from telehaptic.common.config import Config, config_from_dict, config_to_dict, suggest
 from telehaptic.common.errors import ConfigError
 
 
@@ -65,12 +66,46 @@ def layer(base: dict[str, Any], over: dict[str, Any], source: str,
     return out
 
 
-def load_config(files: Iterable[Path | str] = (), overrides: Iterable[str] = ()) -> Config:
-    """The validated configuration: defaults, then each file, then each `--set`."""
+Layer = tuple[str, dict[str, dict[str, Any]]]      # (where it came from, {section: {key: value}})
+
+# What `run`, `slave` and `master` start from, below the user's files: the thesis's
+# 200 ms of delay (CONTRACT.md: --delay-ms defaults to 200 for run).
+DISTRIBUTED_PROFILE: Layer = ("the run profile (link.delay_ms = 200)", {"link": {"delay_ms": 200.0}})
+
+
+def load_config(files: Iterable[Path | str] = (), overrides: Iterable[str] = (),
+                options: Iterable[Layer] = (), profile: Layer | None = None) -> Config:
+    """The validated configuration, layered in this order (the last wins): the defaults,
+    the command's profile, each --config file, each --set, each dedicated option
+    (`SessionOptions.layers`: --delay-ms, --rate-hz, ...)."""
     origins: dict[str, str] = {}
     data = read_toml(DEFAULTS)
+    if profile is not None:
+        data = layer(data, profile[1], profile[0], origins)
     for path in files:
         data = layer(data, read_toml(Path(path)), str(path), origins)
     for text in overrides:
         data = layer(data, parse_override(text), f"--set {text}", origins)
+    for source, body in options:
+        data = layer(data, body, source, origins)
     return config_from_dict(data, str(DEFAULTS), origins)
+
+
+def config_toml(cfg: Config) -> str:
+    """The whole configuration as TOML that `--config` reads back to the same Config."""
+    out = []
+    for section, body in config_to_dict(cfg).items():
+        out.append(f"[{section}]")
+        out += [f"{k} = {_toml_value(v)}" for k, v in body.items()]
+        out.append("")
+    return "\n".join(out)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, float):
+        return repr(value)                  # shortest round-trip form; TOML reads it back exactly
+    return json.dumps(value)

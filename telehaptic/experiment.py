@@ -228,6 +228,17 @@ class Progress:
             sys.stderr.write("\n")
 
 
+def write_set_configs(exp: Experiment, out: Path) -> None:
+    """DIR/config/<set>.toml: each set's merged configuration (the runs' options,
+    which vary in the grid, are in each result), so any run can be repeated."""
+    from telehaptic.cli import write_atomically
+    from telehaptic.configfile import config_toml
+
+    for body in exp.sets:
+        write_atomically(str(out / "config" / f"{body['name']}.toml"),
+                         config_toml(load_config(overrides=tuple(str(o) for o in body["set"]))))
+
+
 def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[dict[str, Any]]:
     """Run what is not done yet; returns every record in grid order."""
     out.mkdir(parents=True, exist_ok=True)
@@ -236,6 +247,7 @@ def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[
     if done and not resume:
         raise ConfigError(f"{out}: already holds {len(done)} finished runs; pass --resume to go on, "
                           "or choose another --out")
+    write_set_configs(exp, out)
     todo = [t for t in exp.tasks if t.key not in done]
     progress = Progress(len(exp.tasks), len(exp.tasks) - len(todo))
     with open(jsonl, "a") as fh:

@@ -23,8 +23,9 @@ COLORS = {"prf": "tab:blue", "vfh": "tab:orange"}
 NAMES = {"prf": "PRF", "vfh": "VFH+"}
 
 
-def _trace(map_name: str, algorithm: str, seed: int = 0, delay_ms: float = 200.0, deadband: str = "none"):
-    cfg = load_config()
+def _trace(overrides: tuple[str, ...], map_name: str, algorithm: str, seed: int = 0, delay_ms: float = 200.0,
+           deadband: str = "none"):
+    cfg = load_config(overrides=overrides)
     spec = load_map(map_name, cfg.robot.body_radius_m)
     tr = Trace()
     summary = run_sim(SessionOptions(map=map_name, algorithm=algorithm, seed=seed, delay_ms=delay_ms,
@@ -49,11 +50,11 @@ def _draw_map(ax, spec) -> None:
     ax.set_ylabel("y (m)")
 
 
-def force_prf_vs_vfh(path: Path) -> None:
+def force_prf_vs_vfh(path: Path, overrides: tuple[str, ...] = ()) -> None:
     """cf. Fig. 5-1: the repulsive force F_s of PRF and VFH+ on the same run set-up."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), sharey=True)
     for ax, alg in zip(axes, ("prf", "vfh")):
-        _, tr, _ = _trace("map2", alg)
+        _, tr, _ = _trace(overrides, "map2", alg)
         ax.plot(tr.t_s, tr.force_s, color=COLORS[alg], lw=1.2)
         ax.set_title(f"{NAMES[alg]}: F_s on map 2, 200 ms delay")
         ax.set_xlabel("time (s)")
@@ -64,12 +65,12 @@ def force_prf_vs_vfh(path: Path) -> None:
     plt.close(fig)
 
 
-def deadband_sent_vs_felt(path: Path) -> None:
+def deadband_sent_vs_felt(path: Path, overrides: tuple[str, ...] = ()) -> None:
     """cf. Fig. 5-2: the force generated at the robot and the force felt at the wheel,
     with the backward wave samples the relative deadband let through."""
     fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
     for ax, alg in zip(axes, ("prf", "vfh")):
-        _, tr, s = _trace("map2", alg, deadband="relative:0.2")
+        _, tr, s = _trace(overrides, "map2", alg, deadband="relative:0.2")
         ax.plot(tr.t_s, tr.force_s, color=COLORS[alg], lw=1.2, label="F_s generated at the robot")
         ax.plot(tr.t_s, tr.force_m, color="k", lw=1.0, alpha=0.75, label="F_m felt at the wheel")
         sent = [t for t, flag in zip(tr.t_s, tr.s2m_sent) if flag]
@@ -85,14 +86,14 @@ def deadband_sent_vs_felt(path: Path) -> None:
     plt.close(fig)
 
 
-def trajectories(path: Path, seeds: int = 3) -> None:
+def trajectories(path: Path, overrides: tuple[str, ...] = (), seeds: int = 3) -> None:
     """The robot's path on each map, PRF and VFH+, several seeds (no delay)."""
     fig, axes = plt.subplots(1, 3, figsize=(15, 5.2))
     for ax, map_name in zip(axes, ("map1", "map2", "map3")):
         spec = None
         for alg in ("prf", "vfh"):
             for seed in range(seeds):
-                spec, tr, s = _trace(map_name, alg, seed=seed, delay_ms=0.0)
+                spec, tr, s = _trace(overrides, map_name, alg, seed=seed, delay_ms=0.0)
                 ax.plot(tr.x_m, tr.y_m, color=COLORS[alg], lw=0.9, alpha=0.8,
                         label=NAMES[alg] if seed == 0 else None)
                 unsafe = [(x, y) for x, y, q in zip(tr.x_m, tr.y_m, tr.state) if q == State.UNSAFE]
@@ -145,12 +146,13 @@ def noise_curves(path: Path, cells: dict) -> bool:
     return drawn
 
 
-def make_figures(folder: Path, cells: dict) -> list[Path]:
+def make_figures(folder: Path, cells: dict, overrides: tuple[str, ...] = ()) -> list[Path]:
+    """The figures; the single runs they re-run use the experiment's own `set` overrides."""
     folder.mkdir(parents=True, exist_ok=True)
     made = []
     for name, fn in (("force_prf_vs_vfh.png", force_prf_vs_vfh), ("deadband_sent_vs_felt.png", deadband_sent_vs_felt),
                      ("trajectories.png", trajectories)):
-        fn(folder / name)
+        fn(folder / name, overrides)
         made.append(folder / name)
     if noise_curves(folder / "noise.png", cells):
         made.append(folder / "noise.png")

@@ -96,17 +96,11 @@ def run_netem(args: Any) -> int:
 # --- the slave and master roles ------------------------------------------------------
 
 def run_role(role: str, args: Any) -> int:
-    from telehaptic.configfile import load_config
-    from telehaptic.maps_io import load_map
+    from telehaptic.cli import session_from_args
     from telehaptic.roles import run_master, run_slave
-    from telehaptic.session import SessionOptions
     from telehaptic.transport import Link
 
-    cfg = load_config(args.config, args.set)
-    opts = SessionOptions(map=args.map, algorithm=args.algorithm, delay_ms=args.delay_ms,
-                          jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
-                          noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed, time_limit_s=args.time_limit)
-    spec = load_map(args.map, cfg.robot.body_radius_m)
+    cfg, opts, spec = session_from_args(args, distributed=True)
     t = cfg.transport
     listen = list(args.listen) or list(t.listen)
     connect = list(args.connect) or list(t.connect)
@@ -122,7 +116,7 @@ def run_role(role: str, args: Any) -> int:
     if os.environ.get("RUST_LOG"):         # Zenoh's own log, to the role's stderr (its .log under `run`)
         import zenoh
         zenoh.try_init_log_from_env()
-    link = Link(session, role, listen, connect, t.mode, t.lease_ms, t.keep_alive, cfg.security)
+    link = Link(session, role, listen, connect, t, cfg.security)
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, args.report, tel)
@@ -136,7 +130,6 @@ def run_role(role: str, args: Any) -> int:
 def _role_telemetry(role: str, args: Any, cfg, opts, spec, session: str):
     """The role's part of the session recording: --rrd FILE and/or --viewer ADDR, on the
     wall clock, with a recording id both roles share (default: from the session id)."""
-    from telehaptic.session import apply_options
     from telehaptic.viewer import check_reachable, parse_viewer_address
 
     if args.viewer == "spawn":
@@ -147,22 +140,17 @@ def _role_telemetry(role: str, args: Any, cfg, opts, spec, session: str):
     from telehaptic.telemetry import WALL_TIME, Sinks, Telemetry          # loads Rerun: only when needed
     sinks = Sinks(Path(args.rrd) if args.rrd else None, url)
     rid = args.recording_id or f"telehaptic-{session}"
-    return Telemetry(sinks, rid, role, apply_options(cfg, opts), spec, WALL_TIME, opts.algorithm,
+    return Telemetry(sinks, rid, role, cfg, spec, WALL_TIME, opts.algorithm,
                      with_map=(role == "slave"))
 
 
 # --- telehaptic run ------------------------------------------------------------------
 
-def _session_args(args: Any) -> list[str]:
-    out = ["--map", args.map, "--algorithm", args.algorithm, "--delay-ms", str(args.delay_ms),
-           "--jitter-ms", str(args.jitter_ms), "--loss", str(args.loss), "--deadband", args.deadband,
-           "--noise", str(args.noise), "--rate-hz", str(args.rate_hz), "--seed", str(args.seed),
-           "--time-limit", str(args.time_limit)]
-    for c in args.config:
-        out += ["--config", str(Path(c).resolve())]
-    for s in args.set:
-        out += ["--set", s]
-    return out
+def _session_args(args: Any, config_file: Path) -> list[str]:
+    """What both roles are started with: the session's merged configuration (one
+    file, so that they cannot differ) and the run's name."""
+    return ["--config", str(config_file), "--map", args.map, "--algorithm", args.algorithm,
+            "--seed", str(args.seed)]
 
 
 def new_run_dir(root: Path) -> Path:
@@ -179,17 +167,12 @@ def new_run_dir(root: Path) -> Path:
 
 def run_session(args: Any) -> int:
     """Slave, relay and master as three OS processes on loopback; merge their reports."""
-    from telehaptic.configfile import load_config
-    from telehaptic.maps_io import load_map
+    from telehaptic.cli import session_from_args, write_atomically
+    from telehaptic.configfile import config_toml
     from telehaptic.merge import merge_reports
     from telehaptic.roles import load_report
-    from telehaptic.session import SessionOptions, apply_options
 
-    cfg = load_config(args.config, args.set)          # bad input stops here, before any process
-    opts = SessionOptions(map=args.map, algorithm=args.algorithm, delay_ms=args.delay_ms,
-                          jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
-                          noise_m=args.noise, rate_hz=args.rate_hz, seed=args.seed, time_limit_s=args.time_limit)
-    spec = load_map(args.map, cfg.robot.body_radius_m)
+    cfg, opts, spec = session_from_args(args, distributed=True)   # bad input stops here, before any process
     from telehaptic.viewer import open_viewer
     viewer = open_viewer(args.viewer, args.web, args.web_port)
     run_dir = new_run_dir(Path(args.runs_dir))
@@ -203,7 +186,9 @@ def run_session(args: Any) -> int:
     kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
     slave_port, relay_port, control_port = free_port(kind), free_port(kind), free_port(socket.SOCK_STREAM)
     session_id = f"run-{secrets.token_hex(4)}"
-    common = _session_args(args) + ["--session", session_id, "--recording-id", session_id]
+    config_file = run_dir / "config.toml"          # the run repeats from its folder: --config config.toml
+    write_atomically(str(config_file), config_toml(cfg))
+    common = _session_args(args, config_file) + ["--session", session_id, "--recording-id", session_id]
     live = ["--viewer", viewer.grpc_url] if viewer is not None else []
     if args.no_recording and (viewer is not None or args.rrd):
         raise ConfigError("--no-recording: not with --rrd, --viewer or --web")
@@ -213,8 +198,9 @@ def run_session(args: Any) -> int:
         return [] if args.no_recording else ["--rrd", str(run_dir / f"{role}.rrd")]
     cmds = {
         "netem": exe + ["netem", "--listen", f"{proto}/127.0.0.1:{relay_port}",
-                        "--forward", f"{proto}/127.0.0.1:{slave_port}", "--delay-ms", str(args.delay_ms),
-                        "--jitter-ms", str(args.jitter_ms), "--loss", str(args.loss), "--seed", str(args.seed),
+                        "--forward", f"{proto}/127.0.0.1:{slave_port}", "--delay-ms", repr(cfg.link.delay_ms),
+                        "--jitter-ms", repr(cfg.link.jitter_ms), "--loss", repr(cfg.link.loss),
+                        "--rate-bps", repr(cfg.link.rate_bps), "--seed", str(args.seed),
                         "--control", f"127.0.0.1:{control_port}", "--report", str(run_dir / "netem.json")],
         "slave": exe + ["slave", *common, "--listen", f"{zproto}/127.0.0.1:{slave_port}",
                         "--report", str(run_dir / "slave.json"), *rrd_arg("slave"), *live],
@@ -234,7 +220,7 @@ def run_session(args: Any) -> int:
             if role == "netem":
                 time.sleep(0.2)
         (run_dir / "pids.json").write_text(json.dumps({r: p.pid for r, p in procs.items()}) + "\n")
-        deadline = time.monotonic() + args.time_limit + PEER_GRACE_S
+        deadline = time.monotonic() + cfg.session.time_limit_s + PEER_GRACE_S
         while procs["slave"].poll() is None:
             for role in ("netem", "master"):
                 code = procs[role].poll()
@@ -277,8 +263,7 @@ def run_session(args: Any) -> int:
     if slave_rep is None:
         print(f"telehaptic run: the slave left no report; logs in {run_dir}", file=sys.stderr)
         return 1
-    eff = apply_options(cfg, opts)
-    summary = merge_reports(opts, opts.band(eff), eff.session.rate_hz, slave_rep,
+    summary = merge_reports(cfg, opts, slave_rep,
                             load_report(run_dir / "master.json"), load_report(run_dir / "netem.json"))
     summary["transport"] = proto
     summary["run_dir"] = str(run_dir)

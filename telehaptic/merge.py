@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from telehaptic.common.deadband import Deadband
+from telehaptic.common.config import Config
 
 from .session import SessionOptions
 from .summary import build_summary
@@ -45,7 +45,7 @@ def transparency_rmse(t_m: list[int], force_m: list[float], t_s: list[int], forc
     return float(np.sqrt(np.mean((np.asarray(force_m) - fs) ** 2)))
 
 
-def merge_reports(opts: SessionOptions, band: Deadband, rate_hz: float, slave: dict[str, Any],
+def merge_reports(cfg: Config, opts: SessionOptions, slave: dict[str, Any],
                   master: dict[str, Any] | None, relay: dict[str, Any] | None) -> dict[str, Any]:
     master = master or {"tally": {"m2s_wave": [0, 0, 0], "m2s_cmd": [0, 0, 0]}, "rejected": {},
                         "series": {"t_ns": [], "fwd_in_j": [], "bwd_out_j": [], "force_m": []}, "loop": {}}
@@ -73,10 +73,10 @@ def merge_reports(opts: SessionOptions, band: Deadband, rate_hz: float, slave: d
                          "relay_late_max_ms": round(1e3 * max(relay["directions"][d]["late_max_s"]
                                                                for d in ("m2s", "s2m")), 3)}
     return build_summary(
-        opts, band, rate_hz, slave["map"], outcome if outcome != "aborted" else "aborted", time_s,
+        cfg, opts, slave["map"], outcome if outcome != "aborted" else "aborted", time_s,
         slave["path_length_m"], slave["min_clearance_m"], tallies, rejected,
         channel_energy_min(m["t_ns"], m["fwd_in_j"], s["t_ns"], s["fwd_out_j"]),
         channel_energy_min(s["t_ns"], s["bwd_in_j"], m["t_ns"], m["bwd_out_j"]),
-        transparency_rmse(m["t_ns"], m["force_m"], s["t_ns"], s["force_s"], opts.delay_ms / 1000.0),
+        transparency_rmse(m["t_ns"], m["force_m"], s["t_ns"], s["force_s"], cfg.link.delay_s),
         slave["collision"], stream_time_s={"m2s_wave": master.get("time_s", time_s),
                                            "m2s_cmd": master.get("time_s", time_s)}, **extra)

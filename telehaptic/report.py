@@ -236,7 +236,8 @@ def render_csv(summaries: list[dict[str, Any]]) -> str:
 
 
 def write_report(out: Path, exp_name: str, description: str, records: list[dict[str, Any]],
-                 titles: dict[str, str], wall_s: float | None, figures: bool = True) -> None:
+                 titles: dict[str, str], wall_s: float | None, figures: bool = True,
+                 overrides: tuple[str, ...] = ()) -> None:
     """results.json, results.csv, tables.md and figures/ from the run records."""
     from telehaptic.cli import write_atomically
 
@@ -247,4 +248,4 @@ def write_report(out: Path, exp_name: str, description: str, records: list[dict[
     write_atomically(str(out / "tables.md"), render_tables(exp_name, description, summaries, errors, titles, wall_s))
     if figures:
         from telehaptic.figures import make_figures
-        make_figures(out / "figures", aggregate(summaries))
+        make_figures(out / "figures", aggregate(summaries), overrides)

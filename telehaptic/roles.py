@@ -32,13 +32,10 @@ from telehaptic.slave.world import World
 
 from .inbox import Inbox
 from .loop import FixedRateLoop
-from .session import SessionOptions, apply_options
+from .session import SessionOptions, apply_options, band_of
 from .summary import StreamTally, counted
 from .sim import master_values, slave_values, start_pose
 from .transport import Link
-
-PEER_WAIT_S = 30.0        # how long a role waits for the other to appear
-
 
 class Stop:
     """Set by SIGTERM/SIGINT: the loop ends at the next tick and the report is written."""
@@ -55,12 +52,12 @@ def _write_report(path: str | None, report: dict[str, Any]) -> None:
         write_atomically(path, json.dumps(report) + "\n")
 
 
-def _wait_for_peer(link: Link, stop: Stop, role: str) -> bool:
-    deadline = time.monotonic() + PEER_WAIT_S
+def _wait_for_peer(link: Link, stop: Stop, role: str, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
     while not link.peer_seen.wait(0.1):
         if stop.event.is_set() or time.monotonic() > deadline:
             print(f"telehaptic {role}: no {'master' if role == 'slave' else 'slave'} appeared within "
-                  f"{PEER_WAIT_S:.0f} s on session '{link.session_id}'", file=sys.stderr)
+                  f"{timeout_s:g} s on session '{link.session_id}'", file=sys.stderr)
             return False
     return True
 
@@ -96,7 +93,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     the master was lost or never came. `tel` (a telemetry.Telemetry) logs the session."""
     stop = Stop()
     cfg = apply_options(base_cfg, opts)
-    band = opts.band(cfg)
+    band = band_of(cfg)
     rate = cfg.session.rate_hz
     dt = 1.0 / rate
     watchdog_s = cfg.transport.watchdog_s
@@ -109,7 +106,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Link,
     state = slave_initial(sp)
     started_ns = time.time_ns()           # nothing sent before this process started is acted on
     peer_wait = PeerWait(cfg.transport.peer_timeout_s)
-    if not _wait_for_peer(link, stop, "slave"):
+    if not _wait_for_peer(link, stop, "slave", cfg.transport.peer_timeout_s):
         return 1
     in_wave, in_cmd = Inbox.since(WaveMsg, started_ns), Inbox.since(CmdMsg, started_ns)
     tally = {"s2m_wave": StreamTally(), "s2m_guide": StreamTally()}
@@ -260,7 +257,7 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
     robot driving on blind commands until the Zenoh lease (3 s) ran out."""
     stop = Stop()
     cfg = apply_options(base_cfg, opts)
-    band = opts.band(cfg)
+    band = band_of(cfg)
     rate = cfg.session.rate_hz
     dt = 1.0 / rate
     mp = MasterParams(cfg, dt, band, secrets.randbits(32), Autopilot(cfg.operator, cfg.wheel), exact_link=False,
@@ -270,13 +267,14 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Link, report_path: 
     state = master_initial(mp)
     started_ns = time.time_ns()
     peer_wait = PeerWait(cfg.transport.peer_timeout_s)
-    if not _wait_for_peer(link, stop, "master"):
+    if not _wait_for_peer(link, stop, "master", cfg.transport.peer_timeout_s):
         return 1
     in_wave, in_guide = Inbox.since(WaveMsg, started_ns), Inbox.since(GuideMsg, started_ns)
     tally = {"m2s_wave": StreamTally(), "m2s_cmd": StreamTally()}
     series: dict[str, list] = {"t_ns": [], "fwd_in_j": [], "bwd_out_j": [], "force_m": [], "sent": []}
     bwd_out = 0.0
-    max_ticks = int(math.ceil((cfg.session.time_limit_s + 10.0) * rate))
+    # the slave may start up to peer_timeout_s after us, and its time limit is the session's
+    max_ticks = int(math.ceil((cfg.session.time_limit_s + cfg.transport.peer_timeout_s) * rate))
     reason = {"why": "time limit"}
     loop = FixedRateLoop(rate)
     watchdog_s = cfg.transport.watchdog_s

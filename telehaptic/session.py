@@ -1,61 +1,120 @@
-"""Session options (CONTRACT.md "Session options") and what they set in the config."""
+"""Session options (CONTRACT.md "Session options") and the config keys they set.
+
+The configuration is the one source of truth. Each dedicated option is a
+shorthand for config keys, applied after --config and --set (the rule the
+README states): an option left unset (None) leaves the config's value.
+
+    --delay-ms    link.delay_ms          --noise       sonar.noise_std_m
+    --jitter-ms   link.jitter_ms         --rate-hz     session.rate_hz
+    --loss        link.loss              --time-limit  session.time_limit_s
+    --deadband    deadband.kind and deadband.delta (constant) or .epsilon (relative)
+
+map, algorithm and seed name the run rather than configure it, so they are
+options only.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import Deadband, parse_deadband
 from telehaptic.common.errors import ConfigError
+
+# option field -> (section, key, command-line spelling)
+OPTION_KEYS = {
+    "delay_ms": ("link", "delay_ms", "--delay-ms"),
+    "jitter_ms": ("link", "jitter_ms", "--jitter-ms"),
+    "loss": ("link", "loss", "--loss"),
+    "noise_m": ("sonar", "noise_std_m", "--noise"),
+    "rate_hz": ("session", "rate_hz", "--rate-hz"),
+    "time_limit_s": ("session", "time_limit_s", "--time-limit"),
+}
 
 
 @dataclass(frozen=True)
 class SessionOptions:
     map: str = "map1"
     algorithm: str = "prf"
-    delay_ms: float = 0.0
-    jitter_ms: float = 0.0
-    loss: float = 0.0
-    deadband: str = "none"
-    noise_m: float = 0.0
-    rate_hz: float = 20.0
     seed: int = 0
-    time_limit_s: float = 120.0
+    delay_ms: float | None = None
+    jitter_ms: float | None = None
+    loss: float | None = None
+    deadband: str | None = None
+    noise_m: float | None = None
+    rate_hz: float | None = None
+    time_limit_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.algorithm not in ("prf", "vfh"):
             raise ConfigError(f"--algorithm {self.algorithm}: must be prf or vfh")
-        for name, lo in (("delay_ms", 0.0), ("jitter_ms", 0.0), ("noise_m", 0.0)):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= lo):
-                raise ConfigError(f"--{name.replace('_', '-')} {v}: must be a number >= {lo:g}")
-        if not (0.0 <= self.loss <= 1.0):
-            raise ConfigError(f"--loss {self.loss}: must be a probability in [0, 1]")
-        if not (math.isfinite(self.rate_hz) and 0.0 < self.rate_hz <= 10_000.0):
-            raise ConfigError(f"--rate-hz {self.rate_hz}: must be in (0, 10000]")
-        if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0.0):
-            raise ConfigError(f"--time-limit {self.time_limit_s}: must be > 0")
         if self.seed < 0:
             raise ConfigError(f"--seed {self.seed}: must be >= 0")
-        try:
-            parse_deadband(self.deadband)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
+        for name in OPTION_KEYS:
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                raise ConfigError(f"{OPTION_KEYS[name][2]} {v}: must be a number")
+        if self.deadband is not None:
+            try:
+                parse_deadband(self.deadband)
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
 
-    def band(self, cfg: Config) -> Deadband:
-        return parse_deadband(self.deadband, cfg.deadband.delta_min)
+    def layers(self) -> list[tuple[str, dict[str, dict[str, Any]]]]:
+        """The options given, as config layers (source, {section: {key: value}})."""
+        out: list[tuple[str, dict[str, dict[str, Any]]]] = []
+        for name, (section, key, flag) in OPTION_KEYS.items():
+            value = getattr(self, name)
+            if value is not None:
+                out.append((f"{flag} {value:g}", {section: {key: float(value)}}))
+        if self.deadband is not None:
+            band = parse_deadband(self.deadband)
+            body: dict[str, Any] = {"kind": band.kind}
+            if band.kind == "constant":
+                body["delta"] = band.delta
+            elif band.kind == "relative":
+                body["epsilon"] = band.epsilon
+            out.append((f"--deadband {self.deadband}", {"deadband": body}))
+        return out
+
+
+def band_of(cfg: Config) -> Deadband:
+    """The wave coder's deadband, as the config sets it."""
+    d = cfg.deadband
+    if d.kind == "constant":
+        return Deadband("constant", delta=d.delta, delta_min=d.delta_min)
+    if d.kind == "relative":
+        return Deadband("relative", epsilon=d.epsilon, delta_min=d.delta_min)
+    return Deadband()
 
 
 def apply_options(cfg: Config, opts: SessionOptions) -> Config:
-    """The options win over the config for the keys they name."""
-    band = opts.band(cfg)
-    return dataclasses.replace(
-        cfg,
-        sonar=dataclasses.replace(cfg.sonar, noise_std_m=opts.noise_m),
-        session=dataclasses.replace(cfg.session, rate_hz=opts.rate_hz, time_limit_s=opts.time_limit_s),
-        deadband=dataclasses.replace(cfg.deadband, kind=band.kind,
-                                     delta=band.delta if band.kind == "constant" else cfg.deadband.delta,
-                                     epsilon=band.epsilon if band.kind == "relative" else cfg.deadband.epsilon),
-    )
+    """The config with the options that were given on top (the Python API's form of
+    the command line's layering; the options win, unset ones change nothing)."""
+    from telehaptic.common.config import config_from_dict, config_to_dict
+
+    layers = opts.layers()
+    if not layers:
+        return cfg
+    data = config_to_dict(cfg)
+    origins: dict[str, str] = {}
+    for source, layer in layers:
+        for section, body in layer.items():
+            data[section].update(body)
+            origins.update({f"{section}.{k}": source for k in body})
+    return config_from_dict(data, "<options>", origins)
+
+
+def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str, Any]:
+    """The summary's first keys (CONTRACT.md), read from the effective config."""
+    return {"map": map_name, "algorithm": opts.algorithm, "seed": opts.seed,
+            "delay_ms": cfg.link.delay_ms, "jitter_ms": cfg.link.jitter_ms, "loss": cfg.link.loss,
+            "deadband": band_of(cfg).label(), "noise_m": cfg.sonar.noise_std_m, "rate_hz": cfg.session.rate_hz}
+
+
+def replace_section(cfg: Config, section: str, **changes: Any) -> Config:
+    """A config with some keys of one section changed (tests, benches)."""
+    return dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **changes)})

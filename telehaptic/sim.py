@@ -32,7 +32,7 @@ from telehaptic.slave.step import initial_state as slave_initial
 from telehaptic.slave.world import World
 
 from .inbox import Inbox
-from .session import SessionOptions, apply_options
+from .session import SessionOptions, apply_options, band_of
 from .summary import StreamTally, build_summary, counted
 
 
@@ -65,17 +65,18 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
     """Run one simulated session and return its summary (CONTRACT.md); with a
     `telemetry.Telemetry`, log it on the virtual clock as it runs."""
     cfg = apply_options(base_cfg, opts)
-    band = opts.band(cfg)
+    band = band_of(cfg)
     rate = cfg.session.rate_hz
     dt = 1.0 / rate
     seeds = np.random.SeedSequence(opts.seed).spawn(5)
     rng_start, rng_sonar, rng_m2s, rng_s2m, rng_epoch = (np.random.default_rng(s) for s in seeds)
     epoch_slave, epoch_master = (int(x) for x in rng_epoch.integers(0, 2**32, size=2))
-    link = LinkParams(delay_s=opts.delay_ms / 1000.0, jitter_s=opts.jitter_ms / 1000.0, loss=opts.loss)
+    lc = cfg.link
+    link = LinkParams(delay_s=lc.delay_s, jitter_s=lc.jitter_ms / 1000.0, loss=lc.loss, outages=lc.outages_s)
     m2s, s2m = DelayLine(link, rng_m2s), DelayLine(link, rng_s2m)
 
     world = World(spec, cfg.robot, cfg.sonar, start_pose(spec, cfg, rng_start))
-    exact = opts.loss == 0.0 and opts.jitter_ms == 0.0        # the supervisor's credit is exact
+    exact = lc.loss == 0.0 and lc.jitter_ms == 0.0 and not lc.outages_s   # the supervisor's credit is exact
     sp = SlaveParams(cfg, opts.algorithm, spec.goal, spec.size_m, dt, band, epoch_slave, exact)
     mp = MasterParams(cfg, dt, band, epoch_master, Autopilot(cfg.operator, cfg.wheel), exact)
     slave, master = slave_initial(sp), master_initial(mp)
@@ -83,7 +84,7 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
     in_wave_m, in_guide_m = Inbox(WaveMsg), Inbox(GuideMsg)
     tallies = {k: StreamTally() for k in ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")}
     fwd, bwd = ChannelEnergy(), ChannelEnergy()
-    delay_ticks = int(round(opts.delay_ms / 1000.0 * rate))
+    delay_ticks = int(round(lc.delay_s * rate))
     force_history: deque[float] = deque([0.0] * (delay_ticks + 1), maxlen=delay_ticks + 1)
     transparency = RunningRms()
     path_length, min_clearance = 0.0, world.clearance_m()
@@ -145,7 +146,7 @@ def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace 
     rejected = {"m2s_wave": in_wave_s.rejected, "m2s_cmd": in_cmd_s.rejected,
                 "s2m_wave": in_wave_m.rejected, "s2m_guide": in_guide_m.rejected}
     return build_summary(
-        opts, band, rate, spec.name, outcome, time_s, path_length, min_clearance,
+        cfg, opts, spec.name, outcome, time_s, path_length, min_clearance,
         {name: t.as_tuple() for name, t in tallies.items()}, rejected,
         fwd.min_j, bwd.min_j, transparency.value, collision,
         passive_ticks={"slave": slave.recon.passive_ticks, "master": master.recon.passive_ticks},

@@ -5,11 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from telehaptic.common.deadband import Deadband
+from telehaptic.common.config import Config
 from telehaptic.common.wire import Message, encode
 from telehaptic.common.metrics import stream_figures
 
-from .session import SessionOptions
+from .session import SessionOptions, summary_fields
 
 STREAMS = ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")
 
@@ -48,7 +48,7 @@ class StreamTally:
         return self.samples, self.sent, self.bytes
 
 
-def build_summary(opts: SessionOptions, band: Deadband, rate_hz: float, map_name: str, outcome: str,
+def build_summary(cfg: Config, opts: SessionOptions, map_name: str, outcome: str,
                   time_s: float, path_length_m: float, min_clearance_m: float,
                   tallies: dict[str, tuple[int, int, int]], rejected: dict[str, int],
                   forward_min_j: float, backward_min_j: float, transparency_rmse_n: float,
@@ -58,9 +58,7 @@ def build_summary(opts: SessionOptions, band: Deadband, rate_hz: float, map_name
     second of `stream_time_s[stream]` (the sending process's own duration), else of time_s."""
     stream_time_s = stream_time_s or {}
     summary = {
-        "map": map_name, "algorithm": opts.algorithm, "seed": opts.seed,
-        "delay_ms": opts.delay_ms, "jitter_ms": opts.jitter_ms, "loss": opts.loss,
-        "deadband": band.label(), "noise_m": opts.noise_m, "rate_hz": rate_hz,
+        **summary_fields(cfg, opts, map_name),
         "reached_goal": outcome == "reached_goal", "collided": outcome == "collided",
         "timed_out": outcome == "timed_out",
         "time_s": round(time_s, 6),

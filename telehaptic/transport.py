@@ -30,10 +30,8 @@ from dataclasses import dataclass, field
 
 import zenoh
 
-LEASE_MS = 3000
 OPEN_TIMEOUT_MS = 2500
 RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
-KEEP_ALIVE = 4
 STREAMS = ("m2s/wave", "m2s/cmd", "s2m/wave", "s2m/guide")
 OWN = {"master": ("m2s/wave", "m2s/cmd"), "slave": ("s2m/wave", "s2m/guide")}
 PEER = {"master": "slave", "slave": "master"}
@@ -124,8 +122,14 @@ def apply_security(c: zenoh.Config, sec, role: str) -> None:
         c.insert_json5("access_control", json.dumps(acl_rules(role)))
 
 
-def zenoh_config(listen: list[str], connect: list[str], mode: str = "peer", lease_ms: int = LEASE_MS,
-                 keep_alive: int = KEEP_ALIVE, open_timeout_ms: int = OPEN_TIMEOUT_MS) -> zenoh.Config:
+def zenoh_config(listen: list[str], connect: list[str], transport=None,
+                 open_timeout_ms: int = OPEN_TIMEOUT_MS) -> zenoh.Config:
+    """A Zenoh config for one role (or a test's or bench's own session): the mode, lease and
+    keep-alive of `transport` (a TransportConfig; None: the shipped defaults)."""
+    if transport is None:
+        from telehaptic.configfile import load_config
+        transport = load_config().transport
+    mode, lease_ms, keep_alive = transport.mode, transport.lease_ms, transport.keep_alive
     c = zenoh.Config()
     c.insert_json5("mode", json.dumps(mode))
     c.insert_json5("listen/endpoints", json.dumps(list(listen)))
@@ -154,9 +158,7 @@ class Link:
     role: str
     listen: list[str]
     connect: list[str]
-    mode: str = "peer"
-    lease_ms: int = LEASE_MS
-    keep_alive: int = KEEP_ALIVE
+    transport: object                       # a TransportConfig: mode, lease, keep-alive
     security: object = None                 # a SecurityConfig, or None for none
     inbox: dict[str, deque] = field(default_factory=dict)
     sent_bytes: dict[str, int] = field(default_factory=dict)
@@ -166,13 +168,13 @@ class Link:
     def __post_init__(self) -> None:
         if self.role not in OWN:
             raise ValueError(f"role must be master or slave, not {self.role!r}")
-        cfg = zenoh_config(self.listen, self.connect, self.mode, self.lease_ms, self.keep_alive)
+        cfg = zenoh_config(self.listen, self.connect, self.transport)
         apply_security(cfg, self.security, self.role)
         try:
             self.z = zenoh.open(cfg)
         except zenoh.ZError as exc:
             from telehaptic.common.errors import ConfigError
-            raise ConfigError(f"cannot open the Zenoh session ({self.mode}, listen {self.listen}, "
+            raise ConfigError(f"cannot open the Zenoh session ({self.transport.mode}, listen {self.listen}, "
                               f"connect {self.connect}): {exc}") from None
         self._pubs = {}
         for stream in OWN[self.role]:

@@ -7,7 +7,7 @@ import pytest
 from telehaptic.common.kinematics import Pose
 from telehaptic.common.maps import map_from_dict
 from telehaptic.common.wire import WaveMsg
-from telehaptic.session import SessionOptions
+from telehaptic.session import band_of
 from telehaptic.slave.step import SlaveParams, initial_state, slave_step
 from telehaptic.slave.world import World
 
@@ -25,7 +25,7 @@ def _spec(walls=()):
 def _pull_back(cfg, walls, v_back_mps=-0.3, ticks=200):
     """The operator's wave asks for `v_back_mps` on every tick; returns (world, min clearance, any contact)."""
     world = World(_spec(walls), cfg.robot, cfg.sonar, Pose(5.0, 5.0, 0.0))
-    sp = SlaveParams(cfg, "prf", (9.0, 9.0, 0.2), (10.0, 10.0), DT, SessionOptions().band(cfg), 1)
+    sp = SlaveParams(cfg, "prf", (9.0, 9.0, 0.2), (10.0, 10.0), DT, band_of(cfg), 1)
     state = initial_state(sp)
     b = cfg.wave.b
     u = v_back_mps * b / math.sqrt(2.0 * b)            # xdot_s = sqrt(2b) u_s / b with no force, eq. 3-7
