@@ -31,7 +31,8 @@ def latency() -> None:
     import zenoh
 
     from telehaptic.launcher import free_port
-    from telehaptic.netem.relay import Relay, RelayParams
+    from telehaptic.netem.model import LinkParams
+    from telehaptic.netem.relay import Relay
     from telehaptic.transport import zenoh_config
 
     print("| transport | path | configured delay | latency beyond it, p50 | p99 | max | relay's own lateness, mean / max | messages |")
@@ -42,7 +43,7 @@ def latency() -> None:
         sp, rp = free_port(kind), free_port(kind)
         delay = 0.2 if via_relay else 0.0
         relay = Relay(proto, ("127.0.0.1", rp), ("127.0.0.1", sp),
-                      {"m2s": RelayParams(delay_s=delay), "s2m": RelayParams(delay_s=delay)}).start()
+                      {"m2s": LinkParams(delay_s=delay), "s2m": LinkParams(delay_s=delay)}).start()
         sub_s = zenoh.open(zenoh_config([f"{proto}/127.0.0.1:{sp}"], []))
         pub_s = zenoh.open(zenoh_config([], [f"{proto}/127.0.0.1:{rp if via_relay else sp}"]))
         got: dict[int, int] = {}

@@ -245,6 +245,7 @@ class TransportConfig:
     lease_ms: int = _int(100, 600_000)
     keep_alive: int = _int(1, 100)
     watchdog_s: float = _num(0.0, lo_open=True)
+    watchdog_ramp_s: float = _num(0.0)
     peer_timeout_s: float = _num(0.0, lo_open=True)
     wave_refresh_s: float = _num(0.0)
 

@@ -102,3 +102,25 @@ class ChannelEnergy:
     def step(self, u_in: float, u_out: float, dt_s: float) -> "ChannelEnergy":
         e = self.energy_j + 0.5 * (u_in * u_in - u_out * u_out) * dt_s
         return ChannelEnergy(e, min(self.min_j, e))
+
+
+@dataclass(frozen=True)
+class ArrivalObserver:
+    """Passivity observer of one direction at its receiver, streaming: at each sample's
+    arrival E_obs = E_in(t - tau) - E_out(t), the sender's cumulative input energy that
+    the sample reports minus what this receiver has output by now (eq. 3-18).
+
+    E_in only grows, so E_obs is a lower bound of the channel energy at t (the
+    time-domain passivity observer's form): E_obs >= 0 at every arrival means the
+    energy the receiver used was there, including what its reconstruction took on
+    credit for withheld samples. It needs no clock shared with the sender, and the
+    same code observes a simulated and a distributed session.
+    """
+
+    last_j: float = 0.0
+    min_j: float = 0.0
+    arrivals: int = 0
+
+    def arrival(self, energy_in_j: float, energy_out_j: float) -> "ArrivalObserver":
+        e = energy_in_j - energy_out_j
+        return ArrivalObserver(e, min(self.min_j, e), self.arrivals + 1)

@@ -9,7 +9,9 @@ Layout: a msgpack array [version, kind, epoch, seq, tick, time_ns, *body].
 Bodies:
   wave   [values (1-8 floats), energy_j]   (energy: cumulative u^2/2 dt sent so far)
   cmd    [omega_radps]                     (also the keepalive, >= 5 Hz)
-  guide  [gamma_rad, state, speed_cap_mps, x_m, y_m, phi_rad]
+  guide  [gamma_rad, state, speed_cap_mps, x_m, y_m, phi_rad, force_s]
+         (force_s: the haptic force F_s the slave generated, for the master's
+         transparency observer and the operator's view)
 
 `decode` raises only WireError, whatever the bytes.
 """
@@ -24,7 +26,7 @@ import msgpack
 
 from .errors import StaleMessage, WireError
 
-VERSION = 1
+VERSION = 2                  # 2: guide carries force_s
 MAX_MESSAGE_BYTES = 256
 MAX_VALUES = 8
 KIND_WAVE, KIND_CMD, KIND_GUIDE = 1, 2, 3
@@ -63,6 +65,7 @@ class GuideMsg:
     x_m: float
     y_m: float
     phi_rad: float
+    force_s: float
 
 
 Message = Union[WaveMsg, CmdMsg, GuideMsg]
@@ -78,7 +81,7 @@ def encode(msg: Message) -> bytes:
         body = [float(msg.omega_radps)]
     else:
         body = [float(msg.gamma_rad), int(msg.state), float(msg.speed_cap_mps),
-                float(msg.x_m), float(msg.y_m), float(msg.phi_rad)]
+                float(msg.x_m), float(msg.y_m), float(msg.phi_rad), float(msg.force_s)]
     return msgpack.packb(head + body, use_bin_type=True)
 
 
@@ -128,11 +131,11 @@ def decode(data: bytes, expect: type | None = None) -> Message:
             raise WireError("cmd body must be [omega_radps]")
         msg = CmdMsg(*head, _float(body[0], "omega_radps"))
     elif kind == KIND_GUIDE and not isinstance(kind, bool):
-        if len(body) != 6:
-            raise WireError("guide body must have 6 fields")
+        if len(body) != 7:
+            raise WireError("guide body must have 7 fields")
         msg = GuideMsg(*head, _float(body[0], "gamma_rad"), _int(body[1], "state", 5),
                        _float(body[2], "speed_cap_mps"), _float(body[3], "x_m"),
-                       _float(body[4], "y_m"), _float(body[5], "phi_rad"))
+                       _float(body[4], "y_m"), _float(body[5], "phi_rad"), _float(body[6], "force_s"))
     else:
         raise WireError(f"unknown message kind {kind!r}")
     if expect is not None and not isinstance(msg, expect):

@@ -5,7 +5,8 @@ force and omega_m); the wheel then moves under the hand and the port force
 F_m, solved at the new velocity (see common.operator.wheel_step), and the
 outgoing wave uses that same velocity, so the port's power balance holds.
 
-Pure, like the slave step: the link and the clock are the caller's.
+Pure, like the slave step: what is sent is the node's (master.node), the
+clock the driver's.
 """
 
 from __future__ import annotations
@@ -15,10 +16,10 @@ from typing import Any
 
 from telehaptic.common import wave
 from telehaptic.common.config import Config
-from telehaptic.common.deadband import CoderState, Deadband, code
+from telehaptic.common.deadband import Deadband
 from telehaptic.common.operator import wheel_step
 from telehaptic.common.reconstruction import ReconState, reconstruct
-from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
+from telehaptic.common.wire import GuideMsg, WaveMsg
 
 from .operators import Operator
 
@@ -28,10 +29,8 @@ class MasterParams:
     cfg: Config
     dt_s: float
     band: Deadband
-    epoch: int
     operator: Operator
     exact_link: bool = True     # constant delay, no loss: unsent ticks are withheld samples
-    refresh_ticks: int = 0      # > 0: also send a wave sample this many ticks after the last (real links)
 
 
 @dataclass(frozen=True)
@@ -40,11 +39,7 @@ class MasterState:
     tick: int = 0
     wheel_velocity_mps: float = 0.0
     recon: ReconState = ReconState()
-    coder: CoderState = CoderState()
-    energy_sent_j: float = 0.0         # sum of u_m^2/2 dt: the forward wave's input energy
     guide: GuideMsg | None = None
-    wave_seq: int = 0
-    cmd_seq: int = 0
 
 
 @dataclass(frozen=True)
@@ -54,8 +49,6 @@ class MasterOutput:
     u_m: float
     v_m: float
     omega_radps: float
-    wave_msg: WaveMsg | None
-    cmd_msg: CmdMsg | None             # every cfg.session.cmd_divider() ticks
 
 
 def initial_state(params: MasterParams) -> MasterState:
@@ -63,7 +56,9 @@ def initial_state(params: MasterParams) -> MasterState:
 
 
 def master_step(state: MasterState, params: MasterParams, wave_in: WaveMsg | None,
-                guide_in: GuideMsg | None, time_ns: int) -> tuple[MasterOutput, MasterState]:
+                guide_in: GuideMsg | None, operator_scale: float = 1.0) -> tuple[MasterOutput, MasterState]:
+    """One tick. `operator_scale` (the node's feedback watchdog, 1 = fresh guidance)
+    scales what the operator does: a blind operator lets go of the wheel and the steering."""
     cfg, dt, b = params.cfg, params.dt_s, params.cfg.wave.b
     guide_msg = guide_in if guide_in is not None else state.guide
     # wave in: v_m(t) = v_s(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
@@ -71,20 +66,9 @@ def master_step(state: MasterState, params: MasterParams, wave_in: WaveMsg | Non
     v_m, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy,
                               params.exact_link)
     omega, hand, op_state = params.operator.act(state.operator_state, guide_msg, state.wheel_velocity_mps, dt)
+    omega, hand = omega * operator_scale, hand * operator_scale
     xdot_m = wheel_step(state.wheel_velocity_mps, hand, v_m, b, dt, cfg.wheel)     # Fig. 4-7
     force_m = wave.master_decode_force(xdot_m, v_m, b)                       # eq. 3-7
     u_m = wave.master_encode(xdot_m, force_m, b)                             # eq. 3-7
-    send, coder = code(state.coder, u_m, params.band, params.refresh_ticks)
-    energy_sent = state.energy_sent_j + 0.5 * u_m * u_m * dt
-    wave_seq = state.wave_seq
-    wave_msg = None
-    if send:
-        wave_seq += 1
-        wave_msg = WaveMsg(params.epoch, wave_seq, state.tick, time_ns, (u_m,), energy_sent)
-    cmd_seq, cmd_msg = state.cmd_seq, None
-    if state.tick % cfg.session.cmd_divider() == 0:
-        cmd_seq += 1
-        cmd_msg = CmdMsg(params.epoch, cmd_seq, state.tick, time_ns, omega)
-    out = MasterOutput(force_m, xdot_m, u_m, v_m, omega, wave_msg, cmd_msg)
-    return out, MasterState(op_state, state.tick + 1, xdot_m, recon, coder, energy_sent, guide_msg,
-                            wave_seq, cmd_seq)
+    out = MasterOutput(force_m, xdot_m, u_m, v_m, omega)
+    return out, MasterState(op_state, state.tick + 1, xdot_m, recon, guide_msg)

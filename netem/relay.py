@@ -6,11 +6,13 @@ Kernel netem is not available on these machines; this is the project's own.
 Directions: "m2s" is what the listening side (the master connects here)
 sends towards the forward address (the slave), "s2m" the way back.
 
-Over TCP the byte stream is delayed in order (jitter never reorders a
-stream; loss does not apply: TCP would retransmit, so an outage holds the
-bytes until it ends). Over UDP datagrams are delayed, reordered when jitter
-says so, dropped (Bernoulli, Gilbert-Elliott bursts), duplicated, and
-discarded during an outage. Each direction has one scheduler thread that
+When each packet leaves is the link model's decision (netem.model), the
+same code a simulated session's delay line runs on virtual time. Over TCP
+the byte stream is delayed in order (jitter never reorders a stream; loss
+does not apply: TCP would retransmit, so an outage holds the bytes until it
+ends). Over UDP datagrams are delayed, reordered when jitter says so (the
+relay sets `reorder`), dropped (Bernoulli, Gilbert-Elliott bursts),
+duplicated, and discarded during an outage. Each direction has one scheduler thread that
 sleeps until the next departure: a departure is late by the thread's wake-up
 latency only (bench/relay_latency.py measures it).
 """
@@ -19,7 +21,6 @@ from __future__ import annotations
 
 import heapq
 import json
-import math
 import socket
 import threading
 import time
@@ -28,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-from .delayline import GilbertElliott
+from .model import GilbertElliott, LinkCounters, LinkModel, LinkParams
 
 DIRECTIONS = ("m2s", "s2m")
 UDP_BUFFER_BYTES = 4 << 20
@@ -40,113 +41,53 @@ UDP_BUFFER_BYTES = 4 << 20
 UDP_IDLE_S = 60.0
 
 
-@dataclass(frozen=True)
-class RelayParams:
-    """One direction's impairments (wall-clock seconds)."""
-
-    delay_s: float = 0.0
-    jitter_s: float = 0.0
-    loss: float = 0.0
-    burst: GilbertElliott | None = None
-    duplicate: float = 0.0
-    rate_bps: float = 0.0            # 0: no cap
-    outage: bool = False             # nothing passes while set
-
-    def __post_init__(self) -> None:
-        for name in ("delay_s", "jitter_s", "rate_bps"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"relay {name} must be a finite number >= 0, not {v!r}")
-        for name in ("loss", "duplicate"):
-            v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
-                raise ValueError(f"relay {name} must be in [0, 1], not {v!r}")
-
-
 @dataclass
 class DirectionStats:
-    packets_in: int = 0
-    bytes_in: int = 0
+    """What left the relay (the model's counters hold what entered and was dropped)."""
+
     packets_out: int = 0
     bytes_out: int = 0
-    dropped: int = 0
-    duplicated: int = 0
-    held_in_outage: int = 0
     late_max_s: float = 0.0          # worst departure after its due time
     late_sum_s: float = 0.0
 
-    def as_dict(self) -> dict:
-        out = dict(self.__dict__)
-        out["late_mean_s"] = self.late_sum_s / self.packets_out if self.packets_out else 0.0
-        del out["late_sum_s"]
-        return out
+    def as_dict(self, model: LinkCounters) -> dict:
+        return {"packets_in": model.packets_in, "bytes_in": model.bytes_in, "packets_out": self.packets_out,
+                "bytes_out": self.bytes_out, "dropped": model.dropped, "duplicated": model.duplicated,
+                "held_in_outage": model.held_in_outage, "late_max_s": self.late_max_s,
+                "late_mean_s": self.late_sum_s / self.packets_out if self.packets_out else 0.0}
 
 
 class Scheduler:
-    """One direction: packets enter with `offer`, leave through `send` at their time."""
+    """One direction: packets enter with `offer`, leave through `send` at the time the
+    link model (netem.model, the same as a simulated session's) gives them."""
 
-    def __init__(self, name: str, params: RelayParams, rng: np.random.Generator, stream: bool,
+    def __init__(self, name: str, params: LinkParams, rng: np.random.Generator, stream: bool,
                  send: Callable[[object, bytes], None]) -> None:
         self.name = name
-        self.params = params
-        self.rng = rng
-        self.stream = stream          # TCP: keep order, no loss
+        self.model = LinkModel(params, rng, stream)
         self.send = send
         self.stats = DirectionStats()
         self._heap: list = []
         self._seq = 0
-        self._last_due = 0.0
-        self._next_free = 0.0         # rate cap: when the link is free again
-        self._bad = False
         self._cv = threading.Condition()
         self._closed = False
         self._thread = threading.Thread(target=self._run, name=f"relay-{name}", daemon=True)
         self._thread.start()
 
-    def set_params(self, params: RelayParams) -> None:
+    @property
+    def params(self) -> LinkParams:
+        return self.model.params
+
+    def set_params(self, params: LinkParams) -> None:
         with self._cv:
-            self.params = params
+            self.model.params = params
             self._cv.notify()
 
-    def _lost(self, p: RelayParams) -> bool:
-        lost = p.loss > 0.0 and self.rng.random() < p.loss
-        if p.burst is not None:
-            self._bad = (self.rng.random() >= p.burst.p_bg) if self._bad else (self.rng.random() < p.burst.p_gb)
-            lost = lost or self.rng.random() < (p.burst.loss_bad if self._bad else p.burst.loss_good)
-        return lost
-
     def offer(self, dest: object, data: bytes) -> None:
-        now = time.monotonic()
+        now_ns = time.monotonic_ns()
         with self._cv:
-            p = self.params
-            st = self.stats
-            st.packets_in += 1
-            st.bytes_in += len(data)
-            if not self.stream:
-                if p.outage:
-                    st.held_in_outage += 1
-                    st.dropped += 1
-                    return
-                if self._lost(p):
-                    st.dropped += 1
-                    return
-            copies = 1
-            if not self.stream and p.duplicate > 0.0 and self.rng.random() < p.duplicate:
-                copies = 2
-                st.duplicated += 1
-            for _ in range(copies):
-                delay = p.delay_s
-                if p.jitter_s > 0.0:
-                    delay = max(0.0, delay + p.jitter_s * float(self.rng.standard_normal()))
-                due = now + delay
-                if p.rate_bps > 0.0:
-                    start = max(now, self._next_free)
-                    self._next_free = start + 8.0 * len(data) / p.rate_bps
-                    due = max(due, self._next_free)
-                if self.stream:
-                    due = max(due, self._last_due)   # a byte stream stays in order
-                self._last_due = max(self._last_due, due)
-                heapq.heappush(self._heap, (due, self._seq, dest, data))
+            for due_ns in self.model.schedule(now_ns, len(data)):
+                heapq.heappush(self._heap, (due_ns, self._seq, dest, data))
                 self._seq += 1
             self._cv.notify()
 
@@ -154,8 +95,8 @@ class Scheduler:
         while True:
             with self._cv:
                 while not self._closed:
-                    if self._heap and not (self.stream and self.params.outage):
-                        wait = self._heap[0][0] - time.monotonic()
+                    if self._heap and not self.model.holding:
+                        wait = (self._heap[0][0] - time.monotonic_ns()) / 1e9
                         if wait <= 0.0:
                             break
                         self._cv.wait(min(wait, 0.05))
@@ -163,8 +104,8 @@ class Scheduler:
                         self._cv.wait(0.05)
                 if self._closed:
                     return
-                due, _, dest, data = heapq.heappop(self._heap)
-            late = time.monotonic() - due
+                due_ns, _, dest, data = heapq.heappop(self._heap)
+            late = (time.monotonic_ns() - due_ns) / 1e9
             try:
                 self.send(dest, data)
             except OSError:
@@ -189,7 +130,7 @@ class Relay:
     transport: str
     listen: tuple[str, int]
     forward: tuple[str, int]
-    params: dict[str, RelayParams]
+    params: dict[str, LinkParams]
     seed: int = 0
     schedulers: dict[str, Scheduler] = field(default_factory=dict)
     _threads: list = field(default_factory=list)
@@ -203,7 +144,9 @@ class Relay:
         seeds = np.random.SeedSequence(self.seed).spawn(2)
         stream = self.transport == "tcp"
         for name, s in zip(DIRECTIONS, seeds):
-            self.schedulers[name] = Scheduler(name, self.params[name], np.random.default_rng(s), stream,
+            # datagrams that jitter overtakes arrive out of order, as on a real network
+            params = self.params[name] if stream else replace(self.params[name], reorder=True)
+            self.schedulers[name] = Scheduler(name, params, np.random.default_rng(s), stream,
                                               self._send_tcp if stream else self._send_udp)
         family = socket.AF_INET6 if ":" in self.listen[0] else socket.AF_INET
         kind = socket.SOCK_STREAM if stream else socket.SOCK_DGRAM
@@ -345,7 +288,7 @@ class Relay:
             sched.set_params(replace(sched.params, **changes))
 
     def stats(self) -> dict:
-        out = {name: s.stats.as_dict() for name, s in self.schedulers.items()}
+        out = {name: s.stats.as_dict(s.model.counters) for name, s in self.schedulers.items()}
         out["connections"] = self.connections
         if self.transport == "udp":
             out["udp_clients"] = len(self._udp_peers)   # the ones not yet forgotten (UDP_IDLE_S)

@@ -1,7 +1,7 @@
 """The slave step of DESIGN.md: sense -> force -> automaton -> wave in -> wave out.
 
-Pure: the world's sensing and the link are the caller's; the same function
-runs in the simulated session and in the slave process.
+Pure: the world's sensing is the caller's, and what is sent is the node's
+(slave.node frames and codes the values the step returns).
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ import numpy as np
 from telehaptic.common import prf, vfh, wave
 from telehaptic.common.automaton import Guidance, State, body_distances, guide
 from telehaptic.common.config import Config
-from telehaptic.common.deadband import CoderState, Deadband, code
+from telehaptic.common.deadband import Deadband
 from telehaptic.common.kinematics import Pose, limit_command
 from telehaptic.common.reconstruction import ReconState, reconstruct
 from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M, sonar_points, to_world
-from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
+from telehaptic.common.wire import CmdMsg, WaveMsg
 
 
 @dataclass(frozen=True)
@@ -29,9 +29,7 @@ class SlaveParams:
     world_size_m: tuple[float, float]
     dt_s: float
     band: Deadband
-    epoch: int
     exact_link: bool = True     # constant delay, no loss: unsent ticks are withheld samples
-    refresh_ticks: int = 0      # > 0: also send a wave sample this many ticks after the last (real links)
 
     def __post_init__(self) -> None:
         if self.algorithm not in ("prf", "vfh"):
@@ -46,12 +44,8 @@ class SlaveState:
     force_s: float = 0.0
     force_vec: tuple[float, float] = (0.0, 0.0)
     recon: ReconState = ReconState()
-    coder: CoderState = CoderState()
-    energy_sent_j: float = 0.0       # sum of v_s^2/2 dt: the backward wave's input energy
     omega_cmd_radps: float = 0.0     # the latest omega_m from the master
     speed_mps: float = 0.0           # the last commanded linear speed
-    wave_seq: int = 0
-    guide_seq: int = 0
 
 
 @dataclass(frozen=True)
@@ -63,8 +57,7 @@ class SlaveOutput:
     v_s: float
     force_s: float
     guidance: Guidance
-    wave_msg: WaveMsg | None
-    guide_msg: GuideMsg | None
+    perception: "Perception | None"      # the one this tick used, when it brought a new one
     vfh_result: vfh.VfhResult | None = field(default=None, repr=False)
 
 
@@ -116,11 +109,12 @@ def perceive(prev: Guidance, vfh_state: vfh.VfhState | None, speed_mps: float, p
 
 
 def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.ndarray | None,
-               wave_in: WaveMsg | None, cmd_in: CmdMsg | None, time_ns: int,
-               perception: Perception | None = None) -> tuple[SlaveOutput, SlaveState]:
+               wave_in: WaveMsg | None, cmd_in: CmdMsg | None, perception: Perception | None = None,
+               command_scale: float = 1.0) -> tuple[SlaveOutput, SlaveState]:
     """One tick. With `ranges` the step perceives first; a `perception` made elsewhere
     (the slave process's perception thread) is used as it is; with neither, the
-    force and the guidance are held."""
+    force and the guidance are held. `command_scale` (the node's watchdog, 1 = fresh
+    commands) scales the robot's command like another of the automaton's caps."""
     cfg, dt, b = params.cfg, params.dt_s, params.cfg.wave.b
     if ranges is not None:
         perception = perceive(state.guidance, state.vfh, state.speed_mps, params, pose, ranges)
@@ -141,20 +135,8 @@ def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.nd
         # the automaton's caps: ahead, and behind (its rear guard)
         v = max(-guidance.reverse_cap_mps, min(guidance.speed_cap_mps, xdot_cmd))
         v, omega = limit_command(v, omega_cmd, cfg.robot)
+    v, omega = v * command_scale, omega * command_scale
     # wave out: the port's velocity is what the robot is commanded to do
     v_s = wave.slave_encode(v, force, b)                                     # eq. 3-7
-    send, coder = code(state.coder, v_s, params.band, params.refresh_ticks)
-    energy_sent = state.energy_sent_j + 0.5 * v_s * v_s * dt
-    wave_seq, guide_seq = state.wave_seq, state.guide_seq
-    wave_msg = guide_msg = None
-    if send:
-        wave_seq += 1
-        wave_msg = WaveMsg(params.epoch, wave_seq, state.tick, time_ns, (v_s,), energy_sent)
-    if perception is not None:
-        guide_seq += 1
-        p = perception.pose
-        guide_msg = GuideMsg(params.epoch, guide_seq, state.tick, time_ns, guidance.gamma_rad,
-                             int(guidance.state), guidance.speed_cap_mps, p.x_m, p.y_m, p.phi_rad)
-    out = SlaveOutput(v, omega, u_s, xdot_cmd, v_s, force, guidance, wave_msg, guide_msg, vfh_result)
-    return out, SlaveState(state.tick + 1, guidance, vfh_state, force, force_vec, recon, coder,
-                           energy_sent, omega_cmd, v, wave_seq, guide_seq)
+    out = SlaveOutput(v, omega, u_s, xdot_cmd, v_s, force, guidance, perception, vfh_result)
+    return out, SlaveState(state.tick + 1, guidance, vfh_state, force, force_vec, recon, omega_cmd, v)

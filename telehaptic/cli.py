@@ -10,16 +10,12 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any, NoReturn
 
-from telehaptic.common.errors import ConfigError, TelehapticError
-
-
-class UsageError(TelehapticError):
-    """Bad command-line usage (exit status 2)."""
+from telehaptic.common.errors import ConfigError
+from telehaptic.files import UsageError, write_atomically
 
 
 class _Parser(argparse.ArgumentParser):
@@ -69,21 +65,6 @@ def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float) -> 
     p.add_argument("--rrd", metavar="FILE", help="write the Rerun recording")
     p.add_argument("--viewer", nargs="?", const="spawn", metavar="ADDR",
                    help="stream live to a Rerun viewer: spawn one, or send to HOST:PORT / rerun+http://HOST:PORT/proxy")
-
-
-def session_from_args(args: argparse.Namespace, distributed: bool):
-    """(config, options, map) of a session command: the options given are layered
-    over --config and --set (CONTRACT.md), `run`/`slave`/`master` start from 200 ms."""
-    from telehaptic.configfile import DISTRIBUTED_PROFILE, load_config
-    from telehaptic.maps_io import load_map
-    from telehaptic.session import SessionOptions
-
-    given = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed, delay_ms=args.delay_ms,
-                           jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
-                           noise_m=args.noise, rate_hz=args.rate_hz, time_limit_s=args.time_limit)
-    cfg = load_config(args.config, args.set, given.layers(), DISTRIBUTED_PROFILE if distributed else None)
-    opts = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed)   # the rest is in cfg now
-    return cfg, opts, load_map(args.map, cfg.robot.body_radius_m)
 
 
 def add_web_options(p: argparse.ArgumentParser) -> None:
@@ -146,56 +127,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def write_atomically(path: str, text: str) -> None:
-    """Write a whole file or nothing: a temporary beside it, then a rename."""
-    if path == "-":
-        sys.stdout.write(text)
-        return
-    target = Path(path)
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, target)
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror}") from None
-
-
-def _summary_table(summary: dict[str, Any]) -> str:
-    s = summary
-    outcome = ("reached the goal" if s["reached_goal"] else "COLLIDED" if s["collided"]
-               else "timed out" if s["timed_out"] else f"ABORTED ({s.get('end_reason', '?')})")
-    lines = [
-        f"{s['map']} {s['algorithm']} seed {s['seed']}: {outcome} after {s['time_s']:.2f} s "
-        f"(path {s['path_length_m']:.2f} m, min clearance {s['min_clearance_m']:.3f} m)",
-        f"  delay {s['delay_ms']:g} ms, jitter {s['jitter_ms']:g} ms, loss {s['loss']:g}, "
-        f"deadband {s['deadband']}, noise {s['noise_m']:g} m, {s['rate_hz']:g} Hz",
-        f"  {'stream':<10} {'samples':>8} {'sent':>8} {'reduction':>10} {'payload b/s':>12} {'message b/s':>12} {'rejected':>8}",
-    ]
-    for name, st in s["streams"].items():
-        lines.append(f"  {name:<10} {st['samples']:>8} {st['sent']:>8} {st['reduction_pct']:>9.1f}% "
-                     f"{st['payload_bps']:>12.1f} {st['message_bps']:>12.1f} {st['rejected']:>8}")
-    e = s["energy"]
-    lines.append(f"  channel energy min: forward {e['forward_min_j']:.4f} J, backward {e['backward_min_j']:.4f} J; "
-                 f"transparency RMSE {s['transparency_rmse_n']:.4f} N")
-    if s.get("stops") and s["stops"]["count"]:
-        st = s["stops"]
-        lines.append(f"  robot stopped {st['count']} times by the watchdog (link or peer lost), "
-                     f"{s.get('watchdog_stopped_s', 0.0):.2f} s in all, longest {st['longest_s']:.2f} s")
-    if s.get("master_blind_s"):
-        lines.append(f"  master without feedback (commands held) {s['master_blind_s']:.2f} s")
-    if s.get("collision"):
-        c = s["collision"]
-        lines.append(f"  collision at {c['time_s']:.2f} s, ({c['x_m']:.2f}, {c['y_m']:.2f}), hit {c['hit']}")
-    return "\n".join(lines) + "\n"
-
-
 def cmd_sim(args: argparse.Namespace) -> int:
     import secrets
 
+    from telehaptic.session import session_from_args
     from telehaptic.sim import run_sim
-    from telehaptic.viewer import open_viewer
+    from telehaptic.summary import summary_table
+    from telehaptic.viewer import open_viewer, serve_until_interrupted
 
     cfg, opts, spec = session_from_args(args, distributed=False)
     viewer = open_viewer(args.viewer, args.web, args.web_port)
@@ -213,22 +151,10 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if args.json:
         write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
     if args.json != "-":
-        sys.stdout.write(_summary_table(summary))
+        sys.stdout.write(summary_table(summary))
     if viewer is not None and viewer.web_url:
         serve_until_interrupted(viewer)
     return 0
-
-
-def serve_until_interrupted(viewer) -> None:
-    """Keep the web viewer up for the user to look at the session; Ctrl-C ends it."""
-    print(f"web viewer: {viewer.web_url}  (Ctrl-C to stop)", file=sys.stderr, flush=True)
-    try:
-        while viewer.process.poll() is None:
-            time.sleep(0.5)
-    except KeyboardInterrupt:
-        pass
-    finally:
-        viewer.stop()
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
@@ -250,8 +176,10 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         return 130
     wall = time.monotonic() - t0
     titles = {s["name"]: s.get("title", "") for s in exp.sets}
-    write_report(out, exp.name, exp.description, records, titles, wall, figures=not args.no_figures,
-                 overrides=tuple(exp.sets[0]["set"]))
+    cells = write_report(out, exp.name, exp.description, records, titles, wall)
+    if not args.no_figures:
+        from telehaptic.figures import make_figures
+        make_figures(out / "figures", cells, tuple(exp.sets[0]["set"]))
     failed = sum("error" in r for r in records)
     print(f"{len(records)} runs ({failed} failed) in {wall:.1f} s: {out / 'tables.md'}")
     return 0
@@ -261,7 +189,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     """Open recordings in the native viewer, or serve them to a browser with --web."""
     import subprocess
 
-    from telehaptic.viewer import rerun_executable, serve_web, viewer_env
+    from telehaptic.viewer import rerun_executable, serve_until_interrupted, serve_web, viewer_env
 
     files = []
     for p in map(Path, args.paths):

@@ -231,7 +231,7 @@ class Progress:
 def write_set_configs(exp: Experiment, out: Path) -> None:
     """DIR/config/<set>.toml: each set's merged configuration (the runs' options,
     which vary in the grid, are in each result), so any run can be repeated."""
-    from telehaptic.cli import write_atomically
+    from telehaptic.files import write_atomically
     from telehaptic.configfile import config_toml
 
     for body in exp.sets:

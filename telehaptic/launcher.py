@@ -40,8 +40,8 @@ def free_port(kind: int) -> int:
 # --- the netem role ----------------------------------------------------------------
 
 def run_netem(args: Any) -> int:
-    from telehaptic.netem.delayline import GilbertElliott
-    from telehaptic.netem.relay import Relay, RelayParams, serve_control
+    from telehaptic.netem.model import GilbertElliott, LinkParams
+    from telehaptic.netem.relay import Relay, serve_control
 
     if len(args.listen) != 1 or len(args.forward) != 1:
         raise ConfigError("netem needs exactly one --listen EP and one --forward EP")
@@ -57,7 +57,7 @@ def run_netem(args: Any) -> int:
         except ValueError as exc:
             raise ConfigError(f"--burst {args.burst}: expected P_GB,P_BG in [0, 1] ({exc})") from None
     try:
-        base = RelayParams(delay_s=args.delay_ms / 1000.0, jitter_s=args.jitter_ms / 1000.0, loss=args.loss,
+        base = LinkParams(delay_s=args.delay_ms / 1000.0, jitter_s=args.jitter_ms / 1000.0, loss=args.loss,
                            burst=burst, duplicate=args.duplicate, rate_bps=args.rate_bps)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
@@ -69,7 +69,7 @@ def run_netem(args: Any) -> int:
     if args.control:
         chost, _, cport = args.control.rpartition(":")
         ctl = serve_control(relay, chost or "127.0.0.1", int(cport), stop)
-    from telehaptic.cli import write_atomically
+    from telehaptic.files import write_atomically
 
     def report() -> None:
         if args.report:
@@ -96,7 +96,7 @@ def run_netem(args: Any) -> int:
 # --- the slave and master roles ------------------------------------------------------
 
 def run_role(role: str, args: Any) -> int:
-    from telehaptic.cli import session_from_args
+    from telehaptic.session import session_from_args
     from telehaptic.roles import run_master, run_slave
     from telehaptic.transport import Link
 
@@ -116,7 +116,9 @@ def run_role(role: str, args: Any) -> int:
     if os.environ.get("RUST_LOG"):         # Zenoh's own log, to the role's stderr (its .log under `run`)
         import zenoh
         zenoh.try_init_log_from_env()
-    link = Link(session, role, listen, connect, t, cfg.security)
+    from telehaptic.agreement import announcement, encode_announcement
+    hello = encode_announcement(announcement(cfg, spec, role, session))
+    link = Link(session, role, listen, connect, t, cfg.security, hello=hello)
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, args.report, tel)
@@ -167,10 +169,11 @@ def new_run_dir(root: Path) -> Path:
 
 def run_session(args: Any) -> int:
     """Slave, relay and master as three OS processes on loopback; merge their reports."""
-    from telehaptic.cli import session_from_args, write_atomically
+    from telehaptic.files import write_atomically
+    from telehaptic.session import session_from_args
     from telehaptic.configfile import config_toml
     from telehaptic.merge import merge_reports
-    from telehaptic.roles import load_report
+    from telehaptic.files import load_report
 
     cfg, opts, spec = session_from_args(args, distributed=True)   # bad input stops here, before any process
     from telehaptic.viewer import open_viewer
@@ -267,8 +270,7 @@ def run_session(args: Any) -> int:
                             load_report(run_dir / "master.json"), load_report(run_dir / "netem.json"))
     summary["transport"] = proto
     summary["run_dir"] = str(run_dir)
-    master_rep = load_report(run_dir / "master.json")
-    recording = None if args.no_recording else merge_recordings(run_dir, slave_rep, master_rep, session_id, viewer)
+    recording = None if args.no_recording else merge_recordings(run_dir)
     if recording is not None:
         summary["recording"] = str(recording)
         if args.rrd:
@@ -276,12 +278,12 @@ def run_session(args: Any) -> int:
                 shutil.copyfile(recording, args.rrd)
             except OSError as exc:
                 print(f"telehaptic run: could not copy the recording to {args.rrd}: {exc.strerror}", file=sys.stderr)
-    from telehaptic.cli import _summary_table, write_atomically
+    from telehaptic.summary import summary_table
     write_atomically(str(run_dir / "summary.json"), json.dumps(summary, indent=2) + "\n")
     if args.json:
         write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
     if args.json != "-":
-        sys.stdout.write(_summary_table(summary))
+        sys.stdout.write(summary_table(summary))
         w = summary.get("wire")
         if w:
             sys.stdout.write(f"  wire ({proto}, through the relay): m2s {w['m2s_bytes']} B ({w['m2s_bytes_per_s']:.0f} B/s), "
@@ -299,18 +301,17 @@ def run_session(args: Any) -> int:
               f"the slave's data up to then is in {run_dir}", file=sys.stderr)
         status = 130 if message == "interrupted" else 1
     if viewer is not None and viewer.web_url and message != "interrupted":
-        from telehaptic.cli import serve_until_interrupted
+        from telehaptic.viewer import serve_until_interrupted
         serve_until_interrupted(viewer)
     elif viewer is not None:
         viewer.stop()
     return status
 
 
-def merge_recordings(run_dir: Path, slave: dict, master: dict | None, recording_id: str, viewer) -> Path | None:
-    """session.rrd: the slave's and the master's recordings and the passivity observer's
-    channel energies (eq. 3-18, computed here from both ends), merged with `rerun rrd merge`."""
-    from telehaptic.merge import channel_energy_series
-    from telehaptic.telemetry import WALL_TIME, write_series_recording
+def merge_recordings(run_dir: Path) -> Path | None:
+    """session.rrd: the slave's and the master's recordings (each logs the channel its
+    node observes: forward on the slave, backward on the master), merged with
+    `rerun rrd merge`."""
     from telehaptic.viewer import rerun_executable
 
     parts = [run_dir / f"{r}.rrd" for r in ("slave", "master") if (run_dir / f"{r}.rrd").is_file()]
@@ -320,13 +321,6 @@ def merge_recordings(run_dir: Path, slave: dict, master: dict | None, recording_
     target = run_dir / "session.rrd"
     tmp = run_dir / ".session.rrd.tmp"
     try:
-        s = slave["series"]
-        m = (master or {}).get("series") or {"t_ns": [], "fwd_in_j": [], "bwd_out_j": []}
-        observer = {"/energy/forward_j": channel_energy_series(m["t_ns"], m["fwd_in_j"], s["t_ns"], s["fwd_out_j"]),
-                    "/energy/backward_j": channel_energy_series(s["t_ns"], s["bwd_in_j"], m["t_ns"], m["bwd_out_j"])}
-        write_series_recording(run_dir / "observer.rrd", recording_id, WALL_TIME, observer,
-                               viewer.grpc_url if viewer is not None else None)
-        parts.append(run_dir / "observer.rrd")
         done = subprocess.run([rerun_executable(), "rrd", "merge", *map(str, parts), "-o", str(tmp)],
                               capture_output=True, text=True, timeout=300)
         if done.returncode != 0 or not tmp.is_file():

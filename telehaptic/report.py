@@ -236,16 +236,14 @@ def render_csv(summaries: list[dict[str, Any]]) -> str:
 
 
 def write_report(out: Path, exp_name: str, description: str, records: list[dict[str, Any]],
-                 titles: dict[str, str], wall_s: float | None, figures: bool = True,
-                 overrides: tuple[str, ...] = ()) -> None:
-    """results.json, results.csv, tables.md and figures/ from the run records."""
-    from telehaptic.cli import write_atomically
+                 titles: dict[str, str], wall_s: float | None) -> dict:
+    """results.json, results.csv and tables.md from the run records; returns the cells
+    (`aggregate`) that telehaptic.figures draws."""
+    from telehaptic.files import write_atomically
 
     summaries = [{**r["summary"], "set": r["set"]} for r in records if "summary" in r]
     errors = [r for r in records if "error" in r]
     write_atomically(str(out / "results.json"), json.dumps(summaries, indent=1) + "\n")
     write_atomically(str(out / "results.csv"), render_csv(summaries))
     write_atomically(str(out / "tables.md"), render_tables(exp_name, description, summaries, errors, titles, wall_s))
-    if figures:
-        from telehaptic.figures import make_figures
-        make_figures(out / "figures", aggregate(summaries), overrides)
+    return aggregate(summaries)

@@ -118,3 +118,17 @@ def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str
 def replace_section(cfg: Config, section: str, **changes: Any) -> Config:
     """A config with some keys of one section changed (tests, benches)."""
     return dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **changes)})
+
+
+def session_from_args(args: Any, distributed: bool):
+    """(config, options, map) of a session command: the options given are layered
+    over --config and --set (CONTRACT.md), `run`/`slave`/`master` start from 200 ms."""
+    from telehaptic.configfile import DISTRIBUTED_PROFILE, load_config
+    from telehaptic.maps_io import load_map
+
+    given = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed, delay_ms=args.delay_ms,
+                           jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
+                           noise_m=args.noise, rate_hz=args.rate_hz, time_limit_s=args.time_limit)
+    cfg = load_config(args.config, args.set, given.layers(), DISTRIBUTED_PROFILE if distributed else None)
+    opts = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed)   # the rest is in cfg now
+    return cfg, opts, load_map(args.map, cfg.robot.body_radius_m)

@@ -491,17 +491,3 @@ class Telemetry:
             colors=(np.concatenate(colors) if total else np.zeros((0, 4))).astype(np.uint8)).partition(counts))
         rec.send_columns("/map/vfh/direction", indexes=idx, columns=rr.Arrows2D.columns(
             origins=np.array(dir_o).reshape(-1, 2), vectors=np.array(dir_v).reshape(-1, 2)).partition(dir_counts))
-
-
-def write_series_recording(path: Path, recording_id: str, timeline: str,
-                           series: dict[str, tuple[np.ndarray, np.ndarray]], grpc_url: str | None = None) -> None:
-    """A small recording of derived series (the launcher's passivity observer),
-    with the same recording id, to merge into the session's (and to the live viewer)."""
-    rec = rr.RecordingStream(APP, recording_id=recording_id)
-    rec.set_sinks(rr.FileSink(str(path)), *([rr.GrpcSink(grpc_url)] if grpc_url else []))
-    for entity, (t_ns, values) in series.items():
-        if len(t_ns):
-            rec.send_columns(entity, indexes=[time_column(timeline, t_ns)],
-                             columns=rr.Scalars.columns(scalars=np.asarray(values, float)))
-    rec.flush()
-    rec.disconnect()

@@ -30,15 +30,18 @@ from dataclasses import dataclass, field
 
 import zenoh
 
+from telehaptic.common.ports import SENDS, STREAMS
+
 OPEN_TIMEOUT_MS = 2500
 RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
-STREAMS = ("m2s/wave", "m2s/cmd", "s2m/wave", "s2m/guide")
-OWN = {"master": ("m2s/wave", "m2s/cmd"), "slave": ("s2m/wave", "s2m/guide")}
 PEER = {"master": "slave", "slave": "master"}
+END_REASONS = ("goal", "collision", "time limit")      # what the slave's s2m/end may say
 
 
 def key(session: str, stream: str) -> str:
-    return f"telehaptic/{session}/{stream}"
+    """The key expression of a stream (`m2s_wave` -> telehaptic/<session>/m2s/wave) or of
+    a liveliness token (`alive/master`)."""
+    return f"telehaptic/{session}/{stream.replace('_', '/', 1)}"
 
 
 def _read_password(users_file: str, user: str) -> str:
@@ -71,7 +74,8 @@ def acl_rules(role: str) -> dict:
             {"id": "we-publish", "messages": ["put"], "flows": ["egress"], "permission": "allow",
              "key_exprs": [f"telehaptic/*/{ours}/**"]},
             {"id": "declarations", "messages": ["declare_subscriber", "liveliness_token",
-                                                "declare_liveliness_subscriber", "liveliness_query"],
+                                                "declare_liveliness_subscriber", "liveliness_query",
+                                                "declare_queryable", "query", "reply"],
              "flows": ["ingress", "egress"], "permission": "allow", "key_exprs": ["telehaptic/**"]},
         ],
         "subjects": [{"id": "peer", "cert_common_names": [peer]}],
@@ -152,7 +156,8 @@ def zenoh_config(listen: list[str], connect: list[str], transport=None,
 
 @dataclass
 class Link:
-    """One role's side: publishers for its streams, inboxes for the peer's, liveliness."""
+    """One role's side (a common.ports.Link): publishers for its streams, inboxes for
+    the peer's, liveliness. Not `exact`: a real link may lose, delay unevenly or bunch."""
 
     session_id: str
     role: str
@@ -164,9 +169,12 @@ class Link:
     sent_bytes: dict[str, int] = field(default_factory=dict)
     peer_alive: threading.Event = field(default_factory=threading.Event)
     peer_seen: threading.Event = field(default_factory=threading.Event)
+    end_reason: str | None = None           # what the slave said when its session ended
+    hello: bytes = b""                      # this role's announcement (telehaptic.agreement)
+    exact: bool = False
 
     def __post_init__(self) -> None:
-        if self.role not in OWN:
+        if self.role not in SENDS:
             raise ValueError(f"role must be master or slave, not {self.role!r}")
         cfg = zenoh_config(self.listen, self.connect, self.transport)
         apply_security(cfg, self.security, self.role)
@@ -177,7 +185,7 @@ class Link:
             raise ConfigError(f"cannot open the Zenoh session ({self.transport.mode}, listen {self.listen}, "
                               f"connect {self.connect}): {exc}") from None
         self._pubs = {}
-        for stream in OWN[self.role]:
+        for stream in SENDS[self.role]:
             realtime = stream.endswith(("wave", "cmd"))
             self._pubs[stream] = self.z.declare_publisher(
                 key(self.session_id, stream), congestion_control=zenoh.CongestionControl.DROP,
@@ -186,12 +194,18 @@ class Link:
             self.sent_bytes[stream] = 0
         self._subs = []
         for stream in STREAMS:
-            if stream in OWN[self.role]:
+            if stream in SENDS[self.role]:
                 continue
             box: deque = deque(maxlen=4096)       # bounded: a flood cannot exhaust memory
             self.inbox[stream] = box
             self._subs.append(self.z.declare_subscriber(
                 key(self.session_id, stream), lambda smp, box=box: box.append(smp.payload.to_bytes())))
+        # The announcement is answerable before the liveliness token says we are here.
+        own_dir = "m2s" if self.role == "master" else "s2m"
+        self._hello_q = self.z.declare_queryable(key(self.session_id, f"{own_dir}/hello"),
+                                                 lambda q: q.reply(q.key_expr, self.hello))
+        if self.role == "master":          # the slave says when (and how) the session ended
+            self._subs.append(self.z.declare_subscriber(key(self.session_id, "s2m/end"), self._on_end))
         self._token = self.z.liveliness().declare_token(key(self.session_id, f"alive/{self.role}"))
         self._live_sub = self.z.liveliness().declare_subscriber(
             key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True)
@@ -202,6 +216,31 @@ class Link:
             self.peer_alive.set()
         else:
             self.peer_alive.clear()
+
+    def _on_end(self, sample: zenoh.Sample) -> None:
+        text = sample.payload.to_bytes()[:64].decode("utf-8", "replace")
+        if text in END_REASONS:            # anything else is not the slave's (and is ignored)
+            self.end_reason = text
+
+    def peer_present(self) -> bool:
+        return self.peer_alive.is_set()
+
+    def peer_ended(self) -> str | None:
+        """The slave's end of session (goal, collision, time limit), once it said so."""
+        return self.end_reason
+
+    def ask_peer_hello(self, timeout_s: float) -> bytes | None:
+        """The peer's announcement, or None when it did not answer within timeout_s."""
+        peer_dir = "s2m" if self.role == "master" else "m2s"
+        for reply in self.z.get(key(self.session_id, f"{peer_dir}/hello"), timeout=timeout_s):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+        return None
+
+    def announce_end(self, reason: str) -> None:
+        """The slave's session is over (goal, collision, time limit): tell the master."""
+        self.z.put(key(self.session_id, "s2m/end"), reason.encode(),
+                   congestion_control=zenoh.CongestionControl.BLOCK)
 
     def send(self, stream: str, data: bytes) -> None:
         self._pubs[stream].put(data)

@@ -185,3 +185,15 @@ def check_reachable(url: str, who: str) -> str | None:
     print(f"telehaptic{' ' + who if who else ''}: no Rerun viewer at {url}; "
           "telemetry goes to the recording file only (if any)", file=sys.stderr)
     return None
+
+
+def serve_until_interrupted(viewer) -> None:
+    """Keep the web viewer up for the user to look at the session; Ctrl-C ends it."""
+    print(f"web viewer: {viewer.web_url}  (Ctrl-C to stop)", file=sys.stderr, flush=True)
+    try:
+        while viewer.process.poll() is None:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()

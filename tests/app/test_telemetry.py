@@ -20,7 +20,7 @@ from telehaptic.telemetry import RateBins, stadium
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 STREAMS = ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")
-VALUES_PER_MESSAGE = {"s2m_guide": 6}        # the summary counts values; a guide message carries 6
+VALUES_PER_MESSAGE = {"s2m_guide": 7}        # the summary counts values; a guide message carries 7
 COMMON = ("/map/walls", "/map/goal", "/map/start", "/map/robot", "/map/robot/heading", "/map/trail",
           "/map/sonar/rays", "/map/sonar/hits", "/map/guidance", "/force/F_s", "/force/F_m",
           "/wave/u_m", "/wave/u_s", "/wave/v_s", "/wave/v_m", "/robot/v_cmd", "/robot/v", "/robot/omega_cmd",

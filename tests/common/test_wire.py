@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from telehaptic.common.errors import StaleMessage, WireError
-from telehaptic.common.wire import (MAX_MESSAGE_BYTES, CmdMsg, GuideMsg, SeqGuard, WaveMsg, decode, encode)
+from telehaptic.common.wire import (MAX_MESSAGE_BYTES, VERSION, CmdMsg, GuideMsg, SeqGuard, WaveMsg, decode, encode)
 
 u32 = st.integers(0, 2**32 - 1)
 u63 = st.integers(0, 2**63 - 1)
@@ -14,7 +14,7 @@ fin = st.floats(allow_nan=False, allow_infinity=False)
 messages = st.one_of(
     st.builds(WaveMsg, u32, u63, u63, u63, st.lists(fin, min_size=1, max_size=8).map(tuple), fin),
     st.builds(CmdMsg, u32, u63, u63, u63, fin),
-    st.builds(GuideMsg, u32, u63, u63, u63, fin, st.integers(0, 4), fin, fin, fin, fin),
+    st.builds(GuideMsg, u32, u63, u63, u63, fin, st.integers(0, 4), fin, fin, fin, fin, fin),
 )
 
 
@@ -29,8 +29,11 @@ def test_round_trip(msg):
 def test_known_bytes_and_size():
     msg = WaveMsg(7, 1, 1, 50_000_000, (2.25,), 0.1265625)
     data = encode(msg)
-    assert data == msgpack.packb([1, 1, 7, 1, 1, 50_000_000, [2.25], 0.1265625])
+    assert data == msgpack.packb([2, 1, 7, 1, 1, 50_000_000, [2.25], 0.1265625])
     assert len(data) == 30       # 6 header bytes, uint32 time, [float64], float64
+
+
+V = VERSION                  # the current protocol version
 
 
 def _packed(*items):
@@ -43,18 +46,19 @@ def _packed(*items):
     (b"\xc1", "not msgpack"),
     (encode(CmdMsg(1, 2, 3, 4, 0.5)) + b"\x00", "not msgpack"),           # trailing bytes
     (b"\x00" * (MAX_MESSAGE_BYTES + 1), "exceeds"),
-    (_packed(2, 2, 1, 2, 3, 4, 0.5), "unsupported version"),
+    (_packed(1, 2, 1, 2, 3, 4, 0.5), "unsupported version"),
     (_packed(True, 2, 1, 2, 3, 4, 0.5), "unsupported version"),
-    (_packed(1, 9, 1, 2, 3, 4, 0.5), "unknown message kind"),
-    (_packed(1, 2, 1, 2, 3, 4, float("nan")), "finite"),
-    (_packed(1, 2, 1, 2, 3, 4, float("inf")), "finite"),
-    (_packed(1, 2, 1, 2, 3, 4, "0.5"), "number"),
-    (_packed(1, 2, -1, 2, 3, 4, 0.5), "epoch"),
-    (_packed(1, 2, 1, True, 3, 4, 0.5), "seq"),
-    (_packed(1, 2, 2**32, 2, 3, 4, 0.5), "epoch"),
-    (_packed(1, 1, 1, 2, 3, 4, [], 0.0), "wave body"),
-    (_packed(1, 1, 1, 2, 3, 4, [0.0] * 9, 0.0), "wave body"),
-    (_packed(1, 3, 1, 2, 3, 4, 0.0, 7, 0.0, 0.0, 0.0, 0.0), "state"),
+    (_packed(V, 9, 1, 2, 3, 4, 0.5), "unknown message kind"),
+    (_packed(V, 2, 1, 2, 3, 4, float("nan")), "finite"),
+    (_packed(V, 2, 1, 2, 3, 4, float("inf")), "finite"),
+    (_packed(V, 2, 1, 2, 3, 4, "0.5"), "number"),
+    (_packed(V, 2, -1, 2, 3, 4, 0.5), "epoch"),
+    (_packed(V, 2, 1, True, 3, 4, 0.5), "seq"),
+    (_packed(V, 2, 2**32, 2, 3, 4, 0.5), "epoch"),
+    (_packed(V, 1, 1, 2, 3, 4, [], 0.0), "wave body"),
+    (_packed(V, 1, 1, 2, 3, 4, [0.0] * 9, 0.0), "wave body"),
+    (_packed(V, 3, 1, 2, 3, 4, 0.0, 7, 0.0, 0.0, 0.0, 0.0, 0.0), "state"),
+    (_packed(V, 3, 1, 2, 3, 4, 0.0, 1, 0.0, 0.0, 0.0, 0.0), "7 fields"),
     (msgpack.packb({"v": 1}), "not msgpack"),
     (msgpack.packb([1, 2, 3]), "not a message array"),
 ])

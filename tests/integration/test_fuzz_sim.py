@@ -6,16 +6,14 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import telehaptic.sim as sim_module
 from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
 from telehaptic.configfile import load_config
 from telehaptic.hostile import KINDS, hostile
 from telehaptic.maps_io import load_map
-from telehaptic.netem.delayline import DelayLine
 from telehaptic.session import SessionOptions
 from telehaptic.sim import Trace, run_sim
 
-EXPECT = {("m2s", "wave"): WaveMsg, ("m2s", "cmd"): CmdMsg, ("s2m", "wave"): WaveMsg, ("s2m", "guide"): GuideMsg}
+EXPECT = {"m2s_wave": WaveMsg, "m2s_cmd": CmdMsg, "s2m_wave": WaveMsg, "s2m_guide": GuideMsg}
 CFG = load_config([], [])
 SPEC = load_map("map2", CFG.robot.body_radius_m)
 OPTS = SessionOptions(map="map2", algorithm="prf", delay_ms=200.0, deadband="relative:0.2", seed=3,
@@ -30,42 +28,44 @@ def _clean():
 CLEAN_SUMMARY, CLEAN_TRACE = _clean()
 
 
+class HostileEnd:
+    """A node's link end that also delivers a hostile payload every `every` drains of
+    each stream, made from the newest real message of it (telehaptic.hostile)."""
+
+    def __init__(self, end, plan, every, rng, injected):
+        self.end, self.plan, self.every, self.rng, self.injected = end, plan, every, rng, injected
+        self.seen: dict[str, bytes] = {}
+        self.calls: dict[str, int] = {}
+
+    @property
+    def exact(self):
+        return self.end.exact
+
+    def send(self, stream, data):
+        self.end.send(stream, data)
+
+    def drain(self, stream):
+        got = self.end.drain(stream)
+        out = list(got)
+        n = self.calls[stream] = self.calls.get(stream, 0) + 1
+        if n % self.every == 0 and stream in self.seen:
+            kind = self.plan[(n // self.every) % len(self.plan)]
+            out.append(hostile(kind, self.seen[stream], EXPECT[stream], self.rng))
+            self.injected[stream] += 1
+        if got:                                     # the newest real message, once delivered
+            self.seen[stream] = got[-1]
+        return out
+
+
 def _fuzzed(plan: list[str], every: int, seed: int):
-    """Run with each link also delivering a hostile payload every `every` ticks
-    on each of its streams, cycling through `plan`; returns summary, trace, injected."""
+    """Run with each node's link end also delivering hostile payloads; returns summary, trace, injected."""
     rng = np.random.default_rng(seed)
-    injected = {f"{d}_{k}": 0 for d, k in EXPECT}
-    lines = []
+    injected = {s: 0 for s in EXPECT}
 
-    class HostileLine(DelayLine):
-        def __init__(self, *a, **kw):
-            super().__init__(*a, **kw)
-            self.direction = ("m2s", "s2m")[len(lines)]          # run_sim makes m2s first, then s2m
-            self.seen: dict[str, bytes] = {}
-            self.calls = 0
-            lines.append(self)
-
-        def receive(self, t_ns):
-            got = super().receive(t_ns)
-            out = list(got)
-            self.calls += 1
-            if self.calls % every == 0:
-                for (d, key), expect in EXPECT.items():
-                    if d == self.direction and key in self.seen:
-                        kind = plan[(self.calls // every) % len(plan)]
-                        out.append((key, hostile(kind, self.seen[key], expect, rng)))
-                        injected[f"{d}_{key}"] += 1
-            for key, payload in got:                 # the newest real message, once delivered
-                self.seen[key] = payload
-            return out
-
-    real = sim_module.DelayLine
-    sim_module.DelayLine = HostileLine
-    try:
-        trace = Trace()
-        return run_sim(OPTS, CFG, SPEC, trace), trace, injected
-    finally:
-        sim_module.DelayLine = real
+    def links(master_end, slave_end):
+        return (HostileEnd(master_end, plan, every, rng, injected), HostileEnd(slave_end, plan, every, rng, injected))
+    trace = Trace()
+    return run_sim(OPTS, CFG, SPEC, trace, links=links), trace, injected
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -83,7 +83,8 @@ def test_1khz_wave_loop_with_20hz_perception(cfg, specs, algorithm):
     assert s["reached_goal"] and not s["collided"]
     _check_passive(s)
     cmd = s["streams"]["m2s_cmd"]
-    assert cmd["sent"] == pytest.approx(20 * s["time_s"], abs=2)     # omega_m at cmd_rate_hz, not 1 kHz
+    # omega_m at cmd_rate_hz, not 1 kHz, from when the master first saw the robot (200 ms in)
+    assert cmd["sent"] == pytest.approx(20 * (s["time_s"] - 0.2), abs=2)
 
 
 def test_same_seed_same_bytes_other_seed_other_path(cfg, specs):

@@ -8,7 +8,7 @@ from telehaptic.master.operators import Autopilot
 
 
 def _guide(tick, gamma=0.5, phi=0.0, state=State.NO_OBSTACLE, cap=0.5):
-    return GuideMsg(1, tick + 1, tick, 0, gamma, int(state), cap, 1.0, 1.0, phi)
+    return GuideMsg(1, tick + 1, tick, 0, gamma, int(state), cap, 1.0, 1.0, phi, 0.0)
 
 
 def test_pd_acts_once_per_guidance_sample(cfg):

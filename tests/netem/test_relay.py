@@ -8,7 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from telehaptic.netem.relay import Relay, RelayParams, control, serve_control
+from telehaptic.netem.model import LinkParams
+from telehaptic.netem.relay import Relay, control, serve_control
 
 
 def _free_port(kind=socket.SOCK_STREAM):
@@ -33,14 +34,14 @@ def _tcp_echo():
     return srv.getsockname()[1]
 
 
-def _relay(transport, forward_port, m2s=RelayParams(), s2m=RelayParams(), seed=0):
+def _relay(transport, forward_port, m2s=LinkParams(), s2m=LinkParams(), seed=0):
     port = _free_port(socket.SOCK_STREAM if transport == "tcp" else socket.SOCK_DGRAM)
     relay = Relay(transport, ("127.0.0.1", port), ("127.0.0.1", forward_port), {"m2s": m2s, "s2m": s2m}, seed).start()
     return relay, port
 
 
 def test_tcp_delays_the_stream_in_order_and_counts_bytes():
-    relay, port = _relay("tcp", _tcp_echo(), RelayParams(delay_s=0.2), RelayParams(delay_s=0.1))
+    relay, port = _relay("tcp", _tcp_echo(), LinkParams(delay_s=0.2), LinkParams(delay_s=0.1))
     try:
         c = socket.create_connection(("127.0.0.1", port))
         c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
@@ -85,7 +86,7 @@ def _udp_sink():
 def test_udp_loss_duplicates_and_reordering():
     sink = _udp_sink()
     relay, port = _relay("udp", sink.getsockname()[1],
-                         RelayParams(delay_s=0.02, jitter_s=0.005, loss=0.2, duplicate=0.1), seed=3)
+                         LinkParams(delay_s=0.02, jitter_s=0.005, loss=0.2, duplicate=0.1), seed=3)
     try:
         c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         n = 2000
@@ -116,7 +117,7 @@ def test_udp_loss_duplicates_and_reordering():
 
 def test_outage_and_delay_change_at_run_time():
     sink = _udp_sink()
-    relay, port = _relay("udp", sink.getsockname()[1], RelayParams(delay_s=0.01))
+    relay, port = _relay("udp", sink.getsockname()[1], LinkParams(delay_s=0.01))
     stop = threading.Event()
     ctl = serve_control(relay, "127.0.0.1", 0, stop)
     cport = ctl.getsockname()[1]

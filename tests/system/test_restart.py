@@ -93,7 +93,8 @@ def test_a_restarted_master_is_followed_and_the_robot_waits_for_it(tmp_path):
         _stop_all(procs, log)
     s = json.loads((tmp_path / "slave.json").read_text())
     assert s["outcome"] == "reached_goal" and s["collision"] is None
-    t, v = s["series"]["t_ns"], s["series"]["v_mps"]
-    # stopped from just after the kill until the new master's commands came
-    assert all(x == 0.0 for tt, x in zip(t, v) if killed_at + 0.2e9 < tt < restarted_at)
+    # stopped from just after the kill (the slave sees the master's socket close) until
+    # the new master's commands came
+    held = [(s["t0_ns"] + a * 1e9, s["t0_ns"] + b * 1e9) for a, b in s["stops"]["intervals_s"]]
+    assert any(a <= killed_at + 0.2e9 and b >= restarted_at for a, b in held), (held, killed_at, restarted_at)
     assert s["stops"]["count"] >= 1 and s["stops"]["longest_s"] >= 3.0

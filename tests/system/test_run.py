@@ -81,12 +81,15 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
     run_dir = found[0].parent
     slave = json.loads((run_dir / "slave.json").read_text())
     assert slave["outcome"] == "aborted" and slave["reason"] == "master lost"
-    t, v = slave["series"]["t_ns"], slave["series"]["v_mps"]
-    # the robot stops within the bound (liveliness: the socket closes; then one tick) ...
-    moving = [x for tt, x in zip(t, v) if tt > killed_at + 0.2e9 and x != 0.0]
-    assert not moving and any(tt < killed_at and x != 0.0 for tt, x in zip(t, v))
+    t0 = slave["t0_ns"]
+    # the robot stops within the bound, and stays stopped to the end: the relay closes the
+    # slave's side once the 200 ms it holds have left (commands the master sent before it
+    # died), the slave sees the liveliness go at once, and stops at its next tick
+    (start_s, end_s), = [iv for iv in slave["stops"]["intervals_s"] if t0 + iv[1] * 1e9 > killed_at]
+    assert killed_at < t0 + start_s * 1e9 <= killed_at + 0.35e9 and end_s == pytest.approx(slave["time_s"])
+    assert slave["path_length_m"] > 0.5                   # it had been moving
     # ... and the slave waits transport.peer_timeout_s, stopped, for a master to come back
-    waited_s = (t[-1] - killed_at) / 1e9
+    waited_s = (t0 + slave["time_s"] * 1e9 - killed_at) / 1e9
     assert 2.0 <= waited_s < 3.5
     for pid in pids.values():                        # no orphans
         with pytest.raises(ProcessLookupError):

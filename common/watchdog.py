@@ -1,0 +1,44 @@
+"""Stale input: latch, then ramp, then zero, on the age of the last accepted message.
+
+The slave applies it to the robot's command (age of the last command), the
+master to its operator (age of the last guidance: a blind operator lets go).
+Ages are differences of the node's own tick times, so no clock is shared
+between the two sides.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+def watchdog_scale(age_s: float | None, latch_s: float, ramp_s: float) -> float:
+    """1 while the last accepted message is at most `latch_s` old, then linearly down
+    to 0 over `ramp_s`, and 0 after that or when nothing was accepted yet."""
+    if age_s is None or age_s > latch_s + ramp_s:
+        return 0.0
+    if age_s <= latch_s:
+        return 1.0
+    return 1.0 - (age_s - latch_s) / ramp_s
+
+
+@dataclass
+class StopLog:
+    """When a watchdog held its side: ticks below full scale, and the intervals
+    [first tick, tick after the last) of each hold that ended or is still on."""
+
+    held_ticks: int = 0
+    intervals: list[tuple[int, int]] = field(default_factory=list)
+    since: int | None = None
+
+    def tick(self, k: int, scale: float) -> None:
+        if scale < 1.0:
+            self.held_ticks += 1
+            if self.since is None:
+                self.since = k
+        elif self.since is not None:
+            self.intervals.append((self.since, k))
+            self.since = None
+
+    def closed(self, end_tick: int) -> list[tuple[int, int]]:
+        """Every interval, the one still open ending at `end_tick`."""
+        return self.intervals + ([(self.since, end_tick)] if self.since is not None else [])

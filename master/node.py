@@ -1,0 +1,113 @@
+"""The master node: the operator side's whole tick, the same in a simulated and a
+distributed session (DESIGN.md "One control tick").
+
+Each tick: drain and guard what the link delivered, run the master step with
+the operator under the feedback watchdog, decide what to send (the wave's
+deadband coder and refresh, the command at cmd_rate_hz, held while the
+operator is blind), frame, encode, count and send it, and update the
+streaming observers (the backward channel's energy, the felt-force error).
+No clock, thread or I/O inside: the time and the `Link` are passed in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from telehaptic.common.config import Config
+from telehaptic.common.deadband import CoderState, Deadband, code
+from telehaptic.common.metrics import RunningRms
+from telehaptic.common.ports import M2S_CMD, M2S_WAVE, S2M_GUIDE, S2M_WAVE, Inbox, Link, Outbox
+from telehaptic.common.reconstruction import ArrivalObserver
+from telehaptic.common.watchdog import StopLog, watchdog_scale
+from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
+
+from .operators import Operator
+from .step import MasterOutput, MasterParams, initial_state, master_step
+
+
+@dataclass(frozen=True)
+class MasterTick:
+    step: MasterOutput
+    operator_scale: float        # 1 fresh guidance (commands sent), below 1 blind (commands held)
+    sent_wave: bool
+
+
+@dataclass
+class MasterNode:
+    cfg: Config
+    band: Deadband
+    epoch: int
+    operator: Operator
+    exact_link: bool
+    start_ns: int = 0
+    params: MasterParams = field(init=False)
+    inbox: dict[str, Inbox] = field(init=False)
+    outbox: dict[str, Outbox] = field(init=False)
+
+    def __post_init__(self) -> None:
+        rate = self.cfg.session.rate_hz
+        self.params = MasterParams(self.cfg, 1.0 / rate, self.band, self.operator, self.exact_link)
+        self.state = initial_state(self.params)
+        self.inbox = {S2M_WAVE: Inbox.since(WaveMsg, self.start_ns), S2M_GUIDE: Inbox.since(GuideMsg, self.start_ns)}
+        self.outbox = {M2S_WAVE: Outbox(), M2S_CMD: Outbox()}
+        self.refresh_ticks = 0 if self.exact_link else int(round(self.cfg.transport.wave_refresh_s * rate))
+        self.cmd_divider = self.cfg.session.cmd_divider()
+        self.coder = CoderState()
+        self.energy_sent_j = 0.0            # sum of u_m^2/2 dt: the forward wave's input energy
+        self.seq = {M2S_WAVE: 0, M2S_CMD: 0}
+        self.last_guide_ns: int | None = None
+        self.felt_force_s = 0.0             # F_s as the latest guidance reported it (tau ago)
+        self.backward = ArrivalObserver()   # the backward channel, observed where it ends
+        self.transparency = RunningRms()    # F_m(t) - F_s(t - tau)
+        self.blind = StopLog()
+        self.k = 0
+
+    def tick(self, now_ns: int, link: Link) -> MasterTick:
+        wave_in = self.inbox[S2M_WAVE].take(link.drain(S2M_WAVE))
+        guide_in = self.inbox[S2M_GUIDE].take(link.drain(S2M_GUIDE))
+        if guide_in is not None:
+            self.last_guide_ns = now_ns
+            self.felt_force_s = guide_in.force_s
+        t = self.cfg.transport
+        age = None if self.last_guide_ns is None else (now_ns - self.last_guide_ns) / 1e9
+        scale = watchdog_scale(age, t.watchdog_s, t.watchdog_ramp_s)     # feedback watchdog: blind -> let go
+        out, self.state = master_step(self.state, self.params, wave_in, guide_in, scale)
+        if wave_in is not None:
+            self.backward = self.backward.arrival(self.state.recon.energy_in_j, self.state.recon.energy_out_j)
+        self.transparency.add(out.force_m - self.felt_force_s)
+        sent_wave = self._send(now_ns, link, out, scale)
+        if self.last_guide_ns is not None:      # waiting for the first guidance is not blindness
+            self.blind.tick(self.k, scale)
+        self.k += 1
+        return MasterTick(out, scale, sent_wave)
+
+    def _send(self, now_ns: int, link: Link, out: MasterOutput, scale: float) -> bool:
+        send, self.coder = code(self.coder, out.u_m, self.band, self.refresh_ticks)
+        self.energy_sent_j += 0.5 * out.u_m * out.u_m * self.params.dt_s
+        wave_msg = cmd_msg = None
+        if send:
+            self.seq[M2S_WAVE] += 1
+            wave_msg = WaveMsg(self.epoch, self.seq[M2S_WAVE], self.k, now_ns, (out.u_m,), self.energy_sent_j)
+        # The command is also the slave's keep-alive: once the guidance is stale the master
+        # holds it (while its operator lets go over the ramp), so that the slave's own
+        # watchdog stops the robot: an s2m outage stops it too.
+        if self.k % self.cmd_divider == 0 and scale == 1.0:
+            self.seq[M2S_CMD] += 1
+            cmd_msg = CmdMsg(self.epoch, self.seq[M2S_CMD], self.k, now_ns, out.omega_radps)
+        for stream, msg, coded in ((M2S_WAVE, wave_msg, True), (M2S_CMD, cmd_msg, False)):
+            data = self.outbox[stream].offer(msg, 1, coded)
+            if data is not None:
+                link.send(stream, data)
+        return wave_msg is not None
+
+    def report(self) -> dict[str, Any]:
+        dt = self.params.dt_s
+        return {
+            "tally": {s: list(o.as_tuple()) for s, o in self.outbox.items()},
+            "rejected": {s: i.rejected for s, i in self.inbox.items()},
+            "blind_s": self.blind.held_ticks * dt,
+            "backward_min_j": self.backward.min_j, "backward_arrivals": self.backward.arrivals,
+            "transparency_rmse_n": self.transparency.value, "transparency_ticks": self.transparency.n,
+            "passive_ticks": self.state.recon.passive_ticks,
+        }

@@ -1,0 +1,132 @@
+"""The slave node: the robot side's whole tick, the same in a simulated and a
+distributed session (DESIGN.md "One control tick").
+
+Each tick: drain and guard what the link delivered, run the slave step under
+the command watchdog, decide what to send (the deadband coder, the wave
+refresh on links that may lose samples, the guidance at each perception),
+frame, encode, count and send it, and update the streaming observers. The
+time is passed in; the node reads no clock, starts no thread, does no I/O
+but through the `Link` it is given. The robot's world (sensing, motion) is
+the driver's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from telehaptic.common.config import Config
+from telehaptic.common.deadband import CoderState, Deadband, code
+from telehaptic.common.kinematics import Pose
+from telehaptic.common.ports import M2S_CMD, M2S_WAVE, S2M_GUIDE, S2M_WAVE, Inbox, Link, Outbox
+from telehaptic.common.reconstruction import ArrivalObserver
+from telehaptic.common.watchdog import StopLog, watchdog_scale
+from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
+
+from .step import Perception, SlaveOutput, SlaveParams, initial_state, slave_step
+
+
+@dataclass(frozen=True)
+class SlaveTick:
+    """What one tick decided: the robot's command after the watchdog, and the step's values."""
+
+    v_mps: float
+    omega_radps: float
+    command_scale: float          # 1 fresh commands, 0 stopped (watchdog or no master)
+    step: SlaveOutput
+    sent_wave: bool
+
+
+@dataclass
+class SlaveNode:
+    cfg: Config
+    algorithm: str
+    goal: tuple[float, float, float]
+    world_size_m: tuple[float, float]
+    band: Deadband
+    epoch: int
+    exact_link: bool
+    start_ns: int = 0                       # nothing sent before this is acted on
+    params: SlaveParams = field(init=False)
+    inbox: dict[str, Inbox] = field(init=False)
+    outbox: dict[str, Outbox] = field(init=False)
+
+    def __post_init__(self) -> None:
+        rate = self.cfg.session.rate_hz
+        self.params = SlaveParams(self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, self.band,
+                                  self.exact_link)
+        self.state = initial_state(self.params)
+        self.inbox = {M2S_WAVE: Inbox.since(WaveMsg, self.start_ns), M2S_CMD: Inbox.since(CmdMsg, self.start_ns)}
+        self.outbox = {S2M_WAVE: Outbox(), S2M_GUIDE: Outbox()}
+        # A link that may lose samples: refresh the wave so the receiver gets the energy back.
+        t = self.cfg.transport
+        self.refresh_ticks = 0 if self.exact_link else int(round(t.wave_refresh_s * rate))
+        self.coder = CoderState()
+        self.energy_sent_j = 0.0            # sum of v_s^2/2 dt: the backward wave's input energy
+        self.seq = {S2M_WAVE: 0, S2M_GUIDE: 0}
+        self.last_cmd_ns: int | None = None
+        self.first_cmd_sent_ns: int | None = None
+        self.forward = ArrivalObserver()    # the forward channel, observed where it ends
+        self.stops = StopLog()
+        self.k = 0
+
+    def command_age_s(self, now_ns: int) -> float | None:
+        return None if self.last_cmd_ns is None else (now_ns - self.last_cmd_ns) / 1e9
+
+    def tick(self, now_ns: int, link: Link, pose: Pose, ranges: np.ndarray | None = None,
+             perception: Perception | None = None, peer_present: bool = True) -> SlaveTick:
+        """One tick at `now_ns` (the session clock). `peer_present`: the driver's
+        transport still sees the master (a lost master stops the robot at once)."""
+        wave_in = self.inbox[M2S_WAVE].take(link.drain(M2S_WAVE))
+        cmd_in = self.inbox[M2S_CMD].take(link.drain(M2S_CMD))
+        if cmd_in is not None:
+            self.last_cmd_ns = now_ns
+            if self.first_cmd_sent_ns is None:
+                self.first_cmd_sent_ns = cmd_in.time_ns
+        t = self.cfg.transport
+        scale = watchdog_scale(self.command_age_s(now_ns), t.watchdog_s, t.watchdog_ramp_s) if peer_present else 0.0
+        out, self.state = slave_step(self.state, self.params, pose, ranges, wave_in, cmd_in, perception, scale)
+        if wave_in is not None:
+            self.forward = self.forward.arrival(self.state.recon.energy_in_j, self.state.recon.energy_out_j)
+        sent_wave = self._send(now_ns, link, out)
+        if self.last_cmd_ns is not None:        # waiting for the first command is not a stop
+            self.stops.tick(self.k, scale)
+        self.k += 1
+        return SlaveTick(out.v_mps, out.omega_radps, scale, out, sent_wave)
+
+    def _send(self, now_ns: int, link: Link, out: SlaveOutput) -> bool:
+        send, self.coder = code(self.coder, out.v_s, self.band, self.refresh_ticks)
+        self.energy_sent_j += 0.5 * out.v_s * out.v_s * self.params.dt_s
+        wave_msg = None
+        if send:
+            self.seq[S2M_WAVE] += 1
+            wave_msg = WaveMsg(self.epoch, self.seq[S2M_WAVE], self.k, now_ns, (out.v_s,), self.energy_sent_j)
+        guide_msg = None
+        if out.perception is not None:          # a fresh perception: the operator sees it
+            self.seq[S2M_GUIDE] += 1
+            p, g = out.perception.pose, out.guidance
+            guide_msg = GuideMsg(self.epoch, self.seq[S2M_GUIDE], self.k, now_ns, g.gamma_rad, int(g.state),
+                                 g.speed_cap_mps, p.x_m, p.y_m, p.phi_rad, out.force_s)
+        for stream, msg, values, coded in ((S2M_WAVE, wave_msg, 1, True), (S2M_GUIDE, guide_msg, 7, False)):
+            data = self.outbox[stream].offer(msg, values, coded)
+            if data is not None:
+                link.send(stream, data)
+        return wave_msg is not None
+
+    def report(self, end_tick: int | None = None) -> dict[str, Any]:
+        """This side's figures for the summary (JSON-ready)."""
+        dt = self.params.dt_s
+        intervals = self.stops.closed(self.k if end_tick is None else end_tick)
+        stops_s = [(b - a) * dt for a, b in intervals]
+        return {
+            "tally": {s: list(o.as_tuple()) for s, o in self.outbox.items()},
+            "rejected": {s: i.rejected for s, i in self.inbox.items()},
+            "watchdog_stopped_s": self.stops.held_ticks * dt,
+            "stops": {"count": len(stops_s), "longest_s": max(stops_s, default=0.0),
+                      "at_s": [round(a * dt, 3) for a, _ in intervals],
+                      "intervals_s": [[round(a * dt, 3), round(b * dt, 3)] for a, b in intervals]},
+            "forward_min_j": self.forward.min_j, "forward_arrivals": self.forward.arrivals,
+            "passive_ticks": self.state.recon.passive_ticks, "first_cmd_sent_ns": self.first_cmd_sent_ns,
+        }

@@ -1,0 +1,92 @@
+"""The two sides agree or refuse: what each announces when they meet.
+
+Passivity and decoding depend on parameters both sides must share: the wave
+impedance b, the rate (every energy is a sum of u^2/2 dt), the deadband
+(the receiver's credit for withheld samples is the sender's band), the wave's
+dimensions, the protocol version; and they must be in the same session on the
+same map. Each role answers a query for its announcement
+(`telehaptic/<session>/<its direction>/hello`) and asks the other's before its
+loop starts; a disagreement ends both with one line and exit status 2.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from typing import Any
+
+from telehaptic.common.config import Config
+from telehaptic.common.errors import ConfigError
+from telehaptic.common.maps import MapSpec
+from telehaptic.common.wire import VERSION
+
+from .session import band_of
+
+MAX_HELLO_BYTES = 1024
+WAVE_DIMENSIONS = 1          # the 1-DoF speed channel; the 2-DoF wave (issue 16) will say 2
+
+
+def map_digest(spec: MapSpec) -> str:
+    """A short digest of the map's geometry, so that two files of one name must match too."""
+    text = repr((spec.size_m, spec.start, spec.start_theta_rad, spec.goal, spec.walls, spec.circles))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def announcement(cfg: Config, spec: MapSpec, role: str, session: str) -> dict[str, Any]:
+    band = band_of(cfg)
+    return {"protocol": VERSION, "role": role, "session": session, "map": spec.name,
+            "map_digest": map_digest(spec), "rate_hz": cfg.session.rate_hz, "b": cfg.wave.b,
+            "deadband": band.label(), "delta_min": band.delta_min, "wave_dimensions": WAVE_DIMENSIONS}
+
+
+def encode_announcement(hello: dict[str, Any]) -> bytes:
+    return json.dumps(hello, sort_keys=True).encode()
+
+
+def decode_announcement(data: bytes) -> dict[str, Any]:
+    """The peer's announcement; ConfigError for anything that is not one."""
+    if len(data) > MAX_HELLO_BYTES:
+        raise ConfigError(f"the peer's announcement is {len(data)} bytes (at most {MAX_HELLO_BYTES})")
+    try:
+        hello = json.loads(data)
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise ConfigError("the peer's announcement is not JSON") from None
+    if not isinstance(hello, dict) or "protocol" not in hello:
+        raise ConfigError("the peer's announcement is not a telehaptic one")
+    return hello
+
+
+def disagreement(ours: dict[str, Any], theirs: dict[str, Any]) -> str | None:
+    """The first parameter the two sides differ on, as one line; None when they agree."""
+    peer = theirs.get("role", "peer")
+    if theirs.get("protocol") != ours["protocol"]:
+        return f"protocol version {ours['protocol']} here, {theirs.get('protocol')!r} on the {peer}"
+    for name in ("session", "map", "map_digest", "rate_hz", "b", "deadband", "delta_min", "wave_dimensions"):
+        if theirs.get(name) != ours[name]:
+            what = {"map_digest": "the map's geometry", "b": "wave.b", "rate_hz": "session.rate_hz",
+                    "delta_min": "deadband.delta_min"}.get(name, name)
+            if name == "map_digest":
+                return f"{what} differs between here and the {peer} (the same name, another file?)"
+            return f"{what} is {ours[name]!r} here but {theirs.get(name)!r} on the {peer}"
+    return None
+
+
+def check_with_peer(link: Any, role: str, timeout_s: float) -> None:
+    """Ask the peer's announcement and compare; ConfigError (exit 2) when they differ or
+    it does not answer. On a disagreement, stay long enough for the peer's own question
+    to be answered, so that both sides say why they end."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    data = None
+    while data is None and time.monotonic() < deadline:
+        data = link.ask_peer_hello(min(2.5, max(0.1, deadline - time.monotonic())))
+    peer = "slave" if role == "master" else "master"
+    if data is None:
+        raise ConfigError(f"{role}: the {peer} did not announce its session parameters within {timeout_s:g} s "
+                          f"(a telehaptic from before protocol {VERSION}?)")
+    ours = json.loads(link.hello)
+    why = disagreement(ours, decode_announcement(data))
+    if why is not None:
+        time.sleep(1.5)
+        raise ConfigError(f"{role}: the {peer} does not agree: {why}; both end")

@@ -1,0 +1,105 @@
+"""The slave node on an injected clock: the command watchdog (latch -> ramp -> zero on the
+command's age, a lost master at once), the stops it logs, and the wave refresh rule."""
+
+import math
+
+import numpy as np
+import pytest
+
+from telehaptic.common.kinematics import Pose
+from telehaptic.session import band_of, replace_section
+from telehaptic.slave.node import SlaveNode
+from tests.nodes import MS, HandLink, cmd, wave
+
+DT_NS = 50 * MS
+POSE = Pose(5.0, 5.0, 0.0)
+FREE = np.full(16, 2.0)              # every sonar at its maximum range: nothing around
+
+
+def _node(cfg, exact=True, **deadband):
+    if deadband:
+        cfg = replace_section(cfg, "deadband", **deadband)
+    return SlaveNode(cfg, "prf", (9.0, 9.0, 0.2), (10.0, 10.0), band_of(cfg), epoch=1, exact_link=exact)
+
+
+def _drive(node, link, ticks, cmd_until_tick, omega=0.5, u=1.0, first=0):
+    """Tick `ticks` times from tick `first`; a command (and a wave asking ~0.45 m/s) every tick
+    before `cmd_until_tick`. Returns the (t_s, scale, v, omega) of each tick."""
+    out, energy = [], 0.0
+    for k in range(first, first + ticks):
+        t = k * DT_NS
+        if k < cmd_until_tick:
+            energy += 0.5 * u * u * 0.05
+            link.put("m2s_cmd", cmd(k + 1, t, omega))
+            link.put("m2s_wave", wave(k + 1, t, u, energy))
+        tick = node.tick(t, link, POSE, FREE)
+        out.append((t / 1e9, tick.command_scale, tick.v_mps, tick.omega_radps))
+    return out
+
+
+def test_no_command_yet_means_the_robot_stays(cfg):
+    node, link = _node(cfg), HandLink()
+    rows = _drive(node, link, 10, cmd_until_tick=0)
+    assert all(scale == 0.0 and v == 0.0 and w == 0.0 for _, scale, v, w in rows)
+    assert node.report()["stops"]["count"] == 0          # waiting for the first command is not a stop
+
+
+def test_stale_commands_latch_then_ramp_then_zero(cfg):
+    t = cfg.transport
+    assert (t.watchdog_s, t.watchdog_ramp_s) == (0.5, 0.25)
+    node, link = _node(cfg), HandLink()
+    rows = _drive(node, link, 60, cmd_until_tick=20)        # the last command at tick 19 (0.95 s)
+    last_cmd_s = 19 * 0.05
+    fresh = rows[19]
+    assert fresh[1] == 1.0 and fresh[2] > 0.1 and fresh[3] == pytest.approx(0.5)
+    for t_s, scale, v, w in rows[20:]:
+        age = t_s - last_cmd_s
+        expect = 1.0 if age <= 0.5 + 1e-9 else max(0.0, 1.0 - (age - 0.5) / 0.25)
+        assert scale == pytest.approx(expect, abs=1e-9), (t_s, age)
+        # omega is held by the latch and scaled by the ramp; v also falls as the missing
+        # wave's energy runs out (the reconstruction), never above the scaled command
+        assert w == pytest.approx(0.5 * expect) and abs(v) <= fresh[2] * expect + 1e-12
+    assert rows[-1][1:] == (0.0, 0.0, 0.0)
+    rep = node.report()
+    # held (ramp or zero) from the tick the age passed 0.5 s to the end
+    assert rep["stops"]["count"] == 1 and rep["stops"]["at_s"] == [pytest.approx(30 * 0.05)]
+    assert rep["watchdog_stopped_s"] == pytest.approx(30 * 0.05)
+
+
+def test_commands_again_end_the_stop_and_a_lost_master_stops_at_once(cfg):
+    node, link = _node(cfg), HandLink()
+    _drive(node, link, 40, cmd_until_tick=10)      # the last at 0.45 s: held from 1.0 s to 2.0 s
+    rows = _drive(node, link, 10, cmd_until_tick=60, first=40)
+    assert all(scale == 1.0 for _, scale, _, _ in rows)
+    assert node.report()["stops"]["count"] == 1 and node.report()["stops"]["longest_s"] == pytest.approx(1.0)
+    link.put("m2s_cmd", cmd(100, 50 * DT_NS, 0.5))
+    gone = node.tick(50 * DT_NS, link, POSE, peer_present=False)   # a fresh command, but no master
+    assert (gone.command_scale, gone.v_mps, gone.omega_radps) == (0.0, 0.0, 0.0)
+
+
+def test_a_late_backlog_does_not_count_as_fresh_from_its_send_time_but_from_its_arrival(cfg):
+    """Ages are the node's own tick times (no clock shared with the master): a command
+    is fresh when it is accepted, whatever its sender's stamp."""
+    node, link = _node(cfg), HandLink()
+    link.put("m2s_cmd", cmd(1, 0, 0.3))
+    assert node.tick(10_000 * MS, link, POSE).command_scale == 1.0
+
+
+def test_wave_refresh_only_on_a_link_that_may_lose_samples(cfg):
+    band = {"kind": "relative", "epsilon": 0.2}
+    for exact, expect in ((True, 1), (False, 100 // 20)):
+        node, link = _node(cfg, exact, **band), HandLink(exact)
+        _drive(node, link, 100, cmd_until_tick=100, u=0.0, omega=0.0)   # v_s constant: inside the band
+        assert link.count("s2m_wave") == expect, exact                  # refresh every 1 s = 20 ticks
+
+
+def test_the_forward_observer_sees_each_arrival(cfg):
+    node, link = _node(cfg), HandLink()
+    _drive(node, link, 30, cmd_until_tick=30)
+    rep = node.report()
+    assert rep["forward_arrivals"] == 30 and rep["forward_min_j"] == 0.0       # all energy sent was used
+    node2, link2 = _node(cfg), HandLink()
+    link2.put("m2s_wave", wave(1, 0, 1.0, 0.0))                                # a sender that claims no energy
+    node2.tick(0, link2, POSE)
+    assert node2.report()["forward_min_j"] == pytest.approx(-0.5 * 1.0 * 0.05)  # seen as a non-passive channel
+    assert math.isfinite(node2.report()["forward_min_j"])
