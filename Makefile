@@ -6,7 +6,7 @@ VENV   := .venv
 STAMP  := $(VENV)/.installed-stamp
 BIN    := $(VENV)/bin
 
-.PHONY: run test bench clean
+.PHONY: run test lint typecheck bench clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,8 +17,22 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/telehaptic run --map map1 --algorithm prf --delay-ms 200 --deadband relative:0.2
 
-test: $(STAMP)
+test: lint $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# ruff (lint and format) and mypy, on the whole tree (pyproject.toml configures them)
+lint: $(STAMP) typecheck
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+# mypy cannot follow setuptools' package-dir mapping: check a tree of links laid out
+# as installed (telehaptic/{common,master,slave,netem}), made anew each time
+TC := build/typecheck/telehaptic
+typecheck: $(STAMP)
+	@rm -rf build/typecheck && mkdir -p $(TC)
+	@for f in telehaptic/*.py; do ln -s ../../../$$f $(TC)/; done
+	@for d in common master slave netem; do ln -s ../../../$$d $(TC)/$$d; done
+	$(BIN)/mypy $(TC) bench docs/screenshot_web_viewer.py
 
 bench: $(STAMP)
 	$(BIN)/python bench/realtime_factor.py

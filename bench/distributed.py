@@ -30,33 +30,46 @@ ROOT = Path(__file__).resolve().parent.parent
 def latency() -> None:
     import zenoh
 
-    from telehaptic.launcher import free_port
+    from telehaptic.endpoints import free_port
     from telehaptic.netem.model import LinkParams
     from telehaptic.netem.relay import Relay
     from telehaptic.transport import zenoh_config
 
-    print("| transport | path | configured delay | latency beyond it, p50 | p99 | max | relay's own lateness, mean / max | messages |")
+    print(
+        "| transport | path | configured delay | latency beyond it, p50 | p99 | max "
+        "| relay's own lateness, mean / max | messages |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     import socket
+
     for proto, via_relay in (("tcp", False), ("tcp", True), ("udp", False), ("udp", True)):
         kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
         sp, rp = free_port(kind), free_port(kind)
         delay = 0.2 if via_relay else 0.0
-        relay = Relay(proto, ("127.0.0.1", rp), ("127.0.0.1", sp),
-                      {"m2s": LinkParams(delay_s=delay), "s2m": LinkParams(delay_s=delay)}).start()
+        relay = Relay(
+            proto,
+            ("127.0.0.1", rp),
+            ("127.0.0.1", sp),
+            {"m2s": LinkParams(delay_s=delay), "s2m": LinkParams(delay_s=delay)},
+        ).start()
         sub_s = zenoh.open(zenoh_config([f"{proto}/127.0.0.1:{sp}"], []))
         pub_s = zenoh.open(zenoh_config([], [f"{proto}/127.0.0.1:{rp if via_relay else sp}"]))
         got: dict[int, int] = {}
         lock = threading.Lock()
 
-        def on(sample, got=got):
+        def on(sample, got=got, lock=lock):
             data = sample.payload.to_bytes()
             seq = int.from_bytes(data[:4], "big")
             with lock:
                 got.setdefault(seq, time.monotonic_ns())
+
         sub = sub_s.declare_subscriber("bench/lat", on)
-        pub = pub_s.declare_publisher("bench/lat", congestion_control=zenoh.CongestionControl.DROP,
-                                      priority=zenoh.Priority.REAL_TIME, express=True)
+        pub = pub_s.declare_publisher(
+            "bench/lat",
+            congestion_control=zenoh.CongestionControl.DROP,
+            priority=zenoh.Priority.REAL_TIME,
+            express=True,
+        )
         time.sleep(1.0)
         sent = {}
         for i in range(500):
@@ -66,10 +79,13 @@ def latency() -> None:
         time.sleep(0.6)
         lat = np.array([(got[i] - sent[i]) / 1e6 - delay * 1e3 for i in sent if i in got])
         st = relay.stats()["m2s"]
-        own = (f"{st['late_mean_s'] * 1e3:.3f} / {st['late_max_s'] * 1e3:.3f} ms" if via_relay else "—")
-        print(f"| {proto} | {'through the relay' if via_relay else 'direct'} | {delay * 1e3:.0f} ms | "
-              f"{np.percentile(lat, 50):.3f} ms | {np.percentile(lat, 99):.3f} ms | {lat.max():.3f} ms | {own} | "
-              f"{len(lat)}/500 |", flush=True)
+        own = f"{st['late_mean_s'] * 1e3:.3f} / {st['late_max_s'] * 1e3:.3f} ms" if via_relay else "—"
+        print(
+            f"| {proto} | {'through the relay' if via_relay else 'direct'} | {delay * 1e3:.0f} ms | "
+            f"{np.percentile(lat, 50):.3f} ms | {np.percentile(lat, 99):.3f} ms | {lat.max():.3f} ms | {own} | "
+            f"{len(lat)}/500 |",
+            flush=True,
+        )
         del sub
         pub_s.close()
         sub_s.close()
@@ -78,8 +94,11 @@ def latency() -> None:
 
 def _run(*args: str) -> dict:
     with tempfile.TemporaryDirectory() as d:
-        r = subprocess.run([str(Path(sys.executable).with_name("telehaptic")), "run", "--runs-dir", d, *args],
-                           capture_output=True, text=True)
+        r = subprocess.run(
+            [str(Path(sys.executable).with_name("telehaptic")), "run", "--runs-dir", d, *args],
+            capture_output=True,
+            text=True,
+        )
         if r.returncode != 0:
             raise SystemExit(r.stderr)
         (run_dir,) = [p for p in Path(d).iterdir() if p.is_dir()]
@@ -90,21 +109,37 @@ def loop() -> None:
     """Twice each, with telemetry (the default: both roles record) and without (--no-recording)."""
     print("| telemetry | role | target | p50 | p99 | max | late ticks | ticks |")
     print("|---|---|---|---|---|---|---|---|")
-    for rep in range(2):
+    for _ in range(2):
         for telemetry in (True, False):
-            s = _run("--map", "map1", "--rate-hz", "1000", "--set", "session.perception_divider=50",
-                     "--time-limit", "20", "--delay-ms", "200", *([] if telemetry else ["--no-recording"]))
+            s = _run(
+                "--map",
+                "map1",
+                "--rate-hz",
+                "1000",
+                "--set",
+                "session.perception_divider=50",
+                "--time-limit",
+                "20",
+                "--delay-ms",
+                "200",
+                *([] if telemetry else ["--no-recording"]),
+            )
             for role in ("slave", "master"):
                 lp = s["loops"][role]
                 pm = lp["period_ms"]
-                print(f"| {'on' if telemetry else 'off'} | {role} | 1.000 ms | {pm['p50']:.3f} ms | {pm['p99']:.3f} ms | "
-                      f"{pm['max']:.3f} ms | {lp['overruns']} ({100 * lp['overruns'] / lp['ticks']:.1f} %) | "
-                      f"{lp['ticks']} |", flush=True)
+                print(
+                    f"| {'on' if telemetry else 'off'} | {role} | 1.000 ms | {pm['p50']:.3f} ms | {pm['p99']:.3f} ms | "
+                    f"{pm['max']:.3f} ms | {lp['overruns']} ({100 * lp['overruns'] / lp['ticks']:.1f} %) | "
+                    f"{lp['ticks']} |",
+                    flush=True,
+                )
 
 
 def wire() -> None:
-    print("| deadband | transport | m2s wire B/s | s2m wire B/s | m2s_wave + m2s_cmd payload B/s "
-          "| s2m_wave + s2m_guide payload B/s | overhead m2s | overhead s2m | m2s_wave / s2m_wave reduction |")
+    print(
+        "| deadband | transport | m2s wire B/s | s2m wire B/s | m2s_wave + m2s_cmd payload B/s "
+        "| s2m_wave + s2m_guide payload B/s | overhead m2s | overhead s2m | m2s_wave / s2m_wave reduction |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for deadband in ("none", "relative:0.2", "constant:0.1"):
         for proto in ("tcp", "udp"):
@@ -112,10 +147,12 @@ def wire() -> None:
             st, w = s["streams"], s["wire"]
             pay_m = (st["m2s_wave"]["payload_bps"] + st["m2s_cmd"]["payload_bps"]) / 8
             pay_s = (st["s2m_wave"]["payload_bps"] + st["s2m_guide"]["payload_bps"]) / 8
-            print(f"| {deadband} | {proto} | {w['m2s_bytes_per_s']:.0f} | {w['s2m_bytes_per_s']:.0f} | {pay_m:.0f} | "
-                  f"{pay_s:.0f} | {w['m2s_bytes_per_s'] / pay_m:.1f}x | {w['s2m_bytes_per_s'] / pay_s:.1f}x | "
-                  f"{st['m2s_wave']['reduction_pct']:.1f} / {st['s2m_wave']['reduction_pct']:.1f} % |",
-                  flush=True)
+            print(
+                f"| {deadband} | {proto} | {w['m2s_bytes_per_s']:.0f} | {w['s2m_bytes_per_s']:.0f} | {pay_m:.0f} | "
+                f"{pay_s:.0f} | {w['m2s_bytes_per_s'] / pay_m:.1f}x | {w['s2m_bytes_per_s'] / pay_s:.1f}x | "
+                f"{st['m2s_wave']['reduction_pct']:.1f} / {st['s2m_wave']['reduction_pct']:.1f} % |",
+                flush=True,
+            )
 
 
 def main() -> int:

@@ -4,7 +4,7 @@
 
 A 30 s session (time limit 30 s) on map 2, seed 0, no delay, for PRF and
 VFH+ at the thesis profile (20 Hz) and at 1 kHz (perception every tick, and
-every 50th tick = 20 Hz, as DESIGN.md allows). Prints a Markdown table for
+every 50th tick = 20 Hz, as docs/design.md allows). Prints a Markdown table for
 BENCHMARKS.md; the median of N repeats.
 """
 
@@ -23,9 +23,12 @@ from telehaptic.session import SessionOptions
 from telehaptic.sim import run_sim
 
 CASES = [  # (algorithm, rate_hz, perception_divider)
-    ("prf", 20.0, 1), ("vfh", 20.0, 1),
-    ("prf", 1000.0, 50), ("vfh", 1000.0, 50),
-    ("prf", 1000.0, 1), ("vfh", 1000.0, 1),
+    ("prf", 20.0, 1),
+    ("vfh", 20.0, 1),
+    ("prf", 1000.0, 50),
+    ("vfh", 1000.0, 50),
+    ("prf", 1000.0, 1),
+    ("vfh", 1000.0, 1),
 ]
 
 
@@ -34,8 +37,10 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     spec = load_map("map2", load_config().robot.body_radius_m)
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}"
+    )
     print("| algorithm | loop rate | perception | simulated s | wall s (median) | real-time factor |")
     print("|---|---|---|---|---|---|")
     for algorithm, rate, divider in CASES:
@@ -47,8 +52,11 @@ def main() -> int:
             summary = run_sim(opts, cfg, spec)
             walls.append(time.perf_counter() - t0)
         wall = statistics.median(walls)
-        print(f"| {algorithm} | {rate:g} Hz | {rate / divider:g} Hz | {summary['time_s']:.2f} | "
-              f"{wall:.3f} | {summary['time_s'] / wall:.1f} |", flush=True)
+        print(
+            f"| {algorithm} | {rate:g} Hz | {rate / divider:g} Hz | {summary['time_s']:.2f} | "
+            f"{wall:.3f} | {summary['time_s'] / wall:.1f} |",
+            flush=True,
+        )
     return 0
 
 

@@ -35,13 +35,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from telehaptic.common.wire import CmdMsg, WaveMsg, encode  # noqa: E402
-from telehaptic.hostile import KINDS, hostile  # noqa: E402
-from telehaptic.netem.relay import control  # noqa: E402
-from telehaptic.transport import key, zenoh_config  # noqa: E402
+from telehaptic.common.wire import CmdMsg, WaveMsg, encode  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.hostile import KINDS, hostile  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.netem.relay import control  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.transport import key, zenoh_config  # noqa: E402 - runs from a checkout: the path is set above
 
 M2S = {"m2s/wave": WaveMsg, "m2s/cmd": CmdMsg}
-NEAR_MISS_M = 0.05          # a session that came this close to an obstacle is kept too
+NEAR_MISS_M = 0.05  # a session that came this close to an obstacle is kept too
 
 
 def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Event, log: list) -> None:
@@ -50,7 +50,7 @@ def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Even
     while not stop.wait(float(rng.uniform(2.0, 6.0))):
         what = rng.choice(["outage", "delay", "jitter", "burst"] if proto == "udp" else ["outage", "delay", "jitter"])
         d = str(rng.choice(["m2s", "s2m", "both"]))
-        at = time.time()                              # to set beside the slave's t_ns series
+        at = time.time()  # to set beside the slave's t_ns series
         try:
             if what == "outage":
                 length = float(rng.choice([0.3, 0.5, 2.0, 10.0]))
@@ -76,18 +76,20 @@ def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Even
                 control(port, {"set": d, "burst": None})
                 log.append(("burst", d, 0.2, at))
         except OSError:
-            return                                    # the session ended: the relay is gone
+            return  # the session ended: the relay is gone
 
 
-def fuzz(slave_port: int, proto: str, session: str, rng: np.random.Generator, stop: threading.Event,
-         sent: dict) -> None:
+def fuzz(
+    slave_port: int, proto: str, session: str, rng: np.random.Generator, stop: threading.Event, sent: dict
+) -> None:
     """Hostile m2s messages straight to the slave. Peers do not forward for each other,
     so a fuzzer connected only to the slave sees no m2s traffic: its payloads are made
     from a template message (replay and out-of-order need a real one, so are left out)."""
     import zenoh
+
     z = zenoh.open(zenoh_config([], [f"{proto}/127.0.0.1:{slave_port}"]))
     deadline = time.monotonic() + 10
-    while not z.info.peers_zid() and time.monotonic() < deadline:     # count only what can arrive
+    while not z.info.peers_zid() and time.monotonic() < deadline:  # count only what can arrive
         time.sleep(0.05)
     pubs = {s: z.declare_publisher(key(session, s)) for s in M2S}
     now = time.time_ns()
@@ -113,9 +115,19 @@ def main() -> int:
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     end = time.monotonic() + 60 * args.minutes
-    totals = {"sessions": 0, "goals": 0, "collisions": 0, "outages": 0, "stops": 0, "hostile_sent": 0,
-              "hostile_rejected": 0, "forward_min_j": 0.0, "backward_min_j": 0.0, "other_faults": 0,
-              "min_clearance_m": float("inf")}
+    totals: dict[str, float] = {
+        "sessions": 0,
+        "goals": 0,
+        "collisions": 0,
+        "outages": 0,
+        "stops": 0,
+        "hostile_sent": 0,
+        "hostile_rejected": 0,
+        "forward_min_j": 0.0,
+        "backward_min_j": 0.0,
+        "other_faults": 0,
+        "min_clearance_m": float("inf"),
+    }
     n = 0
     while time.monotonic() < end:
         proto = ("tcp", "udp")[n % 2]
@@ -123,21 +135,45 @@ def main() -> int:
         if args.only:
             m, alg, proto = args.only.split(",")
         with tempfile.TemporaryDirectory() as d:
-            p = subprocess.Popen([str(ROOT / ".venv/bin/telehaptic"), "run", "--runs-dir", d, "--map", m,
-                                  "--algorithm", alg, "--transport", proto, "--delay-ms", "200",
-                                  "--deadband", "relative:0.2", "--time-limit", "150", "--no-recording",
-                                  "--seed", str(n)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            p = subprocess.Popen(
+                [
+                    str(ROOT / ".venv/bin/telehaptic"),
+                    "run",
+                    "--runs-dir",
+                    d,
+                    "--map",
+                    m,
+                    "--algorithm",
+                    alg,
+                    "--transport",
+                    proto,
+                    "--delay-ms",
+                    "200",
+                    "--deadband",
+                    "relative:0.2",
+                    "--time-limit",
+                    "150",
+                    "--no-recording",
+                    "--seed",
+                    str(n),
+                ],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             while not glob.glob(f"{d}/*/pids.json") and p.poll() is None:
                 time.sleep(0.1)
             if not glob.glob(f"{d}/*/ports.json"):
                 _, err = p.communicate()
                 raise SystemExit(f"session {n} did not start: {err.strip()}")
             ports = json.loads(Path(glob.glob(f"{d}/*/ports.json")[0]).read_text())
-            stop, log, sent = threading.Event(), [], {s: 0 for s in M2S}
-            rng_faults, rng_fuzz = rng.spawn(2)          # a Generator is not shared between threads
-            threads = [threading.Thread(target=faults, args=(ports["control"], rng_faults, proto, stop, log)),
-                       threading.Thread(target=fuzz, args=(ports["slave"], proto, ports["session"], rng_fuzz, stop,
-                                                           sent))]
+            stop, sent = threading.Event(), {s: 0 for s in M2S}
+            log: list[tuple] = []
+            rng_faults, rng_fuzz = rng.spawn(2)  # a Generator is not shared between threads
+            threads = [
+                threading.Thread(target=faults, args=(ports["control"], rng_faults, proto, stop, log)),
+                threading.Thread(target=fuzz, args=(ports["slave"], proto, ports["session"], rng_fuzz, stop, sent)),
+            ]
             time.sleep(3.0)
             for t in threads:
                 t.start()
@@ -146,12 +182,15 @@ def main() -> int:
             for t in threads:
                 t.join()
             s = json.loads(Path(glob.glob(f"{d}/*/summary.json")[0]).read_text())
-            if s["collided"] or not s["reached_goal"] or s["min_clearance_m"] < NEAR_MISS_M:   # to look at
+            if s["collided"] or not s["reached_goal"] or s["min_clearance_m"] < NEAR_MISS_M:  # to look at
                 keep = Path(tempfile.gettempdir()) / f"soak-session-{n}"
                 shutil.copytree(Path(glob.glob(f"{d}/*/summary.json")[0]).parent, keep, dirs_exist_ok=True)
                 (keep / "faults.json").write_text(json.dumps(log))
-                print(f"  kept in {keep}: {s.get('collision') or s.get('end_reason')}, "
-                      f"clearance {s['min_clearance_m']:.3f} m", flush=True)
+                print(
+                    f"  kept in {keep}: {s.get('collision') or s.get('end_reason')}, "
+                    f"clearance {s['min_clearance_m']:.3f} m",
+                    flush=True,
+                )
         totals["sessions"] += 1
         totals["goals"] += int(s["reached_goal"])
         totals["collisions"] += int(s["collided"])
@@ -163,8 +202,11 @@ def main() -> int:
         totals["forward_min_j"] = min(totals["forward_min_j"], s["energy"]["forward_min_j"])
         totals["backward_min_j"] = min(totals["backward_min_j"], s["energy"]["backward_min_j"])
         totals["min_clearance_m"] = min(totals["min_clearance_m"], s["min_clearance_m"])
-        print(f"session {n}: {m} {alg} {proto}: {'goal' if s['reached_goal'] else s.get('end_reason')} "
-              f"in {s['time_s']:.1f} s, faults {[f[:3] for f in log]}, hostile {sum(sent.values())}", flush=True)
+        print(
+            f"session {n}: {m} {alg} {proto}: {'goal' if s['reached_goal'] else s.get('end_reason')} "
+            f"in {s['time_s']:.1f} s, faults {[f[:3] for f in log]}, hostile {sum(sent.values())}",
+            flush=True,
+        )
         n += 1
     print(json.dumps(totals, indent=2))
     return 0 if totals["collisions"] == 0 and totals["forward_min_j"] >= 0 and totals["backward_min_j"] >= 0 else 1

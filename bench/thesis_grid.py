@@ -31,13 +31,28 @@ def main() -> int:
     exe = Path(sys.executable).with_name("telehaptic")
     root = Path(__file__).resolve().parent.parent
     t0 = time.monotonic()
-    r = subprocess.run([str(exe), "experiment", str(root / "config/experiments/thesis.toml"),
-                        "--jobs", str(args.jobs), "--out", str(out)], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            str(exe),
+            "experiment",
+            str(root / "config/experiments/thesis.toml"),
+            "--jobs",
+            str(args.jobs),
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     total = time.monotonic() - t0
     if r.returncode != 0:
         print(r.stderr, file=sys.stderr)
         return r.returncode
-    runs_s = float(re.search(r"in ([\d.]+) s:", r.stdout).group(1))
+    found = re.search(r"in ([\d.]+) s:", r.stdout)
+    if found is None:
+        print(f"no run time in the output: {r.stdout}", file=sys.stderr)
+        return 1
+    runs_s = float(found.group(1))
     print(f"machine: {os.cpu_count()} cores; --jobs {args.jobs}")
     print(f"900 runs: {runs_s:.1f} s; whole command with report and figures: {total:.1f} s; results in {out}")
     return 0

@@ -51,15 +51,21 @@ class Guidance:
     """What the automaton decides for one tick."""
 
     state: State
-    gamma_rad: float          # guidance direction gamma_c, world frame
-    speed_cap_mps: float      # |v| allowed to the operator's command
-    takeover_v_mps: float | None = None       # unsafe: the slave drives itself at this v ...
-    takeover_omega_radps: float = 0.0         # ... and this turn rate
-    reverse_cap_mps: float = 0.0              # |v| allowed backwards (rear guard)
+    gamma_rad: float  # guidance direction gamma_c, world frame
+    speed_cap_mps: float  # |v| allowed to the operator's command
+    takeover_v_mps: float | None = None  # unsafe: the slave drives itself at this v ...
+    takeover_omega_radps: float = 0.0  # ... and this turn rate
+    reverse_cap_mps: float = 0.0  # |v| allowed backwards (rear guard)
 
 
-def next_state(prev: State, front_min_m: float, goal_dist_m: float, goal_radius_m: float,
-               cfg: AutomatonConfig, nearest_m: float | None = None) -> State:
+def next_state(
+    prev: State,
+    front_min_m: float,
+    goal_dist_m: float,
+    goal_radius_m: float,
+    cfg: AutomatonConfig,
+    nearest_m: float | None = None,
+) -> State:
     """The guards of Fig. 3-1. `nearest_m`: the nearest reading of any sonar (default: the front's)."""
     nearest = front_min_m if nearest_m is None else nearest_m
     if goal_dist_m <= goal_radius_m:
@@ -107,9 +113,18 @@ def body_distances(points_robot: np.ndarray, body_radius_m: float) -> np.ndarray
     return np.hypot(pts[:, 0], pts[:, 1]) - body_radius_m
 
 
-def guide(prev: Guidance, x_m: float, y_m: float, phi_rad: float, goal_xy: tuple[float, float],
-          goal_radius_m: float, distances_m: np.ndarray, points_world: np.ndarray,
-          cfg: AutomatonConfig, avoid_direction_rad: float | None = None) -> Guidance:
+def guide(
+    prev: Guidance,
+    x_m: float,
+    y_m: float,
+    phi_rad: float,
+    goal_xy: tuple[float, float],
+    goal_radius_m: float,
+    distances_m: np.ndarray,
+    points_world: np.ndarray,
+    cfg: AutomatonConfig,
+    avoid_direction_rad: float | None = None,
+) -> Guidance:
     """One automaton step: state, gamma_c and the speed cap.
 
     `distances_m` are the 16 sonars' distances from the body (`body_distances`),
@@ -123,7 +138,7 @@ def guide(prev: Guidance, x_m: float, y_m: float, phi_rad: float, goal_xy: tuple
     u_gtg = go_to_goal(x_m, y_m, goal_xy)
     goal_dist = float(np.hypot(u_gtg[0], u_gtg[1]))
     state = next_state(prev.state, front_min, goal_dist, goal_radius_m, cfg, float(ranges.min()))
-    gamma_gtg = math.atan2(u_gtg[1], u_gtg[0])                              # eq. 3-2
+    gamma_gtg = math.atan2(u_gtg[1], u_gtg[0])  # eq. 3-2
     cap = cfg.v_max_mps * (cfg.iota if goal_dist <= cfg.d_near_goal_m else 1.0)
     if state == State.AT_GOAL:
         return Guidance(state, gamma_gtg, 0.0)
@@ -135,7 +150,7 @@ def guide(prev: Guidance, x_m: float, y_m: float, phi_rad: float, goal_xy: tuple
         if prev.state == State.UNSAFE and prev.takeover_omega_radps != 0.0:
             sense = math.copysign(1.0, prev.takeover_omega_radps)
         else:
-            sense = -1.0 if int(np.argmin(ranges[FRONT])) < 4 else 1.0   # sonars 0-3 look left
+            sense = -1.0 if int(np.argmin(ranges[FRONT])) < 4 else 1.0  # sonars 0-3 look left
         return Guidance(state, phi_rad + math.pi, 0.0, 0.0, sense * math.radians(cfg.unsafe_turn_dps))
     if state == State.AT_OBSTACLE:
         if avoid_direction_rad is not None:

@@ -15,13 +15,14 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 from .errors import ConfigError
 
-
 # --- field declarations --------------------------------------------------
+
 
 def _num(lo: float | None = None, hi: float | None = None, *, lo_open: bool = False) -> Any:
     return field(metadata={"kind": "num", "lo": lo, "hi": hi, "lo_open": lo_open})
@@ -44,7 +45,7 @@ def _bool() -> Any:
 
 
 def _path() -> Any:
-    return field(metadata={"kind": "path"})         # a file's path, "" for none
+    return field(metadata={"kind": "path"})  # a file's path, "" for none
 
 
 def _texts() -> Any:
@@ -56,10 +57,11 @@ def _vec(length: int, lo: float | None = None, hi: float | None = None) -> Any:
 
 
 def _windows() -> Any:
-    return field(metadata={"kind": "windows"})      # [[start_s, end_s], ...] with 0 <= start < end
+    return field(metadata={"kind": "windows"})  # [[start_s, end_s], ...] with 0 <= start < end
 
 
 # --- sections --------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class RobotConfig:
@@ -84,7 +86,7 @@ class RobotConfig:
 
 @dataclass(frozen=True)
 class SonarConfig:
-    """The 16-sonar ring (poses in DESIGN.md) and its range model."""
+    """The 16-sonar ring (poses in docs/design.md) and its range model."""
 
     max_range_m: float = _num(0.0, lo_open=True)
     beam_width_deg: float = _num(0.0, 90.0)
@@ -97,7 +99,7 @@ class PrfConfig:
     """Parametric risk field, Table 3-1 and section 2-3-1."""
 
     r_pz_m: float = _num(0.0, lo_open=True)
-    a_max: float = _num(0.0, lo_open=True)  # m/s^2; key named as in CONTRACT.md
+    a_max: float = _num(0.0, lo_open=True)  # m/s^2; key named as in docs/contract.md
     d_min_m: float = _num(0.0, lo_open=True)
     t_ahead_s: float = _num(0.0)
     shape: str = _choice("linear", "cosine", "shifted_cosine")
@@ -286,26 +288,37 @@ class Config:
 
     def __post_init__(self) -> None:
         if self.vfh.tau_low > self.vfh.tau_high:
-            raise ConfigError(
-                f"vfh.tau_low = {self.vfh.tau_low}: must not exceed vfh.tau_high = {self.vfh.tau_high}")
+            raise ConfigError(f"vfh.tau_low = {self.vfh.tau_low}: must not exceed vfh.tau_high = {self.vfh.tau_high}")
         if self.automaton.unsafe_release_m < self.automaton.d_min_m:
             raise ConfigError(
                 f"automaton.unsafe_release_m = {self.automaton.unsafe_release_m}: "
-                f"must be >= automaton.d_min_m = {self.automaton.d_min_m}")
+                f"must be >= automaton.d_min_m = {self.automaton.d_min_m}"
+            )
         if self.automaton.d_obs_m >= self.sonar.max_range_m:
             raise ConfigError(
                 f"automaton.d_obs_m = {self.automaton.d_obs_m}: must be below "
-                f"sonar.max_range_m = {self.sonar.max_range_m} (section 3-1-1)")
+                f"sonar.max_range_m = {self.sonar.max_range_m} (section 3-1-1)"
+            )
         n = 360.0 / self.vfh.sector_deg
         if abs(n - round(n)) > 1e-9:
             raise ConfigError(f"vfh.sector_deg = {self.vfh.sector_deg}: 360 must be a multiple of it")
 
 
 _SECTION_TYPES = {
-    "robot": RobotConfig, "sonar": SonarConfig, "prf": PrfConfig, "vfh": VfhConfig,
-    "automaton": AutomatonConfig, "operator": OperatorConfig, "wheel": WheelConfig,
-    "wave": WaveConfig, "deadband": DeadbandConfig, "reconstruction": ReconstructionConfig,
-    "session": SessionConfig, "link": LinkConfig, "transport": TransportConfig, "security": SecurityConfig,
+    "robot": RobotConfig,
+    "sonar": SonarConfig,
+    "prf": PrfConfig,
+    "vfh": VfhConfig,
+    "automaton": AutomatonConfig,
+    "operator": OperatorConfig,
+    "wheel": WheelConfig,
+    "wave": WaveConfig,
+    "deadband": DeadbandConfig,
+    "reconstruction": ReconstructionConfig,
+    "session": SessionConfig,
+    "link": LinkConfig,
+    "transport": TransportConfig,
+    "security": SecurityConfig,
 }
 
 
@@ -325,7 +338,7 @@ def _allowed_text(meta: Mapping[str, Any]) -> str:
     if kind == "bool":
         return "true or false"
     if kind == "path":
-        return "a file's path (a string; \"\" for none)"
+        return 'a file\'s path (a string; "" for none)'
     if kind == "windows":
         return "a list of [start_s, end_s] pairs with 0 <= start < end"
     lo, hi = meta.get("lo"), meta.get("hi")
@@ -390,21 +403,29 @@ def _convert(value: Any, meta: Mapping[str, Any]) -> Any:
             raise ValueError
         pairs = []
         for pair in value:
-            if (not isinstance(pair, (list, tuple)) or len(pair) != 2 or not all(_is_number(v) for v in pair)
-                    or not (0.0 <= float(pair[0]) < float(pair[1]) and math.isfinite(float(pair[1])))):
+            if (
+                not isinstance(pair, (list, tuple))
+                or len(pair) != 2
+                or not all(_is_number(v) for v in pair)
+                or not (0.0 <= float(pair[0]) < float(pair[1]) and math.isfinite(float(pair[1])))
+            ):
                 raise ValueError
             pairs.append((float(pair[0]), float(pair[1])))
         return tuple(pairs)
     if kind == "vec":
-        if (not isinstance(value, (list, tuple)) or len(value) != meta["length"]
-                or not all(_is_number(v) and _in_range(float(v), meta) for v in value)):
+        if (
+            not isinstance(value, (list, tuple))
+            or len(value) != meta["length"]
+            or not all(_is_number(v) and _in_range(float(v), meta) for v in value)
+        ):
             raise ValueError
         return tuple(float(v) for v in value)
     raise AssertionError(kind)
 
 
-def section_from_dict(cls: type, section: str, data: Mapping[str, Any], source: str,
-                      origins: Mapping[str, str] | None = None) -> Any:
+def section_from_dict(
+    cls: type, section: str, data: Mapping[str, Any], source: str, origins: Mapping[str, str] | None = None
+) -> Any:
     """Build one section dataclass from a dict, refusing unknown keys.
 
     `origins` maps "section.key" to the file (or option) that set it, so that
@@ -414,8 +435,7 @@ def section_from_dict(cls: type, section: str, data: Mapping[str, Any], source: 
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key in data:
         if key not in fields:
-            raise ConfigError(
-                f"{source}: unknown key '{section}.{key}'{suggest(key, list(fields))}")
+            raise ConfigError(f"{source}: unknown key '{section}.{key}'{suggest(key, list(fields))}")
     kwargs = {}
     for name, f in fields.items():
         if name not in data:
@@ -425,17 +445,18 @@ def section_from_dict(cls: type, section: str, data: Mapping[str, Any], source: 
         except ValueError:
             where = origins.get(f"{section}.{name}", source)
             raise ConfigError(
-                f"{where}: {section}.{name} = {data[name]!r}: must be {_allowed_text(f.metadata)}") from None
+                f"{where}: {section}.{name} = {data[name]!r}: must be {_allowed_text(f.metadata)}"
+            ) from None
     return cls(**kwargs)
 
 
-def config_from_dict(data: Mapping[str, Any], source: str = "<config>",
-                     origins: Mapping[str, str] | None = None) -> Config:
+def config_from_dict(
+    data: Mapping[str, Any], source: str = "<config>", origins: Mapping[str, str] | None = None
+) -> Config:
     """Validate a whole configuration dict (all sections present)."""
     for section in data:
         if section not in _SECTION_TYPES:
-            raise ConfigError(
-                f"{source}: unknown section '[{section}]'{suggest(section, list(_SECTION_TYPES))}")
+            raise ConfigError(f"{source}: unknown section '[{section}]'{suggest(section, list(_SECTION_TYPES))}")
     sections = {}
     for section, cls in _SECTION_TYPES.items():
         body = data.get(section)

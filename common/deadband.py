@@ -34,7 +34,7 @@ class Deadband:
         if self.kind == "constant":
             return self.delta
         if self.kind == "relative":
-            return max(self.epsilon * abs(last_sent), self.delta_min)   # eq. 3-11 with Delta >= Delta_min
+            return max(self.epsilon * abs(last_sent), self.delta_min)  # eq. 3-11 with Delta >= Delta_min
         return 0.0
 
     def label(self) -> str:
@@ -46,7 +46,7 @@ class Deadband:
 
 
 def parse_deadband(text: str, delta_min: float = 0.0) -> Deadband:
-    """`none`, `constant:D` or `relative:E` (CONTRACT.md --deadband)."""
+    """`none`, `constant:D` or `relative:E` (docs/contract.md --deadband)."""
     kind, _, value = text.partition(":")
     if kind == "none" and not value:
         return Deadband()
@@ -69,7 +69,7 @@ def must_send(value: float, last_sent: float | None, band: Deadband) -> bool:
         return True
     if abs(value - last_sent) >= band.width(last_sent):
         return True
-    return value * last_sent < 0.0                                      # eq. 3-10
+    return value * last_sent < 0.0  # eq. 3-10
 
 
 def lower_bound(last_sent: float, band: Deadband) -> float:
@@ -82,7 +82,7 @@ class CoderState:
     last_sent: float | None = None
     samples: int = 0
     sent: int = 0
-    since_sent: int = 0          # samples offered since the last one transmitted
+    since_sent: int = 0  # samples offered since the last one transmitted
 
 
 def code(state: CoderState, value: float, band: Deadband, refresh_after: int = 0) -> tuple[bool, CoderState]:
@@ -96,11 +96,16 @@ def code(state: CoderState, value: float, band: Deadband, refresh_after: int = 0
     bring it (found with a 10 s outage: the robot never moved again).
     """
     send = must_send(value, state.last_sent, band) or (0 < refresh_after <= state.since_sent + 1)
-    return send, CoderState(value if send else state.last_sent, state.samples + 1, state.sent + int(send),
-                            0 if send else state.since_sent + 1)
+    return send, CoderState(
+        value if send else state.last_sent,
+        state.samples + 1,
+        state.sent + int(send),
+        0 if send else state.since_sent + 1,
+    )
 
 
 # --- isotropic multi-DoF deadzone, section B-1-1 ----------------------------------
+
 
 def deadzone_max_angle(p: float) -> float:
     """alpha_max = arcsin p, eq. B-3: the largest direction change left unsent."""
@@ -115,12 +120,13 @@ def deadzone_tangent_magnitude(p: float, magnitude: float) -> float:
 @dataclass(frozen=True)
 class VectorCoderState:
     last_sent: tuple[float, ...] | None = None
-    samples: int = 0      # values offered (DoF x samples)
-    sent: int = 0         # values transmitted
+    samples: int = 0  # values offered (DoF x samples)
+    sent: int = 0  # values transmitted
 
 
-def code_vector(state: VectorCoderState, vec: np.ndarray, p: float, floor: float = 0.0
-                ) -> tuple[bool, VectorCoderState]:
+def code_vector(
+    state: VectorCoderState, vec: np.ndarray, p: float, floor: float = 0.0
+) -> tuple[bool, VectorCoderState]:
     """Transmit v_c when |v_i - v_c| > p |v_i| (eq. B-1); `floor` keeps a
     minimum radius around v_i = 0, as Delta_min does for the 1-DoF coder."""
     vec = np.asarray(vec, dtype=float).reshape(-1)
@@ -128,8 +134,9 @@ def code_vector(state: VectorCoderState, vec: np.ndarray, p: float, floor: float
         send = True
     else:
         last = np.asarray(state.last_sent)
-        d = float(np.linalg.norm(last - vec))                                  # eq. B-1
+        d = float(np.linalg.norm(last - vec))  # eq. B-1
         send = d > max(p * float(np.linalg.norm(last)), floor)
     n = vec.size
-    return send, VectorCoderState(tuple(vec.tolist()) if send else state.last_sent,
-                                  state.samples + n, state.sent + (n if send else 0))
+    return send, VectorCoderState(
+        tuple(vec.tolist()) if send else state.last_sent, state.samples + n, state.sent + (n if send else 0)
+    )

@@ -20,9 +20,11 @@ class Pose:
 
 def unicycle_rates(pose: Pose, v_mps: float, omega_radps: float) -> tuple[float, float, float]:
     """(x_dot, y_dot, phi_dot) of the unicycle, eq. 2-1 ... 2-3."""
-    return (v_mps * math.cos(pose.phi_rad),   # eq. 2-1
-            v_mps * math.sin(pose.phi_rad),   # eq. 2-2
-            omega_radps)                      # eq. 2-3
+    return (
+        v_mps * math.cos(pose.phi_rad),  # eq. 2-1
+        v_mps * math.sin(pose.phi_rad),  # eq. 2-2
+        omega_radps,
+    )  # eq. 2-3
 
 
 def integrate_unicycle(pose: Pose, v_mps: float, omega_radps: float, dt_s: float) -> Pose:
@@ -48,7 +50,7 @@ def wheel_speeds(v_mps: float, omega_radps: float, robot: RobotConfig) -> tuple[
 
 def body_speeds(omega_r: float, omega_l: float, robot: RobotConfig) -> tuple[float, float]:
     """(v, omega) from wheel angular speeds, eq. 2-4 and 2-5."""
-    v = robot.wheel_radius_m / 2.0 * (omega_r + omega_l)                # eq. 2-4
+    v = robot.wheel_radius_m / 2.0 * (omega_r + omega_l)  # eq. 2-4
     omega = robot.wheel_radius_m / robot.axle_length_m * (omega_r - omega_l)  # eq. 2-5
     return v, omega
 

@@ -1,4 +1,4 @@
-"""Map description (CONTRACT.md "Map file") as frozen dataclasses, validated from a dict.
+"""Map description (docs/contract.md "Map file") as frozen dataclasses, validated from a dict.
 
 The rectangle [0, w] x [0, h] is walled; walls are thick segments, circles
 the thesis's spheres (section 4-1-3). `map_from_dict` refuses a map a run
@@ -8,8 +8,9 @@ could not start on, with one line naming the problem.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 from .config import suggest
 from .errors import ConfigError
@@ -32,8 +33,8 @@ class Circle:
 class MapSpec:
     name: str
     size_m: tuple[float, float]
-    start: tuple[float, float, float]        # x, y in m, theta in deg
-    goal: tuple[float, float, float]         # x, y, radius in m
+    start: tuple[float, float, float]  # x, y in m, theta in deg
+    goal: tuple[float, float, float]  # x, y, radius in m
     walls: tuple[Wall, ...] = ()
     circles: tuple[Circle, ...] = ()
 
@@ -75,8 +76,9 @@ def _pair(obj: Any, where: str, source: str) -> tuple[float, float]:
     return (_number(obj[0], f"{where}[0]", source), _number(obj[1], f"{where}[1]", source))
 
 
-def _table(obj: Any, where: str, source: str, required: tuple[str, ...],
-           optional: tuple[str, ...] = ()) -> Mapping[str, Any]:
+def _table(
+    obj: Any, where: str, source: str, required: tuple[str, ...], optional: tuple[str, ...] = ()
+) -> Mapping[str, Any]:
     if not isinstance(obj, Mapping):
         raise ConfigError(f"{source}: {where} must be a table")
     for key in obj:
@@ -98,11 +100,17 @@ def map_from_dict(data: Mapping[str, Any], source: str, robot_radius_m: float) -
     if size[0] <= 0 or size[1] <= 0:
         raise ConfigError(f"{source}: size_m = {list(size)}: both sides must be > 0")
     st = _table(top["start"], "start", source, ("x", "y", "theta_deg"))
-    start = (_number(st["x"], "start.x", source), _number(st["y"], "start.y", source),
-             _number(st["theta_deg"], "start.theta_deg", source))
+    start = (
+        _number(st["x"], "start.x", source),
+        _number(st["y"], "start.y", source),
+        _number(st["theta_deg"], "start.theta_deg", source),
+    )
     gt = _table(top["goal"], "goal", source, ("x", "y", "radius_m"))
-    goal = (_number(gt["x"], "goal.x", source), _number(gt["y"], "goal.y", source),
-            _number(gt["radius_m"], "goal.radius_m", source, positive=True))
+    goal = (
+        _number(gt["x"], "goal.x", source),
+        _number(gt["y"], "goal.y", source),
+        _number(gt["radius_m"], "goal.radius_m", source, positive=True),
+    )
     walls = []
     for i, w in enumerate(_list(top.get("walls", []), "walls", source)):
         t = _table(w, f"walls[{i}]", source, ("from", "to", "thickness_m"))
@@ -113,18 +121,25 @@ def map_from_dict(data: Mapping[str, Any], source: str, robot_radius_m: float) -
     circles = []
     for i, c in enumerate(_list(top.get("circles", []), "circles", source)):
         t = _table(c, f"circles[{i}]", source, ("center", "radius_m"))
-        circles.append(Circle(_pair(t["center"], f"circles[{i}].center", source),
-                              _number(t["radius_m"], f"circles[{i}].radius_m", source, positive=True)))
+        circles.append(
+            Circle(
+                _pair(t["center"], f"circles[{i}].center", source),
+                _number(t["radius_m"], f"circles[{i}].radius_m", source, positive=True),
+            )
+        )
     spec = MapSpec(name, size, start, goal, tuple(walls), tuple(circles))
     for what, (x, y) in (("start", start[:2]), ("goal", goal[:2])):
         if not (0.0 < x < size[0] and 0.0 < y < size[1]):
-            raise ConfigError(f"{source}: {what} ({x:g}, {y:g}) is outside the world [0, {size[0]:g}] x [0, {size[1]:g}]")
+            raise ConfigError(
+                f"{source}: {what} ({x:g}, {y:g}) is outside the world [0, {size[0]:g}] x [0, {size[1]:g}]"
+            )
     if clearance(spec, goal[:2]) <= 0.0:
         raise ConfigError(f"{source}: goal ({goal[0]:g}, {goal[1]:g}) is inside an obstacle")
     if clearance(spec, start[:2]) <= robot_radius_m:
         raise ConfigError(
             f"{source}: start ({start[0]:g}, {start[1]:g}) leaves no room for the robot "
-            f"(radius {robot_radius_m:g} m) clear of the walls and obstacles")
+            f"(radius {robot_radius_m:g} m) clear of the walls and obstacles"
+        )
     return spec
 
 

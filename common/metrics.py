@@ -1,10 +1,10 @@
-"""The run summary's figures (CONTRACT.md "Run summary JSON"), as pure functions."""
+"""The run summary's figures (docs/contract.md "Run summary JSON"), as pure functions."""
 
 from __future__ import annotations
 
 import math
 
-BITS_PER_VALUE = 32   # the thesis's bandwidth measure (section 4-2, Table 4-5)
+BITS_PER_VALUE = 32  # the thesis's bandwidth measure (section 4-2, Table 4-5)
 
 
 def reduction_pct(samples: int, sent: int) -> float:

@@ -14,8 +14,9 @@ class PdState:
     prev_phi_hat_rad: float | None = None
 
 
-def pd_autopilot(state: PdState, gamma_rad: float, phi_hat_rad: float, dt_s: float,
-                 op: OperatorConfig) -> tuple[float, PdState]:
+def pd_autopilot(
+    state: PdState, gamma_rad: float, phi_hat_rad: float, dt_s: float, op: OperatorConfig
+) -> tuple[float, PdState]:
     """omega = Kp e + Kd de/dt on e = gamma - phi_hat wrapped to [-pi, pi), eq. 4-2.
 
     The derivative is taken on the measurement (de/dt = -dphi_hat/dt), which
@@ -36,8 +37,9 @@ def hand_force(v_ref_mps: float, wheel_velocity_mps: float, wheel: WheelConfig) 
     return wheel.hand_gain_nspm * (v_ref_mps - wheel_velocity_mps)
 
 
-def wheel_step(velocity_mps: float, hand_force_n: float, v_m: float, b: float, dt_s: float,
-               wheel: WheelConfig) -> float:
+def wheel_step(
+    velocity_mps: float, hand_force_n: float, v_m: float, b: float, dt_s: float, wheel: WheelConfig
+) -> float:
     """The wheel's velocity after one tick: m xddot_m = F_h - F_m (Fig. 4-7) with the
     wave port's force F_m = b xdot_m - sqrt(2b) v_m (eq. 3-7) taken at the new velocity.
 

@@ -3,16 +3,16 @@
 A node (slave.node, master.node) receives and sends bytes only through a
 `Link`; the driver decides what the link is (a delay line on virtual time,
 Zenoh on the wall clock). The stream names have one spelling, the summary's
-(CONTRACT.md); the Zenoh key of `m2s_wave` is `telehaptic/<session>/m2s/wave`.
+(docs/contract.md); the Zenoh key of `m2s_wave` is `telehaptic/<session>/m2s/wave`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Generic, Protocol
 
 from .errors import WireError
-from .wire import Message, SeqGuard, decode, encode
+from .wire import M, Message, SeqGuard, decode, encode
 
 M2S_WAVE, M2S_CMD, S2M_WAVE, S2M_GUIDE = "m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide"
 STREAMS = (M2S_WAVE, M2S_CMD, S2M_WAVE, S2M_GUIDE)
@@ -20,11 +20,14 @@ SENDS = {"master": (M2S_WAVE, M2S_CMD), "slave": (S2M_WAVE, S2M_GUIDE)}
 
 
 class Link(Protocol):
-    """One side's end of the link. `exact`: a constant delay that loses, reorders and
-    bunches nothing, so that a tick without a sample is a sample withheld by the
-    sender's deadband (the reconstruction may credit it; eq. 3-13)."""
+    """One side's end of the link."""
 
-    exact: bool
+    @property
+    def exact(self) -> bool:
+        """A constant delay that loses, reorders and bunches nothing, so that a tick
+        without a sample is a sample withheld by the sender's deadband (the
+        reconstruction may credit it; eq. 3-13)."""
+        ...
 
     def send(self, stream: str, data: bytes) -> None: ...
 
@@ -32,21 +35,21 @@ class Link(Protocol):
 
 
 @dataclass
-class Inbox:
+class Inbox(Generic[M]):
     """One stream's receiver: decodes untrusted bytes, drops stale and replayed ones
     (SeqGuard), counts both, and keeps the newest valid message of each batch."""
 
-    expect: type
+    expect: type[M]
     guard: SeqGuard = field(default_factory=SeqGuard)
     accepted: int = 0
     rejected: int = 0
 
     @classmethod
-    def since(cls, expect: type, start_ns: int) -> "Inbox":
+    def since(cls, expect: type[M], start_ns: int) -> Inbox[M]:
         """An inbox that refuses anything sent before start_ns (its process's start)."""
         return cls(expect, SeqGuard(min_time_ns=start_ns))
 
-    def take(self, payloads: list[bytes]) -> Message | None:
+    def take(self, payloads: list[bytes]) -> M | None:
         newest = None
         for data in payloads:
             try:
@@ -67,7 +70,7 @@ class Outbox:
 
     samples: int = 0
     sent: int = 0
-    bytes: int = 0
+    message_bytes: int = 0
 
     def offer(self, msg: Message | None, values: int = 1, coded: bool = True) -> bytes | None:
         """A tick's message (or None) as bytes to send. A coded stream (the waves) was
@@ -79,8 +82,8 @@ class Outbox:
             return None
         data = encode(msg)
         self.sent += values
-        self.bytes += len(data)
+        self.message_bytes += len(data)
         return data
 
     def as_tuple(self) -> tuple[int, int, int]:
-        return self.samples, self.sent, self.bytes
+        return self.samples, self.sent, self.message_bytes

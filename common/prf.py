@@ -30,11 +30,11 @@ def lookahead_distance(speed_mps: float, t_ahead_s: float) -> float:
 def shape(x: np.ndarray, kind: str) -> np.ndarray:
     """p(d/d0) for x = d/d0 in [0, 1]."""
     if kind == "linear":
-        return 1.0 - x                                         # eq. 2-12
+        return 1.0 - x  # eq. 2-12
     if kind == "cosine":
-        return 0.5 * np.cos(x * np.pi) + 0.5                   # eq. 2-13
+        return 0.5 * np.cos(x * np.pi) + 0.5  # eq. 2-13
     if kind == "shifted_cosine":
-        return np.cos(x * np.pi / 2.0 + np.pi / 2.0) + 1.0     # eq. 2-14
+        return np.cos(x * np.pi / 2.0 + np.pi / 2.0) + 1.0  # eq. 2-14
     raise ValueError(f"unknown PRF shape {kind!r}")
 
 
@@ -47,8 +47,9 @@ def _disc_exit(b: np.ndarray, n: np.ndarray, c: np.ndarray, radius: float) -> np
         return np.where(disc >= 0.0, -wn + np.sqrt(np.maximum(disc, 0.0)), np.nan)
 
 
-def _slab_exit(b_a: np.ndarray, b_e: np.ndarray, n_a: np.ndarray, n_e: np.ndarray,
-               length: float, half_width: float) -> np.ndarray:
+def _slab_exit(
+    b_a: np.ndarray, b_e: np.ndarray, n_a: np.ndarray, n_e: np.ndarray, length: float, half_width: float
+) -> np.ndarray:
     """Exit t of the ray from the rectangle 0<=a<=length, |e|<=half_width (NaN if missed)."""
     t_lo = np.full(b_a.shape, -np.inf)
     t_hi = np.full(b_a.shape, np.inf)
@@ -72,8 +73,8 @@ def risk(points: np.ndarray, velocity: np.ndarray, prf: PrfConfig) -> np.ndarray
     speed = float(np.hypot(velocity[0], velocity[1]))
     axis = velocity / speed if speed > 0.0 else np.array([1.0, 0.0])
     perp = np.array([-axis[1], axis[0]])
-    l_crit = stopping_distance(speed, prf.a_max)                           # eq. 2-9
-    l_out = l_crit + lookahead_distance(speed, prf.t_ahead_s)              # eq. 2-10
+    l_crit = stopping_distance(speed, prf.a_max)  # eq. 2-9
+    l_out = l_crit + lookahead_distance(speed, prf.t_ahead_s)  # eq. 2-10
     r_crit = prf.r_pz_m
     r_out = prf.r_pz_m + prf.d_min_m
 
@@ -85,18 +86,20 @@ def risk(points: np.ndarray, velocity: np.ndarray, prf: PrfConfig) -> np.ndarray
     inside = d <= 0.0
     safe_dist = np.where(dist > 0.0, dist, 1.0)
     normal = offset / safe_dist[:, None]
-    start = nearest + r_crit * normal          # on the critical boundary
+    start = nearest + r_crit * normal  # on the critical boundary
 
-    exits = np.stack([
-        _disc_exit(start, normal, np.zeros(2), r_out),
-        _disc_exit(start, normal, l_out * axis, r_out),
-        _slab_exit(start @ axis, start @ perp, normal @ axis, normal @ perp, l_out, r_out),
-    ])
-    d0 = np.nanmax(np.where(np.isnan(exits), -np.inf, exits), axis=0)   # the outline along the normal
+    exits = np.stack(
+        [
+            _disc_exit(start, normal, np.zeros(2), r_out),
+            _disc_exit(start, normal, l_out * axis, r_out),
+            _slab_exit(start @ axis, start @ perp, normal @ axis, normal @ perp, l_out, r_out),
+        ]
+    )
+    d0 = np.nanmax(np.where(np.isnan(exits), -np.inf, exits), axis=0)  # the outline along the normal
     with np.errstate(divide="ignore", invalid="ignore"):
         x = np.where(d0 > 0.0, d / d0, np.inf)
     p = np.where(x < 1.0, shape(np.clip(x, 0.0, 1.0), prf.shape), 0.0)
-    return np.where(inside, 1.0, p)                                      # eq. 2-11
+    return np.where(inside, 1.0, p)  # eq. 2-11
 
 
 def radial_directions(points: np.ndarray) -> np.ndarray:

@@ -36,11 +36,11 @@ from .deadband import Deadband, lower_bound
 
 @dataclass(frozen=True)
 class ReconState:
-    last_value: float = 0.0          # u(t*), the most recent data arrived
-    energy_in_j: float = 0.0         # sender's cumulative input energy, as reported
-    energy_unsent_j: float = 0.0     # lower bound of the energy of samples not (yet) seen
-    energy_out_j: float = 0.0        # what this side has output
-    passive_ticks: int = 0           # ticks reconstructed by modified HLS
+    last_value: float = 0.0  # u(t*), the most recent data arrived
+    energy_in_j: float = 0.0  # sender's cumulative input energy, as reported
+    energy_unsent_j: float = 0.0  # lower bound of the energy of samples not (yet) seen
+    energy_out_j: float = 0.0  # what this side has output
+    passive_ticks: int = 0  # ticks reconstructed by modified HLS
 
     @property
     def energy_estimate_j(self) -> float:
@@ -52,9 +52,14 @@ def modified_hls(last_value: float, band: Deadband) -> float:
     return math.copysign(lower_bound(last_value, band), last_value)
 
 
-def reconstruct(state: ReconState, received: tuple[float, float] | None, dt_s: float,
-                band: Deadband, strategy: str = "supervised", credit_unsent: bool = True
-                ) -> tuple[float, ReconState]:
+def reconstruct(
+    state: ReconState,
+    received: tuple[float, float] | None,
+    dt_s: float,
+    band: Deadband,
+    strategy: str = "supervised",
+    credit_unsent: bool = True,
+) -> tuple[float, ReconState]:
     """One receiver tick, eq. 3-12: the value that arrived, else zeta(u(t*), t).
 
     `received` is (value, sender cumulative energy in J) or None.
@@ -62,10 +67,9 @@ def reconstruct(state: ReconState, received: tuple[float, float] | None, dt_s: f
     if received is not None:
         value, energy_in = received
         out_energy = state.energy_out_j + 0.5 * value * value * dt_s
-        return value, ReconState(value, max(energy_in, state.energy_in_j), 0.0, out_energy,
-                                 state.passive_ticks)
+        return value, ReconState(value, max(energy_in, state.energy_in_j), 0.0, out_energy, state.passive_ticks)
     last = state.last_value
-    credit = credit_unsent and band.kind != "none"        # nothing is withheld without a deadband
+    credit = credit_unsent and band.kind != "none"  # nothing is withheld without a deadband
     lb = lower_bound(last, band) if credit else 0.0
     unsent = state.energy_unsent_j + 0.5 * lb * lb * dt_s
     hls_out = state.energy_out_j + 0.5 * last * last * dt_s
@@ -73,7 +77,7 @@ def reconstruct(state: ReconState, received: tuple[float, float] | None, dt_s: f
         use_hls = True
     elif strategy == "modified_hls":
         use_hls = False
-    elif strategy == "supervised":                                          # eq. 3-13
+    elif strategy == "supervised":  # eq. 3-13
         use_hls = state.energy_in_j + unsent - hls_out >= 0.0
     else:
         raise ValueError(f"unknown reconstruction strategy {strategy!r}")
@@ -99,7 +103,7 @@ class ChannelEnergy:
     energy_j: float = 0.0
     min_j: float = 0.0
 
-    def step(self, u_in: float, u_out: float, dt_s: float) -> "ChannelEnergy":
+    def step(self, u_in: float, u_out: float, dt_s: float) -> ChannelEnergy:
         e = self.energy_j + 0.5 * (u_in * u_in - u_out * u_out) * dt_s
         return ChannelEnergy(e, min(self.min_j, e))
 
@@ -121,6 +125,6 @@ class ArrivalObserver:
     min_j: float = 0.0
     arrivals: int = 0
 
-    def arrival(self, energy_in_j: float, energy_out_j: float) -> "ArrivalObserver":
+    def arrival(self, energy_in_j: float, energy_out_j: float) -> ArrivalObserver:
         e = energy_in_j - energy_out_j
         return ArrivalObserver(e, min(self.min_j, e), self.arrivals + 1)

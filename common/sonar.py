@@ -1,4 +1,4 @@
-"""The P3-DX sonar ring (DESIGN.md reference data) and range-to-point geometry."""
+"""The P3-DX sonar ring (docs/design.md reference data) and range-to-point geometry."""
 
 from __future__ import annotations
 
@@ -6,10 +6,22 @@ import numpy as np
 
 # (x mm, y mm, heading deg) of sonars 0 ... 15 in the robot frame (x forward, y left).
 _RING_MM_DEG = (
-    (69, 136, 90), (114, 119, 50), (148, 78, 30), (166, 27, 10),
-    (166, -27, -10), (148, -78, -30), (114, -119, -50), (69, -136, -90),
-    (-157, -136, -90), (-203, -119, -130), (-237, -78, -150), (-255, -27, -170),
-    (-255, 27, 170), (-237, 78, 150), (-203, 119, 130), (-157, 136, 90),
+    (69, 136, 90),
+    (114, 119, 50),
+    (148, 78, 30),
+    (166, 27, 10),
+    (166, -27, -10),
+    (148, -78, -30),
+    (114, -119, -50),
+    (69, -136, -90),
+    (-157, -136, -90),
+    (-203, -119, -130),
+    (-237, -78, -150),
+    (-255, -27, -170),
+    (-255, 27, 170),
+    (-237, 78, 150),
+    (-203, 119, 130),
+    (-157, 136, 90),
 )
 N_SONARS = len(_RING_MM_DEG)
 SONAR_XY_M = np.array([(x / 1000.0, y / 1000.0) for x, y, _ in _RING_MM_DEG])

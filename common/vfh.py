@@ -20,6 +20,7 @@ _TWO_PI = 2.0 * math.pi
 
 # --- certainty grid -------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class Grid:
     """Certainty grid C (section 2-3-2, step 1): cells[iy, ix] in 0 ... c_max."""
@@ -38,15 +39,15 @@ class Grid:
         return np.stack([ox + (ix + 0.5) * self.cell_size_m, oy + (iy + 0.5) * self.cell_size_m], axis=-1)
 
 
-def empty_grid(width_m: float, height_m: float, cell_size_m: float,
-               origin_m: tuple[float, float] = (0.0, 0.0)) -> Grid:
+def empty_grid(width_m: float, height_m: float, cell_size_m: float, origin_m: tuple[float, float] = (0.0, 0.0)) -> Grid:
     nx = int(math.ceil(width_m / cell_size_m))
     ny = int(math.ceil(height_m / cell_size_m))
     return Grid(np.zeros((ny, nx), dtype=np.uint8), origin_m, cell_size_m)
 
 
-def update_grid(grid: Grid, sensor_xy: np.ndarray, sensor_dir: np.ndarray,
-                ranges_m: np.ndarray, max_range_m: float, vfh: VfhConfig) -> Grid:
+def update_grid(
+    grid: Grid, sensor_xy: np.ndarray, sensor_dir: np.ndarray, ranges_m: np.ndarray, max_range_m: float, vfh: VfhConfig
+) -> Grid:
     """Histogramic in-motion update: each reading raises the cell it hit by the
     increment (up to c_max) and lowers the cells on its axis before the hit by
     the decrement; a reading at max range only lowers."""
@@ -55,7 +56,7 @@ def update_grid(grid: Grid, sensor_xy: np.ndarray, sensor_dir: np.ndarray,
     step = grid.cell_size_m / 2.0
     ranges = np.clip(np.asarray(ranges_m, dtype=float), 0.0, max_range_m)
     n_samples = int(math.ceil(max_range_m / step)) + 1
-    t = np.arange(n_samples) * step                                  # along each axis
+    t = np.arange(n_samples) * step  # along each axis
     pts = sensor_xy[:, None, :] + sensor_dir[:, None, :] * t[None, :, None]
     ix, iy = grid.index(pts)
     hit = ranges < max_range_m
@@ -64,7 +65,7 @@ def update_grid(grid: Grid, sensor_xy: np.ndarray, sensor_dir: np.ndarray,
     # Samples before the hit cell (strictly closer than the reading) are free.
     before = t[None, :] < (ranges[:, None] - grid.cell_size_m * 0.5)
     inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
-    free = np.zeros(ny * nx, dtype=bool)                  # each cell changes once per update
+    free = np.zeros(ny * nx, dtype=bool)  # each cell changes once per update
     sel = before & inside
     free[iy[sel] * nx + ix[sel]] = True
     hit_ok = hit & (hx >= 0) & (hx < nx) & (hy >= 0) & (hy < ny)
@@ -82,10 +83,10 @@ def update_grid(grid: Grid, sensor_xy: np.ndarray, sensor_dir: np.ndarray,
 class ActiveCells:
     """The occupied cells of the active window C* around the robot centre point."""
 
-    xy: np.ndarray          # (N, 2) cell centres, world frame
-    certainty: np.ndarray   # (N,) c_ij
-    dist_m: np.ndarray      # (N,) d_ij to the robot centre point
-    beta_rad: np.ndarray    # (N,) eq. 2-15, direction from the robot to the cell
+    xy: np.ndarray  # (N, 2) cell centres, world frame
+    certainty: np.ndarray  # (N,) c_ij
+    dist_m: np.ndarray  # (N,) d_ij to the robot centre point
+    beta_rad: np.ndarray  # (N,) eq. 2-15, direction from the robot to the cell
 
 
 def active_window(grid: Grid, x_m: float, y_m: float, vfh: VfhConfig) -> ActiveCells:
@@ -94,20 +95,21 @@ def active_window(grid: Grid, x_m: float, y_m: float, vfh: VfhConfig) -> ActiveC
     ix0, iy0 = grid.index(np.array([x_m - reach, y_m - reach]))
     ix1, iy1 = grid.index(np.array([x_m + reach, y_m + reach]))
     ny, nx = grid.cells.shape
-    ix0, iy0 = max(int(ix0), 0), max(int(iy0), 0)
-    ix1, iy1 = min(int(ix1), nx - 1), min(int(iy1), ny - 1)
-    if ix1 < ix0 or iy1 < iy0:
+    x0, y0 = max(int(ix0), 0), max(int(iy0), 0)
+    x1, y1 = min(int(ix1), nx - 1), min(int(iy1), ny - 1)
+    if x1 < x0 or y1 < y0:
         return _no_cells()
-    sub = grid.cells[iy0:iy1 + 1, ix0:ix1 + 1]
+    sub = grid.cells[y0 : y1 + 1, x0 : x1 + 1]
     jy, jx = np.nonzero(sub)
     if jy.size == 0:
         return _no_cells()
-    xy = grid.centre(jx + ix0, jy + iy0)
+    xy = grid.centre(jx + x0, jy + y0)
     dx, dy = xy[:, 0] - x_m, xy[:, 1] - y_m
     dist = np.hypot(dx, dy)
     keep = dist <= reach
-    return ActiveCells(xy[keep], sub[jy, jx][keep].astype(float), dist[keep],
-                       np.arctan2(dy[keep], dx[keep]))                  # eq. 2-15
+    return ActiveCells(
+        xy[keep], sub[jy, jx][keep].astype(float), dist[keep], np.arctan2(dy[keep], dx[keep])
+    )  # eq. 2-15
 
 
 def _no_cells() -> ActiveCells:
@@ -116,6 +118,7 @@ def _no_cells() -> ActiveCells:
 
 
 # --- histograms -----------------------------------------------------------------
+
 
 def magnitudes(certainty: np.ndarray, dist_m: np.ndarray, vfh: VfhConfig) -> np.ndarray:
     """m_ij = c_ij^2 (a - b d_ij^2), eq. 2-16, with a from eq. 2-17.
@@ -134,20 +137,21 @@ def enlargement_angle(dist_m: np.ndarray, r_rs_m: float) -> np.ndarray:
     return np.arcsin(np.clip(ratio, 0.0, 1.0))
 
 
-def polar_histogram(beta_rad: np.ndarray, gamma_rad: np.ndarray, m: np.ndarray,
-                    n_sectors: int, how: str = "max") -> np.ndarray:
+def polar_histogram(
+    beta_rad: np.ndarray, gamma_rad: np.ndarray, m: np.ndarray, n_sectors: int, how: str = "max"
+) -> np.ndarray:
     """H^p_k by sum (eq. 2-19) or by max (eq. 2-21) of m_ij h'_ij (eq. 2-20)."""
     hist = np.zeros(n_sectors)
     if m.size == 0:
         return hist
     sector_angles = np.arange(n_sectors) * (_TWO_PI / n_sectors)
     off = (sector_angles[None, :] - beta_rad[:, None] + math.pi) % _TWO_PI - math.pi
-    h = np.abs(off) <= gamma_rad[:, None] + 1e-12                      # eq. 2-20
+    h = np.abs(off) <= gamma_rad[:, None] + 1e-12  # eq. 2-20
     weighted = np.where(h, m[:, None], 0.0)
     if how == "sum":
-        return weighted.sum(axis=0)                                    # eq. 2-19
+        return weighted.sum(axis=0)  # eq. 2-19
     if how == "max":
-        return weighted.max(axis=0)                                    # eq. 2-21
+        return weighted.max(axis=0)  # eq. 2-21
     raise ValueError(f"unknown VFH+ histogram {how!r}")
 
 
@@ -160,8 +164,15 @@ def binary_histogram(polar: np.ndarray, previous: np.ndarray, tau_low: float, ta
     return out
 
 
-def turning_limits(cells: ActiveCells, x_m: float, y_m: float, theta_rad: float,
-                   turn_radius_m: float, r_rs_m: float, min_certainty: float) -> tuple[float, float]:
+def turning_limits(
+    cells: ActiveCells,
+    x_m: float,
+    y_m: float,
+    theta_rad: float,
+    turn_radius_m: float,
+    r_rs_m: float,
+    min_certainty: float,
+) -> tuple[float, float]:
     """(phi_r, phi_l), the limit angles of eq. 2-23 ... 2-25.
 
     Trajectory centres of eq. 2-23 in this frame (x east, angles from +x):
@@ -176,13 +187,13 @@ def turning_limits(cells: ActiveCells, x_m: float, y_m: float, theta_rad: float,
         return theta_rad - math.pi, theta_rad + math.pi
     xy, beta = cells.xy[sel], cells.beta_rad[sel]
     s, c = math.sin(theta_rad), math.cos(theta_rad)
-    centre_r = np.array([x_m + turn_radius_m * s, y_m - turn_radius_m * c])   # eq. 2-23
+    centre_r = np.array([x_m + turn_radius_m * s, y_m - turn_radius_m * c])  # eq. 2-23
     centre_l = np.array([x_m - turn_radius_m * s, y_m + turn_radius_m * c])
-    d2_r = np.sum((xy - centre_r) ** 2, axis=1)                               # eq. 2-24
+    d2_r = np.sum((xy - centre_r) ** 2, axis=1)  # eq. 2-24
     d2_l = np.sum((xy - centre_l) ** 2, axis=1)
     reach2 = (turn_radius_m + r_rs_m) ** 2
-    dev = (beta - theta_rad + math.pi) % _TWO_PI - math.pi                     # left of theta > 0
-    right_block = (dev <= 0.0) & (d2_r < reach2)                              # eq. 2-25
+    dev = (beta - theta_rad + math.pi) % _TWO_PI - math.pi  # left of theta > 0
+    right_block = (dev <= 0.0) & (d2_r < reach2)  # eq. 2-25
     left_block = (dev >= 0.0) & (d2_l < reach2)
     dev_r = float(np.max(dev[right_block])) if np.any(right_block) else -math.pi
     dev_l = float(np.min(dev[left_block])) if np.any(left_block) else math.pi
@@ -195,10 +206,10 @@ def masked_histogram(binary: np.ndarray, theta_rad: float, phi_r: float, phi_l: 
     n = binary.size
     sector_angles = np.arange(n) * (_TWO_PI / n)
     dev = (sector_angles - theta_rad + math.pi) % _TWO_PI - math.pi
-    lo = angle_diff(phi_r, theta_rad)        # in [-pi, 0]: phi_r is to the right
+    lo = angle_diff(phi_r, theta_rad)  # in [-pi, 0]: phi_r is to the right
     if lo > 0.0:
         lo -= _TWO_PI
-    hi = angle_diff(phi_l, theta_rad)        # in [0, pi]: phi_l is to the left
+    hi = angle_diff(phi_l, theta_rad)  # in [0, pi]: phi_l is to the left
     if hi < 0.0:
         hi += _TWO_PI
     reachable = (dev > lo) & (dev < hi)
@@ -206,6 +217,7 @@ def masked_histogram(binary: np.ndarray, theta_rad: float, phi_r: float, phi_l: 
 
 
 # --- steering direction -------------------------------------------------------
+
 
 def openings(masked: np.ndarray) -> list[tuple[int, int]]:
     """Runs of free sectors as (k_r, k_l), right border first, k_l >= k_r
@@ -217,7 +229,7 @@ def openings(masked: np.ndarray) -> list[tuple[int, int]]:
         return []
     if free.all():
         return [(0, n - 1)]
-    start = int(np.argmin(free))          # a blocked sector
+    start = int(np.argmin(free))  # a blocked sector
     runs: list[tuple[int, int]] = []
     k_r = None
     for j in range(1, n + 1):
@@ -242,31 +254,34 @@ def candidates(runs: list[tuple[int, int]], k_t: float, s_max: int, n: int) -> l
     out: list[float] = []
     for k_r, k_l in runs:
         width = k_l - k_r + 1
-        if width >= n:                       # all free: the target itself
+        if width >= n:  # all free: the target itself
             out.append(k_t % n)
             continue
-        if width > s_max:                                      # wide opening
-            c_r = k_r + s_max / 2.0                            # eq. 2-28
+        if width > s_max:  # wide opening
+            c_r = k_r + s_max / 2.0  # eq. 2-28
             c_l = k_l - s_max / 2.0
             out += [c_r % n, c_l % n]
             for kt in (k_t, k_t + n, k_t - n):
                 if c_r <= kt <= c_l:
                     out.append(kt % n)
                     break
-        else:                                                  # narrow opening
-            out.append(((k_r + k_l) / 2.0) % n)                # eq. 2-27
+        else:  # narrow opening
+            out.append(((k_r + k_l) / 2.0) % n)  # eq. 2-27
     return out
 
 
 def cost(c: float, k_t: float, k_theta: float, k_prev: float, mu: tuple[float, float, float], n: int) -> float:
     """g(c) of eq. 2-29."""
-    return (mu[0] * sector_distance(c, k_t, n)
-            + mu[1] * sector_distance(c, k_theta, n)
-            + mu[2] * sector_distance(c, k_prev, n))
+    return (
+        mu[0] * sector_distance(c, k_t, n)
+        + mu[1] * sector_distance(c, k_theta, n)
+        + mu[2] * sector_distance(c, k_prev, n)
+    )
 
 
-def select_direction(cands: list[float], k_t: float, k_theta: float, k_prev: float,
-                     mu: tuple[float, float, float], n: int) -> float | None:
+def select_direction(
+    cands: list[float], k_t: float, k_theta: float, k_prev: float, mu: tuple[float, float, float], n: int
+) -> float | None:
     """The candidate of least cost (eq. 2-29), ties to the first; None if there is none."""
     if not cands:
         return None
@@ -296,6 +311,7 @@ def force_from_polar(polar: np.ndarray, theta_rad: float, vfh: VfhConfig, r_rs_m
 
 # --- one VFH+ step --------------------------------------------------------------
 
+
 @dataclass(frozen=True)
 class VfhState:
     grid: Grid
@@ -313,8 +329,8 @@ class VfhResult:
     phi_r: float
     phi_l: float
     candidates: list[float]
-    direction_rad: float | None          # phi_n = alpha * k_n; None when all is blocked
-    force: float                          # eq. 3-6, in [0, psi]
+    direction_rad: float | None  # phi_n = alpha * k_n; None when all is blocked
+    force: float  # eq. 3-6, in [0, psi]
     force_vec: np.ndarray = field(default_factory=lambda: np.zeros(2))  # robot frame
 
 
@@ -322,10 +338,21 @@ def initial_state(width_m: float, height_m: float, vfh: VfhConfig) -> VfhState:
     return VfhState(empty_grid(width_m, height_m, vfh.cell_size_m), np.zeros(vfh.n_sectors, dtype=np.uint8))
 
 
-def vfh_step(state: VfhState, x_m: float, y_m: float, theta_rad: float, speed_mps: float,
-             goal_xy: tuple[float, float], sensor_xy: np.ndarray, sensor_dir: np.ndarray,
-             ranges_m: np.ndarray, max_range_m: float, robot_radius_m: float,
-             max_turn_rate_radps: float, vfh: VfhConfig) -> tuple[VfhResult, VfhState]:
+def vfh_step(
+    state: VfhState,
+    x_m: float,
+    y_m: float,
+    theta_rad: float,
+    speed_mps: float,
+    goal_xy: tuple[float, float],
+    sensor_xy: np.ndarray,
+    sensor_dir: np.ndarray,
+    ranges_m: np.ndarray,
+    max_range_m: float,
+    robot_radius_m: float,
+    max_turn_rate_radps: float,
+    vfh: VfhConfig,
+) -> tuple[VfhResult, VfhState]:
     """Grid update, the three histograms, the steering direction and the force."""
     grid = update_grid(state.grid, sensor_xy, sensor_dir, ranges_m, max_range_m, vfh)
     n = vfh.n_sectors
@@ -346,6 +373,7 @@ def vfh_step(state: VfhState, x_m: float, y_m: float, theta_rad: float, speed_mp
     force, force_dir = force_from_polar(polar, theta_rad, vfh, r_rs)
     rel = force_dir - theta_rad
     force_vec = -force * np.array([math.cos(rel), math.sin(rel)])
-    result = VfhResult(polar, binary, masked, phi_r, phi_l, cands,
-                       None if k_n is None else k_n * alpha, force, force_vec)
+    result = VfhResult(
+        polar, binary, masked, phi_r, phi_l, cands, None if k_n is None else k_n * alpha, force, force_vec
+    )
     return result, VfhState(grid, binary, k_n if k_n is not None else state.k_prev)

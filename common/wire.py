@@ -1,4 +1,4 @@
-"""Versioned msgpack messages for the streams of CONTRACT.md, and a strict
+"""Versioned msgpack messages for the streams of docs/contract.md, and a strict
 decoder for untrusted bytes.
 
 Layout: a msgpack array [version, kind, epoch, seq, tick, time_ns, *body].
@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Union
+from typing import TypeVar, overload
 
 import msgpack
 
 from .errors import StaleMessage, WireError
 
-VERSION = 2                  # 2: guide carries force_s
+VERSION = 2  # 2: guide carries force_s
 MAX_MESSAGE_BYTES = 256
 MAX_VALUES = 8
 KIND_WAVE, KIND_CMD, KIND_GUIDE = 1, 2, 3
@@ -68,7 +68,7 @@ class GuideMsg:
     force_s: float
 
 
-Message = Union[WaveMsg, CmdMsg, GuideMsg]
+Message = WaveMsg | CmdMsg | GuideMsg
 _KIND_OF = {WaveMsg: KIND_WAVE, CmdMsg: KIND_CMD, GuideMsg: KIND_GUIDE}
 
 
@@ -80,8 +80,15 @@ def encode(msg: Message) -> bytes:
     elif isinstance(msg, CmdMsg):
         body = [float(msg.omega_radps)]
     else:
-        body = [float(msg.gamma_rad), int(msg.state), float(msg.speed_cap_mps),
-                float(msg.x_m), float(msg.y_m), float(msg.phi_rad), float(msg.force_s)]
+        body = [
+            float(msg.gamma_rad),
+            int(msg.state),
+            float(msg.speed_cap_mps),
+            float(msg.x_m),
+            float(msg.y_m),
+            float(msg.phi_rad),
+            float(msg.force_s),
+        ]
     return msgpack.packb(head + body, use_bin_type=True)
 
 
@@ -100,6 +107,15 @@ def _float(obj: object, what: str) -> float:
     return value
 
 
+M = TypeVar("M", WaveMsg, CmdMsg, GuideMsg)
+
+
+@overload
+def decode(data: bytes, expect: type[M]) -> M: ...
+@overload
+def decode(data: bytes, expect: None = None) -> Message: ...
+
+
 def decode(data: bytes, expect: type | None = None) -> Message:
     """Decode and validate untrusted bytes; raise WireError for anything else."""
     if not isinstance(data, (bytes, bytearray, memoryview)):
@@ -107,9 +123,17 @@ def decode(data: bytes, expect: type | None = None) -> Message:
     if len(data) > MAX_MESSAGE_BYTES:
         raise WireError(f"message of {len(data)} bytes exceeds {MAX_MESSAGE_BYTES}")
     try:
-        obj = msgpack.unpackb(bytes(data), raw=False, strict_map_key=True, use_list=True,
-                              max_str_len=64, max_bin_len=64, max_array_len=16,
-                              max_map_len=0, max_ext_len=0)
+        obj = msgpack.unpackb(
+            bytes(data),
+            raw=False,
+            strict_map_key=True,
+            use_list=True,
+            max_str_len=64,
+            max_bin_len=64,
+            max_array_len=16,
+            max_map_len=0,
+            max_ext_len=0,
+        )
     except (ValueError, msgpack.UnpackException, TypeError, OverflowError, RecursionError) as exc:
         raise WireError(f"not msgpack ({type(exc).__name__})") from None
     if not isinstance(obj, list) or len(obj) < 6:
@@ -117,8 +141,12 @@ def decode(data: bytes, expect: type | None = None) -> Message:
     if isinstance(obj[0], bool) or obj[0] != VERSION:
         raise WireError(f"unsupported version {obj[0]!r}")
     kind = obj[1]
-    head = (_int(obj[2], "epoch", _U32), _int(obj[3], "seq", _U63),
-            _int(obj[4], "tick", _U63), _int(obj[5], "time_ns", _U63))
+    head = (
+        _int(obj[2], "epoch", _U32),
+        _int(obj[3], "seq", _U63),
+        _int(obj[4], "tick", _U63),
+        _int(obj[5], "time_ns", _U63),
+    )
     body = obj[6:]
     msg: Message
     if kind == KIND_WAVE and not isinstance(kind, bool):
@@ -133,9 +161,16 @@ def decode(data: bytes, expect: type | None = None) -> Message:
     elif kind == KIND_GUIDE and not isinstance(kind, bool):
         if len(body) != 7:
             raise WireError("guide body must have 7 fields")
-        msg = GuideMsg(*head, _float(body[0], "gamma_rad"), _int(body[1], "state", 5),
-                       _float(body[2], "speed_cap_mps"), _float(body[3], "x_m"),
-                       _float(body[4], "y_m"), _float(body[5], "phi_rad"), _float(body[6], "force_s"))
+        msg = GuideMsg(
+            *head,
+            _float(body[0], "gamma_rad"),
+            _int(body[1], "state", 5),
+            _float(body[2], "speed_cap_mps"),
+            _float(body[3], "x_m"),
+            _float(body[4], "y_m"),
+            _float(body[5], "phi_rad"),
+            _float(body[6], "force_s"),
+        )
     else:
         raise WireError(f"unknown message kind {kind!r}")
     if expect is not None and not isinstance(msg, expect):
@@ -160,13 +195,15 @@ class SeqGuard:
     min_time_ns: int = 0
     last_time_ns: int = 0
 
-    def accept(self, msg: Message) -> "SeqGuard":
+    def accept(self, msg: Message) -> SeqGuard:
         if msg.time_ns < self.min_time_ns:
             raise StaleMessage(f"message sent at {msg.time_ns} ns, before {self.min_time_ns} ns")
         if msg.epoch == self.epoch:
             if self.last_seq is not None and msg.seq <= self.last_seq:
                 raise StaleMessage(f"seq {msg.seq} is not newer than {self.last_seq}")
         elif self.epoch is not None and msg.time_ns <= self.last_time_ns:
-            raise StaleMessage(f"epoch {msg.epoch} message sent at {msg.time_ns} ns, not after the last "
-                               f"accepted one ({self.last_time_ns} ns): a replay")
+            raise StaleMessage(
+                f"epoch {msg.epoch} message sent at {msg.time_ns} ns, not after the last "
+                f"accepted one ({self.last_time_ns} ns): a replay"
+            )
         return SeqGuard(msg.epoch, msg.seq, self.min_time_ns, max(self.last_time_ns, msg.time_ns))

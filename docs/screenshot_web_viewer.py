@@ -26,7 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from telehaptic.viewer import serve_web  # noqa: E402
+from telehaptic.viewer import serve_web
 
 
 class DevTools:
@@ -35,14 +35,17 @@ class DevTools:
     def __init__(self, argv: list[str]) -> None:
         to_chrome_r, self._w = os.pipe()
         self._r, from_chrome_w = os.pipe()
-        def child_fds() -> None:             # Chromium reads commands on fd 3 and writes on fd 4
-            r, w = os.dup(to_chrome_r), os.dup(from_chrome_w)      # out of the way of 3 and 4 first
+
+        def child_fds() -> None:  # Chromium reads commands on fd 3 and writes on fd 4
+            r, w = os.dup(to_chrome_r), os.dup(from_chrome_w)  # out of the way of 3 and 4 first
             os.dup2(r, 3)
             os.dup2(w, 4)
+
         # close_fds=False: subprocess closes the fds it was not told to keep *after*
         # preexec_fn, which would close the 3 and 4 made here
-        self.proc = subprocess.Popen(argv, close_fds=False, stdout=subprocess.DEVNULL,
-                                     stderr=subprocess.DEVNULL, preexec_fn=child_fds)
+        self.proc = subprocess.Popen(
+            argv, close_fds=False, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=child_fds
+        )
         os.close(to_chrome_r)
         os.close(from_chrome_w)
         self._buf = b""
@@ -90,16 +93,29 @@ def main() -> int:
     viewer = serve_web(args.web_port, recordings=[str(Path(args.recording).resolve())])
     profile = tempfile.mkdtemp(prefix="telehaptic-chromium-")
     w, h = (int(x) for x in args.size.split(","))
-    tools = DevTools([chromium, "--headless=new", "--no-sandbox", "--remote-debugging-pipe",
-                      "--enable-unsafe-swiftshader", "--use-angle=swiftshader", "--ignore-gpu-blocklist",
-                      "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                      "--no-first-run", "--hide-scrollbars", f"--user-data-dir={profile}",
-                      f"--window-size={w},{h}", "about:blank"])
+    tools = DevTools(
+        [
+            chromium,
+            "--headless=new",
+            "--no-sandbox",
+            "--remote-debugging-pipe",
+            "--enable-unsafe-swiftshader",
+            "--use-angle=swiftshader",
+            "--ignore-gpu-blocklist",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--no-first-run",
+            "--hide-scrollbars",
+            f"--user-data-dir={profile}",
+            f"--window-size={w},{h}",
+            "about:blank",
+        ]
+    )
     try:
         page = next(t for t in tools.call("Target.getTargets")["targetInfos"] if t["type"] == "page")
         session = tools.call("Target.attachToTarget", targetId=page["targetId"], flatten=True)["sessionId"]
-        tools.call("Emulation.setDeviceMetricsOverride", session, width=w, height=h, deviceScaleFactor=1,
-                   mobile=False)
+        tools.call("Emulation.setDeviceMetricsOverride", session, width=w, height=h, deviceScaleFactor=1, mobile=False)
         tools.call("Page.navigate", session, url=viewer.web_url)
         time.sleep(args.wait_s)
         shot = tools.call("Page.captureScreenshot", session, format="png")

@@ -1,5 +1,5 @@
 """The master node: the operator side's whole tick, the same in a simulated and a
-distributed session (DESIGN.md "One control tick").
+distributed session (docs/design.md "One control tick").
 
 Each tick: drain and guard what the link delivered, run the master step with
 the operator under the feedback watchdog, decide what to send (the wave's
@@ -29,7 +29,7 @@ from .step import MasterOutput, MasterParams, initial_state, master_step
 @dataclass(frozen=True)
 class MasterTick:
     step: MasterOutput
-    operator_scale: float        # 1 fresh guidance (commands sent), below 1 blind (commands held)
+    operator_scale: float  # 1 fresh guidance (commands sent), below 1 blind (commands held)
     sent_wave: bool
 
 
@@ -54,12 +54,12 @@ class MasterNode:
         self.refresh_ticks = 0 if self.exact_link else int(round(self.cfg.transport.wave_refresh_s * rate))
         self.cmd_divider = self.cfg.session.cmd_divider()
         self.coder = CoderState()
-        self.energy_sent_j = 0.0            # sum of u_m^2/2 dt: the forward wave's input energy
+        self.energy_sent_j = 0.0  # sum of u_m^2/2 dt: the forward wave's input energy
         self.seq = {M2S_WAVE: 0, M2S_CMD: 0}
         self.last_guide_ns: int | None = None
-        self.felt_force_s = 0.0             # F_s as the latest guidance reported it (tau ago)
-        self.backward = ArrivalObserver()   # the backward channel, observed where it ends
-        self.transparency = RunningRms()    # F_m(t) - F_s(t - tau)
+        self.felt_force_s = 0.0  # F_s as the latest guidance reported it (tau ago)
+        self.backward = ArrivalObserver()  # the backward channel, observed where it ends
+        self.transparency = RunningRms()  # F_m(t) - F_s(t - tau)
         self.blind = StopLog()
         self.k = 0
 
@@ -71,13 +71,13 @@ class MasterNode:
             self.felt_force_s = guide_in.force_s
         t = self.cfg.transport
         age = None if self.last_guide_ns is None else (now_ns - self.last_guide_ns) / 1e9
-        scale = watchdog_scale(age, t.watchdog_s, t.watchdog_ramp_s)     # feedback watchdog: blind -> let go
+        scale = watchdog_scale(age, t.watchdog_s, t.watchdog_ramp_s)  # feedback watchdog: blind -> let go
         out, self.state = master_step(self.state, self.params, wave_in, guide_in, scale)
         if wave_in is not None:
             self.backward = self.backward.arrival(self.state.recon.energy_in_j, self.state.recon.energy_out_j)
         self.transparency.add(out.force_m - self.felt_force_s)
         sent_wave = self._send(now_ns, link, out, scale)
-        if self.last_guide_ns is not None:      # waiting for the first guidance is not blindness
+        if self.last_guide_ns is not None:  # waiting for the first guidance is not blindness
             self.blind.tick(self.k, scale)
         self.k += 1
         return MasterTick(out, scale, sent_wave)
@@ -107,7 +107,9 @@ class MasterNode:
             "tally": {s: list(o.as_tuple()) for s, o in self.outbox.items()},
             "rejected": {s: i.rejected for s, i in self.inbox.items()},
             "blind_s": self.blind.held_ticks * dt,
-            "backward_min_j": self.backward.min_j, "backward_arrivals": self.backward.arrivals,
-            "transparency_rmse_n": self.transparency.value, "transparency_ticks": self.transparency.n,
+            "backward_min_j": self.backward.min_j,
+            "backward_arrivals": self.backward.arrivals,
+            "transparency_rmse_n": self.transparency.value,
+            "transparency_ticks": self.transparency.n,
             "passive_ticks": self.state.recon.passive_ticks,
         }

@@ -20,8 +20,9 @@ from telehaptic.common.wire import GuideMsg
 class Operator(Protocol):
     def initial(self) -> Any: ...
 
-    def act(self, state: Any, guide: GuideMsg | None, wheel_velocity_mps: float, dt_s: float
-            ) -> tuple[float, float, Any]:
+    def act(
+        self, state: Any, guide: GuideMsg | None, wheel_velocity_mps: float, dt_s: float
+    ) -> tuple[float, float, Any]:
         """(omega_m in rad/s, hand force on the wheel in N, new state)."""
         ...
 
@@ -29,7 +30,7 @@ class Operator(Protocol):
 @dataclass(frozen=True)
 class AutopilotState:
     pd: PdState = PdState()
-    guide_tick: int | None = None     # the slave tick of the guidance the PD last acted on
+    guide_tick: int | None = None  # the slave tick of the guidance the PD last acted on
     omega_radps: float = 0.0
 
 
@@ -52,9 +53,10 @@ class Autopilot:
     def initial(self) -> AutopilotState:
         return AutopilotState()
 
-    def act(self, state: AutopilotState, guide: GuideMsg | None, wheel_velocity_mps: float, dt_s: float
-            ) -> tuple[float, float, AutopilotState]:
-        if guide is None:                       # nothing heard from the robot yet: hold still
+    def act(
+        self, state: AutopilotState, guide: GuideMsg | None, wheel_velocity_mps: float, dt_s: float
+    ) -> tuple[float, float, AutopilotState]:
+        if guide is None:  # nothing heard from the robot yet: hold still
             return 0.0, hand_force(0.0, wheel_velocity_mps, self.wheel), state
         hand = hand_force(guide.speed_cap_mps, wheel_velocity_mps, self.wheel)
         if guide.state in (State.UNSAFE, State.AT_GOAL):

@@ -1,4 +1,4 @@
-"""The master step of DESIGN.md: wave in -> wheel -> operator -> wave out.
+"""The master step of docs/design.md: wave in -> wheel -> operator -> wave out.
 
 The operator acts first on what it knows at the start of the tick (its hand
 force and omega_m); the wheel then moves under the hand and the port force
@@ -30,7 +30,7 @@ class MasterParams:
     dt_s: float
     band: Deadband
     operator: Operator
-    exact_link: bool = True     # constant delay, no loss: unsent ticks are withheld samples
+    exact_link: bool = True  # constant delay, no loss: unsent ticks are withheld samples
 
 
 @dataclass(frozen=True)
@@ -55,20 +55,24 @@ def initial_state(params: MasterParams) -> MasterState:
     return MasterState(params.operator.initial())
 
 
-def master_step(state: MasterState, params: MasterParams, wave_in: WaveMsg | None,
-                guide_in: GuideMsg | None, operator_scale: float = 1.0) -> tuple[MasterOutput, MasterState]:
+def master_step(
+    state: MasterState,
+    params: MasterParams,
+    wave_in: WaveMsg | None,
+    guide_in: GuideMsg | None,
+    operator_scale: float = 1.0,
+) -> tuple[MasterOutput, MasterState]:
     """One tick. `operator_scale` (the node's feedback watchdog, 1 = fresh guidance)
     scales what the operator does: a blind operator lets go of the wheel and the steering."""
     cfg, dt, b = params.cfg, params.dt_s, params.cfg.wave.b
     guide_msg = guide_in if guide_in is not None else state.guide
     # wave in: v_m(t) = v_s(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
-    v_m, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy,
-                              params.exact_link)
+    v_m, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy, params.exact_link)
     omega, hand, op_state = params.operator.act(state.operator_state, guide_msg, state.wheel_velocity_mps, dt)
     omega, hand = omega * operator_scale, hand * operator_scale
-    xdot_m = wheel_step(state.wheel_velocity_mps, hand, v_m, b, dt, cfg.wheel)     # Fig. 4-7
-    force_m = wave.master_decode_force(xdot_m, v_m, b)                       # eq. 3-7
-    u_m = wave.master_encode(xdot_m, force_m, b)                             # eq. 3-7
+    xdot_m = wheel_step(state.wheel_velocity_mps, hand, v_m, b, dt, cfg.wheel)  # Fig. 4-7
+    force_m = wave.master_decode_force(xdot_m, v_m, b)  # eq. 3-7
+    u_m = wave.master_encode(xdot_m, force_m, b)  # eq. 3-7
     out = MasterOutput(force_m, xdot_m, u_m, v_m, omega)
     return out, MasterState(op_state, state.tick + 1, xdot_m, recon, guide_msg)

@@ -11,6 +11,7 @@ generators passed in.
 from __future__ import annotations
 
 import heapq
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -28,7 +29,7 @@ class DelayLine:
 
     params: LinkParams
     rng: np.random.Generator
-    stream: bool = False                  # True: a byte stream (TCP) that an outage holds
+    stream: bool = False  # True: a byte stream (TCP) that an outage holds
     _queue: list = field(default_factory=list)
     _seq: int = 0
 
@@ -54,7 +55,7 @@ class DelayLine:
 
     def receive(self, t_ns: int) -> list[tuple[str, bytes]]:
         """Every (key, packet) that has arrived by t, in arrival order."""
-        out = []
+        out: list[tuple[str, bytes]] = []
         if self.model.holding:
             return out
         while self._queue and self._queue[0][0] <= t_ns:
@@ -75,7 +76,7 @@ class Fault:
     changes: tuple[tuple[str, Any], ...]
 
     @classmethod
-    def of(cls, at_s: float, direction: str, **changes: Any) -> "Fault":
+    def of(cls, at_s: float, direction: str, **changes: Any) -> Fault:
         if direction not in (*DIRECTIONS, "both"):
             raise ValueError(f"fault direction must be m2s, s2m or both, not {direction!r}")
         return cls(at_s, direction, tuple(sorted(changes.items())))
@@ -92,7 +93,7 @@ def outage_faults(windows: tuple[tuple[float, float], ...], direction: str = "bo
 class _End:
     """One side's end of a SimLink: sends on its direction, drains the other one."""
 
-    def __init__(self, link: "SimLink", out: str, into: str) -> None:
+    def __init__(self, link: SimLink, out: str, into: str) -> None:
         self._link, self._out, self._in = link, out, into
 
     def peer_present(self) -> bool:
@@ -117,9 +118,14 @@ class _End:
 class SimLink:
     """Both directions on the session's virtual clock (`advance(t_ns)` before each tick)."""
 
-    def __init__(self, params: LinkParams, rngs: tuple[np.random.Generator, np.random.Generator],
-                 faults: list[Fault] = (), stream: bool = False) -> None:   # type: ignore[assignment]
-        self.lines = {d: DelayLine(params, rng, stream) for d, rng in zip(DIRECTIONS, rngs)}
+    def __init__(
+        self,
+        params: LinkParams,
+        rngs: tuple[np.random.Generator, np.random.Generator],
+        faults: Sequence[Fault] = (),
+        stream: bool = False,
+    ) -> None:
+        self.lines = {d: DelayLine(params, rng, stream) for d, rng in zip(DIRECTIONS, rngs, strict=True)}
         self.faults = sorted(faults, key=lambda f: f.at_s)
         # With faults the link is not exact even before the first one: the credit the
         # reconstruction takes for withheld samples must hold for the whole session.
@@ -135,7 +141,7 @@ class SimLink:
         self.now_ns = t_ns
         while self._next_fault < len(self.faults) and self.faults[self._next_fault].at_s * 1e9 <= t_ns:
             f = self.faults[self._next_fault]
-            for d in (DIRECTIONS if f.direction == "both" else (f.direction,)):
+            for d in DIRECTIONS if f.direction == "both" else (f.direction,):
                 line = self.lines[d]
                 line.set_params(replace(line.params, **dict(f.changes)))
             self._next_fault += 1

@@ -44,13 +44,13 @@ class LinkParams:
     """One direction's impairments (seconds)."""
 
     delay_s: float = 0.0
-    jitter_s: float = 0.0                  # std. dev. of a Gaussian added to the delay
-    loss: float = 0.0                      # Bernoulli loss probability (datagrams)
-    burst: GilbertElliott | None = None    # burst loss, on top of `loss` (datagrams)
-    duplicate: float = 0.0                 # probability of a second copy (datagrams)
-    rate_bps: float = 0.0                  # rate cap, 0 for none
-    outage: bool = False                   # nothing passes while set
-    reorder: bool = False                  # datagrams: let jitter reorder them (else FIFO)
+    jitter_s: float = 0.0  # std. dev. of a Gaussian added to the delay
+    loss: float = 0.0  # Bernoulli loss probability (datagrams)
+    burst: GilbertElliott | None = None  # burst loss, on top of `loss` (datagrams)
+    duplicate: float = 0.0  # probability of a second copy (datagrams)
+    rate_bps: float = 0.0  # rate cap, 0 for none
+    outage: bool = False  # nothing passes while set
+    reorder: bool = False  # datagrams: let jitter reorder them (else FIFO)
 
     def __post_init__(self) -> None:
         for name in ("delay_s", "jitter_s", "rate_bps"):
@@ -65,17 +65,23 @@ class LinkParams:
     @property
     def exact(self) -> bool:
         """A constant delay that loses, duplicates, reorders and bunches nothing."""
-        return (self.jitter_s == 0.0 and self.loss == 0.0 and self.burst is None and self.duplicate == 0.0
-                and self.rate_bps == 0.0 and not self.outage)
+        return (
+            self.jitter_s == 0.0
+            and self.loss == 0.0
+            and self.burst is None
+            and self.duplicate == 0.0
+            and self.rate_bps == 0.0
+            and not self.outage
+        )
 
 
 @dataclass
 class LinkCounters:
     packets_in: int = 0
     bytes_in: int = 0
-    dropped: int = 0               # lost at random (Bernoulli or burst) or in an outage
-    lost: int = 0                  # of which at random
-    held_in_outage: int = 0        # datagrams dropped in an outage
+    dropped: int = 0  # lost at random (Bernoulli or burst) or in an outage
+    lost: int = 0  # of which at random
+    held_in_outage: int = 0  # datagrams dropped in an outage
     duplicated: int = 0
 
 
@@ -91,7 +97,7 @@ class LinkModel:
         self.stream = stream
         self.counters = LinkCounters()
         self._last_due_ns = 0
-        self._next_free_ns = 0           # rate cap: when the link is free again
+        self._next_free_ns = 0  # rate cap: when the link is free again
         self._bad = False
 
     @property
@@ -137,7 +143,7 @@ class LinkModel:
                 self._next_free_ns = max(now_ns, self._next_free_ns) + int(round(8e9 * nbytes / p.rate_bps))
                 t = max(t, self._next_free_ns)
             if self.stream or not p.reorder:
-                t = max(t, self._last_due_ns)         # in order
+                t = max(t, self._last_due_ns)  # in order
             self._last_due_ns = max(self._last_due_ns, t)
             due.append(t)
         return due

@@ -24,8 +24,9 @@ import json
 import socket
 import threading
 import time
+import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
-from typing import Callable
 
 import numpy as np
 
@@ -47,22 +48,35 @@ class DirectionStats:
 
     packets_out: int = 0
     bytes_out: int = 0
-    late_max_s: float = 0.0          # worst departure after its due time
+    late_max_s: float = 0.0  # worst departure after its due time
     late_sum_s: float = 0.0
 
     def as_dict(self, model: LinkCounters) -> dict:
-        return {"packets_in": model.packets_in, "bytes_in": model.bytes_in, "packets_out": self.packets_out,
-                "bytes_out": self.bytes_out, "dropped": model.dropped, "duplicated": model.duplicated,
-                "held_in_outage": model.held_in_outage, "late_max_s": self.late_max_s,
-                "late_mean_s": self.late_sum_s / self.packets_out if self.packets_out else 0.0}
+        return {
+            "packets_in": model.packets_in,
+            "bytes_in": model.bytes_in,
+            "packets_out": self.packets_out,
+            "bytes_out": self.bytes_out,
+            "dropped": model.dropped,
+            "duplicated": model.duplicated,
+            "held_in_outage": model.held_in_outage,
+            "late_max_s": self.late_max_s,
+            "late_mean_s": self.late_sum_s / self.packets_out if self.packets_out else 0.0,
+        }
 
 
 class Scheduler:
     """One direction: packets enter with `offer`, leave through `send` at the time the
     link model (netem.model, the same as a simulated session's) gives them."""
 
-    def __init__(self, name: str, params: LinkParams, rng: np.random.Generator, stream: bool,
-                 send: Callable[[object, bytes], None]) -> None:
+    def __init__(
+        self,
+        name: str,
+        params: LinkParams,
+        rng: np.random.Generator,
+        stream: bool,
+        send: Callable[[object, bytes], None],
+    ) -> None:
         self.name = name
         self.model = LinkModel(params, rng, stream)
         self.send = send
@@ -143,42 +157,44 @@ class Relay:
             raise ValueError(f"relay transport must be tcp or udp, not {self.transport!r}")
         seeds = np.random.SeedSequence(self.seed).spawn(2)
         stream = self.transport == "tcp"
-        for name, s in zip(DIRECTIONS, seeds):
+        for name, s in zip(DIRECTIONS, seeds, strict=True):
             # datagrams that jitter overtakes arrive out of order, as on a real network
             params = self.params[name] if stream else replace(self.params[name], reorder=True)
-            self.schedulers[name] = Scheduler(name, params, np.random.default_rng(s), stream,
-                                              self._send_tcp if stream else self._send_udp)
+            self.schedulers[name] = Scheduler(
+                name, params, np.random.default_rng(s), stream, self._send_tcp if stream else self._send_udp
+            )
         family = socket.AF_INET6 if ":" in self.listen[0] else socket.AF_INET
         kind = socket.SOCK_STREAM if stream else socket.SOCK_DGRAM
         self.sock = socket.socket(family, kind)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        if not stream:   # a burst must wait in the kernel, not be dropped, while a thread is busy
+        if not stream:  # a burst must wait in the kernel, not be dropped, while a thread is busy
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_BUFFER_BYTES)
         self.sock.bind(self.listen)
         if stream:
             self.sock.listen(8)
         self.sock.settimeout(0.2)
         self._udp_peers: dict[tuple, socket.socket] = {}
-        self._udp_last: dict[tuple, float] = {}          # client -> time of its last packet, either way
+        self._udp_last: dict[tuple, float] = {}  # client -> time of its last packet, either way
         self._udp_lock = threading.Lock()
 
     # --- TCP ---------------------------------------------------------------------
     @staticmethod
     def _send_tcp(dest: object, data: bytes) -> None:
-        dest.sendall(data)  # type: ignore[attr-defined]
+        typing.cast(socket.socket, dest).sendall(data)
 
     def _pump(self, src: socket.socket, dst: socket.socket, direction: str) -> None:
         sched = self.schedulers[direction]
         while not self._stop.is_set():
             try:
                 data = src.recv(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 break
             if not data:
                 break
             sched.offer(dst, data)
+
         # The peer closed: close the other side once what is queued has left.
         def closer() -> None:
             while sched._heap and not self._stop.is_set():
@@ -188,13 +204,14 @@ class Relay:
                     s.shutdown(socket.SHUT_RDWR)
                 except OSError:
                     pass
+
         threading.Thread(target=closer, daemon=True).start()
 
     def _accept_loop(self) -> None:
         while not self._stop.is_set():
             try:
                 client, _ = self.sock.accept()
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 return
@@ -214,7 +231,7 @@ class Relay:
 
     # --- UDP ---------------------------------------------------------------------
     def _send_udp(self, dest: object, data: bytes) -> None:
-        sock, addr = dest  # type: ignore[misc]
+        sock, addr = typing.cast("tuple[socket.socket, tuple | None]", dest)  # as _udp_loop offers it
         if addr is None:
             sock.send(data)
         else:
@@ -242,7 +259,7 @@ class Relay:
         while not self._stop.is_set():
             try:
                 data = up.recv(65536)
-            except socket.timeout:
+            except TimeoutError:
                 if self._forget_if_idle(up, client_addr):
                     return
                 continue
@@ -258,21 +275,21 @@ class Relay:
             if self._udp_peers.get(client_addr) is up:
                 del self._udp_peers[client_addr]
                 del self._udp_last[client_addr]
-        up.close()          # a datagram still queued for it is dropped (the scheduler skips OSError)
+        up.close()  # a datagram still queued for it is dropped (the scheduler skips OSError)
         return True
 
     def _udp_loop(self) -> None:
         while not self._stop.is_set():
             try:
                 data, addr = self.sock.recvfrom(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 return
             self.schedulers["m2s"].offer((self._udp_upstream(addr), None), data)
 
     # --- control -----------------------------------------------------------------
-    def start(self) -> "Relay":
+    def start(self) -> Relay:
         target = self._accept_loop if self.transport == "tcp" else self._udp_loop
         t = threading.Thread(target=target, name="relay-listen", daemon=True)
         t.start()
@@ -281,17 +298,17 @@ class Relay:
 
     def update(self, direction: str, **changes) -> None:
         """Change one direction's settings ("both" for the two) while running."""
-        for name in (DIRECTIONS if direction == "both" else (direction,)):
+        for name in DIRECTIONS if direction == "both" else (direction,):
             if name not in self.schedulers:
                 raise ValueError(f"direction must be m2s, s2m or both, not {direction!r}")
             sched = self.schedulers[name]
             sched.set_params(replace(sched.params, **changes))
 
     def stats(self) -> dict:
-        out = {name: s.stats.as_dict(s.model.counters) for name, s in self.schedulers.items()}
+        out: dict[str, object] = {name: s.stats.as_dict(s.model.counters) for name, s in self.schedulers.items()}
         out["connections"] = self.connections
         if self.transport == "udp":
-            out["udp_clients"] = len(self._udp_peers)   # the ones not yet forgotten (UDP_IDLE_S)
+            out["udp_clients"] = len(self._udp_peers)  # the ones not yet forgotten (UDP_IDLE_S)
         return out
 
     def close(self) -> None:
@@ -327,15 +344,19 @@ def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> 
                     if "stats" in cmd:
                         reply = relay.stats()
                     else:
-                        changes = {}
-                        for key, scale, name in (("delay_ms", 1e-3, "delay_s"), ("jitter_ms", 1e-3, "jitter_s"),
-                                                 ("loss", 1.0, "loss"), ("duplicate", 1.0, "duplicate"),
-                                                 ("rate_bps", 1.0, "rate_bps")):
+                        changes: dict[str, object] = {}
+                        for key, scale, name in (
+                            ("delay_ms", 1e-3, "delay_s"),
+                            ("jitter_ms", 1e-3, "jitter_s"),
+                            ("loss", 1.0, "loss"),
+                            ("duplicate", 1.0, "duplicate"),
+                            ("rate_bps", 1.0, "rate_bps"),
+                        ):
                             if key in cmd:
                                 changes[name] = float(cmd[key]) * scale
                         if "outage" in cmd:
                             changes["outage"] = bool(cmd["outage"])
-                        if "burst" in cmd:          # [P_GB, P_BG] (Gilbert-Elliott), or null for none
+                        if "burst" in cmd:  # [P_GB, P_BG] (Gilbert-Elliott), or null for none
                             changes["burst"] = GilbertElliott(*map(float, cmd["burst"])) if cmd["burst"] else None
                         relay.update(cmd.get("set", "both"), **changes)
                         reply = {"ok": True}
@@ -348,7 +369,7 @@ def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> 
         while not stop.is_set():
             try:
                 conn, _ = srv.accept()
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError:
                 return

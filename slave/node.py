@@ -1,5 +1,5 @@
 """The slave node: the robot side's whole tick, the same in a simulated and a
-distributed session (DESIGN.md "One control tick").
+distributed session (docs/design.md "One control tick").
 
 Each tick: drain and guard what the link delivered, run the slave step under
 the command watchdog, decide what to send (the deadband coder, the wave
@@ -34,7 +34,7 @@ class SlaveTick:
 
     v_mps: float
     omega_radps: float
-    command_scale: float          # 1 fresh commands, 0 stopped (watchdog or no master)
+    command_scale: float  # 1 fresh commands, 0 stopped (watchdog or no master)
     step: SlaveOutput
     sent_wave: bool
 
@@ -48,15 +48,16 @@ class SlaveNode:
     band: Deadband
     epoch: int
     exact_link: bool
-    start_ns: int = 0                       # nothing sent before this is acted on
+    start_ns: int = 0  # nothing sent before this is acted on
     params: SlaveParams = field(init=False)
     inbox: dict[str, Inbox] = field(init=False)
     outbox: dict[str, Outbox] = field(init=False)
 
     def __post_init__(self) -> None:
         rate = self.cfg.session.rate_hz
-        self.params = SlaveParams(self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, self.band,
-                                  self.exact_link)
+        self.params = SlaveParams(
+            self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, self.band, self.exact_link
+        )
         self.state = initial_state(self.params)
         self.inbox = {M2S_WAVE: Inbox.since(WaveMsg, self.start_ns), M2S_CMD: Inbox.since(CmdMsg, self.start_ns)}
         self.outbox = {S2M_WAVE: Outbox(), S2M_GUIDE: Outbox()}
@@ -64,19 +65,26 @@ class SlaveNode:
         t = self.cfg.transport
         self.refresh_ticks = 0 if self.exact_link else int(round(t.wave_refresh_s * rate))
         self.coder = CoderState()
-        self.energy_sent_j = 0.0            # sum of v_s^2/2 dt: the backward wave's input energy
+        self.energy_sent_j = 0.0  # sum of v_s^2/2 dt: the backward wave's input energy
         self.seq = {S2M_WAVE: 0, S2M_GUIDE: 0}
         self.last_cmd_ns: int | None = None
         self.first_cmd_sent_ns: int | None = None
-        self.forward = ArrivalObserver()    # the forward channel, observed where it ends
+        self.forward = ArrivalObserver()  # the forward channel, observed where it ends
         self.stops = StopLog()
         self.k = 0
 
     def command_age_s(self, now_ns: int) -> float | None:
         return None if self.last_cmd_ns is None else (now_ns - self.last_cmd_ns) / 1e9
 
-    def tick(self, now_ns: int, link: Link, pose: Pose, ranges: np.ndarray | None = None,
-             perception: Perception | None = None, peer_present: bool = True) -> SlaveTick:
+    def tick(
+        self,
+        now_ns: int,
+        link: Link,
+        pose: Pose,
+        ranges: np.ndarray | None = None,
+        perception: Perception | None = None,
+        peer_present: bool = True,
+    ) -> SlaveTick:
         """One tick at `now_ns` (the session clock). `peer_present`: the driver's
         transport still sees the master (a lost master stops the robot at once)."""
         wave_in = self.inbox[M2S_WAVE].take(link.drain(M2S_WAVE))
@@ -91,7 +99,7 @@ class SlaveNode:
         if wave_in is not None:
             self.forward = self.forward.arrival(self.state.recon.energy_in_j, self.state.recon.energy_out_j)
         sent_wave = self._send(now_ns, link, out)
-        if self.last_cmd_ns is not None:        # waiting for the first command is not a stop
+        if self.last_cmd_ns is not None:  # waiting for the first command is not a stop
             self.stops.tick(self.k, scale)
         self.k += 1
         return SlaveTick(out.v_mps, out.omega_radps, scale, out, sent_wave)
@@ -104,11 +112,22 @@ class SlaveNode:
             self.seq[S2M_WAVE] += 1
             wave_msg = WaveMsg(self.epoch, self.seq[S2M_WAVE], self.k, now_ns, (out.v_s,), self.energy_sent_j)
         guide_msg = None
-        if out.perception is not None:          # a fresh perception: the operator sees it
+        if out.perception is not None:  # a fresh perception: the operator sees it
             self.seq[S2M_GUIDE] += 1
             p, g = out.perception.pose, out.guidance
-            guide_msg = GuideMsg(self.epoch, self.seq[S2M_GUIDE], self.k, now_ns, g.gamma_rad, int(g.state),
-                                 g.speed_cap_mps, p.x_m, p.y_m, p.phi_rad, out.force_s)
+            guide_msg = GuideMsg(
+                self.epoch,
+                self.seq[S2M_GUIDE],
+                self.k,
+                now_ns,
+                g.gamma_rad,
+                int(g.state),
+                g.speed_cap_mps,
+                p.x_m,
+                p.y_m,
+                p.phi_rad,
+                out.force_s,
+            )
         for stream, msg, values, coded in ((S2M_WAVE, wave_msg, 1, True), (S2M_GUIDE, guide_msg, 7, False)):
             data = self.outbox[stream].offer(msg, values, coded)
             if data is not None:
@@ -124,9 +143,14 @@ class SlaveNode:
             "tally": {s: list(o.as_tuple()) for s, o in self.outbox.items()},
             "rejected": {s: i.rejected for s, i in self.inbox.items()},
             "watchdog_stopped_s": self.stops.held_ticks * dt,
-            "stops": {"count": len(stops_s), "longest_s": max(stops_s, default=0.0),
-                      "at_s": [round(a * dt, 3) for a, _ in intervals],
-                      "intervals_s": [[round(a * dt, 3), round(b * dt, 3)] for a, b in intervals]},
-            "forward_min_j": self.forward.min_j, "forward_arrivals": self.forward.arrivals,
-            "passive_ticks": self.state.recon.passive_ticks, "first_cmd_sent_ns": self.first_cmd_sent_ns,
+            "stops": {
+                "count": len(stops_s),
+                "longest_s": max(stops_s, default=0.0),
+                "at_s": [round(a * dt, 3) for a, _ in intervals],
+                "intervals_s": [[round(a * dt, 3), round(b * dt, 3)] for a, b in intervals],
+            },
+            "forward_min_j": self.forward.min_j,
+            "forward_arrivals": self.forward.arrivals,
+            "passive_ticks": self.state.recon.passive_ticks,
+            "first_cmd_sent_ns": self.first_cmd_sent_ns,
         }

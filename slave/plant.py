@@ -32,7 +32,7 @@ class SessionRngs:
     epoch: np.random.Generator
 
     @classmethod
-    def of(cls, seed: int) -> "SessionRngs":
+    def of(cls, seed: int) -> SessionRngs:
         return cls(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(5)))
 
 
@@ -72,8 +72,12 @@ class Plant:
         hit = self.world.contact()
         if hit is not None:
             self.outcome = "collided"
-            self.collision = {"time_s": round(time_s, 6), "x_m": round(pose.x_m, 4), "y_m": round(pose.y_m, 4),
-                              "hit": hit}
+            self.collision = {
+                "time_s": round(time_s, 6),
+                "x_m": round(pose.x_m, 4),
+                "y_m": round(pose.y_m, 4),
+                "hit": hit,
+            }
             return True
         gx, gy, radius = self.spec.goal
         if math.hypot(pose.x_m - gx, pose.y_m - gy) <= radius:

@@ -18,28 +18,32 @@ class StaticScene:
     def __init__(self, spec: MapSpec, boundary_radius_m: float) -> None:
         w, h = spec.size_m
         r = boundary_radius_m
-        caps = [((-r, -r), (w + r, -r), r), ((w + r, -r), (w + r, h + r), r),
-                ((w + r, h + r), (-r, h + r), r), ((-r, h + r), (-r, -r), r)]
+        caps = [
+            ((-r, -r), (w + r, -r), r),
+            ((w + r, -r), (w + r, h + r), r),
+            ((w + r, h + r), (-r, h + r), r),
+            ((-r, h + r), (-r, -r), r),
+        ]
         caps += [(wall.start, wall.end, wall.thickness_m / 2.0) for wall in spec.walls]
         caps += [(c.center, c.center, c.radius_m) for c in spec.circles]
-        self.a = np.array([c[0] for c in caps], dtype=float)            # (S, 2)
+        self.a = np.array([c[0] for c in caps], dtype=float)  # (S, 2)
         self.b = np.array([c[1] for c in caps], dtype=float)
         self.r = np.array([c[2] for c in caps], dtype=float)
         ab = self.b - self.a
         self.length = np.hypot(ab[:, 0], ab[:, 1])
         safe = np.where(self.length > 0.0, self.length, 1.0)
-        self.u = ab / safe[:, None]                                     # along the segment
-        self.n = np.stack([-self.u[:, 1], self.u[:, 0]], axis=1)        # its normal
+        self.u = ab / safe[:, None]  # along the segment
+        self.n = np.stack([-self.u[:, 1], self.u[:, 0]], axis=1)  # its normal
 
     def cast(self, origins: np.ndarray, dirs: np.ndarray, max_range_m: float) -> np.ndarray:
         """Distance along each unit ray (R x 2) to the first surface, capped at max range.
         A ray that starts inside a surface reads 0 (as pymunk does)."""
-        ox, oy = origins[:, :1], origins[:, 1:]                          # (R, 1): rays down, shapes across
+        ox, oy = origins[:, :1], origins[:, 1:]  # (R, 1): rays down, shapes across
         dx, dy = dirs[:, :1], dirs[:, 1:]
         r, r2 = self.r[None], (self.r**2)[None]
         best = np.full((origins.shape[0], self.r.size), np.inf)
         with np.errstate(invalid="ignore", divide="ignore"):
-            for end in (self.a, self.b):                                 # the two end caps
+            for end in (self.a, self.b):  # the two end caps
                 wx, wy = ox - end[None, :, 0], oy - end[None, :, 1]
                 bq = wx * dx + wy * dy
                 c = wx * wx + wy * wy - r2
@@ -57,7 +61,7 @@ class StaticScene:
             best[inside] = 0.0
             d_across = dx * nx + dy * ny
             d_along = dx * ux + dy * uy
-            for side in (-1.0, 1.0):                                     # the two flat sides
+            for side in (-1.0, 1.0):  # the two flat sides
                 t = (side * r - across) / d_across
                 k = along + t * d_along
                 ok = has_side & (t >= 0.0) & (k >= 0.0) & (k <= length) & np.isfinite(t)

@@ -1,4 +1,4 @@
-"""The slave step of DESIGN.md: sense -> force -> automaton -> wave in -> wave out.
+"""The slave step of docs/design.md: sense -> force -> automaton -> wave in -> wave out.
 
 Pure: the world's sensing is the caller's, and what is sent is the node's
 (slave.node frames and codes the values the step returns).
@@ -24,12 +24,12 @@ from telehaptic.common.wire import CmdMsg, WaveMsg
 @dataclass(frozen=True)
 class SlaveParams:
     cfg: Config
-    algorithm: str                          # "prf" | "vfh"
-    goal: tuple[float, float, float]        # x, y, radius (m)
+    algorithm: str  # "prf" | "vfh"
+    goal: tuple[float, float, float]  # x, y, radius (m)
     world_size_m: tuple[float, float]
     dt_s: float
     band: Deadband
-    exact_link: bool = True     # constant delay, no loss: unsent ticks are withheld samples
+    exact_link: bool = True  # constant delay, no loss: unsent ticks are withheld samples
 
     def __post_init__(self) -> None:
         if self.algorithm not in ("prf", "vfh"):
@@ -44,8 +44,8 @@ class SlaveState:
     force_s: float = 0.0
     force_vec: tuple[float, float] = (0.0, 0.0)
     recon: ReconState = ReconState()
-    omega_cmd_radps: float = 0.0     # the latest omega_m from the master
-    speed_mps: float = 0.0           # the last commanded linear speed
+    omega_cmd_radps: float = 0.0  # the latest omega_m from the master
+    speed_mps: float = 0.0  # the last commanded linear speed
 
 
 @dataclass(frozen=True)
@@ -57,13 +57,12 @@ class SlaveOutput:
     v_s: float
     force_s: float
     guidance: Guidance
-    perception: "Perception | None"      # the one this tick used, when it brought a new one
+    perception: Perception | None  # the one this tick used, when it brought a new one
     vfh_result: vfh.VfhResult | None = field(default=None, repr=False)
 
 
 def initial_state(params: SlaveParams) -> SlaveState:
-    grid = (vfh.initial_state(*params.world_size_m, params.cfg.vfh)
-            if params.algorithm == "vfh" else None)
+    grid = vfh.initial_state(*params.world_size_m, params.cfg.vfh) if params.algorithm == "vfh" else None
     return SlaveState(vfh=grid)
 
 
@@ -71,7 +70,7 @@ def initial_state(params: SlaveParams) -> SlaveState:
 class Perception:
     """What one perception step concluded: the force and the automaton's guidance."""
 
-    pose: Pose                             # where the robot was when the sonars fired
+    pose: Pose  # where the robot was when the sonars fired
     force_s: float
     force_vec: tuple[float, float]
     guidance: Guidance
@@ -79,12 +78,18 @@ class Perception:
     vfh_result: vfh.VfhResult | None = field(default=None, repr=False)
 
 
-def perceive(prev: Guidance, vfh_state: vfh.VfhState | None, speed_mps: float, params: SlaveParams,
-             pose: Pose, ranges: np.ndarray) -> Perception:
+def perceive(
+    prev: Guidance,
+    vfh_state: vfh.VfhState | None,
+    speed_mps: float,
+    params: SlaveParams,
+    pose: Pose,
+    ranges: np.ndarray,
+) -> Perception:
     """Force generation (PRF or VFH+) and the automaton from fresh sonar ranges.
 
     Pure like the step; the slave process may run it on its own thread at the
-    perception rate while the wave loop runs faster (DESIGN.md).
+    perception rate while the wave loop runs faster (docs/design.md).
     """
     cfg = params.cfg
     pts_robot = sonar_points(ranges)
@@ -95,22 +100,52 @@ def perceive(prev: Guidance, vfh_state: vfh.VfhState | None, speed_mps: float, p
         seen = ranges < cfg.sonar.max_range_m
         force_vec, force = prf.prf_force(pts_robot[seen], np.array([speed_mps, 0.0]), cfg.prf)
     else:
+        if vfh_state is None:
+            raise ValueError("a VFH+ perception needs the certainty grid (initial_state makes it)")
         c, s = math.cos(pose.phi_rad), math.sin(pose.phi_rad)
         rot = np.array([[c, -s], [s, c]])
         sensor_xy = SONAR_XY_M @ rot.T + np.array([pose.x_m, pose.y_m])
         vfh_result, vfh_state = vfh.vfh_step(
-            vfh_state, pose.x_m, pose.y_m, pose.phi_rad, speed_mps, goal_xy, sensor_xy,
-            SONAR_DIR @ rot.T, ranges, cfg.sonar.max_range_m, cfg.robot.swing_radius_m,
-            cfg.robot.max_turn_rate_radps, cfg.vfh)
+            vfh_state,
+            pose.x_m,
+            pose.y_m,
+            pose.phi_rad,
+            speed_mps,
+            goal_xy,
+            sensor_xy,
+            SONAR_DIR @ rot.T,
+            ranges,
+            cfg.sonar.max_range_m,
+            cfg.robot.swing_radius_m,
+            cfg.robot.max_turn_rate_radps,
+            cfg.vfh,
+        )
         force_vec, force, avoid_dir = vfh_result.force_vec, vfh_result.force, vfh_result.direction_rad
-    guidance = guide(prev, pose.x_m, pose.y_m, pose.phi_rad, goal_xy, params.goal[2],
-                     body_distances(pts_robot, cfg.robot.body_radius_m), pts_world, cfg.automaton, avoid_dir)
+    guidance = guide(
+        prev,
+        pose.x_m,
+        pose.y_m,
+        pose.phi_rad,
+        goal_xy,
+        params.goal[2],
+        body_distances(pts_robot, cfg.robot.body_radius_m),
+        pts_world,
+        cfg.automaton,
+        avoid_dir,
+    )
     return Perception(pose, force, (float(force_vec[0]), float(force_vec[1])), guidance, vfh_state, vfh_result)
 
 
-def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.ndarray | None,
-               wave_in: WaveMsg | None, cmd_in: CmdMsg | None, perception: Perception | None = None,
-               command_scale: float = 1.0) -> tuple[SlaveOutput, SlaveState]:
+def slave_step(
+    state: SlaveState,
+    params: SlaveParams,
+    pose: Pose,
+    ranges: np.ndarray | None,
+    wave_in: WaveMsg | None,
+    cmd_in: CmdMsg | None,
+    perception: Perception | None = None,
+    command_scale: float = 1.0,
+) -> tuple[SlaveOutput, SlaveState]:
     """One tick. With `ranges` the step perceives first; a `perception` made elsewhere
     (the slave process's perception thread) is used as it is; with neither, the
     force and the guidance are held. `command_scale` (the node's watchdog, 1 = fresh
@@ -126,10 +161,9 @@ def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.nd
     omega_cmd = cmd_in.omega_radps if cmd_in is not None else state.omega_cmd_radps
     # wave in: u_s(t) = u_m(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
-    u_s, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy,
-                              params.exact_link)
-    xdot_cmd = wave.slave_decode_velocity(u_s, force, b)                     # eq. 3-7
-    if guidance.takeover_v_mps is not None:                                  # unsafe: the slave drives
+    u_s, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy, params.exact_link)
+    xdot_cmd = wave.slave_decode_velocity(u_s, force, b)  # eq. 3-7
+    if guidance.takeover_v_mps is not None:  # unsafe: the slave drives
         v, omega = guidance.takeover_v_mps, guidance.takeover_omega_radps
     else:
         # the automaton's caps: ahead, and behind (its rear guard)
@@ -137,6 +171,6 @@ def slave_step(state: SlaveState, params: SlaveParams, pose: Pose, ranges: np.nd
         v, omega = limit_command(v, omega_cmd, cfg.robot)
     v, omega = v * command_scale, omega * command_scale
     # wave out: the port's velocity is what the robot is commanded to do
-    v_s = wave.slave_encode(v, force, b)                                     # eq. 3-7
+    v_s = wave.slave_encode(v, force, b)  # eq. 3-7
     out = SlaveOutput(v, omega, u_s, xdot_cmd, v_s, force, guidance, perception, vfh_result)
     return out, SlaveState(state.tick + 1, guidance, vfh_state, force, force_vec, recon, omega_cmd, v)

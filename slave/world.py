@@ -33,7 +33,7 @@ class Collision:
     time_s: float
     x_m: float
     y_m: float
-    hit: str           # "boundary", "wall 3", "circle 1"
+    hit: str  # "boundary", "wall 3", "circle 1"
 
 
 class World:
@@ -50,8 +50,12 @@ class World:
         r = _BOUNDARY_RADIUS_M
         shapes: list[pymunk.Shape] = []
         # Boundary segments sit outside the rectangle so their surface is at exactly 0 and w/h.
-        for a, b in (((0 - r, -r), (w + r, -r)), ((w + r, -r), (w + r, h + r)),
-                     ((w + r, h + r), (-r, h + r)), ((-r, h + r), (-r, -r))):
+        for a, b in (
+            ((0 - r, -r), (w + r, -r)),
+            ((w + r, -r), (w + r, h + r)),
+            ((w + r, h + r), (-r, h + r)),
+            ((-r, h + r), (-r, -r)),
+        ):
             seg = pymunk.Segment(sb, a, b, r)
             self._labels[seg] = "boundary"
             shapes.append(seg)
@@ -69,9 +73,12 @@ class World:
         self.shape = pymunk.Circle(self.body, robot.body_radius_m)
         self.shape.filter = pymunk.ShapeFilter(categories=_CAT_ROBOT, mask=_CAT_WORLD)
         self.space.add(*shapes, self.body, self.shape)
-        offsets = np.radians(np.linspace(-sonar.beam_width_deg / 2, sonar.beam_width_deg / 2,
-                                         sonar.rays_per_beam)) if sonar.rays_per_beam > 1 else np.zeros(1)
-        angles = (SONAR_HEADING_RAD[:, None] + offsets[None, :]).reshape(-1)     # (16 * rays,)
+        offsets = (
+            np.radians(np.linspace(-sonar.beam_width_deg / 2, sonar.beam_width_deg / 2, sonar.rays_per_beam))
+            if sonar.rays_per_beam > 1
+            else np.zeros(1)
+        )
+        angles = (SONAR_HEADING_RAD[:, None] + offsets[None, :]).reshape(-1)  # (16 * rays,)
         self._rays = sonar.rays_per_beam
         self._ray_dir_robot = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         self._ray_origin_robot = np.repeat(SONAR_XY_M, sonar.rays_per_beam, axis=0)

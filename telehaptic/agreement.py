@@ -23,7 +23,7 @@ from telehaptic.common.wire import VERSION
 from .session import band_of
 
 MAX_HELLO_BYTES = 1024
-WAVE_DIMENSIONS = 1          # the 1-DoF speed channel; the 2-DoF wave (issue 16) will say 2
+WAVE_DIMENSIONS = 1  # the 1-DoF speed channel; the 2-DoF wave (issue 16) will say 2
 
 
 def map_digest(spec: MapSpec) -> str:
@@ -34,9 +34,18 @@ def map_digest(spec: MapSpec) -> str:
 
 def announcement(cfg: Config, spec: MapSpec, role: str, session: str) -> dict[str, Any]:
     band = band_of(cfg)
-    return {"protocol": VERSION, "role": role, "session": session, "map": spec.name,
-            "map_digest": map_digest(spec), "rate_hz": cfg.session.rate_hz, "b": cfg.wave.b,
-            "deadband": band.label(), "delta_min": band.delta_min, "wave_dimensions": WAVE_DIMENSIONS}
+    return {
+        "protocol": VERSION,
+        "role": role,
+        "session": session,
+        "map": spec.name,
+        "map_digest": map_digest(spec),
+        "rate_hz": cfg.session.rate_hz,
+        "b": cfg.wave.b,
+        "deadband": band.label(),
+        "delta_min": band.delta_min,
+        "wave_dimensions": WAVE_DIMENSIONS,
+    }
 
 
 def encode_announcement(hello: dict[str, Any]) -> bytes:
@@ -63,8 +72,12 @@ def disagreement(ours: dict[str, Any], theirs: dict[str, Any]) -> str | None:
         return f"protocol version {ours['protocol']} here, {theirs.get('protocol')!r} on the {peer}"
     for name in ("session", "map", "map_digest", "rate_hz", "b", "deadband", "delta_min", "wave_dimensions"):
         if theirs.get(name) != ours[name]:
-            what = {"map_digest": "the map's geometry", "b": "wave.b", "rate_hz": "session.rate_hz",
-                    "delta_min": "deadband.delta_min"}.get(name, name)
+            what = {
+                "map_digest": "the map's geometry",
+                "b": "wave.b",
+                "rate_hz": "session.rate_hz",
+                "delta_min": "deadband.delta_min",
+            }.get(name, name)
             if name == "map_digest":
                 return f"{what} differs between here and the {peer} (the same name, another file?)"
             return f"{what} is {ours[name]!r} here but {theirs.get(name)!r} on the {peer}"
@@ -83,8 +96,10 @@ def check_with_peer(link: Any, role: str, timeout_s: float) -> None:
         data = link.ask_peer_hello(min(2.5, max(0.1, deadline - time.monotonic())))
     peer = "slave" if role == "master" else "master"
     if data is None:
-        raise ConfigError(f"{role}: the {peer} did not announce its session parameters within {timeout_s:g} s "
-                          f"(a telehaptic from before protocol {VERSION}?)")
+        raise ConfigError(
+            f"{role}: the {peer} did not announce its session parameters within {timeout_s:g} s "
+            f"(a telehaptic from before protocol {VERSION}?)"
+        )
     ours = json.loads(link.hello)
     why = disagreement(ours, decode_announcement(data))
     if why is not None:

@@ -50,16 +50,63 @@ def make_certs(out: Path, hosts: list[str]) -> Path:
     existing = [n for n in ("ca.pem", "slave.pem", "master.pem", "users.txt", "security.toml") if (out / n).exists()]
     if existing:
         raise ConfigError(f"certs: {out} already holds {', '.join(existing)}; choose an empty folder")
-    _openssl("req", "-x509", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:P-256", "-nodes", "-keyout", "ca.key",
-             "-out", "ca.pem", "-days", str(DAYS), "-subj", "/CN=telehaptic CA", cwd=out)
+    _openssl(
+        "req",
+        "-x509",
+        "-newkey",
+        "ec",
+        "-pkeyopt",
+        "ec_paramgen_curve:P-256",
+        "-nodes",
+        "-keyout",
+        "ca.key",
+        "-out",
+        "ca.pem",
+        "-days",
+        str(DAYS),
+        "-subj",
+        "/CN=telehaptic CA",
+        cwd=out,
+    )
     ext = out / "ext.cnf"
-    ext.write_text(f"subjectAltName={_san(hosts)}\nbasicConstraints=CA:FALSE\n"
-                   "keyUsage=digitalSignature,keyEncipherment\nextendedKeyUsage=serverAuth,clientAuth\n")
+    ext.write_text(
+        f"subjectAltName={_san(hosts)}\nbasicConstraints=CA:FALSE\n"
+        "keyUsage=digitalSignature,keyEncipherment\nextendedKeyUsage=serverAuth,clientAuth\n"
+    )
     for role in ("slave", "master"):
-        _openssl("req", "-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:P-256", "-nodes", "-keyout", f"{role}.key",
-                 "-out", f"{role}.csr", "-subj", f"/CN={role}", cwd=out)
-        _openssl("x509", "-req", "-in", f"{role}.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial",
-                 "-out", f"{role}.pem", "-days", str(DAYS), "-extfile", "ext.cnf", cwd=out)
+        _openssl(
+            "req",
+            "-newkey",
+            "ec",
+            "-pkeyopt",
+            "ec_paramgen_curve:P-256",
+            "-nodes",
+            "-keyout",
+            f"{role}.key",
+            "-out",
+            f"{role}.csr",
+            "-subj",
+            f"/CN={role}",
+            cwd=out,
+        )
+        _openssl(
+            "x509",
+            "-req",
+            "-in",
+            f"{role}.csr",
+            "-CA",
+            "ca.pem",
+            "-CAkey",
+            "ca.key",
+            "-CAcreateserial",
+            "-out",
+            f"{role}.pem",
+            "-days",
+            str(DAYS),
+            "-extfile",
+            "ext.cnf",
+            cwd=out,
+        )
         (out / f"{role}.csr").unlink()
     ext.unlink()
     users = out / "users.txt"
@@ -73,5 +120,6 @@ def make_certs(out: Path, hosts: list[str]) -> Path:
         f'ca_cert = "{d / "ca.pem"}"\n'
         f'slave_cert = "{d / "slave.pem"}"\nslave_key = "{d / "slave.key"}"\n'
         f'master_cert = "{d / "master.pem"}"\nmaster_key = "{d / "master.key"}"\n'
-        f'auth = true\nusers_file = "{d / "users.txt"}"\nacl = true\n')
+        f'auth = true\nusers_file = "{d / "users.txt"}"\nacl = true\n'
+    )
     return cfg

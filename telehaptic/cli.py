@@ -1,4 +1,4 @@
-"""The `telehaptic` command line (CONTRACT.md "CLI").
+"""The `telehaptic` command line (docs/contract.md "CLI").
 
 Exit status: 0 for a completed session (goal reached or not), 2 for bad usage
 or bad config (one line on stderr naming the problem), 1 for an internal failure.
@@ -12,14 +12,14 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import NoReturn
 
 from telehaptic.common.errors import ConfigError
 from telehaptic.files import UsageError, write_atomically
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:       # one line, not usage + error
+    def error(self, message: str) -> NoReturn:  # one line, not usage + error
         raise UsageError(f"{self.prog}: {message}")
 
 
@@ -38,33 +38,51 @@ def _int(text: str) -> int:
 
 
 def add_config_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--config", action="append", default=[], metavar="FILE",
-                   help="a TOML file layered over config/defaults.toml (repeatable)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override one config key, e.g. --set prf.a_max=2.0 (repeatable)")
+    p.add_argument(
+        "--config",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="a TOML file layered over config/defaults.toml (repeatable)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override one config key, e.g. --set prf.a_max=2.0 (repeatable)",
+    )
 
 
 def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float) -> None:
-    """The options of CONTRACT.md. Those that set a config key (delay, jitter, loss,
+    """The options of docs/contract.md. Those that set a config key (delay, jitter, loss,
     deadband, noise, rate, time limit) default to the config's value: they are
     applied after --config and --set, and one that is not given changes nothing."""
     add_config_options(p)
     p.add_argument("--map", default="map1", metavar="NAME_OR_FILE", help="map1, map2, map3 or a map TOML")
     p.add_argument("--algorithm", default="prf", choices=("prf", "vfh"), help="force generator")
-    p.add_argument("--delay-ms", type=_float, metavar="MS",
-                   help=f"one-way delay (link.delay_ms; {default_delay_ms:g} unless configured)")
+    p.add_argument(
+        "--delay-ms",
+        type=_float,
+        metavar="MS",
+        help=f"one-way delay (link.delay_ms; {default_delay_ms:g} unless configured)",
+    )
     p.add_argument("--jitter-ms", type=_float, metavar="MS", help="delay jitter, std. dev. (link.jitter_ms)")
     p.add_argument("--loss", type=_float, metavar="P", help="packet loss probability (link.loss)")
     p.add_argument("--deadband", metavar="none|constant:D|relative:E", help="wave coder (deadband.*)")
     p.add_argument("--noise", type=_float, metavar="SIGMA_M", help="sonar range noise in m (sonar.noise_std_m)")
     p.add_argument("--rate-hz", type=_float, metavar="HZ", help="wave/haptic loop rate (session.rate_hz)")
     p.add_argument("--seed", type=_int, default=0, metavar="N", help="seed of everything random")
-    p.add_argument("--time-limit", type=_float, metavar="S",
-                   help="seconds before giving up (session.time_limit_s)")
+    p.add_argument("--time-limit", type=_float, metavar="S", help="seconds before giving up (session.time_limit_s)")
     p.add_argument("--json", metavar="FILE", help="write the run summary ('-' for stdout)")
     p.add_argument("--rrd", metavar="FILE", help="write the Rerun recording")
-    p.add_argument("--viewer", nargs="?", const="spawn", metavar="ADDR",
-                   help="stream live to a Rerun viewer: spawn one, or send to HOST:PORT / rerun+http://HOST:PORT/proxy")
+    p.add_argument(
+        "--viewer",
+        nargs="?",
+        const="spawn",
+        metavar="ADDR",
+        help="stream live to a Rerun viewer: spawn one, or send to HOST:PORT / rerun+http://HOST:PORT/proxy",
+    )
 
 
 def add_web_options(p: argparse.ArgumentParser) -> None:
@@ -73,8 +91,7 @@ def add_web_options(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="telehaptic",
-                     description="Shared-control haptic teleoperation over a delayed network.")
+    parser = _Parser(prog="telehaptic", description="Shared-control haptic teleoperation over a delayed network.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     sim = sub.add_parser("sim", help="a simulated session (one process, virtual time)")
@@ -85,8 +102,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_web_options(run)
     run.add_argument("--transport", choices=("tcp", "udp"), default="tcp")
     run.add_argument("--runs-dir", default="runs", metavar="DIR", help="where runs/<timestamp>/ go")
-    run.add_argument("--no-recording", action="store_true",
-                     help="no telemetry at all (no session.rrd; for measuring what telemetry costs)")
+    run.add_argument(
+        "--no-recording",
+        action="store_true",
+        help="no telemetry at all (no session.rrd; for measuring what telemetry costs)",
+    )
     for name, text in (("slave", "the robot-side role alone"), ("master", "the operator-side role alone")):
         role = sub.add_parser(name, help=text)
         add_session_options(role, 200.0)
@@ -94,8 +114,11 @@ def build_parser() -> argparse.ArgumentParser:
         role.add_argument("--connect", action="append", default=[], metavar="EP", help="e.g. tcp/10.0.0.2:7447")
         role.add_argument("--session", default=None, help="session id in the key expressions (transport.session)")
         role.add_argument("--report", metavar="FILE", help="write this role's report (JSON) at the end")
-        role.add_argument("--recording-id", metavar="ID",
-                          help="Rerun recording id, the same for both roles (default: from the session id)")
+        role.add_argument(
+            "--recording-id",
+            metavar="ID",
+            help="Rerun recording id, the same for both roles (default: from the session id)",
+        )
     net = sub.add_parser("netem", help="the delay/jitter/loss relay alone")
     net.add_argument("--listen", action="append", default=[], metavar="EP", help="where the master connects")
     net.add_argument("--forward", action="append", default=[], metavar="EP", help="the slave's endpoint")
@@ -120,8 +143,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_web_options(view)
     certs = sub.add_parser("certs", help="make a CA, the roles' certificates and passwords for a secured session")
     certs.add_argument("dir", metavar="DIR", help="an empty (or new) folder")
-    certs.add_argument("--host", action="append", default=[], metavar="NAME_OR_IP",
-                       help="the slave's address as the master dials it (repeatable; localhost is always in)")
+    certs.add_argument(
+        "--host",
+        action="append",
+        default=[],
+        metavar="NAME_OR_IP",
+        help="the slave's address as the master dials it (repeatable; localhost is always in)",
+    )
     cfg = sub.add_parser("config", help="print the merged configuration as TOML")
     add_config_options(cfg)
     return parser
@@ -138,8 +166,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
     cfg, opts, spec = session_from_args(args, distributed=False)
     viewer = open_viewer(args.viewer, args.web, args.web_port)
     tel = None
-    if args.rrd or viewer is not None:          # only then is Rerun loaded at all
+    if args.rrd or viewer is not None:  # only then is Rerun loaded at all
         from telehaptic.telemetry import SIM_TIME, Sinks, Telemetry
+
         sinks = Sinks(Path(args.rrd) if args.rrd else None, viewer.grpc_url if viewer else None)
         rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
         tel = Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
@@ -165,20 +194,25 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         raise UsageError(f"--jobs {args.jobs}: must be >= 1")
     exp = load_experiment(Path(args.file))
     out = Path(args.out)
-    print(f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {args.jobs} jobs -> {out}",
-          file=sys.stderr)
+    print(
+        f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {args.jobs} jobs -> {out}",
+        file=sys.stderr,
+    )
     t0 = time.monotonic()
     try:
         records = run_experiment(exp, out, args.jobs, args.resume)
     except KeyboardInterrupt:
-        print(f"\ntelehaptic: interrupted; finished runs are kept in {out / 'results.jsonl'}: "
-              f"rerun with --resume", file=sys.stderr)
+        print(
+            f"\ntelehaptic: interrupted; finished runs are kept in {out / 'results.jsonl'}: rerun with --resume",
+            file=sys.stderr,
+        )
         return 130
     wall = time.monotonic() - t0
     titles = {s["name"]: s.get("title", "") for s in exp.sets}
     cells = write_report(out, exp.name, exp.description, records, titles, wall)
     if not args.no_figures:
         from telehaptic.figures import make_figures
+
         make_figures(out / "figures", cells, tuple(exp.sets[0]["set"]))
     failed = sum("error" in r for r in records)
     print(f"{len(records)} runs ({failed} failed) in {wall:.1f} s: {out / 'tables.md'}")
@@ -202,8 +236,10 @@ def cmd_view(args: argparse.Namespace) -> int:
         return 0
     viewer = rerun_executable()
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise UsageError("view: no display (DISPLAY/WAYLAND_DISPLAY unset); use --web, or copy the recording "
-                         f"to a machine with one and run: rerun {' '.join(files)}")
+        raise UsageError(
+            "view: no display (DISPLAY/WAYLAND_DISPLAY unset); use --web, or copy the recording "
+            f"to a machine with one and run: rerun {' '.join(files)}"
+        )
     return subprocess.call([viewer, *files], env=viewer_env())
 
 
@@ -225,19 +261,23 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_view(args)
         if args.command == "certs":
             from telehaptic.certs import make_certs
+
             out = make_certs(Path(args.dir), args.host)
             print(f"made the CA, both roles' certificates and passwords in {args.dir}; use --config {out}")
             return 0
         if args.command == "experiment":
             return cmd_experiment(args)
         if args.command in ("slave", "master"):
-            from telehaptic.launcher import run_role
+            from telehaptic.roles import run_role
+
             return run_role(args.command, args)
         if args.command == "netem":
-            from telehaptic.launcher import run_netem
+            from telehaptic.netem_role import run_netem
+
             return run_netem(args)
         if args.command == "run":
-            from telehaptic.launcher import run_session
+            from telehaptic.supervisor import run_session
+
             return run_session(args)
         print(f"telehaptic {args.command}: not yet available", file=sys.stderr)
         return 1
@@ -250,11 +290,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("telehaptic: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # noqa: BLE001 - an internal failure: one line, status 1
+    except Exception as exc:  # an internal failure: one line, status 1 (the traceback with TELEHAPTIC_DEBUG)
         if os.environ.get("TELEHAPTIC_DEBUG"):
             raise
-        print(f"telehaptic: internal error: {type(exc).__name__}: {exc} "
-              f"(set TELEHAPTIC_DEBUG=1 for the traceback)", file=sys.stderr)
+        print(
+            f"telehaptic: internal error: {type(exc).__name__}: {exc} (set TELEHAPTIC_DEBUG=1 for the traceback)",
+            file=sys.stderr,
+        )
         return 1
 
 

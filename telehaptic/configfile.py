@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import json
 import tomllib
+from collections.abc import Iterable
 from importlib import resources
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from telehaptic.common.config import Config, config_from_dict, config_to_dict, suggest
 from telehaptic.common.errors import ConfigError
@@ -48,8 +49,7 @@ def parse_override(text: str) -> dict[str, dict[str, Any]]:
     return {parts[0]: {parts[1]: value}}
 
 
-def layer(base: dict[str, Any], over: dict[str, Any], source: str,
-          origins: dict[str, str]) -> dict[str, Any]:
+def layer(base: dict[str, Any], over: dict[str, Any], source: str, origins: dict[str, str]) -> dict[str, Any]:
     """`over` on top of `base`; only keys the defaults know may be set."""
     out = {k: dict(v) for k, v in base.items()}
     for section, body in over.items():
@@ -59,22 +59,25 @@ def layer(base: dict[str, Any], over: dict[str, Any], source: str,
             raise ConfigError(f"{source}: '{section}' must be a [section] table")
         for key, value in body.items():
             if key not in out[section]:
-                raise ConfigError(
-                    f"{source}: unknown key '{section}.{key}'{suggest(key, list(out[section]))}")
+                raise ConfigError(f"{source}: unknown key '{section}.{key}'{suggest(key, list(out[section]))}")
             out[section][key] = value
             origins[f"{section}.{key}"] = source
     return out
 
 
-Layer = tuple[str, dict[str, dict[str, Any]]]      # (where it came from, {section: {key: value}})
+Layer = tuple[str, dict[str, dict[str, Any]]]  # (where it came from, {section: {key: value}})
 
 # What `run`, `slave` and `master` start from, below the user's files: the thesis's
-# 200 ms of delay (CONTRACT.md: --delay-ms defaults to 200 for run).
+# 200 ms of delay (docs/contract.md: --delay-ms defaults to 200 for run).
 DISTRIBUTED_PROFILE: Layer = ("the run profile (link.delay_ms = 200)", {"link": {"delay_ms": 200.0}})
 
 
-def load_config(files: Iterable[Path | str] = (), overrides: Iterable[str] = (),
-                options: Iterable[Layer] = (), profile: Layer | None = None) -> Config:
+def load_config(
+    files: Iterable[Path | str] = (),
+    overrides: Iterable[str] = (),
+    options: Iterable[Layer] = (),
+    profile: Layer | None = None,
+) -> Config:
     """The validated configuration, layered in this order (the last wins): the defaults,
     the command's profile, each --config file, each --set, each dedicated option
     (`SessionOptions.layers`: --delay-ms, --rate-hz, ...)."""
@@ -107,5 +110,5 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     if isinstance(value, float):
-        return repr(value)                  # shortest round-trip form; TOML reads it back exactly
+        return repr(value)  # shortest round-trip form; TOML reads it back exactly
     return json.dumps(value)

@@ -7,7 +7,7 @@ decision is taken here: the nodes take them.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -25,12 +25,17 @@ def tick_ns(k: int, rate_hz: float) -> int:
     return int(round(k * 1e9 / rate_hz))
 
 
-class TelemetryLink:
-    """A Link that also tells a telemetry.Telemetry of each packet it sends, so that
-    the recording's sent events are the packets the node counted."""
+class Clock(Protocol):
+    now_ns: int
 
-    def __init__(self, link: Link, tel: Any) -> None:
-        self.link, self.tel, self.now_ns = link, tel, 0
+
+class TelemetryLink:
+    """A Link that also tells a telemetry.Telemetry of each packet it sends (at the
+    driver's `clock.now_ns`), so that the recording's sent events are the packets
+    the node counted."""
+
+    def __init__(self, link: Link, tel: Any, clock: Clock) -> None:
+        self.link, self.tel, self.clock = link, tel, clock
 
     @property
     def exact(self) -> bool:
@@ -38,21 +43,30 @@ class TelemetryLink:
 
     def send(self, stream: str, data: bytes) -> None:
         self.link.send(stream, data)
-        self.tel.sent(stream, self.now_ns, len(data))
+        self.tel.sent(stream, self.clock.now_ns, len(data))
 
     def drain(self, stream: str) -> list[bytes]:
         return self.link.drain(stream)
 
 
-def robot_tick(node: SlaveNode, plant: Plant, link: Link, k: int, now_ns: int, sense: bool,
-               rng_sonar: np.random.Generator, perception: Perception | None = None,
-               peer_present: bool = True, tel: Any = None) -> tuple[SlaveTick, Pose, bool]:
+def robot_tick(
+    node: SlaveNode,
+    plant: Plant,
+    link: Link,
+    k: int,
+    now_ns: int,
+    sense: bool,
+    rng_sonar: np.random.Generator,
+    perception: Perception | None = None,
+    peer_present: bool = True,
+    tel: Any = None,
+) -> tuple[SlaveTick, Pose, bool]:
     """The robot side's tick k: sense (when `sense`), the slave node, move. Returns the
     node's tick, the pose before it, and whether the run ended (collision or goal)."""
     dt = node.params.dt_s
     pose = plant.pose
     ranges = plant.world.sense(rng_sonar) if sense else None
-    speed_before = node.state.speed_mps                  # the speed the perception used
+    speed_before = node.state.speed_mps  # the speed the perception used
     out = node.tick(now_ns, link, pose, ranges, perception, peer_present)
     if tel is not None and ranges is not None:
         s = out.step
@@ -73,12 +87,25 @@ def slave_values(node: SlaveNode, out: SlaveTick, before: Pose, after: Pose) -> 
     """The slave's telemetry scalars of one tick (entity -> value)."""
     s = out.step
     v, omega = actual_motion(before, after, node.params.dt_s)
-    return {"/force/F_s": s.force_s, "/wave/u_s": s.u_s, "/wave/v_s": s.v_s, "/robot/v_cmd": s.xdot_s,
-            "/robot/omega_cmd": node.state.omega_cmd_radps, "/robot/v": v, "/robot/omega": omega,
-            "/robot/watchdog_scale": out.command_scale, "/energy/forward_j": node.forward.last_j}
+    return {
+        "/force/F_s": s.force_s,
+        "/wave/u_s": s.u_s,
+        "/wave/v_s": s.v_s,
+        "/robot/v_cmd": s.xdot_s,
+        "/robot/omega_cmd": node.state.omega_cmd_radps,
+        "/robot/v": v,
+        "/robot/omega": omega,
+        "/robot/watchdog_scale": out.command_scale,
+        "/energy/forward_j": node.forward.last_j,
+    }
 
 
 def master_values(node: Any, out: MasterTick) -> dict[str, float]:
     s = out.step
-    return {"/force/F_m": s.force_m, "/wave/u_m": s.u_m, "/wave/v_m": s.v_m,
-            "/operator/feedback_scale": out.operator_scale, "/energy/backward_j": node.backward.last_j}
+    return {
+        "/force/F_m": s.force_m,
+        "/wave/u_m": s.u_m,
+        "/wave/v_m": s.v_m,
+        "/operator/feedback_scale": out.operator_scale,
+        "/energy/backward_j": node.backward.last_j,
+    }

@@ -36,14 +36,28 @@ from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import load_config, read_toml
 
 SWEEPS = {  # file key -> (SessionOptions field, element type)
-    "maps": ("map", str), "algorithms": ("algorithm", str), "delays_ms": ("delay_ms", float),
-    "jitters_ms": ("jitter_ms", float), "losses": ("loss", float), "deadbands": ("deadband", str),
-    "noises_m": ("noise_m", float), "rates_hz": ("rate_hz", float),
+    "maps": ("map", str),
+    "algorithms": ("algorithm", str),
+    "delays_ms": ("delay_ms", float),
+    "jitters_ms": ("jitter_ms", float),
+    "losses": ("loss", float),
+    "deadbands": ("deadband", str),
+    "noises_m": ("noise_m", float),
+    "rates_hz": ("rate_hz", float),
 }
 SCALARS = {"name": str, "title": str, "runs": int, "seed_start": int, "time_limit_s": float, "set": list}
 SET_DEFAULTS: dict[str, Any] = {
-    "algorithms": ["prf"], "delays_ms": [0.0], "jitters_ms": [0.0], "losses": [0.0], "deadbands": ["none"],
-    "noises_m": [0.0], "rates_hz": [20.0], "seed_start": 0, "time_limit_s": 120.0, "set": [], "title": "",
+    "algorithms": ["prf"],
+    "delays_ms": [0.0],
+    "jitters_ms": [0.0],
+    "losses": [0.0],
+    "deadbands": ["none"],
+    "noises_m": [0.0],
+    "rates_hz": [20.0],
+    "seed_start": 0,
+    "time_limit_s": 120.0,
+    "set": [],
+    "title": "",
 }
 
 
@@ -52,7 +66,7 @@ class Task:
     """One run of the grid."""
 
     set_name: str
-    options: tuple[tuple[str, Any], ...]      # SessionOptions fields
+    options: tuple[tuple[str, Any], ...]  # SessionOptions fields
     overrides: tuple[str, ...]
 
     @property
@@ -110,7 +124,9 @@ def load_experiment(path: Path) -> Experiment:
     data = read_toml(path)
     for key in data:
         if key not in ("name", "description", "defaults", "sets"):
-            raise ConfigError(f"{source}: unknown key '{key}'{suggest(key, ['name', 'description', 'defaults', 'sets'])}")
+            raise ConfigError(
+                f"{source}: unknown key '{key}'{suggest(key, ['name', 'description', 'defaults', 'sets'])}"
+            )
     name = data.get("name", Path(path).stem)
     defaults = _check_set(data.get("defaults", {}), "defaults", source)
     raw_sets = data.get("sets")
@@ -140,7 +156,7 @@ def load_experiment(path: Path) -> Experiment:
         sweep_keys = list(SWEEPS)
         for combo in itertools.product(*(body[k] for k in sweep_keys)):
             for seed in range(body["seed_start"], body["seed_start"] + runs):
-                opts = {SWEEPS[k][0]: v for k, v in zip(sweep_keys, combo)}
+                opts = {SWEEPS[k][0]: v for k, v in zip(sweep_keys, combo, strict=True)}
                 opts.update(seed=seed, time_limit_s=body["time_limit_s"])
                 try:
                     SessionOptions(**opts)
@@ -176,8 +192,12 @@ def _safe_run(task: Task) -> dict[str, Any]:
     try:
         return {"key": task.key, "set": task.set_name, "summary": run_task(task)}
     except Exception as exc:  # noqa: BLE001 - a failing run is recorded, the grid goes on
-        return {"key": task.key, "set": task.set_name, "options": dict(task.options),
-                "error": f"{type(exc).__name__}: {exc}"}
+        return {
+            "key": task.key,
+            "set": task.set_name,
+            "options": dict(task.options),
+            "error": f"{type(exc).__name__}: {exc}",
+        }
 
 
 def read_done(jsonl: Path) -> dict[str, dict[str, Any]]:
@@ -218,8 +238,7 @@ class Progress:
             width = 30
             filled = int(width * self.done / self.total)
             bar = "#" * filled + "-" * (width - filled)
-            line = (f"[{bar}] {self.done}/{self.total} runs, {self.failed} failed, "
-                    f"{rate:.1f} runs/s, ETA {eta:4.0f} s")
+            line = f"[{bar}] {self.done}/{self.total} runs, {self.failed} failed, {rate:.1f} runs/s, ETA {eta:4.0f} s"
             sys.stderr.write(("\r" + line) if self.tty else (line + "\n"))
             sys.stderr.flush()
 
@@ -231,12 +250,14 @@ class Progress:
 def write_set_configs(exp: Experiment, out: Path) -> None:
     """DIR/config/<set>.toml: each set's merged configuration (the runs' options,
     which vary in the grid, are in each result), so any run can be repeated."""
-    from telehaptic.files import write_atomically
     from telehaptic.configfile import config_toml
+    from telehaptic.files import write_atomically
 
     for body in exp.sets:
-        write_atomically(str(out / "config" / f"{body['name']}.toml"),
-                         config_toml(load_config(overrides=tuple(str(o) for o in body["set"]))))
+        write_atomically(
+            str(out / "config" / f"{body['name']}.toml"),
+            config_toml(load_config(overrides=tuple(str(o) for o in body["set"]))),
+        )
 
 
 def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[dict[str, Any]]:
@@ -245,12 +266,14 @@ def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[
     jsonl = out / "results.jsonl"
     done = read_done(jsonl)
     if done and not resume:
-        raise ConfigError(f"{out}: already holds {len(done)} finished runs; pass --resume to go on, "
-                          "or choose another --out")
+        raise ConfigError(
+            f"{out}: already holds {len(done)} finished runs; pass --resume to go on, or choose another --out"
+        )
     write_set_configs(exp, out)
     todo = [t for t in exp.tasks if t.key not in done]
     progress = Progress(len(exp.tasks), len(exp.tasks) - len(todo))
     with open(jsonl, "a") as fh:
+
         def record(rec: dict[str, Any]) -> None:
             fh.write(json.dumps(rec) + "\n")
             fh.flush()

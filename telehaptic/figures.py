@@ -10,26 +10,36 @@ from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+matplotlib.use("Agg")  # no display: chosen before pyplot loads
+import matplotlib.pyplot as plt
 
-from telehaptic.common.automaton import State  # noqa: E402
-from telehaptic.configfile import load_config  # noqa: E402
-from telehaptic.maps_io import load_map  # noqa: E402
-from telehaptic.session import SessionOptions  # noqa: E402
-from telehaptic.sim import Trace, run_sim  # noqa: E402
+from telehaptic.common.automaton import State
+from telehaptic.configfile import load_config
+from telehaptic.maps_io import load_map
+from telehaptic.session import SessionOptions
+from telehaptic.sim import Trace, run_sim
 
 COLORS = {"prf": "tab:blue", "vfh": "tab:orange"}
 NAMES = {"prf": "PRF", "vfh": "VFH+"}
 
 
-def _trace(overrides: tuple[str, ...], map_name: str, algorithm: str, seed: int = 0, delay_ms: float = 200.0,
-           deadband: str = "none"):
+def _trace(
+    overrides: tuple[str, ...],
+    map_name: str,
+    algorithm: str,
+    seed: int = 0,
+    delay_ms: float = 200.0,
+    deadband: str = "none",
+):
     cfg = load_config(overrides=overrides)
     spec = load_map(map_name, cfg.robot.body_radius_m)
     tr = Trace()
-    summary = run_sim(SessionOptions(map=map_name, algorithm=algorithm, seed=seed, delay_ms=delay_ms,
-                                     deadband=deadband), cfg, spec, tr)
+    summary = run_sim(
+        SessionOptions(map=map_name, algorithm=algorithm, seed=seed, delay_ms=delay_ms, deadband=deadband),
+        cfg,
+        spec,
+        tr,
+    )
     return spec, tr, summary
 
 
@@ -37,8 +47,13 @@ def _draw_map(ax, spec) -> None:
     w, h = spec.size_m
     ax.plot([0, w, w, 0, 0], [0, 0, h, h, 0], color="k", lw=1.5)
     for wall in spec.walls:
-        ax.plot([wall.start[0], wall.end[0]], [wall.start[1], wall.end[1]], color="k",
-                lw=max(1.5, wall.thickness_m * 30), solid_capstyle="round")
+        ax.plot(
+            [wall.start[0], wall.end[0]],
+            [wall.start[1], wall.end[1]],
+            color="k",
+            lw=max(1.5, wall.thickness_m * 30),
+            solid_capstyle="round",
+        )
     for c in spec.circles:
         ax.add_patch(plt.Circle(c.center, c.radius_m, color="0.45"))
     ax.add_patch(plt.Circle(spec.goal[:2], spec.goal[2], color="tab:red", alpha=0.6))
@@ -53,7 +68,7 @@ def _draw_map(ax, spec) -> None:
 def force_prf_vs_vfh(path: Path, overrides: tuple[str, ...] = ()) -> None:
     """cf. Fig. 5-1: the repulsive force F_s of PRF and VFH+ on the same run set-up."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), sharey=True)
-    for ax, alg in zip(axes, ("prf", "vfh")):
+    for ax, alg in zip(axes, ("prf", "vfh"), strict=True):
         _, tr, _ = _trace(overrides, "map2", alg)
         ax.plot(tr.t_s, tr.force_s, color=COLORS[alg], lw=1.2)
         ax.set_title(f"{NAMES[alg]}: F_s on map 2, 200 ms delay")
@@ -69,13 +84,19 @@ def deadband_sent_vs_felt(path: Path, overrides: tuple[str, ...] = ()) -> None:
     """cf. Fig. 5-2: the force generated at the robot and the force felt at the wheel,
     with the backward wave samples the relative deadband let through."""
     fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
-    for ax, alg in zip(axes, ("prf", "vfh")):
+    for ax, alg in zip(axes, ("prf", "vfh"), strict=True):
         _, tr, s = _trace(overrides, "map2", alg, deadband="relative:0.2")
         ax.plot(tr.t_s, tr.force_s, color=COLORS[alg], lw=1.2, label="F_s generated at the robot")
         ax.plot(tr.t_s, tr.force_m, color="k", lw=1.0, alpha=0.75, label="F_m felt at the wheel")
-        sent = [t for t, flag in zip(tr.t_s, tr.s2m_sent) if flag]
-        ax.plot(sent, [0.0] * len(sent), "|", color="tab:red", ms=8,
-                label=f"v_s samples sent ({s['streams']['s2m_wave']['reduction_pct']:.1f} % withheld)")
+        sent = [t for t, flag in zip(tr.t_s, tr.s2m_sent, strict=True) if flag]
+        ax.plot(
+            sent,
+            [0.0] * len(sent),
+            "|",
+            color="tab:red",
+            ms=8,
+            label=f"v_s samples sent ({s['streams']['s2m_wave']['reduction_pct']:.1f} % withheld)",
+        )
         ax.set_title(f"{NAMES[alg]}, map 2, 200 ms delay, relative deadband 0.2")
         ax.set_ylabel("force (N)")
         ax.grid(alpha=0.3)
@@ -89,16 +110,15 @@ def deadband_sent_vs_felt(path: Path, overrides: tuple[str, ...] = ()) -> None:
 def trajectories(path: Path, overrides: tuple[str, ...] = (), seeds: int = 3) -> None:
     """The robot's path on each map, PRF and VFH+, several seeds (no delay)."""
     fig, axes = plt.subplots(1, 3, figsize=(15, 5.2))
-    for ax, map_name in zip(axes, ("map1", "map2", "map3")):
+    for ax, map_name in zip(axes, ("map1", "map2", "map3"), strict=True):
         spec = None
         for alg in ("prf", "vfh"):
             for seed in range(seeds):
                 spec, tr, s = _trace(overrides, map_name, alg, seed=seed, delay_ms=0.0)
-                ax.plot(tr.x_m, tr.y_m, color=COLORS[alg], lw=0.9, alpha=0.8,
-                        label=NAMES[alg] if seed == 0 else None)
-                unsafe = [(x, y) for x, y, q in zip(tr.x_m, tr.y_m, tr.state) if q == State.UNSAFE]
+                ax.plot(tr.x_m, tr.y_m, color=COLORS[alg], lw=0.9, alpha=0.8, label=NAMES[alg] if seed == 0 else None)
+                unsafe = [(x, y) for x, y, q in zip(tr.x_m, tr.y_m, tr.state, strict=True) if q == State.UNSAFE]
                 if unsafe:
-                    ax.plot(*zip(*unsafe), ".", color="tab:red", ms=2)
+                    ax.plot(*zip(*unsafe, strict=True), ".", color="tab:red", ms=2)
                 if s["collided"]:
                     ax.plot(tr.x_m[-1], tr.y_m[-1], "x", color="tab:red", ms=8)
         _draw_map(ax, spec)
@@ -112,14 +132,18 @@ def trajectories(path: Path, overrides: tuple[str, ...] = (), seeds: int = 3) ->
 def noise_curves(path: Path, cells: dict) -> bool:
     """Reduction and collision rate against sonar noise (set 4), mean over the maps."""
     from telehaptic.report import NOISE_LEVELS, find
+
     fig, (ax_r, ax_c) = plt.subplots(1, 2, figsize=(11, 4))
     drawn = False
     for alg in ("prf", "vfh"):
         for deadband, style in (("relative:0.2", "-"), ("constant:0.1", "--")):
             xs, red, col = [], [], []
             for noise in NOISE_LEVELS:
-                found = [find(cells, "set4", m, alg, deadband, noise) for m in ("map1", "map2", "map3")]
-                found = [c for c in found if c is not None]
+                found = [
+                    c
+                    for m in ("map1", "map2", "map3")
+                    if (c := find(cells, "set4", m, alg, deadband, noise)) is not None
+                ]
                 if found:
                     xs.append(noise)
                     red.append(sum(c.reduction for c in found) / len(found))
@@ -150,12 +174,13 @@ def make_figures(folder: Path, cells: dict, overrides: tuple[str, ...] = ()) -> 
     """The figures; the single runs they re-run use the experiment's own `set` overrides."""
     folder.mkdir(parents=True, exist_ok=True)
     made = []
-    for name, fn in (("force_prf_vs_vfh.png", force_prf_vs_vfh), ("deadband_sent_vs_felt.png", deadband_sent_vs_felt),
-                     ("trajectories.png", trajectories)):
+    for name, fn in (
+        ("force_prf_vs_vfh.png", force_prf_vs_vfh),
+        ("deadband_sent_vs_felt.png", deadband_sent_vs_felt),
+        ("trajectories.png", trajectories),
+    ):
         fn(folder / name, overrides)
         made.append(folder / name)
     if noise_curves(folder / "noise.png", cells):
         made.append(folder / "noise.png")
     return made
-
-

@@ -19,8 +19,7 @@ import numpy as np
 
 from telehaptic.common.wire import MAX_MESSAGE_BYTES, VERSION, CmdMsg, GuideMsg, Message, WaveMsg, decode, encode
 
-KINDS = ("random", "truncated", "oversized", "version", "wrong_kind", "nonfinite", "bad_int",
-         "replay", "out_of_order")
+KINDS = ("random", "truncated", "oversized", "version", "wrong_kind", "nonfinite", "bad_int", "replay", "out_of_order")
 
 
 def _head(msg: Message) -> list:

@@ -8,7 +8,7 @@ an overrun.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -40,8 +40,13 @@ class FixedRateLoop:
         if len(self.starts_ns) < 2:
             return {"ticks": len(self.starts_ns), "period_ms": {}, "overruns": self.overruns}
         periods = np.diff(np.array(self.starts_ns)) / 1e6
-        return {"ticks": len(self.starts_ns), "target_ms": self.dt_ns / 1e6,
-                "period_ms": {"p50": round(float(np.percentile(periods, 50)), 4),
-                              "p99": round(float(np.percentile(periods, 99)), 4),
-                              "max": round(float(periods.max()), 4)},
-                "overruns": self.overruns}
+        return {
+            "ticks": len(self.starts_ns),
+            "target_ms": self.dt_ns / 1e6,
+            "period_ms": {
+                "p50": round(float(np.percentile(periods, 50)), 4),
+                "p99": round(float(np.percentile(periods, 99)), 4),
+                "max": round(float(periods.max()), 4),
+            },
+            "overruns": self.overruns,
+        }

@@ -1,4 +1,4 @@
-"""Merging the three processes' reports into the run summary of CONTRACT.md.
+"""Merging the three processes' reports into the run summary of docs/contract.md.
 
 Every figure is the nodes' own (streams, watchdogs, the passivity observers,
 the felt-force error), the same as in a simulated session; the relay adds
@@ -13,24 +13,41 @@ from telehaptic.common.config import Config
 from .session import SessionOptions
 from .summary import build_summary
 
-NO_MASTER = {"tally": {"m2s_wave": [0, 0, 0], "m2s_cmd": [0, 0, 0]}, "rejected": {}, "blind_s": 0.0,
-             "backward_min_j": 0.0, "transparency_rmse_n": 0.0, "passive_ticks": 0, "loop": {}}
+NO_MASTER = {
+    "tally": {"m2s_wave": [0, 0, 0], "m2s_cmd": [0, 0, 0]},
+    "rejected": {},
+    "blind_s": 0.0,
+    "backward_min_j": 0.0,
+    "transparency_rmse_n": 0.0,
+    "passive_ticks": 0,
+    "loop": {},
+}
 
 
-def merge_reports(cfg: Config, opts: SessionOptions, slave: dict[str, Any],
-                  master: dict[str, Any] | None, relay: dict[str, Any] | None) -> dict[str, Any]:
+def merge_reports(
+    cfg: Config,
+    opts: SessionOptions,
+    slave: dict[str, Any],
+    master: dict[str, Any] | None,
+    relay: dict[str, Any] | None,
+) -> dict[str, Any]:
     master = master or {**NO_MASTER, "time_s": slave["time_s"]}
     time_s = slave["time_s"]
-    extra: dict[str, Any] = {"loops": {"slave": slave["loop"], "master": master.get("loop", {})},
-                             "end_reason": slave["reason"]}
+    extra: dict[str, Any] = {
+        "loops": {"slave": slave["loop"], "master": master.get("loop", {})},
+        "end_reason": slave["reason"],
+    }
     if relay is not None:
         carried = {d: relay["directions"][d]["bytes_out"] for d in ("m2s", "s2m")}
-        extra["wire"] = {"m2s_bytes": carried["m2s"], "s2m_bytes": carried["s2m"],
-                         "m2s_bytes_per_s": round(carried["m2s"] / time_s, 3) if time_s else 0.0,
-                         "s2m_bytes_per_s": round(carried["s2m"] / time_s, 3) if time_s else 0.0,
-                         "m2s_packets": relay["directions"]["m2s"]["packets_out"],
-                         "s2m_packets": relay["directions"]["s2m"]["packets_out"],
-                         "relay_late_max_ms": round(1e3 * max(relay["directions"][d]["late_max_s"]
-                                                               for d in ("m2s", "s2m")), 3)}
-    return build_summary(cfg, opts, slave, master,
-                         stream_time_s={"m2s_wave": master["time_s"], "m2s_cmd": master["time_s"]}, **extra)
+        extra["wire"] = {
+            "m2s_bytes": carried["m2s"],
+            "s2m_bytes": carried["s2m"],
+            "m2s_bytes_per_s": round(carried["m2s"] / time_s, 3) if time_s else 0.0,
+            "s2m_bytes_per_s": round(carried["s2m"] / time_s, 3) if time_s else 0.0,
+            "m2s_packets": relay["directions"]["m2s"]["packets_out"],
+            "s2m_packets": relay["directions"]["s2m"]["packets_out"],
+            "relay_late_max_ms": round(1e3 * max(relay["directions"][d]["late_max_s"] for d in ("m2s", "s2m")), 3),
+        }
+    return build_summary(
+        cfg, opts, slave, master, stream_time_s={"m2s_wave": master["time_s"], "m2s_cmd": master["time_s"]}, **extra
+    )

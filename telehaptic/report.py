@@ -15,9 +15,10 @@ import io
 import json
 import math
 import statistics
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from telehaptic.configfile import data_path, read_toml
 
@@ -34,15 +35,24 @@ class Cell:
     bandwidth: float
     sigma: float
     var: float
-    time: float | None          # mean time of the runs that reached the goal
+    time: float | None  # mean time of the runs that reached the goal
     reduction: float
-    collisions: float           # % of runs that ended in a collision
-    goals: float                # % of runs that reached the goal
+    collisions: float  # % of runs that ended in a collision
+    goals: float  # % of runs that reached the goal
 
 
 def cell_key(s: dict[str, Any]) -> tuple:
-    return (s["set"], s["map"], s["algorithm"], s["deadband"], float(s["noise_m"]), float(s["delay_ms"]),
-            float(s["jitter_ms"]), float(s["loss"]), float(s["rate_hz"]))
+    return (
+        s["set"],
+        s["map"],
+        s["algorithm"],
+        s["deadband"],
+        float(s["noise_m"]),
+        float(s["delay_ms"]),
+        float(s["jitter_ms"]),
+        float(s["loss"]),
+        float(s["rate_hz"]),
+    )
 
 
 def aggregate(summaries: Iterable[dict[str, Any]]) -> dict[tuple, Cell]:
@@ -55,20 +65,35 @@ def aggregate(summaries: Iterable[dict[str, Any]]) -> dict[tuple, Cell]:
         times = [r["time_s"] for r in runs if r["reached_goal"]]
         sigma = statistics.stdev(bw) if len(bw) > 1 else 0.0
         cells[key] = Cell(
-            n=len(runs), bandwidth=statistics.mean(bw), sigma=sigma, var=sigma**2,
+            n=len(runs),
+            bandwidth=statistics.mean(bw),
+            sigma=sigma,
+            var=sigma**2,
             time=statistics.mean(times) if times else None,
             reduction=statistics.mean(r["streams"][STREAM]["reduction_pct"] for r in runs),
             collisions=100.0 * sum(r["collided"] for r in runs) / len(runs),
-            goals=100.0 * sum(r["reached_goal"] for r in runs) / len(runs))
+            goals=100.0 * sum(r["reached_goal"] for r in runs) / len(runs),
+        )
     return cells
 
 
-def find(cells: dict[tuple, Cell], set_name: str, map_name: str, algorithm: str,
-         deadband: str | None = None, noise: float | None = None) -> Cell | None:
+def find(
+    cells: dict[tuple, Cell],
+    set_name: str,
+    map_name: str,
+    algorithm: str,
+    deadband: str | None = None,
+    noise: float | None = None,
+) -> Cell | None:
     """The cell of a thesis table (first match on the given fields)."""
     for key, cell in sorted(cells.items()):
-        if key[0] == set_name and key[1] == map_name and key[2] == algorithm \
-                and (deadband is None or key[3] == deadband) and (noise is None or math.isclose(key[4], noise)):
+        if (
+            key[0] == set_name
+            and key[1] == map_name
+            and key[2] == algorithm
+            and (deadband is None or key[3] == deadband)
+            and (noise is None or math.isclose(key[4], noise))
+        ):
             return cell
     return None
 
@@ -81,8 +106,14 @@ def _pair(ours: float | None, theirs: float | None, digits: int = 2) -> str:
     return f"{fmt(ours, digits)} / {'—' if theirs is None else f'{theirs:g}'}"
 
 
-ROWS = (("Bandwidth (b/s)", "bandwidth", 1), ("σ (b/s)", "sigma", 2), ("Var (b²/s²)", "var", 2),
-        ("Time (s)", "time", 2), ("Reduction (%)", "reduction", 1), ("Collisions (%)", "collisions", 0))
+ROWS = (
+    ("Bandwidth (b/s)", "bandwidth", 1),
+    ("σ (b/s)", "sigma", 2),
+    ("Var (b²/s²)", "var", 2),
+    ("Time (s)", "time", 2),
+    ("Reduction (%)", "reduction", 1),
+    ("Collisions (%)", "collisions", 0),
+)
 
 
 def thesis_tables(cells: dict[tuple, Cell], thesis: dict[str, Any], titles: dict[str, str]) -> list[str]:
@@ -96,8 +127,7 @@ def thesis_tables(cells: dict[tuple, Cell], thesis: dict[str, Any], titles: dict
         head = f"### Table {t['table']} — {t['map']}, {t['set']}: {titles.get(t['set'], '')}"
         if deadband:
             head += f" — deadband {deadband}"
-        out += [head, "", f"ours / thesis; {n} runs per column", "",
-                "| Variable | PRF | VFH+ |", "|---|---|---|"]
+        out += [head, "", f"ours / thesis; {n} runs per column", "", "| Variable | PRF | VFH+ |", "|---|---|---|"]
         for label, attr, digits in ROWS:
             cols = []
             for alg, _ in ALGORITHMS:
@@ -107,20 +137,29 @@ def thesis_tables(cells: dict[tuple, Cell], thesis: dict[str, Any], titles: dict
         out.append("")
     for t in thesis["noise_tables"]:
         rows = []
-        for noise, theirs in zip(t["noise_m"], t["rows"]):
+        for noise, theirs in zip(t["noise_m"], t["rows"], strict=True):
             rel = find(cells, "set4", t["map"], t["algorithm"], "relative:0.2", noise)
             con = find(cells, "set4", t["map"], t["algorithm"], "constant:0.1", noise)
             if rel is None and con is None:
                 continue
-            rows.append(f"| {noise:g} m | {_pair(rel.collisions if rel else None, theirs[0], 0)} "
-                        f"| {_pair(rel.reduction if rel else None, theirs[1], 1)} "
-                        f"| {_pair(con.collisions if con else None, theirs[2], 0)} "
-                        f"| {_pair(con.reduction if con else None, theirs[3], 1)} |")
+            rows.append(
+                f"| {noise:g} m | {_pair(rel.collisions if rel else None, theirs[0], 0)} "
+                f"| {_pair(rel.reduction if rel else None, theirs[1], 1)} "
+                f"| {_pair(con.collisions if con else None, theirs[2], 0)} "
+                f"| {_pair(con.reduction if con else None, theirs[3], 1)} |"
+            )
         if rows:
             name = dict(ALGORITHMS)[t["algorithm"]]
-            out += [f"### Table {t['table']} — {t['map']} with {name}, set4: sonar noise", "",
-                    "ours / thesis; C = collisions %, R = reduction %, R = relative:0.2, C = constant:0.1", "",
-                    "| Uncertainty | C_R | R_R | C_C | R_C |", "|---|---|---|---|---|", *rows, ""]
+            out += [
+                f"### Table {t['table']} — {t['map']} with {name}, set4: sonar noise",
+                "",
+                "ours / thesis; C = collisions %, R = reduction %, R = relative:0.2, C = constant:0.1",
+                "",
+                "| Uncertainty | C_R | R_R | C_C | R_C |",
+                "|---|---|---|---|---|",
+                *rows,
+                "",
+            ]
     return out
 
 
@@ -164,14 +203,15 @@ def summary_lines(cells: dict[tuple, Cell], thesis: dict[str, Any]) -> list[str]
                         ours.append(getattr(c, attr))
                         theirs.append(t[alg][attr])
             if ours:
-                lines.append(f"- {name} {label}: ours {_span(ours)} vs thesis {_span(theirs)} — "
-                             f"{_verdict(ours, theirs, tol)}.")
+                lines.append(
+                    f"- {name} {label}: ours {_span(ours)} vs thesis {_span(theirs)} — {_verdict(ours, theirs, tol)}."
+                )
     for alg, name in ALGORITHMS:
         ours_c, theirs_c, ours_r, theirs_r, ours_g = [], [], [], [], []
         for t in thesis["noise_tables"]:
             if t["algorithm"] != alg:
                 continue
-            for noise, row in zip(t["noise_m"], t["rows"]):
+            for noise, row in zip(t["noise_m"], t["rows"], strict=True):
                 for deadband, ci, ri in (("relative:0.2", 0, 1), ("constant:0.1", 2, 3)):
                     c = find(cells, "set4", t["map"], alg, deadband, noise)
                     if c is not None:
@@ -181,46 +221,93 @@ def summary_lines(cells: dict[tuple, Cell], thesis: dict[str, Any]) -> list[str]
                         ours_r.append(c.reduction)
                         theirs_r.append(row[ri])
         if ours_c:
+
             def rate(pairs, low):
                 vals = [v for n, v in pairs if (n <= 0.1) == low]
                 return statistics.mean(vals) if vals else None
+
             lines.append(
                 f"- {name} under sonar noise: collision rate ≤ 0.1 m ours {fmt(rate(ours_c, True), 0)} % vs thesis "
                 f"{fmt(rate(theirs_c, True), 0)} %; ≥ 0.25 m ours {fmt(rate(ours_c, False), 0)} % vs thesis "
                 f"{fmt(rate(theirs_c, False), 0)} %; reduction ours {_span(ours_r)} % vs thesis {_span(theirs_r)} %; "
                 f"ours reached the goal in {fmt(rate(ours_g, True), 0)} % of the runs at ≤ 0.1 m and "
-                f"{fmt(rate(ours_g, False), 0)} % at ≥ 0.25 m (the rest timed out).")
+                f"{fmt(rate(ours_g, False), 0)} % at ≥ 0.25 m (the rest timed out)."
+            )
     return lines
 
 
-def render_tables(exp_name: str, description: str, summaries: list[dict[str, Any]], errors: list[dict[str, Any]],
-                  titles: dict[str, str], wall_s: float | None = None) -> str:
+def render_tables(
+    exp_name: str,
+    description: str,
+    summaries: list[dict[str, Any]],
+    errors: list[dict[str, Any]],
+    titles: dict[str, str],
+    wall_s: float | None = None,
+) -> str:
     thesis = read_toml(data_path("experiments", "thesis_results.toml"))
     cells = aggregate(summaries)
-    out = [f"# Experiment `{exp_name}`: results beside the thesis's", "",
-           description, "",
-           f"{len(summaries)} runs" + (f", {len(errors)} failed" if errors else "")
-           + (f", {wall_s:.0f} s of wall time" if wall_s is not None else "") + ".", "",
-           "Each cell reads **ours / thesis**. Bandwidth is the payload of the backward wave stream "
-           "(`s2m_wave`, the deadband-coded feedback force: 32 bits per value sent, per second); σ and Var are "
-           "the standard deviation (ddof = 1) and variance of that per-run bandwidth over the runs of the "
-           "column; Time is the mean time of the runs that reached the goal; Reduction is the mean of "
-           "100·(1 − sent/samples) of that stream; Collisions the share of runs that ended in one.", "",
-           "## Summary", "", *summary_lines(cells, thesis), "", "## Tables", ""]
+    out = [
+        f"# Experiment `{exp_name}`: results beside the thesis's",
+        "",
+        description,
+        "",
+        f"{len(summaries)} runs"
+        + (f", {len(errors)} failed" if errors else "")
+        + (f", {wall_s:.0f} s of wall time" if wall_s is not None else "")
+        + ".",
+        "",
+        "Each cell reads **ours / thesis**. Bandwidth is the payload of the backward wave stream "
+        "(`s2m_wave`, the deadband-coded feedback force: 32 bits per value sent, per second); σ and Var are "
+        "the standard deviation (ddof = 1) and variance of that per-run bandwidth over the runs of the "
+        "column; Time is the mean time of the runs that reached the goal; Reduction is the mean of "
+        "100·(1 − sent/samples) of that stream; Collisions the share of runs that ended in one.",
+        "",
+        "## Summary",
+        "",
+        *summary_lines(cells, thesis),
+        "",
+        "## Tables",
+        "",
+    ]
     out += thesis_tables(cells, thesis, titles)
-    out += ["## Every cell", "", "| set | map | algorithm | deadband | noise m | delay ms | runs | goal % | "
-            "collisions % | time s | bandwidth b/s | σ | reduction % |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    out += [
+        "## Every cell",
+        "",
+        "| set | map | algorithm | deadband | noise m | delay ms | runs | goal % | "
+        "collisions % | time s | bandwidth b/s | σ | reduction % |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for key, c in sorted(cells.items()):
-        out.append(f"| {key[0]} | {key[1]} | {key[2]} | {key[3]} | {key[4]:g} | {key[5]:g} | {c.n} | {c.goals:.0f} | "
-                   f"{c.collisions:.0f} | {fmt(c.time)} | {c.bandwidth:.1f} | {c.sigma:.2f} | {c.reduction:.1f} |")
+        out.append(
+            f"| {key[0]} | {key[1]} | {key[2]} | {key[3]} | {key[4]:g} | {key[5]:g} | {c.n} | {c.goals:.0f} | "
+            f"{c.collisions:.0f} | {fmt(c.time)} | {c.bandwidth:.1f} | {c.sigma:.2f} | {c.reduction:.1f} |"
+        )
     if errors:
         out += ["", "## Failed runs", ""] + [f"- `{e['key']}`: {e['error']}" for e in errors]
     return "\n".join(out) + "\n"
 
 
-CSV_FIELDS = ("set", "map", "algorithm", "seed", "delay_ms", "jitter_ms", "loss", "deadband", "noise_m", "rate_hz",
-              "reached_goal", "collided", "timed_out", "time_s", "path_length_m", "min_clearance_m",
-              "forward_min_j", "backward_min_j", "transparency_rmse_n")
+CSV_FIELDS = (
+    "set",
+    "map",
+    "algorithm",
+    "seed",
+    "delay_ms",
+    "jitter_ms",
+    "loss",
+    "deadband",
+    "noise_m",
+    "rate_hz",
+    "reached_goal",
+    "collided",
+    "timed_out",
+    "time_s",
+    "path_length_m",
+    "min_clearance_m",
+    "forward_min_j",
+    "backward_min_j",
+    "transparency_rmse_n",
+)
 STREAM_FIELDS = ("samples", "sent", "reduction_pct", "payload_bps", "message_bps", "rejected")
 
 
@@ -235,8 +322,14 @@ def render_csv(summaries: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def write_report(out: Path, exp_name: str, description: str, records: list[dict[str, Any]],
-                 titles: dict[str, str], wall_s: float | None) -> dict:
+def write_report(
+    out: Path,
+    exp_name: str,
+    description: str,
+    records: list[dict[str, Any]],
+    titles: dict[str, str],
+    wall_s: float | None,
+) -> dict:
     """results.json, results.csv and tables.md from the run records; returns the cells
     (`aggregate`) that telehaptic.figures draws."""
     from telehaptic.files import write_atomically

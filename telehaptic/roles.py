@@ -12,14 +12,17 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import secrets
 import signal
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Any
 
 from telehaptic.common.config import Config
+from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import Autopilot
@@ -46,6 +49,7 @@ class Stop:
 def _write_report(path: str | None, report: dict[str, Any]) -> None:
     if path:
         from telehaptic.files import write_atomically
+
         write_atomically(path, json.dumps(report) + "\n")
 
 
@@ -53,8 +57,11 @@ def _wait_for_peer(link: Any, stop: Stop, role: str, timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
     while not link.peer_seen.wait(0.1):
         if stop.event.is_set() or time.monotonic() > deadline:
-            print(f"telehaptic {role}: no {'master' if role == 'slave' else 'slave'} appeared within "
-                  f"{timeout_s:g} s on session '{link.session_id}'", file=sys.stderr)
+            print(
+                f"telehaptic {role}: no {'master' if role == 'slave' else 'slave'} appeared within "
+                f"{timeout_s:g} s on session '{link.session_id}'",
+                file=sys.stderr,
+            )
             return False
     return True
 
@@ -85,10 +92,21 @@ class SlaveRole:
     (`peer_present()`); `t0_ns` is the session clock's zero (the wall clock's, in a
     process)."""
 
-    def __init__(self, cfg: Config, opts: SessionOptions, spec: MapSpec, link: Any, epoch: int, t0_ns: int,
-                 start_ns: int, tel: Any = None, stop: Stop | None = None) -> None:
+    def __init__(
+        self,
+        cfg: Config,
+        opts: SessionOptions,
+        spec: MapSpec,
+        link: Any,
+        epoch: int,
+        t0_ns: int,
+        start_ns: int,
+        tel: Any = None,
+        stop: Stop | None = None,
+    ) -> None:
         self.cfg, self.spec, self.tel, self.stop = cfg, spec, tel, stop
-        self.link = TelemetryLink(link, tel) if tel is not None else link
+        self.now_ns = t0_ns
+        self.link = TelemetryLink(link, tel, self) if tel is not None else link
         self.raw_link = link
         rngs = SessionRngs.of(opts.seed)
         self.rng_sonar = rngs.sonar
@@ -103,31 +121,42 @@ class SlaveRole:
         self.aborted = False
         self.ticks = 0
         self.loop: FixedRateLoop | None = None
-        self.perception: Perception | None = None       # the newest from the perception thread
+        self.perception: Perception | None = None  # the newest from the perception thread
         self._taken: Perception | None = None
 
     def tick(self, k: int) -> bool:
         """Tick k; False when the session is over."""
         node, divider = self.node, self.cfg.session.perception_divider
-        now_ns = self.t0_ns + tick_ns(k, self.rate)
-        if isinstance(self.link, TelemetryLink):
-            self.link.now_ns = now_ns
+        now_ns = self.now_ns = self.t0_ns + tick_ns(k, self.rate)
         present = self.raw_link.peer_present()
         fresh = None
-        if divider > 1 and self.perception is not self._taken:    # the perception thread's newest
+        if divider > 1 and self.perception is not self._taken:  # the perception thread's newest
             fresh = self._taken = self.perception
-        out, pose, ended = robot_tick(node, self.plant, self.link, k, now_ns, divider == 1 and k % divider == 0,
-                                      self.rng_sonar, fresh, present, self.tel)
+        out, pose, ended = robot_tick(
+            node,
+            self.plant,
+            self.link,
+            k,
+            now_ns,
+            divider == 1 and k % divider == 0,
+            self.rng_sonar,
+            fresh,
+            present,
+            self.tel,
+        )
         self.ticks = k + 1
         if self.tel is not None:
             new = self.plant.pose
             self.tel.state(now_ns, int(out.step.guidance.state))
-            self.tel.tick(now_ns, slave_values(node, out, pose, new) | {
-                "/loop/slave_period_ms": _period_ms(self.loop, node.params.dt_s)}, (new.x_m, new.y_m, new.phi_rad))
+            self.tel.tick(
+                now_ns,
+                slave_values(node, out, pose, new) | {"/loop/slave_period_ms": _period_ms(self.loop, node.params.dt_s)},
+                (new.x_m, new.y_m, new.phi_rad),
+            )
         if ended:
             self.reason = {"collided": "collision", "reached_goal": "goal"}[self.plant.outcome]
             return False
-        if self.peer_wait.expired(present, time.monotonic()):   # waited, stopped, for it to come back
+        if self.peer_wait.expired(present, time.monotonic()):  # waited, stopped, for it to come back
             return self._abort("master lost")
         if self.stop is not None and self.stop.event.is_set():
             return self._abort("stopped")
@@ -154,13 +183,14 @@ class SlaveRole:
             if self.tel is not None:
                 self.tel.perception(time.time_ns(), pose, ranges, speed, p.guidance, p.vfh_result, p.vfh_state)
             return not done.is_set()
+
         FixedRateLoop(self.rate / self.cfg.session.perception_divider).run(pstep)
 
     def report(self) -> dict[str, Any]:
         rep = slave_side(self.node, self.plant, self.spec.name, self.ticks * self.node.params.dt_s)
         rep["reason"] = self.reason
         rep["loop"] = self.loop.stats() if self.loop is not None else {}
-        rep["t0_ns"] = self.t0_ns                          # the session clock's zero (stops are after it)
+        rep["t0_ns"] = self.t0_ns  # the session clock's zero (stops are after it)
         rep["started_ns"] = self.node.start_ns
         return rep
 
@@ -168,10 +198,12 @@ class SlaveRole:
 class MasterRole:
     """The operator side's loop body (see SlaveRole)."""
 
-    def __init__(self, cfg: Config, link: Any, epoch: int, t0_ns: int, start_ns: int, tel: Any = None,
-                 stop: Stop | None = None) -> None:
+    def __init__(
+        self, cfg: Config, link: Any, epoch: int, t0_ns: int, start_ns: int, tel: Any = None, stop: Stop | None = None
+    ) -> None:
         self.cfg, self.tel, self.stop = cfg, tel, stop
-        self.link = TelemetryLink(link, tel) if tel is not None else link
+        self.now_ns = t0_ns
+        self.link = TelemetryLink(link, tel, self) if tel is not None else link
         self.raw_link = link
         self.node = MasterNode(cfg, band_of(cfg), epoch, Autopilot(cfg.operator, cfg.wheel), link.exact, start_ns)
         self.rate = cfg.session.rate_hz
@@ -184,14 +216,15 @@ class MasterRole:
         self.loop: FixedRateLoop | None = None
 
     def tick(self, k: int) -> bool:
-        now_ns = self.t0_ns + tick_ns(k, self.rate)
-        if isinstance(self.link, TelemetryLink):
-            self.link.now_ns = now_ns
+        now_ns = self.now_ns = self.t0_ns + tick_ns(k, self.rate)
         out = self.node.tick(now_ns, self.link)
         self.ticks = k + 1
         if self.tel is not None:
-            self.tel.tick(now_ns, master_values(self.node, out) | {
-                "/loop/master_period_ms": _period_ms(self.loop, self.node.params.dt_s)})
+            self.tel.tick(
+                now_ns,
+                master_values(self.node, out)
+                | {"/loop/master_period_ms": _period_ms(self.loop, self.node.params.dt_s)},
+            )
         ended = self.raw_link.peer_ended()
         if ended is not None:
             self.reason = f"slave ended ({ended})"
@@ -205,17 +238,23 @@ class MasterRole:
         return k + 1 < self.max_ticks
 
     def report(self) -> dict[str, Any]:
-        return {"role": "master", "reason": self.reason, "time_s": self.ticks * self.node.params.dt_s,
-                "loop": self.loop.stats() if self.loop is not None else {}, **self.node.report()}
+        return {
+            "role": "master",
+            "reason": self.reason,
+            "time_s": self.ticks * self.node.params.dt_s,
+            "loop": self.loop.stats() if self.loop is not None else {},
+            **self.node.report(),
+        }
 
 
-def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Any, report_path: str | None,
-              tel: Any = None) -> int:
+def run_slave(
+    opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Any, report_path: str | None, tel: Any = None
+) -> int:
     """The robot side. Exit 0 when the session ended (goal, collision or time limit), 1 when
     the master was lost or never came. `tel` (a telemetry.Telemetry) logs the session."""
     stop = Stop()
     cfg = apply_options(base_cfg, opts)
-    started_ns = time.time_ns()           # nothing sent before this process started is acted on
+    started_ns = time.time_ns()  # nothing sent before this process started is acted on
     if not _wait_for_peer(link, stop, "slave", cfg.transport.peer_timeout_s):
         return 1
     check_with_peer(link, "slave", cfg.transport.peer_timeout_s)
@@ -223,7 +262,7 @@ def run_slave(opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Any, 
     role.loop = FixedRateLoop(cfg.session.rate_hz)
     done = threading.Event()
     if cfg.session.perception_divider > 1:
-        sys.setswitchinterval(0.0002)            # let the wave loop take the GIL back promptly
+        sys.setswitchinterval(0.0002)  # let the wave loop take the GIL back promptly
         threading.Thread(target=role.perceive_loop, args=(done,), name="perception", daemon=True).start()
     try:
         role.loop.run(role.tick)
@@ -240,7 +279,7 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Any, report_path: s
     stop = Stop()
     cfg = apply_options(base_cfg, opts)
     if tel is not None:
-        sys.setswitchinterval(0.0002)        # the telemetry thread gives the GIL back to the loop promptly
+        sys.setswitchinterval(0.0002)  # the telemetry thread gives the GIL back to the loop promptly
     started_ns = time.time_ns()
     if not _wait_for_peer(link, stop, "master", cfg.transport.peer_timeout_s):
         return 1
@@ -250,3 +289,61 @@ def run_master(opts: SessionOptions, base_cfg: Config, link: Any, report_path: s
     role.loop.run(role.tick)
     _write_report(report_path, role.report())
     return 0
+
+
+# --- the role processes (`telehaptic slave|master`) ------------------------------------
+
+
+def run_role(role: str, args: Any) -> int:
+    from telehaptic.transport import Link  # loads Zenoh: only in a role process
+
+    from .agreement import announcement, encode_announcement
+    from .endpoints import parse_endpoint
+    from .session import session_from_args
+
+    cfg, opts, spec = session_from_args(args, distributed=True)
+    t = cfg.transport
+    listen = list(args.listen) or list(t.listen)
+    connect = list(args.connect) or list(t.connect)
+    if not listen and not connect:
+        raise ConfigError(f"{role}: no endpoint: give --listen EP or --connect EP (or transport.listen/connect)")
+    for ep in listen + connect:
+        proto = parse_endpoint(ep, ("tcp", "udp", "tls"))[0]
+        if (proto == "tls") != cfg.security.tls:
+            raise ConfigError(
+                f"endpoint {ep}: security.tls is {'on' if cfg.security.tls else 'off'}, so use "
+                f"{'tls' if cfg.security.tls else 'tcp or udp'}/HOST:PORT"
+            )
+    session = args.session or t.session
+    tel = _role_telemetry(role, args, cfg, opts, spec, session)
+    if os.environ.get("RUST_LOG"):  # Zenoh's own log, to the role's stderr (its .log under `run`)
+        import zenoh
+
+        zenoh.try_init_log_from_env()
+    hello = encode_announcement(announcement(cfg, spec, role, session))
+    link = Link(session, role, listen, connect, t, cfg.security, hello=hello)
+    try:
+        if role == "slave":
+            return run_slave(opts, cfg, spec, link, args.report, tel)
+        return run_master(opts, cfg, link, args.report, tel)
+    finally:
+        link.close()
+        if tel is not None:
+            tel.close()
+
+
+def _role_telemetry(role: str, args: Any, cfg, opts, spec, session: str):
+    """The role's part of the session recording: --rrd FILE and/or --viewer ADDR, on the
+    wall clock, with a recording id both roles share (default: from the session id)."""
+    from telehaptic.viewer import check_reachable, parse_viewer_address
+
+    if args.viewer == "spawn":
+        raise ConfigError(f"{role}: --viewer needs the address of a running viewer (HOST:PORT)")
+    url = check_reachable(parse_viewer_address(args.viewer), role) if args.viewer else None
+    if not args.rrd and url is None:
+        return None
+    from telehaptic.telemetry import WALL_TIME, Sinks, Telemetry  # loads Rerun: only when needed
+
+    sinks = Sinks(Path(args.rrd) if args.rrd else None, url)
+    rid = args.recording_id or f"telehaptic-{session}"
+    return Telemetry(sinks, rid, role, cfg, spec, WALL_TIME, opts.algorithm, with_map=(role == "slave"))

@@ -1,4 +1,4 @@
-"""Session options (CONTRACT.md "Session options") and the config keys they set.
+"""Session options (docs/contract.md "Session options") and the config keys they set.
 
 The configuration is the one source of truth. Each dedicated option is a
 shorthand for config keys, applied after --config and --set (the rule the
@@ -109,10 +109,18 @@ def apply_options(cfg: Config, opts: SessionOptions) -> Config:
 
 
 def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str, Any]:
-    """The summary's first keys (CONTRACT.md), read from the effective config."""
-    return {"map": map_name, "algorithm": opts.algorithm, "seed": opts.seed,
-            "delay_ms": cfg.link.delay_ms, "jitter_ms": cfg.link.jitter_ms, "loss": cfg.link.loss,
-            "deadband": band_of(cfg).label(), "noise_m": cfg.sonar.noise_std_m, "rate_hz": cfg.session.rate_hz}
+    """The summary's first keys (docs/contract.md), read from the effective config."""
+    return {
+        "map": map_name,
+        "algorithm": opts.algorithm,
+        "seed": opts.seed,
+        "delay_ms": cfg.link.delay_ms,
+        "jitter_ms": cfg.link.jitter_ms,
+        "loss": cfg.link.loss,
+        "deadband": band_of(cfg).label(),
+        "noise_m": cfg.sonar.noise_std_m,
+        "rate_hz": cfg.session.rate_hz,
+    }
 
 
 def replace_section(cfg: Config, section: str, **changes: Any) -> Config:
@@ -122,13 +130,22 @@ def replace_section(cfg: Config, section: str, **changes: Any) -> Config:
 
 def session_from_args(args: Any, distributed: bool):
     """(config, options, map) of a session command: the options given are layered
-    over --config and --set (CONTRACT.md), `run`/`slave`/`master` start from 200 ms."""
+    over --config and --set (docs/contract.md), `run`/`slave`/`master` start from 200 ms."""
     from telehaptic.configfile import DISTRIBUTED_PROFILE, load_config
     from telehaptic.maps_io import load_map
 
-    given = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed, delay_ms=args.delay_ms,
-                           jitter_ms=args.jitter_ms, loss=args.loss, deadband=args.deadband,
-                           noise_m=args.noise, rate_hz=args.rate_hz, time_limit_s=args.time_limit)
+    given = SessionOptions(
+        map=args.map,
+        algorithm=args.algorithm,
+        seed=args.seed,
+        delay_ms=args.delay_ms,
+        jitter_ms=args.jitter_ms,
+        loss=args.loss,
+        deadband=args.deadband,
+        noise_m=args.noise,
+        rate_hz=args.rate_hz,
+        time_limit_s=args.time_limit,
+    )
     cfg = load_config(args.config, args.set, given.layers(), DISTRIBUTED_PROFILE if distributed else None)
-    opts = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed)   # the rest is in cfg now
+    opts = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed)  # the rest is in cfg now
     return cfg, opts, load_map(args.map, cfg.robot.body_radius_m)

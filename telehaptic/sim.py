@@ -11,11 +11,13 @@ pose, the sonar noise, each link direction and the epochs.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
+from telehaptic.common.ports import Link
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import Autopilot
 from telehaptic.netem.delayline import Fault, LinkParams, SimLink, outage_faults
@@ -61,54 +63,72 @@ class SimSession:
     def __post_init__(self) -> None:
         cfg = self.cfg
         self.rngs = SessionRngs.of(self.opts.seed)
-        self.epochs = tuple(int(x) for x in self.rngs.epoch.integers(0, 2**32, size=2))   # slave, master
-        self.link = SimLink(link_params(cfg), (self.rngs.m2s, self.rngs.s2m),
-                            outage_faults(cfg.link.outages_s) + list(self.faults))
+        self.epochs = tuple(int(x) for x in self.rngs.epoch.integers(0, 2**32, size=2))  # slave, master
+        self.link = SimLink(
+            link_params(cfg), (self.rngs.m2s, self.rngs.s2m), outage_faults(cfg.link.outages_s) + list(self.faults)
+        )
         self.plant = Plant(self.spec, cfg, self.rngs.start)
         band = band_of(cfg)
-        self.slave = SlaveNode(cfg, self.opts.algorithm, self.spec.goal, self.spec.size_m, band, self.epochs[0],
-                               self.link.exact)
+        self.slave = SlaveNode(
+            cfg, self.opts.algorithm, self.spec.goal, self.spec.size_m, band, self.epochs[0], self.link.exact
+        )
         self.master = MasterNode(cfg, band, self.epochs[1], Autopilot(cfg.operator, cfg.wheel), self.link.exact)
 
 
-def run_sim(opts: SessionOptions, base_cfg: Config, spec: MapSpec, trace: Trace | None = None,
-            telemetry: Any = None, faults: list[Fault] = (),   # type: ignore[assignment]
-            links: Any = None) -> dict[str, Any]:
-    """Run one simulated session and return its summary (CONTRACT.md); with a
+def run_sim(
+    opts: SessionOptions,
+    base_cfg: Config,
+    spec: MapSpec,
+    trace: Trace | None = None,
+    telemetry: Any = None,
+    faults: Sequence[Fault] = (),
+    links: Any = None,
+) -> dict[str, Any]:
+    """Run one simulated session and return its summary (docs/contract.md); with a
     `telemetry.Telemetry`, log it on the virtual clock as it runs. `faults`: link
     changes on virtual time (an outage, a delay step); `links`, for tests: a
     function (master end, slave end) -> (master link, slave link) wrapping them."""
     cfg = apply_options(base_cfg, opts)
     sim = SimSession(cfg, opts, spec, list(faults))
     rate, dt = cfg.session.rate_hz, 1.0 / cfg.session.rate_hz
-    m_link, s_link = (sim.link.master, sim.link.slave) if links is None else links(sim.link.master, sim.link.slave)
+    m_link: Link = sim.link.master
+    s_link: Link = sim.link.slave
+    if links is not None:
+        m_link, s_link = links(m_link, s_link)
     tel = telemetry
     if tel is not None:
-        m_link, s_link = TelemetryLink(m_link, tel), TelemetryLink(s_link, tel)
+        m_link, s_link = TelemetryLink(m_link, tel, sim.link), TelemetryLink(s_link, tel, sim.link)
     max_ticks = int(math.ceil(cfg.session.time_limit_s * rate))
     divider = cfg.session.perception_divider
     k = 0
     for k in range(max_ticks):
         t_ns = tick_ns(k, rate)
         sim.link.advance(t_ns)
-        if tel is not None:
-            m_link.now_ns = s_link.now_ns = t_ns
-        s_out, pose, ended = robot_tick(sim.slave, sim.plant, s_link, k, t_ns, k % divider == 0,
-                                        sim.rngs.sonar, tel=tel)
+        s_out, pose, ended = robot_tick(
+            sim.slave, sim.plant, s_link, k, t_ns, k % divider == 0, sim.rngs.sonar, tel=tel
+        )
         m_out = sim.master.tick(t_ns, m_link)
         new_pose = sim.plant.pose
         if trace is not None:
             _record(trace, (k + 1) * dt, new_pose, s_out, m_out)
         if tel is not None:
             tel.state(t_ns, int(s_out.step.guidance.state))
-            tel.tick(t_ns, slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out),
-                     (new_pose.x_m, new_pose.y_m, new_pose.phi_rad))
+            tel.tick(
+                t_ns,
+                slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out),
+                (new_pose.x_m, new_pose.y_m, new_pose.phi_rad),
+            )
         if ended:
             break
     slave = slave_side(sim.slave, sim.plant, spec.name, (k + 1) * dt)
     lines = sim.link.lines
-    return build_summary(cfg, opts, slave, sim.master.report(),
-                         link={"m2s_lost": lines["m2s"].counters.lost, "s2m_lost": lines["s2m"].counters.lost})
+    return build_summary(
+        cfg,
+        opts,
+        slave,
+        sim.master.report(),
+        link={"m2s_lost": lines["m2s"].counters.lost, "s2m_lost": lines["s2m"].counters.lost},
+    )
 
 
 def _record(trace: Trace, t_s: float, pose, s_out, m_out) -> None:

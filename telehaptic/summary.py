@@ -1,4 +1,4 @@
-"""The run summary of CONTRACT.md, built the same way for simulated and distributed
+"""The run summary of docs/contract.md, built the same way for simulated and distributed
 sessions: from the slave side's report (its node and its plant) and the master
 node's report."""
 
@@ -17,13 +17,32 @@ from .session import SessionOptions, summary_fields
 
 def slave_side(node: SlaveNode, plant: Plant, map_name: str, time_s: float) -> dict[str, Any]:
     """The robot side's report: its node's figures and how the run went."""
-    return {"role": "slave", "map": map_name, "outcome": plant.outcome, "time_s": time_s,
-            "path_length_m": plant.path_length_m, "min_clearance_m": plant.min_clearance_m,
-            "collision": plant.collision, **node.report()}
+    return {
+        "role": "slave",
+        "map": map_name,
+        "outcome": plant.outcome,
+        "time_s": time_s,
+        "path_length_m": plant.path_length_m,
+        "min_clearance_m": plant.min_clearance_m,
+        "collision": plant.collision,
+        **node.report(),
+    }
 
 
-def build_summary(cfg: Config, opts: SessionOptions, slave: dict[str, Any], master: dict[str, Any],
-                  stream_time_s: dict[str, float] | None = None, **extra: Any) -> dict[str, Any]:
+def _tally(t: Any) -> tuple[int, int, int]:
+    """(values offered, values sent, message bytes) of a report's tally."""
+    samples, sent, message_bytes = t
+    return int(samples), int(sent), int(message_bytes)
+
+
+def build_summary(
+    cfg: Config,
+    opts: SessionOptions,
+    slave: dict[str, Any],
+    master: dict[str, Any],
+    stream_time_s: dict[str, float] | None = None,
+    **extra: Any,
+) -> dict[str, Any]:
     """Rates are per second of `stream_time_s[stream]` (the sending process's own
     duration), else of the session's time."""
     stream_time_s = stream_time_s or {}
@@ -33,21 +52,29 @@ def build_summary(cfg: Config, opts: SessionOptions, slave: dict[str, Any], mast
     outcome = slave["outcome"]
     summary = {
         **summary_fields(cfg, opts, slave["map"]),
-        "reached_goal": outcome == "reached_goal", "collided": outcome == "collided",
+        "reached_goal": outcome == "reached_goal",
+        "collided": outcome == "collided",
         "timed_out": outcome == "timed_out",
         "time_s": round(time_s, 6),
         "path_length_m": round(slave["path_length_m"], 4),
         "min_clearance_m": round(slave["min_clearance_m"], 4),
-        "streams": {name: stream_figures(*tallies[name], stream_time_s.get(name, time_s), rejected.get(name, 0))
-                    for name in STREAMS},
+        "streams": {
+            name: stream_figures(*_tally(tallies[name]), stream_time_s.get(name, time_s), rejected.get(name, 0))
+            for name in STREAMS
+        },
         # eq. 3-18, each direction observed where it ends (common.reconstruction.ArrivalObserver)
-        "energy": {"forward_min_j": round(slave["forward_min_j"], 9),
-                   "backward_min_j": round(master["backward_min_j"], 9)},
+        "energy": {
+            "forward_min_j": round(slave["forward_min_j"], 9),
+            "backward_min_j": round(master["backward_min_j"], 9),
+        },
         "transparency_rmse_n": round(master["transparency_rmse_n"], 6),
         "collision": slave["collision"],
         "watchdog_stopped_s": round(slave["watchdog_stopped_s"], 3),
-        "stops": {"count": slave["stops"]["count"], "longest_s": round(slave["stops"]["longest_s"], 3),
-                  "at_s": slave["stops"]["at_s"]},
+        "stops": {
+            "count": slave["stops"]["count"],
+            "longest_s": round(slave["stops"]["longest_s"], 3),
+            "at_s": slave["stops"]["at_s"],
+        },
         "master_blind_s": round(master["blind_s"], 3),
         "passive_ticks": {"slave": slave["passive_ticks"], "master": master["passive_ticks"]},
     }
@@ -57,25 +84,39 @@ def build_summary(cfg: Config, opts: SessionOptions, slave: dict[str, Any], mast
 
 def summary_table(summary: dict[str, Any]) -> str:
     s = summary
-    outcome = ("reached the goal" if s["reached_goal"] else "COLLIDED" if s["collided"]
-               else "timed out" if s["timed_out"] else f"ABORTED ({s.get('end_reason', '?')})")
+    outcome = (
+        "reached the goal"
+        if s["reached_goal"]
+        else "COLLIDED"
+        if s["collided"]
+        else "timed out"
+        if s["timed_out"]
+        else f"ABORTED ({s.get('end_reason', '?')})"
+    )
     lines = [
         f"{s['map']} {s['algorithm']} seed {s['seed']}: {outcome} after {s['time_s']:.2f} s "
         f"(path {s['path_length_m']:.2f} m, min clearance {s['min_clearance_m']:.3f} m)",
         f"  delay {s['delay_ms']:g} ms, jitter {s['jitter_ms']:g} ms, loss {s['loss']:g}, "
         f"deadband {s['deadband']}, noise {s['noise_m']:g} m, {s['rate_hz']:g} Hz",
-        f"  {'stream':<10} {'samples':>8} {'sent':>8} {'reduction':>10} {'payload b/s':>12} {'message b/s':>12} {'rejected':>8}",
+        f"  {'stream':<10} {'samples':>8} {'sent':>8} {'reduction':>10} {'payload b/s':>12} "
+        f"{'message b/s':>12} {'rejected':>8}",
     ]
     for name, st in s["streams"].items():
-        lines.append(f"  {name:<10} {st['samples']:>8} {st['sent']:>8} {st['reduction_pct']:>9.1f}% "
-                     f"{st['payload_bps']:>12.1f} {st['message_bps']:>12.1f} {st['rejected']:>8}")
+        lines.append(
+            f"  {name:<10} {st['samples']:>8} {st['sent']:>8} {st['reduction_pct']:>9.1f}% "
+            f"{st['payload_bps']:>12.1f} {st['message_bps']:>12.1f} {st['rejected']:>8}"
+        )
     e = s["energy"]
-    lines.append(f"  channel energy min: forward {e['forward_min_j']:.4f} J, backward {e['backward_min_j']:.4f} J; "
-                 f"transparency RMSE {s['transparency_rmse_n']:.4f} N")
+    lines.append(
+        f"  channel energy min: forward {e['forward_min_j']:.4f} J, backward {e['backward_min_j']:.4f} J; "
+        f"transparency RMSE {s['transparency_rmse_n']:.4f} N"
+    )
     if s.get("stops") and s["stops"]["count"]:
         st = s["stops"]
-        lines.append(f"  robot stopped {st['count']} times by the watchdog (link or peer lost), "
-                     f"{s.get('watchdog_stopped_s', 0.0):.2f} s in all, longest {st['longest_s']:.2f} s")
+        lines.append(
+            f"  robot stopped {st['count']} times by the watchdog (link or peer lost), "
+            f"{s.get('watchdog_stopped_s', 0.0):.2f} s in all, longest {st['longest_s']:.2f} s"
+        )
     if s.get("master_blind_s"):
         lines.append(f"  master without feedback (commands held) {s['master_blind_s']:.2f} s")
     if s.get("collision"):

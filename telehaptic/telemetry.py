@@ -51,15 +51,15 @@ from telehaptic.common.automaton import State
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.prf import lookahead_distance, stopping_distance
-from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M, sonar_points, to_world
+from telehaptic.common.sonar import SONAR_XY_M, sonar_points, to_world
 
 APP = "telehaptic"
 SIM_TIME, WALL_TIME = "sim_time", "wall_time"
 FLUSH_PERIOD_S = 0.25
-RATE_BIN_NS = 1_000_000_000          # packet and byte rates over 1 s bins
-TRAIL_EVERY_NS = 100_000_000         # one trail point per 0.1 s,
-TRAIL_LOG_NS = 1_000_000_000         # the trail so far logged once a second,
-TRAIL_MAX_POINTS = 2000              # thinned to at most this many points
+RATE_BIN_NS = 1_000_000_000  # packet and byte rates over 1 s bins
+TRAIL_EVERY_NS = 100_000_000  # one trail point per 0.1 s,
+TRAIL_LOG_NS = 1_000_000_000  # the trail so far logged once a second,
+TRAIL_MAX_POINTS = 2000  # thinned to at most this many points
 
 COLOR_RAY, COLOR_RAY_HIT, COLOR_HIT = [120, 120, 120, 90], [250, 170, 40, 200], [250, 120, 20]
 COLOR_CRITICAL, COLOR_OUTLINE = [220, 50, 50], [240, 180, 60]
@@ -77,37 +77,59 @@ class Sinks:
 def blueprint(spec: MapSpec) -> rrb.Blueprint:
     """The map view large, force and energy beside it, the histograms and rates below."""
     w, h = spec.size_m
-    return rrb.Blueprint(rrb.Vertical(
-        rrb.Horizontal(
-            rrb.Spatial2DView(origin="/map", name="map",
-                              visual_bounds=rrb.VisualBounds2D(x_range=[0, w], y_range=[0, h])),
-            rrb.Vertical(rrb.TimeSeriesView(origin="/force", name="force F_s vs F_m (N)"),
-                         rrb.TimeSeriesView(origin="/energy", name="channel energy (J)"),
-                         rrb.TimeSeriesView(origin="/wave", name="wave variables"),
-                         rrb.TextLogView(origin="/automaton", name="automaton")),
-            column_shares=[3, 2]),
-        rrb.Horizontal(
-            rrb.BarChartView(origin="/vfh/polar", name="VFH+ polar"),
-            rrb.BarChartView(origin="/vfh/binary", name="binary"),
-            rrb.BarChartView(origin="/vfh/masked", name="masked"),
-            rrb.Tabs(rrb.TimeSeriesView(origin="/robot", name="v, omega"),
-                     rrb.TimeSeriesView(origin="/rates", name="packet and byte rates"),
-                     rrb.TimeSeriesView(origin="/events", name="sent events"),
-                     rrb.TimeSeriesView(origin="/loop", name="loop period (ms)"))),
-        row_shares=[3, 1]), collapse_panels=True)
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(
+                rrb.Spatial2DView(
+                    origin="/map", name="map", visual_bounds=rrb.VisualBounds2D(x_range=[0, w], y_range=[0, h])
+                ),
+                rrb.Vertical(
+                    rrb.TimeSeriesView(origin="/force", name="force F_s vs F_m (N)"),
+                    rrb.TimeSeriesView(origin="/energy", name="channel energy (J)"),
+                    rrb.TimeSeriesView(origin="/wave", name="wave variables"),
+                    rrb.TextLogView(origin="/automaton", name="automaton"),
+                ),
+                column_shares=[3, 2],
+            ),
+            rrb.Horizontal(
+                rrb.BarChartView(origin="/vfh/polar", name="VFH+ polar"),
+                rrb.BarChartView(origin="/vfh/binary", name="binary"),
+                rrb.BarChartView(origin="/vfh/masked", name="masked"),
+                rrb.Tabs(
+                    rrb.TimeSeriesView(origin="/robot", name="v, omega"),
+                    rrb.TimeSeriesView(origin="/rates", name="packet and byte rates"),
+                    rrb.TimeSeriesView(origin="/events", name="sent events"),
+                    rrb.TimeSeriesView(origin="/loop", name="loop period (ms)"),
+                ),
+            ),
+            row_shares=[3, 1],
+        ),
+        collapse_panels=True,
+    )
 
 
-def log_map(rec: rr.RecordingStream, spec: MapSpec) -> None:
+def log_map(rec: rr.RecordingStream | _Fanout, spec: MapSpec) -> None:
     w, h = spec.size_m
-    strips = [[[0, 0], [w, 0], [w, h], [0, h], [0, 0]]] + [[list(x.start), list(x.end)] for x in spec.walls]
-    rec.log("/map/walls", rr.LineStrips2D(strips, radii=[0.02] + [x.thickness_m / 2 for x in spec.walls],
-                                          colors=[200, 200, 200]), static=True)
+    strips: list[list[list[float]]] = [[[0.0, 0.0], [w, 0.0], [w, h], [0.0, h], [0.0, 0.0]]]
+    strips += [[list(x.start), list(x.end)] for x in spec.walls]
+    rec.log(
+        "/map/walls",
+        rr.LineStrips2D(strips, radii=[0.02] + [x.thickness_m / 2 for x in spec.walls], colors=[200, 200, 200]),
+        static=True,
+    )
     if spec.circles:
-        rec.log("/map/obstacles", rr.Points2D([c.center for c in spec.circles],
-                                              radii=[c.radius_m for c in spec.circles], colors=[170, 170, 170]),
-                static=True)
-    rec.log("/map/goal", rr.Points2D([spec.goal[:2]], radii=[spec.goal[2]], colors=[220, 40, 40, 120],
-                                     labels=["goal"]), static=True)
+        rec.log(
+            "/map/obstacles",
+            rr.Points2D(
+                [c.center for c in spec.circles], radii=[c.radius_m for c in spec.circles], colors=[170, 170, 170]
+            ),
+            static=True,
+        )
+    rec.log(
+        "/map/goal",
+        rr.Points2D([spec.goal[:2]], radii=[spec.goal[2]], colors=[220, 40, 40, 120], labels=["goal"]),
+        static=True,
+    )
     rec.log("/map/start", rr.Points2D([spec.start[:2]], radii=[0.05], labels=["start"]), static=True)
 
 
@@ -177,7 +199,7 @@ class _Fanout:
             try:
                 rec.set_sinks(sink, default_blueprint=bp)
                 self._streams.append((name, rec))
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:  # noqa: BLE001 - a sink that cannot open is reported; the others go on
                 report(name, exc)
 
     def alive(self) -> bool:
@@ -194,6 +216,7 @@ class _Fanout:
                 except Exception as exc:  # noqa: BLE001 - this sink is dropped, once
                     self._streams.remove(entry)
                     self._report(entry[0], exc)
+
         return call
 
 
@@ -202,8 +225,17 @@ class Telemetry:
     `perception` calls are cheap and safe from the control loop; all Rerun work
     happens on the flusher thread."""
 
-    def __init__(self, sinks: Sinks, recording_id: str, role: str, cfg: Config, spec: MapSpec,
-                 timeline: str, algorithm: str = "prf", with_map: bool = True) -> None:
+    def __init__(
+        self,
+        sinks: Sinks,
+        recording_id: str,
+        role: str,
+        cfg: Config,
+        spec: MapSpec,
+        timeline: str,
+        algorithm: str = "prf",
+        with_map: bool = True,
+    ) -> None:
         self.role, self.cfg, self.timeline, self.algorithm = role, cfg, timeline, algorithm
         self.enabled = False
         self._queue: deque = deque()
@@ -253,8 +285,16 @@ class Telemetry:
             self._last_state = state
             self._queue.append(("state", t_ns, state))
 
-    def perception(self, t_ns: int, pose, ranges: np.ndarray, speed_mps: float, guidance,
-                   vfh_result: vfh.VfhResult | None, vfh_state: vfh.VfhState | None) -> None:
+    def perception(
+        self,
+        t_ns: int,
+        pose,
+        ranges: np.ndarray,
+        speed_mps: float,
+        guidance,
+        vfh_result: vfh.VfhResult | None,
+        vfh_state: vfh.VfhState | None,
+    ) -> None:
         """What one perception step saw and concluded (references only: all immutable)."""
         if self.enabled:
             self._queue.append(("perception", t_ns, pose, ranges, speed_mps, guidance, vfh_result, vfh_state))
@@ -268,12 +308,12 @@ class Telemetry:
         if self.enabled:
             try:
                 self._log_trail(self._last_t_ns)
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:  # noqa: BLE001 - a telemetry failure never ends the session
                 self._fail(exc)
             self._rec.flush()
             self._rec.disconnect()
-        file_ok = self._tmp is not None and self._rec.has(f"the file {self.path}")
-        if file_ok:
+        file_ok = self._tmp is not None and self.path is not None and self._rec.has(f"the file {self.path}")
+        if file_ok and self._tmp is not None and self.path is not None:
             try:
                 os.replace(self._tmp, self.path)
             except OSError as exc:
@@ -283,15 +323,18 @@ class Telemetry:
             try:
                 self._tmp.unlink(missing_ok=True)
             except OSError:
-                pass                  # its folder could not be made: there is nothing to remove
+                pass  # its folder could not be made: there is nothing to remove
         return file_ok or (self._tmp is None and self._rec.alive())
 
     # --- the flusher thread ---------------------------------------------------------------
 
     def _report(self, sink: str, exc: BaseException) -> None:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"telehaptic {self.role}: telemetry stopped for {sink} ({text}); the session goes on",
-              file=sys.stderr, flush=True)
+        print(
+            f"telehaptic {self.role}: telemetry stopped for {sink} ({text}); the session goes on",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def _fail(self, exc: BaseException) -> None:
         """A failure of our own code (not of one sink): all telemetry stops, once."""
@@ -321,9 +364,12 @@ class Telemetry:
     def _column(self, times_ns: list[int]) -> rr.TimeColumn:
         return time_column(self.timeline, times_ns)
 
-    def _scalars(self, entity: str, times_ns: list[int], values: list[float]) -> None:
-        self._rec.send_columns(entity, indexes=[self._column(times_ns)],
-                               columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+    def _scalars(self, entity: str, times_ns: list[int], values: list[float] | np.ndarray) -> None:
+        self._rec.send_columns(
+            entity,
+            indexes=[self._column(times_ns)],
+            columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
+        )
 
     def _flush(self) -> None:
         items = []
@@ -333,7 +379,7 @@ class Telemetry:
             return
         poses_t, poses = [], []
         events: dict[str, tuple[list, list]] = {}
-        closed: dict[str, list] = {}          # stream -> rate bins closed in this batch
+        closed: dict[str, list] = {}  # stream -> rate bins closed in this batch
         perceptions: list[tuple] = []
         tick_t: list[int] = []
         tick_values: list[dict] = []
@@ -366,7 +412,7 @@ class Telemetry:
             self._log_perceptions(perceptions)
         for stream, (ts, bs) in events.items():
             self._scalars(f"/events/{stream}_sent", ts, bs)
-        for stream, bins in self._rates.items():      # streams that went quiet still close their bins
+        for stream, bins in self._rates.items():  # streams that went quiet still close their bins
             bins.advance(self._last_t_ns, closed.setdefault(stream, []))
         for stream, out in closed.items():
             if out:
@@ -386,7 +432,7 @@ class Telemetry:
                 self._scalars(entity, times_ns, table[:, j])
             return
         series: dict[str, tuple[list, list]] = {}
-        for t_ns, row in zip(times_ns, rows):
+        for t_ns, row in zip(times_ns, rows, strict=True):
             for entity, value in row.items():
                 ts, vs = series.setdefault(entity, ([], []))
                 ts.append(t_ns)
@@ -400,12 +446,20 @@ class Telemetry:
         n = len(poses)
         r = self.cfg.robot.body_radius_m
         idx = [self._column(times_ns)]
-        self._rec.send_columns("/map/robot", indexes=idx, columns=rr.Points2D.columns(
-            positions=xy, radii=np.full(n, r), colors=np.tile([60, 130, 230, 160], (n, 1))).partition([1] * n))
+        self._rec.send_columns(
+            "/map/robot",
+            indexes=idx,
+            columns=rr.Points2D.columns(
+                positions=xy, radii=np.full(n, r), colors=np.tile([60, 130, 230, 160], (n, 1))
+            ).partition([1] * n),
+        )
         heading = np.stack([np.cos(phi), np.sin(phi)], axis=1) * r
-        self._rec.send_columns("/map/robot/heading", indexes=idx, columns=rr.Arrows2D.columns(
-            origins=xy, vectors=heading).partition([1] * n))
-        for t, (x, y, _) in zip(times_ns, poses):
+        self._rec.send_columns(
+            "/map/robot/heading",
+            indexes=idx,
+            columns=rr.Arrows2D.columns(origins=xy, vectors=heading).partition([1] * n),
+        )
+        for t, (x, y, _) in zip(times_ns, poses, strict=True):
             if t >= self._trail_next_ns:
                 self._trail.append((x, y))
                 self._trail_next_ns = t + TRAIL_EVERY_NS
@@ -427,9 +481,14 @@ class Telemetry:
         times = [b[0] for b in batch]
         idx = [self._column(times)]
         arrow = 0.6
-        rays, ray_colors, hits, hit_counts, guide_o, guide_v = [], [], [], [], [], []
+        rays: list = []
+        ray_colors: list = []
+        hits: list = []
+        hit_counts: list = []
+        guide_o: list = []
+        guide_v: list = []
         crit, outline = [], []
-        for t_ns, pose, ranges, speed_mps, guidance, _, _ in batch:
+        for _, pose, ranges, speed_mps, guidance, _, _ in batch:
             x, y, phi = pose.x_m, pose.y_m, pose.phi_rad
             ranges = np.asarray(ranges, dtype=float)
             origin = to_world(SONAR_XY_M, x, y, phi)
@@ -443,19 +502,32 @@ class Telemetry:
             guide_v.append((arrow * math.cos(guidance.gamma_rad), arrow * math.sin(guidance.gamma_rad)))
             if self.algorithm == "prf":
                 p = cfg.prf
-                l_crit = stopping_distance(speed_mps, p.a_max)                          # eq. 2-9
-                l_out = l_crit + lookahead_distance(speed_mps, p.t_ahead_s)             # eq. 2-10
+                l_crit = stopping_distance(speed_mps, p.a_max)  # eq. 2-9
+                l_out = l_crit + lookahead_distance(speed_mps, p.t_ahead_s)  # eq. 2-10
                 heading = phi if speed_mps >= 0.0 else phi + math.pi
                 crit.append(stadium(x, y, heading, l_crit, p.r_pz_m))
                 outline.append(stadium(x, y, heading, l_out, p.r_pz_m + p.d_min_m))
         n = len(batch)
         send = self._rec.send_columns
-        send("/map/sonar/rays", indexes=idx, columns=rr.LineStrips2D.columns(
-            strips=rays, colors=np.array(ray_colors, dtype=np.uint8)).partition([16] * n))
-        send("/map/sonar/hits", indexes=idx, columns=rr.Points2D.columns(
-            positions=np.concatenate(hits) if sum(hit_counts) else np.zeros((0, 2))).partition(hit_counts))
-        send("/map/guidance", indexes=idx, columns=rr.Arrows2D.columns(
-            origins=np.array(guide_o), vectors=np.array(guide_v)).partition([1] * n))
+        send(
+            "/map/sonar/rays",
+            indexes=idx,
+            columns=rr.LineStrips2D.columns(strips=rays, colors=np.array(ray_colors, dtype=np.uint8)).partition(
+                [16] * n
+            ),
+        )
+        send(
+            "/map/sonar/hits",
+            indexes=idx,
+            columns=rr.Points2D.columns(
+                positions=np.concatenate(hits) if sum(hit_counts) else np.zeros((0, 2))
+            ).partition(hit_counts),
+        )
+        send(
+            "/map/guidance",
+            indexes=idx,
+            columns=rr.Arrows2D.columns(origins=np.array(guide_o), vectors=np.array(guide_v)).partition([1] * n),
+        )
         if crit:
             send("/map/prf/critical", indexes=idx, columns=rr.LineStrips2D.columns(strips=crit).partition([1] * n))
             send("/map/prf/outline", indexes=idx, columns=rr.LineStrips2D.columns(strips=outline).partition([1] * n))
@@ -469,25 +541,35 @@ class Telemetry:
             cells = vfh.active_window(state.grid, pose.x_m, pose.y_m, cfg.vfh) if state is not None else None
             k = 0 if cells is None else len(cells.certainty)
             counts.append(k)
-            if k:
+            if cells is not None and k:
                 c = cells.certainty / float(cfg.vfh.certainty_max)
                 centers.append(cells.xy)
                 colors.append(np.stack([80 + 175 * c, 80 * (1 - c), 200 * (1 - c), np.full_like(c, 220)], axis=1))
-            g = None if result is None else result.direction_rad                            # gamma_c
+            g = None if result is None else result.direction_rad  # gamma_c
             dir_counts.append(0 if g is None else 1)
             if g is not None:
                 dir_o.append((pose.x_m, pose.y_m))
                 dir_v.append((0.6 * math.cos(g), 0.6 * math.sin(g)))
-            if result is not None:     # bar charts have no columnar form: one call each
+            if result is not None:  # bar charts have no columnar form: one call each
                 rec.set_time(self.timeline, **self._time(t_ns))
                 rec.log("/vfh/polar", rr.BarChart(np.asarray(result.polar, dtype=np.float32)))
                 rec.log("/vfh/binary", rr.BarChart(np.asarray(result.binary, dtype=np.uint8)))
                 rec.log("/vfh/masked", rr.BarChart(np.asarray(result.masked, dtype=np.uint8)))
         half = cfg.vfh.cell_size_m / 2
         total = sum(counts)
-        rec.send_columns("/map/vfh/cells", indexes=idx, columns=rr.Boxes2D.columns(
-            centers=np.concatenate(centers) if total else np.zeros((0, 2)),
-            half_sizes=np.full((total, 2), half),
-            colors=(np.concatenate(colors) if total else np.zeros((0, 4))).astype(np.uint8)).partition(counts))
-        rec.send_columns("/map/vfh/direction", indexes=idx, columns=rr.Arrows2D.columns(
-            origins=np.array(dir_o).reshape(-1, 2), vectors=np.array(dir_v).reshape(-1, 2)).partition(dir_counts))
+        rec.send_columns(
+            "/map/vfh/cells",
+            indexes=idx,
+            columns=rr.Boxes2D.columns(
+                centers=np.concatenate(centers) if total else np.zeros((0, 2)),
+                half_sizes=np.full((total, 2), half),
+                colors=(np.concatenate(colors) if total else np.zeros((0, 4))).astype(np.uint8),
+            ).partition(counts),
+        )
+        rec.send_columns(
+            "/map/vfh/direction",
+            indexes=idx,
+            columns=rr.Arrows2D.columns(
+                origins=np.array(dir_o).reshape(-1, 2), vectors=np.array(dir_v).reshape(-1, 2)
+            ).partition(dir_counts),
+        )

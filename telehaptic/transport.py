@@ -1,4 +1,4 @@
-"""Zenoh sessions and streams of the two roles (CONTRACT.md key expressions).
+"""Zenoh sessions and streams of the two roles (docs/contract.md key expressions).
 
 Settings, and why:
   * mode peer, explicit listen/connect endpoints, multicast scouting off and
@@ -24,18 +24,20 @@ from __future__ import annotations
 
 import json
 import threading
-from pathlib import Path
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import zenoh
 
+from telehaptic.common.config import SecurityConfig, TransportConfig
 from telehaptic.common.ports import SENDS, STREAMS
 
 OPEN_TIMEOUT_MS = 2500
 RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
 PEER = {"master": "slave", "slave": "master"}
-END_REASONS = ("goal", "collision", "time limit")      # what the slave's s2m/end may say
+END_REASONS = ("goal", "collision", "time limit")  # what the slave's s2m/end may say
 
 
 def key(session: str, stream: str) -> str:
@@ -46,6 +48,7 @@ def key(session: str, stream: str) -> str:
 
 def _read_password(users_file: str, user: str) -> str:
     from telehaptic.common.errors import ConfigError
+
     try:
         lines = Path(users_file).read_text().splitlines()
     except OSError as exc:
@@ -67,38 +70,67 @@ def acl_rules(role: str) -> dict:
     theirs = "m2s" if peer == "master" else "s2m"
     ours = "s2m" if theirs == "m2s" else "m2s"
     return {
-        "enabled": True, "default_permission": "deny",
+        "enabled": True,
+        "default_permission": "deny",
         "rules": [
-            {"id": "peer-publishes", "messages": ["put"], "flows": ["ingress"], "permission": "allow",
-             "key_exprs": [f"telehaptic/*/{theirs}/**"]},
-            {"id": "we-publish", "messages": ["put"], "flows": ["egress"], "permission": "allow",
-             "key_exprs": [f"telehaptic/*/{ours}/**"]},
-            {"id": "declarations", "messages": ["declare_subscriber", "liveliness_token",
-                                                "declare_liveliness_subscriber", "liveliness_query",
-                                                "declare_queryable", "query", "reply"],
-             "flows": ["ingress", "egress"], "permission": "allow", "key_exprs": ["telehaptic/**"]},
+            {
+                "id": "peer-publishes",
+                "messages": ["put"],
+                "flows": ["ingress"],
+                "permission": "allow",
+                "key_exprs": [f"telehaptic/*/{theirs}/**"],
+            },
+            {
+                "id": "we-publish",
+                "messages": ["put"],
+                "flows": ["egress"],
+                "permission": "allow",
+                "key_exprs": [f"telehaptic/*/{ours}/**"],
+            },
+            {
+                "id": "declarations",
+                "messages": [
+                    "declare_subscriber",
+                    "liveliness_token",
+                    "declare_liveliness_subscriber",
+                    "liveliness_query",
+                    "declare_queryable",
+                    "query",
+                    "reply",
+                ],
+                "flows": ["ingress", "egress"],
+                "permission": "allow",
+                "key_exprs": ["telehaptic/**"],
+            },
         ],
         "subjects": [{"id": "peer", "cert_common_names": [peer]}],
-        "policies": [{"id": "peer-policy", "rules": ["peer-publishes", "we-publish", "declarations"],
-                      "subjects": ["peer"]}],
+        "policies": [
+            {"id": "peer-policy", "rules": ["peer-publishes", "we-publish", "declarations"], "subjects": ["peer"]}
+        ],
     }
 
 
 def check_security(sec, role: str) -> None:
     """Refuse, with one line, a security section that cannot work for this role."""
     from telehaptic.common.errors import ConfigError
+
     if sec.acl and not sec.tls:
         raise ConfigError("security.acl needs security.tls: access control goes by the peer's certificate name")
     need = []
     if sec.tls:
-        need += [("ca_cert", sec.ca_cert), (f"{role}_cert", getattr(sec, f"{role}_cert")),
-                 (f"{role}_key", getattr(sec, f"{role}_key"))]
+        need += [
+            ("ca_cert", sec.ca_cert),
+            (f"{role}_cert", getattr(sec, f"{role}_cert")),
+            (f"{role}_key", getattr(sec, f"{role}_key")),
+        ]
     if sec.auth:
         need.append(("users_file", sec.users_file))
     for name, path in need:
         if not path:
-            raise ConfigError(f"security.{name}: needed for security.{'tls' if name != 'users_file' else 'auth'}"
-                              " (`telehaptic certs DIR` makes the files)")
+            raise ConfigError(
+                f"security.{name}: needed for security.{'tls' if name != 'users_file' else 'auth'}"
+                " (`telehaptic certs DIR` makes the files)"
+            )
         if not Path(path).is_file():
             raise ConfigError(f"security.{name} = {path!r}: no such file")
     if sec.auth:
@@ -112,9 +144,13 @@ def apply_security(c: zenoh.Config, sec, role: str) -> None:
     check_security(sec, role)
     if sec.tls:
         cert, keyf = getattr(sec, f"{role}_cert"), getattr(sec, f"{role}_key")
-        for name, value in (("root_ca_certificate", sec.ca_cert), ("listen_certificate", cert),
-                            ("listen_private_key", keyf), ("connect_certificate", cert),
-                            ("connect_private_key", keyf)):
+        for name, value in (
+            ("root_ca_certificate", sec.ca_cert),
+            ("listen_certificate", cert),
+            ("listen_private_key", keyf),
+            ("connect_certificate", cert),
+            ("connect_private_key", keyf),
+        ):
             c.insert_json5(f"transport/link/tls/{name}", json.dumps(str(Path(value).resolve())))
         c.insert_json5("transport/link/tls/enable_mtls", "true")
         c.insert_json5("transport/link/tls/verify_name_on_connect", "true")
@@ -126,12 +162,17 @@ def apply_security(c: zenoh.Config, sec, role: str) -> None:
         c.insert_json5("access_control", json.dumps(acl_rules(role)))
 
 
-def zenoh_config(listen: list[str], connect: list[str], transport=None,
-                 open_timeout_ms: int = OPEN_TIMEOUT_MS) -> zenoh.Config:
+def zenoh_config(
+    listen: list[str],
+    connect: list[str],
+    transport: TransportConfig | None = None,
+    open_timeout_ms: int = OPEN_TIMEOUT_MS,
+) -> zenoh.Config:
     """A Zenoh config for one role (or a test's or bench's own session): the mode, lease and
     keep-alive of `transport` (a TransportConfig; None: the shipped defaults)."""
     if transport is None:
         from telehaptic.configfile import load_config
+
         transport = load_config().transport
     mode, lease_ms, keep_alive = transport.mode, transport.lease_ms, transport.keep_alive
     c = zenoh.Config()
@@ -154,6 +195,15 @@ def zenoh_config(listen: list[str], connect: list[str], transport=None,
     return c
 
 
+def _appender(box: deque[bytes]) -> Callable[[zenoh.Sample], None]:
+    """A subscriber callback that keeps each sample's bytes in `box`."""
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        box.append(sample.payload.to_bytes())
+
+    return on_sample
+
+
 @dataclass
 class Link:
     """One role's side (a common.ports.Link): publishers for its streams, inboxes for
@@ -163,14 +213,14 @@ class Link:
     role: str
     listen: list[str]
     connect: list[str]
-    transport: object                       # a TransportConfig: mode, lease, keep-alive
-    security: object = None                 # a SecurityConfig, or None for none
+    transport: TransportConfig  # mode, lease, keep-alive
+    security: SecurityConfig | None = None  # None: none
     inbox: dict[str, deque] = field(default_factory=dict)
     sent_bytes: dict[str, int] = field(default_factory=dict)
     peer_alive: threading.Event = field(default_factory=threading.Event)
     peer_seen: threading.Event = field(default_factory=threading.Event)
-    end_reason: str | None = None           # what the slave said when its session ended
-    hello: bytes = b""                      # this role's announcement (telehaptic.agreement)
+    end_reason: str | None = None  # what the slave said when its session ended
+    hello: bytes = b""  # this role's announcement (telehaptic.agreement)
     exact: bool = False
 
     def __post_init__(self) -> None:
@@ -182,33 +232,39 @@ class Link:
             self.z = zenoh.open(cfg)
         except zenoh.ZError as exc:
             from telehaptic.common.errors import ConfigError
-            raise ConfigError(f"cannot open the Zenoh session ({self.transport.mode}, listen {self.listen}, "
-                              f"connect {self.connect}): {exc}") from None
+
+            raise ConfigError(
+                f"cannot open the Zenoh session ({self.transport.mode}, listen {self.listen}, "
+                f"connect {self.connect}): {exc}"
+            ) from None
         self._pubs = {}
         for stream in SENDS[self.role]:
             realtime = stream.endswith(("wave", "cmd"))
             self._pubs[stream] = self.z.declare_publisher(
-                key(self.session_id, stream), congestion_control=zenoh.CongestionControl.DROP,
+                key(self.session_id, stream),
+                congestion_control=zenoh.CongestionControl.DROP,
                 priority=zenoh.Priority.REAL_TIME if realtime else zenoh.Priority.INTERACTIVE_HIGH,
-                express=True)
+                express=True,
+            )
             self.sent_bytes[stream] = 0
         self._subs = []
         for stream in STREAMS:
             if stream in SENDS[self.role]:
                 continue
-            box: deque = deque(maxlen=4096)       # bounded: a flood cannot exhaust memory
+            box: deque[bytes] = deque(maxlen=4096)  # bounded: a flood cannot exhaust memory
             self.inbox[stream] = box
-            self._subs.append(self.z.declare_subscriber(
-                key(self.session_id, stream), lambda smp, box=box: box.append(smp.payload.to_bytes())))
+            self._subs.append(self.z.declare_subscriber(key(self.session_id, stream), _appender(box)))
         # The announcement is answerable before the liveliness token says we are here.
         own_dir = "m2s" if self.role == "master" else "s2m"
-        self._hello_q = self.z.declare_queryable(key(self.session_id, f"{own_dir}/hello"),
-                                                 lambda q: q.reply(q.key_expr, self.hello))
-        if self.role == "master":          # the slave says when (and how) the session ended
+        self._hello_q = self.z.declare_queryable(
+            key(self.session_id, f"{own_dir}/hello"), lambda q: q.reply(q.key_expr, self.hello)
+        )
+        if self.role == "master":  # the slave says when (and how) the session ended
             self._subs.append(self.z.declare_subscriber(key(self.session_id, "s2m/end"), self._on_end))
         self._token = self.z.liveliness().declare_token(key(self.session_id, f"alive/{self.role}"))
         self._live_sub = self.z.liveliness().declare_subscriber(
-            key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True)
+            key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True
+        )
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
@@ -219,7 +275,7 @@ class Link:
 
     def _on_end(self, sample: zenoh.Sample) -> None:
         text = sample.payload.to_bytes()[:64].decode("utf-8", "replace")
-        if text in END_REASONS:            # anything else is not the slave's (and is ignored)
+        if text in END_REASONS:  # anything else is not the slave's (and is ignored)
             self.end_reason = text
 
     def peer_present(self) -> bool:
@@ -239,8 +295,7 @@ class Link:
 
     def announce_end(self, reason: str) -> None:
         """The slave's session is over (goal, collision, time limit): tell the master."""
-        self.z.put(key(self.session_id, "s2m/end"), reason.encode(),
-                   congestion_control=zenoh.CongestionControl.BLOCK)
+        self.z.put(key(self.session_id, "s2m/end"), reason.encode(), congestion_control=zenoh.CongestionControl.BLOCK)
 
     def send(self, stream: str, data: bytes) -> None:
         self._pubs[stream].put(data)

@@ -31,6 +31,7 @@ def rerun_executable() -> str:
     it runs the binary as a child, which a signal to the wrapper would leave behind."""
     try:
         import rerun_cli
+
         binary = Path(rerun_cli.__file__).with_name("rerun")
         if binary.is_file():
             return str(binary)
@@ -136,25 +137,49 @@ def _wait_listening(proc: subprocess.Popen, ports: list[int], what: str) -> None
 def spawn_native(port: int | None = None) -> Viewer:
     """A native viewer window, left open after the session (it needs a display)."""
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise ConfigError("--viewer: no display (DISPLAY/WAYLAND_DISPLAY unset); use --web, "
-                          "or --viewer HOST:PORT of a viewer running elsewhere")
+        raise ConfigError(
+            "--viewer: no display (DISPLAY/WAYLAND_DISPLAY unset); use --web, "
+            "or --viewer HOST:PORT of a viewer running elsewhere"
+        )
     port = port or _free_port()
-    proc = subprocess.Popen([rerun_executable(), "--bind", "127.0.0.1", "--port", str(port), "--expect-data-soon"],
-                            env=viewer_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [rerun_executable(), "--bind", "127.0.0.1", "--port", str(port), "--expect-data-soon"],
+        env=viewer_env(),
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     _wait_listening(proc, [port], "the Rerun viewer")
     return Viewer(grpc_url("127.0.0.1", port))
 
 
-def serve_web(web_port: int, grpc_port: int | None = None, bind: str = "127.0.0.1",
-              recordings: list[str] = ()) -> Viewer:
+def serve_web(
+    web_port: int, grpc_port: int | None = None, bind: str = "127.0.0.1", recordings: tuple[str, ...] | list[str] = ()
+) -> Viewer:
     """The web viewer over HTTP plus the gRPC proxy the sessions send to; it keeps
     what it received for browsers that connect later (up to its memory limit)."""
     grpc_port = grpc_port or _free_port()
-    proc = subprocess.Popen([rerun_executable(), "--serve-web", "--bind", bind, "--port", str(grpc_port),
-                             "--web-viewer-port", str(web_port), "--server-memory-limit", "2GiB", *recordings],
-                            env=viewer_env(), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            rerun_executable(),
+            "--serve-web",
+            "--bind",
+            bind,
+            "--port",
+            str(grpc_port),
+            "--web-viewer-port",
+            str(web_port),
+            "--server-memory-limit",
+            "2GiB",
+            *recordings,
+        ],
+        env=viewer_env(),
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     _wait_listening(proc, [grpc_port, web_port], "the Rerun web viewer")
     url = grpc_url("127.0.0.1", grpc_port)
     return Viewer(url, f"http://127.0.0.1:{web_port}/?url={quote(url, safe='')}", proc)
@@ -182,8 +207,11 @@ def check_reachable(url: str, who: str) -> str | None:
     host, port = url_host_port(url)
     if listening(host, port):
         return url
-    print(f"telehaptic{' ' + who if who else ''}: no Rerun viewer at {url}; "
-          "telemetry goes to the recording file only (if any)", file=sys.stderr)
+    print(
+        f"telehaptic{' ' + who if who else ''}: no Rerun viewer at {url}; "
+        "telemetry goes to the recording file only (if any)",
+        file=sys.stderr,
+    )
     return None
 
 

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
+from telehaptic.configfile import load_config
+
 # No per-example deadline: CI machines are shared and a slow example is not a failure.
 settings.register_profile("telehaptic", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("telehaptic")
-
-from telehaptic.configfile import load_config
 
 
 @pytest.fixture(scope="session")
@@ -18,7 +18,7 @@ def cfg():
 
 @pytest.fixture(autouse=True)
 def _no_global_rng_use():
-    """Nothing may draw from numpy's global generator (DESIGN.md: one seeded generator passed in)."""
+    """Nothing may draw from numpy's global generator (docs/design.md: one seeded generator passed in)."""
     before = np.random.get_state()[1].copy()
     yield
     assert np.array_equal(before, np.random.get_state()[1]), "a test or the code used np.random's global state"

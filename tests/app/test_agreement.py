@@ -19,12 +19,15 @@ def test_the_same_session_agrees(cfg, spec):
     assert disagreement(ours, theirs) is None
 
 
-@pytest.mark.parametrize("section, changes, words", [
-    ("session", {"rate_hz": 50.0}, "session.rate_hz is 20.0 here but 50.0 on the master"),
-    ("wave", {"b": 5.0}, "wave.b is 10.0 here but 5.0 on the master"),
-    ("deadband", {"kind": "relative"}, "deadband is 'none' here but 'relative:0.2' on the master"),
-    ("deadband", {"kind": "relative", "delta_min": 0.05}, "deadband is 'none' here"),
-])
+@pytest.mark.parametrize(
+    "section, changes, words",
+    [
+        ("session", {"rate_hz": 50.0}, "session.rate_hz is 20.0 here but 50.0 on the master"),
+        ("wave", {"b": 5.0}, "wave.b is 10.0 here but 5.0 on the master"),
+        ("deadband", {"kind": "relative"}, "deadband is 'none' here but 'relative:0.2' on the master"),
+        ("deadband", {"kind": "relative", "delta_min": 0.05}, "deadband is 'none' here"),
+    ],
+)
 def test_each_parameter_that_passivity_needs_is_compared(cfg, spec, section, changes, words):
     ours = announcement(cfg, spec, "slave", "s1")
     theirs = announcement(replace_section(cfg, section, **changes), spec, "master", "s1")
@@ -46,7 +49,7 @@ def test_session_map_and_protocol_are_compared(cfg, spec, tmp_path):
     assert "session is 's1' here but 's2'" in disagreement(ours, announcement(cfg, spec, "master", "s2"))
     other = load_map("map2", cfg.robot.body_radius_m)
     assert "map is 'map1' here but 'map2'" in disagreement(ours, announcement(cfg, other, "master", "s1"))
-    moved = tmp_path / "map1.toml"                      # the same name, another geometry
+    moved = tmp_path / "map1.toml"  # the same name, another geometry
     moved.write_text(map_path("map1").read_text().replace("x = 8.8", "x = 8.7"))
     twin = load_map(str(moved), cfg.robot.body_radius_m)
     assert twin.name == spec.name and "geometry" in disagreement(ours, announcement(cfg, twin, "master", "s1"))

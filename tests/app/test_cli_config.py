@@ -13,24 +13,49 @@ from telehaptic.configfile import config_toml, load_config
 
 
 def _sim(*args):
-    r = subprocess.run([sys.executable, "-m", "telehaptic", "sim", "--map", "map2", "--json", "-", *args],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "telehaptic", "sim", "--map", "map2", "--json", "-", *args],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout)
 
 
 def test_set_reaches_the_session_for_rate_noise_deadband_and_time_limit():
-    s = _sim("--set", "session.rate_hz=100", "--set", "sonar.noise_std_m=0.1", "--set", "deadband.kind=relative",
-             "--set", "deadband.epsilon=0.3", "--set", "session.time_limit_s=2.5", "--set", "link.delay_ms=50")
+    s = _sim(
+        "--set",
+        "session.rate_hz=100",
+        "--set",
+        "sonar.noise_std_m=0.1",
+        "--set",
+        "deadband.kind=relative",
+        "--set",
+        "deadband.epsilon=0.3",
+        "--set",
+        "session.time_limit_s=2.5",
+        "--set",
+        "link.delay_ms=50",
+    )
     assert (s["rate_hz"], s["noise_m"], s["deadband"], s["delay_ms"]) == (100.0, 0.1, "relative:0.3", 50.0)
     assert s["timed_out"] and s["time_s"] == pytest.approx(2.5)
-    assert s["streams"]["s2m_wave"]["samples"] == 250                  # 2.5 s at 100 Hz
-    assert s["streams"]["s2m_wave"]["sent"] < 250                      # the band was on
+    assert s["streams"]["s2m_wave"]["samples"] == 250  # 2.5 s at 100 Hz
+    assert s["streams"]["s2m_wave"]["sent"] < 250  # the band was on
 
 
 def test_an_option_given_beside_set_wins_and_unset_options_change_nothing():
-    s = _sim("--set", "session.rate_hz=100", "--rate-hz", "50", "--set", "session.time_limit_s=1",
-             "--deadband", "constant:0.1", "--set", "deadband.kind=relative")
+    s = _sim(
+        "--set",
+        "session.rate_hz=100",
+        "--rate-hz",
+        "50",
+        "--set",
+        "session.time_limit_s=1",
+        "--deadband",
+        "constant:0.1",
+        "--set",
+        "deadband.kind=relative",
+    )
     assert s["rate_hz"] == 50.0 and s["deadband"] == "constant:0.1"
     assert s["streams"]["s2m_wave"]["samples"] == 50
 
@@ -50,9 +75,12 @@ def test_saved_configuration_reads_back_to_the_same_config(tmp_path):
     assert again == cfg and config_to_dict(again)["link"]["outages_s"] == [[1.0, 2.5]]
 
 
-@pytest.mark.parametrize("value, message", [
-    ("[[2.0, 1.0]]", "link.outages_s"), ("[1.0]", "link.outages_s"), ("[[0, 1, 2]]", "link.outages_s")])
+@pytest.mark.parametrize(
+    "value, message",
+    [("[[2.0, 1.0]]", "link.outages_s"), ("[1.0]", "link.outages_s"), ("[[0, 1, 2]]", "link.outages_s")],
+)
 def test_bad_outage_windows_are_refused(value, message):
     from telehaptic.common.errors import ConfigError
+
     with pytest.raises(ConfigError, match=message):
         load_config(overrides=[f"link.outages_s={value}"])

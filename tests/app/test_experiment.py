@@ -6,7 +6,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -74,12 +73,28 @@ def test_tables_hold_the_numbers_of_results_json(smoke_out):
 
 def test_kill_and_resume_gives_the_same_results(tmp_path):
     exp_file = tmp_path / "e.toml"
-    exp_file.write_text('name = "kr"\n[[sets]]\nname = "a"\nruns = 6\nmaps = ["map1", "map2"]\n'
-                        'algorithms = ["prf"]\ndelays_ms = [200.0]\ndeadbands = ["relative:0.2"]\ntime_limit_s = 60.0\n')
+    exp_file.write_text(
+        'name = "kr"\n[[sets]]\nname = "a"\nruns = 6\nmaps = ["map1", "map2"]\n'
+        'algorithms = ["prf"]\ndelays_ms = [200.0]\ndeadbands = ["relative:0.2"]\ntime_limit_s = 60.0\n'
+    )
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     assert _cli("experiment", str(exp_file), "--out", str(whole), "--no-figures").returncode == 0
-    proc = subprocess.Popen([sys.executable, "-m", "telehaptic", "experiment", str(exp_file), "--jobs", "2",
-                             "--out", str(cut), "--no-figures"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "telehaptic",
+            "experiment",
+            str(exp_file),
+            "--jobs",
+            "2",
+            "--out",
+            str(cut),
+            "--no-figures",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and len(read_done(cut / "results.jsonl")) < 3:
         time.sleep(0.05)
@@ -88,7 +103,7 @@ def test_kill_and_resume_gives_the_same_results(tmp_path):
     done = read_done(cut / "results.jsonl")
     assert proc.returncode == 130 and "--resume" in err.decode()
     assert 3 <= len(done) < 12 and not (cut / "results.json").exists()
-    with open(cut / "results.jsonl", "a") as fh:      # a run torn mid-write is redone, not trusted
+    with open(cut / "results.jsonl", "a") as fh:  # a run torn mid-write is redone, not trusted
         fh.write('{"key": "torn')
     refused = _cli("experiment", str(exp_file), "--out", str(cut), "--no-figures")
     assert refused.returncode == 2 and "--resume" in refused.stderr
@@ -99,6 +114,7 @@ def test_kill_and_resume_gives_the_same_results(tmp_path):
 
 def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch):
     import telehaptic.experiment as E
+
     exp_file = tmp_path / "e.toml"
     exp_file.write_text('name = "f"\n[[sets]]\nname = "a"\nruns = 3\nmaps = ["map1"]\ntime_limit_s = 5.0\n')
     exp = load_experiment(exp_file)
@@ -108,6 +124,7 @@ def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch):
         if dict(task.options)["seed"] == 1:
             raise RuntimeError("boom")
         return real(task)
+
     monkeypatch.setattr(E, "run_task", flaky)
     records = run_experiment(exp, tmp_path / "out", jobs=1, resume=False)
     assert [("error" in r) for r in records] == [False, True, False]
@@ -115,17 +132,25 @@ def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch):
     assert len(read_done(tmp_path / "out" / "results.jsonl")) == 3
 
 
-@pytest.mark.parametrize("text, message", [
-    ('[[sets]]\nname = "a"\nruns = 2\nmaps = ["map1"]\nnoise = [0.1]\n', "unknown key 'sets[0].noise' (did you mean 'noises_m'?)"),
-    ('[[sets]]\nname = "a"\nruns = 2\nmaps = ["map1"]\ndelays_ms = []\n', "sets[0].delays_ms is an empty sweep"),
-    ('[[sets]]\nname = "a"\nruns = 2\nmaps = ["map1", "map9"]\n', "map9: not a shipped map"),
-    ('[[sets]]\nname = "a"\nruns = 0\nmaps = ["map1"]\n', "runs must be an integer >= 1"),
-    ('[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\ndeadbands = ["relative"]\n', "expected none, constant:D"),
-    ('[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\nset = ["prf.a_max=-1"]\n', "prf.a_max = -1"),
-    ('name = "x"\n', "no [[sets]]"),
-    ('[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\n[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\n',
-     "two sets are named 'a'"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (
+            '[[sets]]\nname = "a"\nruns = 2\nmaps = ["map1"]\nnoise = [0.1]\n',
+            "unknown key 'sets[0].noise' (did you mean 'noises_m'?)",
+        ),
+        ('[[sets]]\nname = "a"\nruns = 2\nmaps = ["map1"]\ndelays_ms = []\n', "sets[0].delays_ms is an empty sweep"),
+        ('[[sets]]\nname = "a"\nruns = 2\nmaps = ["map1", "map9"]\n', "map9: not a shipped map"),
+        ('[[sets]]\nname = "a"\nruns = 0\nmaps = ["map1"]\n', "runs must be an integer >= 1"),
+        ('[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\ndeadbands = ["relative"]\n', "expected none, constant:D"),
+        ('[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\nset = ["prf.a_max=-1"]\n', "prf.a_max = -1"),
+        ('name = "x"\n', "no [[sets]]"),
+        (
+            '[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\n[[sets]]\nname = "a"\nruns = 1\nmaps = ["map1"]\n',
+            "two sets are named 'a'",
+        ),
+    ],
+)
 def test_bad_experiment_file_is_refused_before_any_run(tmp_path, text, message):
     f = tmp_path / "bad.toml"
     f.write_text(text)

@@ -20,11 +20,31 @@ from telehaptic.telemetry import RateBins, stadium
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 STREAMS = ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")
-VALUES_PER_MESSAGE = {"s2m_guide": 7}        # the summary counts values; a guide message carries 7
-COMMON = ("/map/walls", "/map/goal", "/map/start", "/map/robot", "/map/robot/heading", "/map/trail",
-          "/map/sonar/rays", "/map/sonar/hits", "/map/guidance", "/force/F_s", "/force/F_m",
-          "/wave/u_m", "/wave/u_s", "/wave/v_s", "/wave/v_m", "/robot/v_cmd", "/robot/v", "/robot/omega_cmd",
-          "/robot/omega", "/energy/forward_j", "/energy/backward_j", "/automaton")
+VALUES_PER_MESSAGE = {"s2m_guide": 7}  # the summary counts values; a guide message carries 7
+COMMON = (
+    "/map/walls",
+    "/map/goal",
+    "/map/start",
+    "/map/robot",
+    "/map/robot/heading",
+    "/map/trail",
+    "/map/sonar/rays",
+    "/map/sonar/hits",
+    "/map/guidance",
+    "/force/F_s",
+    "/force/F_m",
+    "/wave/u_m",
+    "/wave/u_s",
+    "/wave/v_s",
+    "/wave/v_m",
+    "/robot/v_cmd",
+    "/robot/v",
+    "/robot/omega_cmd",
+    "/robot/omega",
+    "/energy/forward_j",
+    "/energy/backward_j",
+    "/automaton",
+)
 PRF = ("/map/prf/critical", "/map/prf/outline")
 VFH = ("/map/vfh/cells", "/map/vfh/direction", "/vfh/polar", "/vfh/binary", "/vfh/masked")
 
@@ -56,7 +76,7 @@ def _flat(values):
 
 def check_recording(path, summary, algorithm="prf", distributed=False):
     chunks, ids = read_recording(path)
-    assert len(ids) == 1, ids                                      # one recording, both roles in it
+    assert len(ids) == 1, ids  # one recording, both roles in it
     expected = COMMON + (PRF if algorithm == "prf" else VFH)
     if distributed:
         expected += ("/loop/slave_period_ms", "/loop/master_period_ms")
@@ -76,14 +96,18 @@ def check_recording(path, summary, algorithm="prf", distributed=False):
     texts = _flat(_column(chunks, "/automaton", "TextLog:text"))
     assert texts[0] == "no obstacle" and "close to goal" in texts  # state changes as text
     rays = _column(chunks, "/map/sonar/rays", "LineStrips2D:strips")
-    assert rays and all(len(r) == 16 for r in rays)                # 16 sonars per perception
+    assert rays and all(len(r) == 16 for r in rays)  # 16 sonars per perception
     return chunks
 
 
 def _sim(tmp_path, *args, name="s"):
     out = tmp_path / f"{name}.json"
-    r = subprocess.run([sys.executable, "-m", "telehaptic", "sim", *args, "--json", str(out)],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "telehaptic", "sim", *args, "--json", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     return r, (json.loads(out.read_text()) if out.exists() else None)
 
 
@@ -92,7 +116,7 @@ def test_sim_recording_prf(tmp_path):
     r, summary = _sim(tmp_path, "--map", "map2", "--delay-ms", "200", "--deadband", "relative:0.2", "--rrd", str(rrd))
     assert r.returncode == 0, r.stderr
     chunks = check_recording(rrd, summary, "prf")
-    assert _rows(chunks, "/map/robot") == round(summary["time_s"] * 20)       # a pose per tick
+    assert _rows(chunks, "/map/robot") == round(summary["time_s"] * 20)  # a pose per tick
     assert "/map/obstacles" in chunks and "at obstacle" in _flat(_column(chunks, "/automaton", "TextLog:text"))
     # the felt force is the generated one delayed: their series are logged tick by tick
     f_s = np.array(_flat(_column(chunks, "/force/F_s", "Scalars:scalars")))
@@ -111,7 +135,7 @@ def test_sim_recording_vfh_histograms(tmp_path):
     assert r.returncode == 0, r.stderr
     chunks = check_recording(rrd, summary, "vfh")
     polar = _column(chunks, "/vfh/polar", "BarChart:values")
-    assert len(polar) == _rows(chunks, "/map/sonar/rays")       # one histogram per perception step
+    assert len(polar) == _rows(chunks, "/map/sonar/rays")  # one histogram per perception step
     binary = _column(chunks, "/vfh/binary", "BarChart:values")
     sizes = {len(np.asarray(b["buffer"]).ravel()) if isinstance(b, dict) else None for b in binary}
     assert sizes <= {72, None}
@@ -131,9 +155,9 @@ def test_stadium_is_the_prf_region_boundary():
 
 def test_rate_bins_count_packets_and_bytes_per_second():
     bins, out = RateBins(), []
-    for k in range(10):                                  # 10 packets of 30 B in the first second
+    for k in range(10):  # 10 packets of 30 B in the first second
         bins.add(k * 100_000_000, 30, out)
-    bins.add(2_500_000_000, 50, out)                    # a quiet second, then one packet
+    bins.add(2_500_000_000, 50, out)  # a quiet second, then one packet
     assert out == [(1_000_000_000, 10.0, 300.0), (2_000_000_000, 0.0, 0.0)]
     bins.advance(3_000_000_000, out)
     assert out[-1] == (3_000_000_000, 1.0, 50.0)
@@ -150,15 +174,17 @@ def test_a_telemetry_failure_is_reported_once_and_the_session_goes_on(tmp_path):
 def test_disk_full_mid_session_leaves_no_half_recording(tmp_path):
     small = tmp_path / "small"
     small.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(small)],
-                      capture_output=True).returncode != 0:
+    if (
+        subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(small)], capture_output=True).returncode
+        != 0
+    ):
         pytest.skip("cannot mount a small tmpfs here (needs root)")
     try:
         r, summary = _sim(tmp_path, "--map", "map2", "--algorithm", "vfh", "--rrd", str(small / "s.rrd"))
         assert r.returncode == 0, r.stderr
         assert summary is not None and summary["reached_goal"]
         assert r.stderr.count("telemetry stopped") == 1 and "No space" in r.stderr
-        assert list(small.iterdir()) == []                          # neither the file nor its temporary
+        assert list(small.iterdir()) == []  # neither the file nor its temporary
     finally:
         subprocess.run(["umount", str(small)])
 
@@ -183,9 +209,11 @@ def test_live_stream_to_a_viewer_address(tmp_path):
     """--viewer HOST:PORT streams to a running viewer's gRPC port (here a headless
     `rerun --serve-grpc` that saves what it receives)."""
     port = _free_port()
-    sink = subprocess.Popen([RERUN, "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port),
-                             "--save", str(tmp_path / "received.rrd")],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sink = subprocess.Popen(
+        [RERUN, "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port), "--save", str(tmp_path / "received.rrd")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         _wait_port(port, sink)
         r, summary = _sim(tmp_path, "--map", "map1", "--delay-ms", "200", "--viewer", f"127.0.0.1:{port}")
@@ -211,8 +239,13 @@ def test_viewer_address_with_nothing_listening_is_a_notice(tmp_path):
 def test_web_viewer_serves_the_session_until_ctrl_c(tmp_path):
     web = _free_port()
     env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
-    proc = subprocess.Popen([sys.executable, "-m", "telehaptic", "sim", "--map", "map1", "--web", "--web-port", str(web)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "telehaptic", "sim", "--map", "map1", "--web", "--web-port", str(web)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     try:
         line = ""
         deadline = time.monotonic() + 60
@@ -220,6 +253,7 @@ def test_web_viewer_serves_the_session_until_ctrl_c(tmp_path):
             line = proc.stderr.readline()
         assert "web viewer: http://127.0.0.1:" in line, line
         import urllib.request
+
         with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as resp:
             assert resp.status == 200 and b"rerun" in resp.read().lower()
         # the viewer we started has analytics off, in a config dir of its own
@@ -229,7 +263,7 @@ def test_web_viewer_serves_the_session_until_ctrl_c(tmp_path):
         proc.send_signal(signal.SIGINT)
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0 and "reached the goal" in out
-    with socket.socket() as s:                                     # the web viewer went with it
+    with socket.socket() as s:  # the web viewer went with it
         assert s.connect_ex(("127.0.0.1", web)) != 0
 
 
@@ -239,6 +273,10 @@ def test_view_without_display_says_what_to_do(tmp_path):
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     r = subprocess.run([sys.executable, "-m", "telehaptic", "view", str(rrd)], capture_output=True, text=True, env=env)
     assert r.returncode == 2 and "no display" in r.stderr and "--web" in r.stderr
-    r = subprocess.run([sys.executable, "-m", "telehaptic", "view", str(tmp_path / "nope.rrd")],
-                       capture_output=True, text=True, env=env)
+    r = subprocess.run(
+        [sys.executable, "-m", "telehaptic", "view", str(tmp_path / "nope.rrd")],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert r.returncode == 2 and "no such recording" in r.stderr

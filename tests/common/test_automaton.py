@@ -17,18 +17,22 @@ def _guide(cfg, dists, prev=State.NO_OBSTACLE, pose=(1.0, 1.0, 0.0), goal=(8.0, 
 
 def test_body_distances():
     from telehaptic.common.automaton import body_distances
+
     assert body_distances(np.array([[0.5, 0.0], [0.0, -0.3]]), 0.267) == pytest.approx([0.233, 0.033])
 
 
-@pytest.mark.parametrize("front_min, goal_dist, prev, expected", [
-    (2.0, 5.0, State.NO_OBSTACLE, State.NO_OBSTACLE),
-    (0.5, 5.0, State.NO_OBSTACLE, State.AT_OBSTACLE),      # d_min < d < d_obs = 0.7
-    (0.05, 5.0, State.AT_OBSTACLE, State.UNSAFE),          # d < d_min = 0.10
-    (0.12, 5.0, State.UNSAFE, State.UNSAFE),               # held until 0.15 (hysteresis)
-    (0.16, 5.0, State.UNSAFE, State.AT_OBSTACLE),
-    (2.0, 0.8, State.NO_OBSTACLE, State.CLOSE_TO_GOAL),    # within d_a = 1 m
-    (0.05, 0.1, State.UNSAFE, State.AT_GOAL),              # at goal wins
-])
+@pytest.mark.parametrize(
+    "front_min, goal_dist, prev, expected",
+    [
+        (2.0, 5.0, State.NO_OBSTACLE, State.NO_OBSTACLE),
+        (0.5, 5.0, State.NO_OBSTACLE, State.AT_OBSTACLE),  # d_min < d < d_obs = 0.7
+        (0.05, 5.0, State.AT_OBSTACLE, State.UNSAFE),  # d < d_min = 0.10
+        (0.12, 5.0, State.UNSAFE, State.UNSAFE),  # held until 0.15 (hysteresis)
+        (0.16, 5.0, State.UNSAFE, State.AT_OBSTACLE),
+        (2.0, 0.8, State.NO_OBSTACLE, State.CLOSE_TO_GOAL),  # within d_a = 1 m
+        (0.05, 0.1, State.UNSAFE, State.AT_GOAL),  # at goal wins
+    ],
+)
 def test_guards_of_fig_3_1(cfg, front_min, goal_dist, prev, expected):
     assert next_state(prev, front_min, goal_dist, 0.2, cfg.automaton) == expected
 
@@ -39,9 +43,9 @@ def test_go_to_goal_eq_3_2():
 
 def test_avoid_obstacles_eq_3_4_points_to_free_side(cfg):
     ranges = np.full(16, 2.0)
-    ranges[[0, 1, 2, 3]] = 0.4              # obstacle on the left front
+    ranges[[0, 1, 2, 3]] = 0.4  # obstacle on the left front
     u = avoid_obstacles(to_world(sonar_points(ranges), 0.0, 0.0, 0.0), 0.0, 0.0, cfg.automaton.gains_k)
-    assert u[1] < 0.0 and u[0] > 0.0        # to the right and ahead
+    assert u[1] < 0.0 and u[0] > 0.0  # to the right and ahead
     # K weighs sonar i's vector by K_i: with one sonar's gain, the sum is that sonar's vector times K_i
     k = (0, 0, 0, 2.0, 0, 0, 0, 0)
     pts = to_world(sonar_points(np.full(16, 1.0)), 0.0, 0.0, 0.0)
@@ -62,7 +66,7 @@ def test_states_set_direction_and_caps(cfg):
     ranges[[0, 1, 2]] = 0.5
     g = _guide(cfg, ranges)
     assert g.state == State.AT_OBSTACLE and g.gamma_rad < 0.0 and g.takeover_v_mps is None
-    assert _guide(cfg, ranges, avoid_direction_rad=0.3).gamma_rad == 0.3   # VFH+ steering direction
+    assert _guide(cfg, ranges, avoid_direction_rad=0.3).gamma_rad == 0.3  # VFH+ steering direction
     ranges[3] = 0.05
     g = _guide(cfg, ranges, pose=(1.0, 1.0, 0.4))
     assert g.state == State.UNSAFE and g.gamma_rad == pytest.approx(0.4 + math.pi)
@@ -90,12 +94,12 @@ def test_rear_guard_stops_reversing_when_something_is_behind(cfg):
         ranges = np.full(16, 2.0)
         ranges[sonar] = a.d_min_m - 0.01
         g = _guide(cfg, ranges)
-        assert g.takeover_v_mps is None and g.speed_cap_mps == a.v_max_mps   # ahead: unchanged
+        assert g.takeover_v_mps is None and g.speed_cap_mps == a.v_max_mps  # ahead: unchanged
         assert g.reverse_cap_mps == 0.0
     ranges = np.full(16, 2.0)
-    ranges[11] = a.d_min_m                       # exactly d_min: still clear
+    ranges[11] = a.d_min_m  # exactly d_min: still clear
     assert _guide(cfg, ranges).reverse_cap_mps == a.v_max_mps
-    ranges[[0, 1]] = 0.5                         # at obstacle, and close to goal, keep the rule
+    ranges[[0, 1]] = 0.5  # at obstacle, and close to goal, keep the rule
     ranges[12] = 0.05
     assert _guide(cfg, ranges).state == State.AT_OBSTACLE and _guide(cfg, ranges).reverse_cap_mps == 0.0
     near = _guide(cfg, np.full(16, 2.0), pose=(7.5, 1.0, 0.0))
@@ -109,9 +113,9 @@ def test_at_obstacle_is_seen_by_every_sonar_unsafe_only_ahead(cfg):
     assert next_state(State.NO_OBSTACLE, 2.0, 5.0, 0.2, a, nearest_m=0.5) == State.AT_OBSTACLE
     assert next_state(State.NO_OBSTACLE, 2.0, 5.0, 0.2, a, nearest_m=0.05) == State.AT_OBSTACLE
     behind = np.full(16, 2.0)
-    behind[12] = 0.5                                   # a sphere behind, the front clear
+    behind[12] = 0.5  # a sphere behind, the front clear
     g = _guide(cfg, behind, avoid_direction_rad=1.2)
     assert g.state == State.AT_OBSTACLE and g.gamma_rad == 1.2 and g.takeover_v_mps is None
-    behind[12] = 0.05                                  # touching behind: no take-over, no reversing
+    behind[12] = 0.05  # touching behind: no take-over, no reversing
     g = _guide(cfg, behind)
     assert g.state == State.AT_OBSTACLE and g.takeover_v_mps is None and g.reverse_cap_mps == 0.0

@@ -3,18 +3,18 @@ import re
 
 import pytest
 
-from telehaptic.common.config import Config, config_from_dict, config_to_dict
+from telehaptic.common.config import config_from_dict, config_to_dict
 from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import DEFAULTS, load_config, read_toml
 
 
 def test_defaults_load_to_frozen_dataclasses(cfg):
-    assert cfg.prf.a_max == 2.0 and cfg.prf.r_pz_m == 0.25          # Table 3-1
-    assert cfg.vfh.mu == (5.0, 2.0, 2.0)                           # section 4-1-6
+    assert cfg.prf.a_max == 2.0 and cfg.prf.r_pz_m == 0.25  # Table 3-1
+    assert cfg.vfh.mu == (5.0, 2.0, 2.0)  # section 4-1-6
     assert cfg.automaton.gains_k == (0.06, 0.2, 0.5, 1.0, 1.0, 0.5, 0.2, 0.06)
     assert cfg.wave.b == 10.0 and cfg.operator.kp == 3.0 and cfg.operator.kd == 0.2
     with pytest.raises(dataclasses.FrozenInstanceError):
-        cfg.prf.a_max = 1.0  # type: ignore[misc]
+        cfg.prf.a_max = 1.0  # type: ignore[misc]  # the point: a frozen config refuses it
 
 
 def test_every_default_cites_the_thesis_or_says_choice():
@@ -42,15 +42,18 @@ def test_unknown_section(tmp_path):
         load_config([f])
 
 
-@pytest.mark.parametrize("override, allowed", [
-    ("prf.a_max=-1", r"must be a number > 0\.0"),
-    ("prf.shape='square'", r"must be one of 'linear', 'cosine', 'shifted_cosine'"),
-    ("automaton.alpha=1.5", r"must be a number in \[0\.0, 1\.0\]"),
-    ("vfh.s_max_sectors=2.5", r"must be an integer"),
-    ("automaton.gains_k=[1, 2]", r"must be a list of 8 numbers"),
-    ("wave.b=true", r"must be a number"),
-    ("wave.b=nan", r"must be a number"),
-])
+@pytest.mark.parametrize(
+    "override, allowed",
+    [
+        ("prf.a_max=-1", r"must be a number > 0\.0"),
+        ("prf.shape='square'", r"must be one of 'linear', 'cosine', 'shifted_cosine'"),
+        ("automaton.alpha=1.5", r"must be a number in \[0\.0, 1\.0\]"),
+        ("vfh.s_max_sectors=2.5", r"must be an integer"),
+        ("automaton.gains_k=[1, 2]", r"must be a list of 8 numbers"),
+        ("wave.b=true", r"must be a number"),
+        ("wave.b=nan", r"must be a number"),
+    ],
+)
 def test_bad_value_names_layer_key_and_range(override, allowed):
     with pytest.raises(ConfigError, match=rf"^--set {re.escape(override)}: .* = .*: {allowed}"):
         load_config(overrides=[override])
@@ -78,9 +81,12 @@ def test_cross_field_rules():
         load_config(overrides=["vfh.sector_deg=7"])
 
 
-@pytest.mark.parametrize("text, match", [
-    ("[prf\n", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("[prf\n", "not valid TOML"),
+    ],
+)
 def test_unreadable_files(tmp_path, text, match):
     f = tmp_path / "x.toml"
     f.write_text(text)

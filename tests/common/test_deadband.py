@@ -5,9 +5,17 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from telehaptic.common.deadband import (CoderState, Deadband, VectorCoderState, code, code_vector,
-                                        deadzone_max_angle, deadzone_tangent_magnitude, must_send,
-                                        parse_deadband)
+from telehaptic.common.deadband import (
+    CoderState,
+    Deadband,
+    VectorCoderState,
+    code,
+    code_vector,
+    deadzone_max_angle,
+    deadzone_tangent_magnitude,
+    must_send,
+    parse_deadband,
+)
 
 signal = st.lists(st.floats(-50, 50, allow_nan=False), min_size=1, max_size=200)
 bands = st.one_of(
@@ -29,7 +37,7 @@ def test_parse():
 def test_constant_deadband_hand_values():
     band = Deadband("constant", delta=0.1)
     assert not must_send(1.05, 1.0, band) and not must_send(0.91, 1.0, band)
-    assert must_send(1.11, 1.0, band) and must_send(0.89, 1.0, band)   # |.| >= Delta sends
+    assert must_send(1.11, 1.0, band) and must_send(0.89, 1.0, band)  # |.| >= Delta sends
     # near the origin the sign rule of eq. 3-10 sends a sign change inside the band
     assert must_send(-0.02, 0.05, band) and not must_send(0.02, 0.05, band)
 
@@ -38,7 +46,7 @@ def test_relative_deadband_eq_3_11_with_floor():
     band = Deadband("relative", epsilon=0.2, delta_min=0.01)
     assert band.width(2.0) == pytest.approx(0.4)
     assert not must_send(2.39, 2.0, band) and must_send(2.41, 2.0, band)
-    assert band.width(0.001) == 0.01                                    # Delta >= Delta_min
+    assert band.width(0.001) == 0.01  # Delta >= Delta_min
     assert not must_send(0.005, 0.001, band) and must_send(0.02, 0.001, band)
 
 
@@ -68,7 +76,7 @@ def test_withholds_only_inside_the_band(xs, band):
 
 
 def test_isotropic_deadzone_eq_b_1_to_b_4():
-    assert deadzone_max_angle(0.1) == pytest.approx(math.asin(0.1))                  # eq. B-3
+    assert deadzone_max_angle(0.1) == pytest.approx(math.asin(0.1))  # eq. B-3
     assert deadzone_tangent_magnitude(0.1, 2.0) == pytest.approx(2 * math.cos(math.asin(0.1)))
     s = VectorCoderState()
     send, s = code_vector(s, np.array([1.0, 0.0]), 0.1)

@@ -2,8 +2,14 @@ import math
 
 import pytest
 
-from telehaptic.common.kinematics import (Pose, body_speeds, integrate_unicycle, limit_command,
-                                          unicycle_rates, wheel_speeds)
+from telehaptic.common.kinematics import (
+    Pose,
+    body_speeds,
+    integrate_unicycle,
+    limit_command,
+    unicycle_rates,
+    wheel_speeds,
+)
 
 
 def test_unicycle_rates_eq_2_1_to_2_3():
@@ -13,8 +19,8 @@ def test_unicycle_rates_eq_2_1_to_2_3():
 def test_wheel_speeds_eq_2_6_2_7_hand_values(cfg):
     # v = 0.5 m/s, omega = 1 rad/s, R = 0.0975, d = 0.381
     w_r, w_l = wheel_speeds(0.5, 1.0, cfg.robot)
-    assert w_r == pytest.approx((2 * 0.5 + 0.381) / (2 * 0.0975))   # 7.0821
-    assert w_l == pytest.approx((2 * 0.5 - 0.381) / (2 * 0.0975))   # 3.1744
+    assert w_r == pytest.approx((2 * 0.5 + 0.381) / (2 * 0.0975))  # 7.0821
+    assert w_l == pytest.approx((2 * 0.5 - 0.381) / (2 * 0.0975))  # 3.1744
     assert body_speeds(w_r, w_l, cfg.robot) == pytest.approx((0.5, 1.0))  # eq. 2-4, 2-5
 
 
@@ -22,7 +28,7 @@ def test_limits_keep_curvature(cfg):
     v, w = limit_command(3.0, 0.0, cfg.robot)
     assert (v, w) == pytest.approx((1.2, 0.0))
     v, w = limit_command(0.0, 10.0, cfg.robot)
-    assert w == pytest.approx(math.radians(300))                    # Table 4-1
+    assert w == pytest.approx(math.radians(300))  # Table 4-1
     v, w = limit_command(1.2, 2.0, cfg.robot)
     w_r, w_l = wheel_speeds(v, w, cfg.robot)
     assert max(abs(w_r), abs(w_l)) == pytest.approx(1.2 / 0.0975)

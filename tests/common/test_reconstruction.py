@@ -19,7 +19,7 @@ def test_modified_hls_eq_3_15_clamped():
     band = Deadband("constant", delta=0.1)
     assert modified_hls(1.0, band) == pytest.approx(0.9)
     assert modified_hls(-1.0, band) == pytest.approx(-0.9)
-    assert modified_hls(0.05, band) == 0.0          # never flips sign (would add energy)
+    assert modified_hls(0.05, band) == 0.0  # never flips sign (would add energy)
     assert modified_hls(2.0, Deadband("relative", epsilon=0.2)) == pytest.approx(1.6)
 
 
@@ -54,7 +54,7 @@ def test_supervisor_keeps_energy_non_negative(xs, band, delay):
     for e, recon in run_channel(xs, band, "supervised", delay):
         assert e >= -1e-9
         assert recon.energy_estimate_j >= -1e-9
-        assert e >= recon.energy_estimate_j - 1e-9     # the estimate is a lower bound
+        assert e >= recon.energy_estimate_j - 1e-9  # the estimate is a lower bound
 
 
 def test_plain_hls_can_create_energy():
@@ -69,7 +69,7 @@ def test_supervisor_uses_hls_when_energy_allows():
     """Withheld samples that carried more energy than their reconstruction leave a margin,
     reported with the next sample; the supervisor then holds the last sample (HLS)."""
     band = Deadband("constant", delta=1.0)
-    xs = [3.0, 3.9, 3.95, 3.9, 4.2, 4.0, 4.1, 3.9]   # 4.2 is sent (|4.2 - 3.0| >= 1)
+    xs = [3.0, 3.9, 3.95, 3.9, 4.2, 4.0, 4.1, 3.9]  # 4.2 is sent (|4.2 - 3.0| >= 1)
     trace = run_channel(xs, band, "supervised")
     assert [r.passive_ticks for _, r in trace] == [0, 1, 2, 3, 3, 3, 3, 3]
     assert trace[-1][0] > 0.0
@@ -91,7 +91,7 @@ def test_no_deadband_stays_passive_under_variable_delay(xs, delays, data):
     sent_energy, last_arrival = 0.0, 0
     for k, x in enumerate(xs):
         sent_energy += 0.5 * x * x * DT
-        last_arrival = max(last_arrival, k + delays[k])           # FIFO: never overtakes
+        last_arrival = max(last_arrival, k + delays[k])  # FIFO: never overtakes
         arrivals.setdefault(last_arrival, []).append((x, sent_energy))
         got = arrivals.pop(k, [])
         out, recon = reconstruct(recon, got[-1] if got else None, DT, band, "supervised")
@@ -100,8 +100,12 @@ def test_no_deadband_stays_passive_under_variable_delay(xs, delays, data):
 
 
 @settings(max_examples=200)
-@given(xs=signal, band=bands, delays=st.lists(st.integers(0, 4), min_size=150, max_size=150),
-       lost=st.lists(st.booleans(), min_size=150, max_size=150))
+@given(
+    xs=signal,
+    band=bands,
+    delays=st.lists(st.integers(0, 4), min_size=150, max_size=150),
+    lost=st.lists(st.booleans(), min_size=150, max_size=150),
+)
 def test_without_credit_passive_under_loss_and_jitter(xs, band, delays, lost):
     """A deadband coder on a link that loses and bunches samples: with credit_unsent=False the
     supervisor keeps the true channel energy >= 0 (a lost sample is never taken for a withheld one)."""

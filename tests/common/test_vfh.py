@@ -79,8 +79,12 @@ def test_select_direction_prefers_target_side():
 def test_turning_limits_and_mask():
     # robot at origin heading +x, turning radius 0.5, r_rs 0.4: a cell at (0.3, -0.6) sits on the
     # right trajectory circle (centre (0, -0.5)), one at (0.3, 1.6) is far from the left one (0, 0.5).
-    cells = V.ActiveCells(np.array([[0.3, -0.6], [0.3, 1.6]]), np.array([15.0, 15.0]),
-                          np.hypot([0.3, 0.3], [-0.6, 1.6]), np.arctan2([-0.6, 1.6], [0.3, 0.3]))
+    cells = V.ActiveCells(
+        np.array([[0.3, -0.6], [0.3, 1.6]]),
+        np.array([15.0, 15.0]),
+        np.hypot([0.3, 0.3], [-0.6, 1.6]),
+        np.arctan2([-0.6, 1.6], [0.3, 0.3]),
+    )
     phi_r, phi_l = V.turning_limits(cells, 0.0, 0.0, 0.0, 0.5, 0.4, 3)
     assert phi_r == pytest.approx(math.atan2(-0.6, 0.3))
     assert phi_l == pytest.approx(math.pi)
@@ -97,24 +101,24 @@ def test_grid_update_histogramic(cfg):
     for _ in range(6):
         grid = V.update_grid(grid, sensor, east, np.array([2.0]), 3.0, c)
     ix, iy = grid.index(np.array([2.55, 2.05]))
-    assert grid.cells[iy, ix] == 15                      # 6 hits x 3, capped at 15
+    assert grid.cells[iy, ix] == 15  # 6 hits x 3, capped at 15
     assert grid.cells[iy, ix - 5] == 0
     grid = dataclasses.replace(grid, cells=np.full_like(grid.cells, 4))
-    grid = V.update_grid(grid, sensor, east, np.array([3.0]), 3.0, c)   # max range: no echo
+    grid = V.update_grid(grid, sensor, east, np.array([3.0]), 3.0, c)  # max range: no echo
     assert grid.cells[iy, ix] == 3 and grid.cells[iy, ix + 9] == 3 and grid.cells[iy + 3, ix] == 4
 
 
 def test_force_eq_3_6_normalised(cfg):
     c = cfg.vfh
     r_rs = cfg.robot.swing_radius_m + c.safety_distance_m
-    m_ref = c.magnitude_a - c.magnitude_b_per_m2 * r_rs**2      # certain cell touching the robot
+    m_ref = c.magnitude_a - c.magnitude_b_per_m2 * r_rs**2  # certain cell touching the robot
     polar = np.zeros(72)
-    polar[3] = 11.0     # 15 deg: within +-30 deg of heading 0
-    polar[10] = 50.0    # 50 deg: outside
+    polar[3] = 11.0  # 15 deg: within +-30 deg of heading 0
+    polar[10] = 50.0  # 50 deg: outside
     force, direction = V.force_from_polar(polar, 0.0, c, r_rs)
     assert force == pytest.approx((11.0 - c.tau_low) / (m_ref - c.tau_low))
     assert direction == pytest.approx(math.radians(15))
-    polar[3] = c.tau_low - 0.1                                  # what VFH+ calls free gives no force
+    polar[3] = c.tau_low - 0.1  # what VFH+ calls free gives no force
     assert V.force_from_polar(polar, 0.0, c, r_rs)[0] == 0.0
     polar[0] = 1e6
     assert V.force_from_polar(polar, 0.0, c, r_rs)[0] == 1.0
@@ -124,6 +128,7 @@ def test_step_steers_round_a_wall_and_feels_it(cfg):
     """A wall 0.6 m ahead (inside the 0.73 m where a certain cell exceeds tau_high), across the
     path to the goal: VFH+ blocks straight ahead, picks a side, and the force rises."""
     from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M
+
     c = cfg.vfh
     state = V.initial_state(10.0, 10.0, c)
     x, y, th = 2.0, 5.0, 0.0
@@ -137,8 +142,21 @@ def test_step_steers_round_a_wall_and_feels_it(cfg):
             if 0 < t < 2.0 and 4.0 <= hit_y <= 6.0:
                 ranges[i] = t
     for _ in range(5):
-        res, state = V.vfh_step(state, x, y, th, 0.3, (8.0, 5.0), SONAR_XY_M + [x, y], SONAR_DIR, ranges, 2.0,
-                                cfg.robot.swing_radius_m, cfg.robot.max_turn_rate_radps, c)
-    assert res.binary[0] == 1 and res.masked[0] == 1       # straight ahead is blocked
+        res, state = V.vfh_step(
+            state,
+            x,
+            y,
+            th,
+            0.3,
+            (8.0, 5.0),
+            SONAR_XY_M + [x, y],
+            SONAR_DIR,
+            ranges,
+            2.0,
+            cfg.robot.swing_radius_m,
+            cfg.robot.max_turn_rate_radps,
+            c,
+        )
+    assert res.binary[0] == 1 and res.masked[0] == 1  # straight ahead is blocked
     assert res.direction_rad is not None and abs(math.sin(res.direction_rad)) > 0.3
     assert 0.2 < res.force <= 1.0 and res.force_vec[0] < 0

@@ -5,8 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from telehaptic.common.wave import (master_decode_force, master_encode, slave_decode_velocity, slave_encode,
-                                    wave_power)
+from telehaptic.common.wave import master_decode_force, master_encode, slave_decode_velocity, slave_encode, wave_power
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)
 impedance = st.floats(0.01, 1e3)
@@ -33,7 +32,7 @@ def test_zero_delay_round_trip(xdot, force, b):
 def test_port_power_is_wave_power(xdot, force, b):
     """F xdot = u^2/2 - v^2/2 at the master port (eq. 2-50): the transform preserves power."""
     u = master_encode(xdot, force, b)
-    v = (b * xdot - force) / math.sqrt(2 * b)            # v_m of eq. 3-7
+    v = (b * xdot - force) / math.sqrt(2 * b)  # v_m of eq. 3-7
     assert wave_power(u, v) == pytest.approx(force * xdot, rel=1e-7, abs=1e-6)
 
 

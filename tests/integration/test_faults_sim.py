@@ -34,7 +34,9 @@ def _moving_late(trace, windows, bound_s):
     """Ticks on which the robot moved from bound_s after an outage began to its end."""
     late = []
     for start, end in windows:
-        late += [t for t, v in zip(trace.t_s, trace.v_mps) if start + bound_s <= t - TICK_S <= end and v != 0.0]
+        late += [
+            t for t, v in zip(trace.t_s, trace.v_mps, strict=True) if start + bound_s <= t - TICK_S <= end and v != 0.0
+        ]
     return late
 
 
@@ -48,7 +50,7 @@ def test_m2s_outages_stop_the_robot_within_the_bound_and_the_session_resumes(cfg
     # the 2 s and 10 s outages each stopped it (the 0.5 s one is within the latch)
     assert s["stops"]["count"] >= 2 and s["stops"]["longest_s"] >= 9.0
     # and before the bound it did move: the outage was felt at the bound, not earlier by luck
-    assert any(v != 0.0 for tt, v in zip(trace.t_s, trace.v_mps) if 11.0 < tt - TICK_S < 11.0 + DELAY_S)
+    assert any(v != 0.0 for tt, v in zip(trace.t_s, trace.v_mps, strict=True) if 11.0 < tt - TICK_S < 11.0 + DELAY_S)
 
 
 def test_s2m_outages_stop_the_robot_through_the_blind_master(cfg):
@@ -66,20 +68,23 @@ def test_s2m_outages_stop_the_robot_through_the_blind_master(cfg):
 def test_delay_steps_stay_passive_and_reach_the_goal(cfg):
     steps = [Fault.of(3.0, "both", delay_s=1.0), Fault.of(8.0, "both", delay_s=0.2)]
     s, _ = _run(cfg, steps)
-    assert s["stops"]["count"] >= 1          # the step to 1 s left the slave without commands for > 0.75 s
+    assert s["stops"]["count"] >= 1  # the step to 1 s left the slave without commands for > 0.75 s
 
 
 def test_loss_bursts_and_jitter_without_deadband(cfg):
-    faults = [Fault.of(0.0, "both", burst=GilbertElliott(0.05, 0.2)),
-              Fault.of(4.0, "both", jitter_s=0.05, delay_s=1.0),
-              Fault.of(9.0, "both", jitter_s=0.05, delay_s=0.2),
-              Fault.of(14.0, "both", jitter_s=0.0, burst=None)]
+    faults = [
+        Fault.of(0.0, "both", burst=GilbertElliott(0.05, 0.2)),
+        Fault.of(4.0, "both", jitter_s=0.05, delay_s=1.0),
+        Fault.of(9.0, "both", jitter_s=0.05, delay_s=0.2),
+        Fault.of(14.0, "both", jitter_s=0.0, burst=None),
+    ]
     s, _ = _run(cfg, faults, SessionOptions(map="map1", delay_ms=200.0, time_limit_s=150.0))
     assert s["link"]["m2s_lost"] > 20 and s["link"]["s2m_lost"] > 20
 
 
 def test_a_config_outage_window_is_a_fault_of_both_directions(cfg):
     from telehaptic.session import replace_section
+
     windowed = replace_section(cfg, "link", outages_s=((5.0, 7.0),))
     s, trace = _run(windowed, [])
     assert s["stops"]["count"] == 1 and s["stops"]["at_s"][0] == pytest.approx(5.0 + DELAY_S + 0.5 + TICK_S, abs=0.06)

@@ -16,8 +16,7 @@ from telehaptic.sim import Trace, run_sim
 EXPECT = {"m2s_wave": WaveMsg, "m2s_cmd": CmdMsg, "s2m_wave": WaveMsg, "s2m_guide": GuideMsg}
 CFG = load_config([], [])
 SPEC = load_map("map2", CFG.robot.body_radius_m)
-OPTS = SessionOptions(map="map2", algorithm="prf", delay_ms=200.0, deadband="relative:0.2", seed=3,
-                      time_limit_s=40.0)
+OPTS = SessionOptions(map="map2", algorithm="prf", delay_ms=200.0, deadband="relative:0.2", seed=3, time_limit_s=40.0)
 
 
 def _clean():
@@ -52,7 +51,7 @@ class HostileEnd:
             kind = self.plan[(n // self.every) % len(self.plan)]
             out.append(hostile(kind, self.seen[stream], EXPECT[stream], self.rng))
             self.injected[stream] += 1
-        if got:                                     # the newest real message, once delivered
+        if got:  # the newest real message, once delivered
             self.seen[stream] = got[-1]
         return out
 
@@ -64,19 +63,23 @@ def _fuzzed(plan: list[str], every: int, seed: int):
 
     def links(master_end, slave_end):
         return (HostileEnd(master_end, plan, every, rng, injected), HostileEnd(slave_end, plan, every, rng, injected))
+
     trace = Trace()
     return run_sim(OPTS, CFG, SPEC, trace, links=links), trace, injected
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(plan=st.lists(st.sampled_from(KINDS), min_size=1, max_size=6), every=st.integers(1, 7),
-       seed=st.integers(0, 2**31 - 1))
+@given(
+    plan=st.lists(st.sampled_from(KINDS), min_size=1, max_size=6),
+    every=st.integers(1, 7),
+    seed=st.integers(0, 2**31 - 1),
+)
 def test_hostile_messages_are_rejected_counted_and_change_nothing(plan, every, seed):
     summary, trace, injected = _fuzzed(plan, every, seed)
     assert sum(injected.values()) > 0
     for stream, n in injected.items():
         assert summary["streams"][stream]["rejected"] == n, (stream, plan)
-    assert trace.x_m == CLEAN_TRACE.x_m and trace.y_m == CLEAN_TRACE.y_m          # the same trajectory
+    assert trace.x_m == CLEAN_TRACE.x_m and trace.y_m == CLEAN_TRACE.y_m  # the same trajectory
     assert trace.force_m == CLEAN_TRACE.force_m
     for key in ("reached_goal", "collided", "time_s", "energy"):
         assert summary[key] == CLEAN_SUMMARY[key]

@@ -45,13 +45,14 @@ def _simulated(cfg, opts, spec):
         link = master_end._link
         holder["link"] = link
         return Recorder(master_end, sent, link), Recorder(slave_end, sent, link)
+
     summary = run_sim(opts, cfg, spec, trace, links=links)
     return sent, trace, summary
 
 
 def _distributed_over_an_exact_in_process_link(cfg, opts, spec):
     eff = apply_options(cfg, opts)
-    parts = SimSession(eff, opts, spec)              # the same seed's generators and epochs
+    parts = SimSession(eff, opts, spec)  # the same seed's generators and epochs
     link = SimLink(link_params(eff), (parts.rngs.m2s, parts.rngs.s2m))
     sent = []
     slave = SlaveRole(eff, opts, spec, Recorder(link.slave, sent, link), parts.epochs[0], t0_ns=0, start_ns=0)
@@ -68,19 +69,23 @@ def _distributed_over_an_exact_in_process_link(cfg, opts, spec):
         k += 1
 
 
-@pytest.mark.parametrize("opts", [
-    SessionOptions(map="map1", algorithm="prf", seed=2, delay_ms=200.0),
-    SessionOptions(map="map2", algorithm="vfh", seed=5, delay_ms=200.0, deadband="relative:0.2", noise_m=0.05),
-    SessionOptions(map="map3", algorithm="prf", seed=1, delay_ms=100.0, deadband="constant:0.1"),
-], ids=["map1-prf-200ms", "map2-vfh-relative-noise", "map3-prf-constant"])
+@pytest.mark.parametrize(
+    "opts",
+    [
+        SessionOptions(map="map1", algorithm="prf", seed=2, delay_ms=200.0),
+        SessionOptions(map="map2", algorithm="vfh", seed=5, delay_ms=200.0, deadband="relative:0.2", noise_m=0.05),
+        SessionOptions(map="map3", algorithm="prf", seed=1, delay_ms=100.0, deadband="constant:0.1"),
+    ],
+    ids=["map1-prf-200ms", "map2-vfh-relative-noise", "map3-prf-constant"],
+)
 def test_the_same_messages_and_trajectory_from_both_drivers(cfg, opts):
     spec = load_map(opts.map, cfg.robot.body_radius_m)
     sim_sent, trace, summary = _simulated(cfg, opts, spec)
     dist_sent, poses, slave = _distributed_over_an_exact_in_process_link(cfg, opts, spec)
     assert summary["reached_goal"] and slave.plant.outcome == "reached_goal"
     assert len(sim_sent) > 1000
-    assert dist_sent == sim_sent                                   # every message, byte for byte, in order
-    assert [(p.x_m, p.y_m, p.phi_rad) for p in poses] == list(zip(trace.x_m, trace.y_m, trace.phi_rad))
+    assert dist_sent == sim_sent  # every message, byte for byte, in order
+    assert [(p.x_m, p.y_m, p.phi_rad) for p in poses] == list(zip(trace.x_m, trace.y_m, trace.phi_rad, strict=True))
     for stream in ("s2m_wave", "s2m_guide"):
         samples, sent, _ = slave.report()["tally"][stream]
         assert (samples, sent) == (summary["streams"][stream]["samples"], summary["streams"][stream]["sent"])

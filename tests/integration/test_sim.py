@@ -29,13 +29,13 @@ def _check_passive(summary):
 def test_reaches_goal_without_delay(cfg, specs, map_name, algorithm, seed):
     s = run_sim(SessionOptions(map=map_name, algorithm=algorithm, seed=seed), cfg, specs[map_name])
     assert s["reached_goal"] and not s["collided"], s["collision"]
-    assert 15.0 < s["time_s"] < 45.0              # Tables 5-1 ... 5-3: 24-34 s
-    assert 10.0 < s["path_length_m"] < 14.0       # a path of about 12 m (section 4-1-3)
+    assert 15.0 < s["time_s"] < 45.0  # Tables 5-1 ... 5-3: 24-34 s
+    assert 10.0 < s["path_length_m"] < 14.0  # a path of about 12 m (section 4-1-3)
     assert s["min_clearance_m"] > 0.0
     _check_passive(s)
     st = s["streams"]["s2m_wave"]
     assert st["sent"] == st["samples"] and st["reduction_pct"] == 0.0
-    assert st["payload_bps"] == pytest.approx(32 * st["sent"] / s["time_s"], rel=1e-6)   # ~640 b/s
+    assert st["payload_bps"] == pytest.approx(32 * st["sent"] / s["time_s"], rel=1e-6)  # ~640 b/s
 
 
 @pytest.mark.parametrize("algorithm", ["prf", "vfh"])
@@ -71,13 +71,14 @@ def test_prf_with_delay_and_deadband(cfg, specs, map_name, deadband):
     _check_passive(s)
     st = s["streams"]["s2m_wave"]
     assert st["reduction_pct"] == pytest.approx(100 * (1 - st["sent"] / st["samples"]), abs=1e-3)
-    assert st["reduction_pct"] > 80.0                           # thesis: 95-97 % (Tables 5-7 ... 5-12)
+    assert st["reduction_pct"] > 80.0  # thesis: 95-97 % (Tables 5-7 ... 5-12)
     assert s["deadband"] == deadband
 
 
 @pytest.mark.parametrize("algorithm", ["prf", "vfh"])
 def test_1khz_wave_loop_with_20hz_perception(cfg, specs, algorithm):
     import dataclasses
+
     fast = dataclasses.replace(cfg, session=dataclasses.replace(cfg.session, perception_divider=50))
     s = run_sim(SessionOptions(map="map2", algorithm=algorithm, rate_hz=1000.0, delay_ms=200), fast, specs["map2"])
     assert s["reached_goal"] and not s["collided"]
@@ -88,8 +89,9 @@ def test_1khz_wave_loop_with_20hz_perception(cfg, specs, algorithm):
 
 
 def test_same_seed_same_bytes_other_seed_other_path(cfg, specs):
-    opts = SessionOptions(map="map2", algorithm="vfh", seed=4, delay_ms=200, deadband="relative:0.2",
-                          noise_m=0.05, jitter_ms=5, loss=0.01)
+    opts = SessionOptions(
+        map="map2", algorithm="vfh", seed=4, delay_ms=200, deadband="relative:0.2", noise_m=0.05, jitter_ms=5, loss=0.01
+    )
     a = json.dumps(run_sim(opts, cfg, specs["map2"]))
     b = json.dumps(run_sim(opts, cfg, specs["map2"]))
     assert a == b
@@ -104,12 +106,23 @@ def test_collision_ends_the_run(cfg, tmp_path):
     """Driving straight at a wall with the automaton's guards shrunk to nothing: the run
     ends at the first contact and says what was hit."""
     import dataclasses
+
     from telehaptic.common.maps import map_from_dict
-    spec = map_from_dict({"name": "wall", "size_m": [6.0, 4.0], "start": {"x": 1.0, "y": 2.0, "theta_deg": 0.0},
-                          "goal": {"x": 5.5, "y": 2.0, "radius_m": 0.2},
-                          "walls": [{"from": [3.0, 0.0], "to": [3.0, 4.0], "thickness_m": 0.1}]}, "t", 0.267)
-    blind = dataclasses.replace(cfg, automaton=dataclasses.replace(cfg.automaton, d_obs_m=1e-3, d_min_m=1e-4,
-                                                                   unsafe_release_m=1e-4))
+
+    spec = map_from_dict(
+        {
+            "name": "wall",
+            "size_m": [6.0, 4.0],
+            "start": {"x": 1.0, "y": 2.0, "theta_deg": 0.0},
+            "goal": {"x": 5.5, "y": 2.0, "radius_m": 0.2},
+            "walls": [{"from": [3.0, 0.0], "to": [3.0, 4.0], "thickness_m": 0.1}],
+        },
+        "t",
+        0.267,
+    )
+    blind = dataclasses.replace(
+        cfg, automaton=dataclasses.replace(cfg.automaton, d_obs_m=1e-3, d_min_m=1e-4, unsafe_release_m=1e-4)
+    )
     s = run_sim(SessionOptions(seed=0), blind, spec)
     assert s["collided"] and not s["reached_goal"]
     c = s["collision"]
@@ -126,31 +139,68 @@ def test_cli_sim_writes_the_contract_summary(tmp_path):
     r = _cli("sim", "--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--json", str(out))
     assert r.returncode == 0, r.stderr
     s = json.loads(out.read_text())
-    for key in ("map", "algorithm", "seed", "delay_ms", "jitter_ms", "loss", "deadband", "noise_m", "rate_hz",
-                "reached_goal", "collided", "timed_out", "time_s", "path_length_m", "min_clearance_m",
-                "streams", "energy", "transparency_rmse_n"):
+    for key in (
+        "map",
+        "algorithm",
+        "seed",
+        "delay_ms",
+        "jitter_ms",
+        "loss",
+        "deadband",
+        "noise_m",
+        "rate_hz",
+        "reached_goal",
+        "collided",
+        "timed_out",
+        "time_s",
+        "path_length_m",
+        "min_clearance_m",
+        "streams",
+        "energy",
+        "transparency_rmse_n",
+    ):
         assert key in s
     for stream in ("m2s_wave", "s2m_wave"):
-        assert set(s["streams"][stream]) >= {"samples", "sent", "reduction_pct", "payload_bps", "message_bps",
-                                             "rejected"}
+        assert set(s["streams"][stream]) >= {
+            "samples",
+            "sent",
+            "reduction_pct",
+            "payload_bps",
+            "message_bps",
+            "rejected",
+        }
     assert s["reached_goal"] and "reached the goal" in r.stdout
 
 
 MAP_ERRORS = [
     ('name = "x"\nsize_m = [5.0, 5.0]\ngoal = { x = 4.0, y = 4.0, radius_m = 0.2 }\n', "missing key 'map.start'"),
-    ('name = "x"\nsize_m = [5.0, 5.0]\nstart = { x = 1.0, y = 1.0, theta_deg = 0.0 }\n'
-     'goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n[[circles]]\ncenter = [3.0, 3.2]\nradius_m = 0.5\n',
-     "goal (3, 3) is inside an obstacle"),
-    ('name = "x"\nsize_m = [5.0, 5.0]\nstart = { x = 6.0, y = 1.0, theta_deg = 0.0 }\n'
-     'goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n', "start (6, 1) is outside the world"),
-    ('name = "x"\nsize_m = [5.0, 5.0]\nstart = { x = 1.0, y = 1.0, theta_deg = 0.0 }\n'
-     'goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n[[walls]]\nfrom = [0.0, 1.1]\nto = [3.0, 1.1]\n'
-     'thickness_m = 0.1\n', "leaves no room for the robot"),
-    ('name = "x"\nsize_m = [5.0, 5.0]\nstart = { x = 1.0, y = 1.0, theta_deg = 0.0, z = 2 }\n'
-     'goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n', "unknown key 'start.z'"),
-    ('name = "x"\nsize_m = [5.0, "a"]\nstart = { x = 1.0, y = 1.0, theta_deg = 0.0 }\n'
-     'goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n', "size_m[1] = 'a'"),
-    ('this is not toml', "not valid TOML"),
+    (
+        'name = "x"\nsize_m = [5.0, 5.0]\nstart = { x = 1.0, y = 1.0, theta_deg = 0.0 }\n'
+        "goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n[[circles]]\ncenter = [3.0, 3.2]\nradius_m = 0.5\n",
+        "goal (3, 3) is inside an obstacle",
+    ),
+    (
+        'name = "x"\nsize_m = [5.0, 5.0]\nstart = { x = 6.0, y = 1.0, theta_deg = 0.0 }\n'
+        "goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n",
+        "start (6, 1) is outside the world",
+    ),
+    (
+        'name = "x"\nsize_m = [5.0, 5.0]\nstart = { x = 1.0, y = 1.0, theta_deg = 0.0 }\n'
+        "goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n[[walls]]\nfrom = [0.0, 1.1]\nto = [3.0, 1.1]\n"
+        "thickness_m = 0.1\n",
+        "leaves no room for the robot",
+    ),
+    (
+        'name = "x"\nsize_m = [5.0, 5.0]\nstart = { x = 1.0, y = 1.0, theta_deg = 0.0, z = 2 }\n'
+        "goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n",
+        "unknown key 'start.z'",
+    ),
+    (
+        'name = "x"\nsize_m = [5.0, "a"]\nstart = { x = 1.0, y = 1.0, theta_deg = 0.0 }\n'
+        "goal = { x = 3.0, y = 3.0, radius_m = 0.2 }\n",
+        "size_m[1] = 'a'",
+    ),
+    ("this is not toml", "not valid TOML"),
 ]
 
 
@@ -164,30 +214,39 @@ def test_bad_map_is_refused_with_one_line(tmp_path, text, message):
     assert str(f) in r.stderr
 
 
-@pytest.mark.parametrize("args, message", [
-    (["sim", "--map", "nowhere"], "not a shipped map"),
-    (["sim", "--deadband", "relative:x"], "expected none, constant:D or relative:E"),
-    (["sim", "--set", "prf.a_maxx=1"], "did you mean 'a_max'"),
-    (["sim", "--rate-hz", "-5"], "--rate-hz"),
-    (["sim", "--algorithm", "apf"], "invalid choice"),
-    (["sim", "--loss", "2"], "--loss"),
-    (["view", "/nonexistent/x.rrd"], "no such recording"),
-    (["slave", "--map", "map1"], "no endpoint"),
-    (["netem", "--listen", "tcp/127.0.0.1:1", "--forward", "udp/127.0.0.1:2"], "--listen is tcp but --forward is udp"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["sim", "--map", "nowhere"], "not a shipped map"),
+        (["sim", "--deadband", "relative:x"], "expected none, constant:D or relative:E"),
+        (["sim", "--set", "prf.a_maxx=1"], "did you mean 'a_max'"),
+        (["sim", "--rate-hz", "-5"], "--rate-hz"),
+        (["sim", "--algorithm", "apf"], "invalid choice"),
+        (["sim", "--loss", "2"], "--loss"),
+        (["view", "/nonexistent/x.rrd"], "no such recording"),
+        (["slave", "--map", "map1"], "no endpoint"),
+        (
+            ["netem", "--listen", "tcp/127.0.0.1:1", "--forward", "udp/127.0.0.1:2"],
+            "--listen is tcp but --forward is udp",
+        ),
+    ],
+)
 def test_bad_usage_exits_2_with_one_line(args, message):
     r = _cli(*args)
     assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr
 
 
-@pytest.mark.parametrize("kind, text, message", [
-    ("config", "[prf\nr_pz_m = 0.3\n", "not valid TOML"),
-    ("config", "[prf]\nr_pz_mm = 0.3\n", "did you mean"),
-    ("config", "[transport]\npeer_timeout_s = -1\n", "peer_timeout_s"),
-    ("map", "name = 'x'\nsize_m = [10, 10]\n", "map"),
-    ("map", "this is = not toml", "map"),
-    ("map", "", "map"),
-])
+@pytest.mark.parametrize(
+    "kind, text, message",
+    [
+        ("config", "[prf\nr_pz_m = 0.3\n", "not valid TOML"),
+        ("config", "[prf]\nr_pz_mm = 0.3\n", "did you mean"),
+        ("config", "[transport]\npeer_timeout_s = -1\n", "peer_timeout_s"),
+        ("map", "name = 'x'\nsize_m = [10, 10]\n", "map"),
+        ("map", "this is = not toml", "map"),
+        ("map", "", "map"),
+    ],
+)
 def test_bad_config_and_map_files_exit_2_with_one_line(tmp_path, kind, text, message):
     f = tmp_path / f"bad_{kind}.toml"
     f.write_text(text)
@@ -197,4 +256,4 @@ def test_bad_config_and_map_files_exit_2_with_one_line(tmp_path, kind, text, mes
         assert r.returncode == 2 and r.stderr.count("\n") == 1 and "Traceback" not in r.stderr, r.stderr
         assert message in r.stderr or message == "map", r.stderr
         assert str(f.name) in r.stderr or kind == "config" and "peer_timeout_s" in r.stderr
-    assert not (tmp_path / "runs").exists() or not list((tmp_path / "runs").iterdir())   # nothing started
+    assert not (tmp_path / "runs").exists() or not list((tmp_path / "runs").iterdir())  # nothing started

@@ -24,7 +24,9 @@ def _run(node, link, ticks, guide_until, first=0, gamma=1.0, force=0.0):
             link.put("s2m_guide", guide(k + 1, t, gamma=gamma, phi=0.0, force=force))
         before = link.count("m2s_cmd")
         out = node.tick(t, link)
-        rows.append((t / 1e9, out.operator_scale, out.step.omega_radps, out.step.xdot_m, link.count("m2s_cmd") > before))
+        rows.append(
+            (t / 1e9, out.operator_scale, out.step.omega_radps, out.step.xdot_m, link.count("m2s_cmd") > before)
+        )
     return rows
 
 
@@ -32,20 +34,20 @@ def test_no_guidance_yet_no_command(cfg):
     node, link = _node(cfg), HandLink()
     rows = _run(node, link, 10, guide_until=0)
     assert link.count("m2s_cmd") == 0 and all(scale == 0.0 for _, scale, *_ in rows)
-    assert link.count("m2s_wave") >= 1                     # the wave channel runs (u_m = 0)
+    assert link.count("m2s_wave") >= 1  # the wave channel runs (u_m = 0)
 
 
 def test_a_blind_operator_lets_go_then_holds_the_commands(cfg):
     node, link = _node(cfg), HandLink()
-    rows = _run(node, link, 60, guide_until=20)             # the last guidance at tick 19 (0.95 s)
+    rows = _run(node, link, 60, guide_until=20)  # the last guidance at tick 19 (0.95 s)
     seen = rows[19]
     assert seen[1] == 1.0 and seen[2] > 0.5 and seen[4]
-    for t_s, scale, omega, xdot, sent in rows[20:]:
+    for t_s, scale, _, _, sent in rows[20:]:
         age = t_s - 0.95
         expect = 1.0 if age <= 0.5 + 1e-9 else max(0.0, 1.0 - (age - 0.5) / 0.25)
         assert scale == pytest.approx(expect, abs=1e-9)
-        assert sent == (expect == 1.0), t_s                 # held once blind: the slave's watchdog stops it
-    assert rows[-1][3] < 0.5 * max(r[3] for r in rows)      # the hand let go: the wheel slows down
+        assert sent == (expect == 1.0), t_s  # held once blind: the slave's watchdog stops it
+    assert rows[-1][3] < 0.5 * max(r[3] for r in rows)  # the hand let go: the wheel slows down
     assert node.report()["blind_s"] == pytest.approx(30 * 0.05)
 
 

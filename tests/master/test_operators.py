@@ -31,4 +31,4 @@ def test_lets_go_while_the_robot_has_taken_over(cfg):
     w, _, s = pilot.act(s, _guide(0, state=State.UNSAFE, gamma=math.pi), 0.0, 0.05)
     assert w == 0.0
     w, hand, _ = pilot.act(pilot.initial(), None, 0.2, 0.05)
-    assert w == 0.0 and hand == pytest.approx(-cfg.wheel.hand_gain_nspm * 0.2)   # nothing heard: hold still
+    assert w == 0.0 and hand == pytest.approx(-cfg.wheel.hand_gain_nspm * 0.2)  # nothing heard: hold still

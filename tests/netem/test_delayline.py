@@ -28,7 +28,7 @@ def test_jitter_statistics_and_fifo():
         for _, p in line.receive(k * MS):
             arrivals.append((k, int.from_bytes(p, "big")))
     order = [sent for _, sent in arrivals]
-    assert order == sorted(order)                         # no reordering unless asked
+    assert order == sorted(order)  # no reordering unless asked
     line2 = _line(delay_s=0.2, jitter_s=0.01, reorder=True)
     delays = []
     for k in range(4000):
@@ -49,7 +49,7 @@ def test_bernoulli_loss_rate():
 
 
 def test_gilbert_elliott_bursts():
-    ge = GilbertElliott(p_gb=0.01, p_bg=0.1)              # mean loss 0.01 / 0.11 = 9.1 %
+    ge = GilbertElliott(p_gb=0.01, p_bg=0.1)  # mean loss 0.01 / 0.11 = 9.1 %
     line = _line(burst=ge)
     lost = []
     for k in range(50000):
@@ -57,7 +57,7 @@ def test_gilbert_elliott_bursts():
     lost = np.array(lost)
     assert lost.mean() == pytest.approx(ge.mean_loss, rel=0.15)
     runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], lost.astype(int), [0]]))))[::2]
-    assert runs.mean() == pytest.approx(1 / 0.1, rel=0.2)   # bursts last 1/p_bg packets on average
+    assert runs.mean() == pytest.approx(1 / 0.1, rel=0.2)  # bursts last 1/p_bg packets on average
 
 
 def _sim_link(faults, **kw):
@@ -76,7 +76,7 @@ def test_outage_window_passes_nothing_in_either_direction():
     for d in ("m2s", "s2m"):
         assert [p[0] for p in got[d]] == [k % 256 for k in range(295) if not 100 <= k < 150]
         assert link.lines[d].counters.held_in_outage == 50
-    assert not link.exact                        # a faulty link: the reconstruction credits nothing
+    assert not link.exact  # a faulty link: the reconstruction credits nothing
 
 
 def test_a_delay_step_and_a_one_way_outage_apply_on_virtual_time():
@@ -89,21 +89,26 @@ def test_a_delay_step_and_a_one_way_outage_apply_on_virtual_time():
         link.slave.send("s2m_guide", t.to_bytes(8, "big"))
         arrivals["m2s"] += [(t - int.from_bytes(p, "big")) // MS for p in link.slave.drain("m2s_cmd")]
         arrivals["s2m"] += [int.from_bytes(p, "big") // MS for p in link.master.drain("s2m_guide")]
-    assert set(arrivals["m2s"][:80]) == {100} and set(arrivals["m2s"][-100:]) == {500}   # the step, in order
-    assert max(arrivals["s2m"]) < 2000                                                 # nothing sent after 2 s
+    assert set(arrivals["m2s"][:80]) == {100} and set(arrivals["m2s"][-100:]) == {500}  # the step, in order
+    assert max(arrivals["s2m"]) < 2000  # nothing sent after 2 s
 
 
 def test_a_rate_cap_spaces_the_packets():
-    line = _line(rate_bps=8000.0)                     # 1 byte per ms
-    for k in range(10):
+    line = _line(rate_bps=8000.0)  # 1 byte per ms
+    for _ in range(10):
         line.send(0, bytes(100))
     assert [t for t, *_ in sorted(line._queue)] == [100 * MS * (k + 1) for k in range(10)]
 
 
 def test_an_exact_link_is_only_a_constant_delay():
     assert LinkParams(delay_s=0.2).exact and _sim_link([], delay_s=0.2).exact
-    for kw in ({"jitter_s": 0.01}, {"loss": 0.01}, {"rate_bps": 1e6}, {"duplicate": 0.1},
-               {"burst": GilbertElliott(0.1, 0.1)}):
+    for kw in (
+        {"jitter_s": 0.01},
+        {"loss": 0.01},
+        {"rate_bps": 1e6},
+        {"duplicate": 0.1},
+        {"burst": GilbertElliott(0.1, 0.1)},
+    ):
         assert not LinkParams(**kw).exact
 
 

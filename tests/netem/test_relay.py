@@ -30,11 +30,15 @@ def _tcp_echo():
         with conn:
             while data := conn.recv(65536):
                 conn.sendall(data)
+
     threading.Thread(target=run, daemon=True).start()
     return srv.getsockname()[1]
 
 
-def _relay(transport, forward_port, m2s=LinkParams(), s2m=LinkParams(), seed=0):
+NONE = LinkParams()  # no impairment
+
+
+def _relay(transport, forward_port, m2s=NONE, s2m=NONE, seed=0):
     port = _free_port(socket.SOCK_STREAM if transport == "tcp" else socket.SOCK_DGRAM)
     relay = Relay(transport, ("127.0.0.1", port), ("127.0.0.1", forward_port), {"m2s": m2s, "s2m": s2m}, seed).start()
     return relay, port
@@ -54,9 +58,10 @@ def test_tcp_delays_the_stream_in_order_and_counts_bytes():
             while len(got) < n * 12:
                 got += c.recv(65536)
                 while len(got) >= 12 * (len(rtts) + 1):
-                    seq, = struct.unpack_from("!I", got, 12 * len(rtts))
+                    (seq,) = struct.unpack_from("!I", got, 12 * len(rtts))
                     rtts.append(time.monotonic() - sent_at[seq])
             reader_done.set()
+
         threading.Thread(target=reader, daemon=True).start()
         for i in range(n):
             sent_at[i] = time.monotonic()
@@ -64,9 +69,9 @@ def test_tcp_delays_the_stream_in_order_and_counts_bytes():
             time.sleep(0.01)
         assert reader_done.wait(5)
         seqs = [struct.unpack_from("!I", got, 12 * i)[0] for i in range(n)]
-        assert seqs == list(range(n))                                       # in order
+        assert seqs == list(range(n))  # in order
         rtts = np.array(rtts)
-        assert np.all(rtts >= 0.3) and np.median(rtts) - 0.3 < 0.02         # 200 + 100 ms (accuracy: BENCHMARKS.md)
+        assert np.all(rtts >= 0.3) and np.median(rtts) - 0.3 < 0.02  # 200 + 100 ms (accuracy: BENCHMARKS.md)
         st = relay.stats()
         assert st["m2s"]["bytes_in"] == st["m2s"]["bytes_out"] == n * 12
         assert st["s2m"]["bytes_out"] == n * 12 and st["m2s"]["late_max_s"] < 0.1
@@ -77,7 +82,7 @@ def test_tcp_delays_the_stream_in_order_and_counts_bytes():
 
 def _udp_sink():
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)   # a slow reader must not lose datagrams
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)  # a slow reader must not lose datagrams
     s.bind(("127.0.0.1", 0))
     s.settimeout(0.5)
     return s
@@ -85,8 +90,9 @@ def _udp_sink():
 
 def test_udp_loss_duplicates_and_reordering():
     sink = _udp_sink()
-    relay, port = _relay("udp", sink.getsockname()[1],
-                         LinkParams(delay_s=0.02, jitter_s=0.005, loss=0.2, duplicate=0.1), seed=3)
+    relay, port = _relay(
+        "udp", sink.getsockname()[1], LinkParams(delay_s=0.02, jitter_s=0.005, loss=0.2, duplicate=0.1), seed=3
+    )
     try:
         c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         n = 2000
@@ -96,8 +102,9 @@ def test_udp_loss_duplicates_and_reordering():
             try:
                 while True:
                     got.append(struct.unpack("!I", sink.recv(64))[0])
-            except socket.timeout:
+            except TimeoutError:
                 pass
+
         reader = threading.Thread(target=read)
         reader.start()
         for i in range(n):
@@ -110,7 +117,7 @@ def test_udp_loss_duplicates_and_reordering():
         assert st["dropped"] / n == pytest.approx(0.2, abs=0.03)
         assert st["duplicated"] / (n - st["dropped"]) == pytest.approx(0.1, abs=0.03)
         assert len(got) == st["packets_out"] == n - st["dropped"] + st["duplicated"]
-        assert got != sorted(got)                       # jitter reorders datagrams
+        assert got != sorted(got)  # jitter reorders datagrams
     finally:
         relay.close()
 
@@ -130,13 +137,14 @@ def test_outage_and_delay_change_at_run_time():
             try:
                 sink.recv(64)
                 return time.monotonic() - t
-            except socket.timeout:
+            except TimeoutError:
                 return None
+
         assert one(b"a") == pytest.approx(0.01, abs=0.02)
         assert control(cport, {"set": "m2s", "outage": True}) == {"ok": True}
-        assert one(b"b") is None                                     # nothing passes
+        assert one(b"b") is None  # nothing passes
         assert control(cport, {"set": "m2s", "outage": False, "delay_ms": 100}) == {"ok": True}
-        assert 0.1 <= one(b"c") < 0.15                                  # the new delay applies
+        assert 0.1 <= one(b"c") < 0.15  # the new delay applies
         assert control(cport, {"set": "sideways"})["ok"] is False
         assert control(cport, {"stats": True})["m2s"]["held_in_outage"] == 1
     finally:
@@ -157,20 +165,20 @@ def test_udp_clients_that_went_quiet_are_forgotten_and_a_live_one_is_kept():
             c.settimeout(2.0)
             c.sendto(b"hello", ("127.0.0.1", port))
             _, up = sink.recvfrom(64)
-            sink.sendto(b"back", up)                   # the way back reaches the client
+            sink.sendto(b"back", up)  # the way back reaches the client
             assert c.recv(64) == b"back"
         assert relay.stats()["udp_clients"] == 2
         deadline = time.monotonic() + 1.5
-        while time.monotonic() < deadline:             # one keeps talking, the other is silent
+        while time.monotonic() < deadline:  # one keeps talking, the other is silent
             live.sendto(b"tick", ("127.0.0.1", port))
             sink.recvfrom(64)
             time.sleep(0.1)
         assert relay.stats()["udp_clients"] == 1
         live.sendto(b"still here", ("127.0.0.1", port))
-        assert sink.recvfrom(64)[1] == up              # the live client kept its upstream socket
+        assert sink.recvfrom(64)[1] == up  # the live client kept its upstream socket
         quiet.sendto(b"back again", ("127.0.0.1", port))
         data, new_up = sink.recvfrom(64)
-        assert data == b"back again" and relay.stats()["connections"] == 3   # a new mapping
+        assert data == b"back again" and relay.stats()["connections"] == 3  # a new mapping
         sink.sendto(b"reply", new_up)
         assert quiet.recv(64) == b"reply"
     finally:

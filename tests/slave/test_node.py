@@ -13,7 +13,7 @@ from tests.nodes import MS, HandLink, cmd, wave
 
 DT_NS = 50 * MS
 POSE = Pose(5.0, 5.0, 0.0)
-FREE = np.full(16, 2.0)              # every sonar at its maximum range: nothing around
+FREE = np.full(16, 2.0)  # every sonar at its maximum range: nothing around
 
 
 def _node(cfg, exact=True, **deadband):
@@ -41,14 +41,14 @@ def test_no_command_yet_means_the_robot_stays(cfg):
     node, link = _node(cfg), HandLink()
     rows = _drive(node, link, 10, cmd_until_tick=0)
     assert all(scale == 0.0 and v == 0.0 and w == 0.0 for _, scale, v, w in rows)
-    assert node.report()["stops"]["count"] == 0          # waiting for the first command is not a stop
+    assert node.report()["stops"]["count"] == 0  # waiting for the first command is not a stop
 
 
 def test_stale_commands_latch_then_ramp_then_zero(cfg):
     t = cfg.transport
     assert (t.watchdog_s, t.watchdog_ramp_s) == (0.5, 0.25)
     node, link = _node(cfg), HandLink()
-    rows = _drive(node, link, 60, cmd_until_tick=20)        # the last command at tick 19 (0.95 s)
+    rows = _drive(node, link, 60, cmd_until_tick=20)  # the last command at tick 19 (0.95 s)
     last_cmd_s = 19 * 0.05
     fresh = rows[19]
     assert fresh[1] == 1.0 and fresh[2] > 0.1 and fresh[3] == pytest.approx(0.5)
@@ -68,12 +68,12 @@ def test_stale_commands_latch_then_ramp_then_zero(cfg):
 
 def test_commands_again_end_the_stop_and_a_lost_master_stops_at_once(cfg):
     node, link = _node(cfg), HandLink()
-    _drive(node, link, 40, cmd_until_tick=10)      # the last at 0.45 s: held from 1.0 s to 2.0 s
+    _drive(node, link, 40, cmd_until_tick=10)  # the last at 0.45 s: held from 1.0 s to 2.0 s
     rows = _drive(node, link, 10, cmd_until_tick=60, first=40)
     assert all(scale == 1.0 for _, scale, _, _ in rows)
     assert node.report()["stops"]["count"] == 1 and node.report()["stops"]["longest_s"] == pytest.approx(1.0)
     link.put("m2s_cmd", cmd(100, 50 * DT_NS, 0.5))
-    gone = node.tick(50 * DT_NS, link, POSE, peer_present=False)   # a fresh command, but no master
+    gone = node.tick(50 * DT_NS, link, POSE, peer_present=False)  # a fresh command, but no master
     assert (gone.command_scale, gone.v_mps, gone.omega_radps) == (0.0, 0.0, 0.0)
 
 
@@ -89,17 +89,17 @@ def test_wave_refresh_only_on_a_link_that_may_lose_samples(cfg):
     band = {"kind": "relative", "epsilon": 0.2}
     for exact, expect in ((True, 1), (False, 100 // 20)):
         node, link = _node(cfg, exact, **band), HandLink(exact)
-        _drive(node, link, 100, cmd_until_tick=100, u=0.0, omega=0.0)   # v_s constant: inside the band
-        assert link.count("s2m_wave") == expect, exact                  # refresh every 1 s = 20 ticks
+        _drive(node, link, 100, cmd_until_tick=100, u=0.0, omega=0.0)  # v_s constant: inside the band
+        assert link.count("s2m_wave") == expect, exact  # refresh every 1 s = 20 ticks
 
 
 def test_the_forward_observer_sees_each_arrival(cfg):
     node, link = _node(cfg), HandLink()
     _drive(node, link, 30, cmd_until_tick=30)
     rep = node.report()
-    assert rep["forward_arrivals"] == 30 and rep["forward_min_j"] == 0.0       # all energy sent was used
+    assert rep["forward_arrivals"] == 30 and rep["forward_min_j"] == 0.0  # all energy sent was used
     node2, link2 = _node(cfg), HandLink()
-    link2.put("m2s_wave", wave(1, 0, 1.0, 0.0))                                # a sender that claims no energy
+    link2.put("m2s_wave", wave(1, 0, 1.0, 0.0))  # a sender that claims no energy
     node2.tick(0, link2, POSE)
     assert node2.report()["forward_min_j"] == pytest.approx(-0.5 * 1.0 * 0.05)  # seen as a non-passive channel
     assert math.isfinite(node2.report()["forward_min_j"])

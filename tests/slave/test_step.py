@@ -15,11 +15,17 @@ DT = 0.05
 
 
 def _spec(walls=()):
-    return map_from_dict({
-        "name": "t", "size_m": [10.0, 10.0], "start": {"x": 5.0, "y": 5.0, "theta_deg": 0.0},
-        "goal": {"x": 9.0, "y": 9.0, "radius_m": 0.2},
-        "walls": [{"from": list(a), "to": list(b), "thickness_m": t} for a, b, t in walls],
-    }, "test", 0.267)
+    return map_from_dict(
+        {
+            "name": "t",
+            "size_m": [10.0, 10.0],
+            "start": {"x": 5.0, "y": 5.0, "theta_deg": 0.0},
+            "goal": {"x": 9.0, "y": 9.0, "radius_m": 0.2},
+            "walls": [{"from": list(a), "to": list(b), "thickness_m": t} for a, b, t in walls],
+        },
+        "test",
+        0.267,
+    )
 
 
 def _pull_back(cfg, walls, v_back_mps=-0.3, ticks=200):
@@ -28,7 +34,7 @@ def _pull_back(cfg, walls, v_back_mps=-0.3, ticks=200):
     sp = SlaveParams(cfg, "prf", (9.0, 9.0, 0.2), (10.0, 10.0), DT, band_of(cfg), 1)
     state = initial_state(sp)
     b = cfg.wave.b
-    u = v_back_mps * b / math.sqrt(2.0 * b)            # xdot_s = sqrt(2b) u_s / b with no force, eq. 3-7
+    u = v_back_mps * b / math.sqrt(2.0 * b)  # xdot_s = sqrt(2b) u_s / b with no force, eq. 3-7
     energy, clearance, hit = 0.0, math.inf, None
     for k in range(ticks):
         energy += 0.5 * u * u * DT
@@ -44,8 +50,8 @@ def test_the_robot_does_not_back_into_what_is_behind_it(cfg):
     # A wall across the world 1 m behind the robot's body; the operator keeps pulling back.
     world, clearance, hit = _pull_back(cfg, [((3.6, 0.0), (3.6, 10.0), 0.1)])
     assert hit is None
-    assert world.pose.x_m < 4.5                        # it did reverse, most of the way ...
-    assert clearance >= cfg.automaton.d_min_m - 0.3 * DT - 1e-6   # ... and stopped at the rear guard
+    assert world.pose.x_m < 4.5  # it did reverse, most of the way ...
+    assert clearance >= cfg.automaton.d_min_m - 0.3 * DT - 1e-6  # ... and stopped at the rear guard
 
 
 def test_with_nothing_behind_the_same_command_keeps_reversing(cfg):

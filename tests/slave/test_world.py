@@ -10,26 +10,32 @@ from telehaptic.slave.world import World
 
 
 def _spec(walls=(), circles=()):
-    return map_from_dict({
-        "name": "t", "size_m": [10.0, 10.0], "start": {"x": 2.0, "y": 5.0, "theta_deg": 0.0},
-        "goal": {"x": 9.0, "y": 9.0, "radius_m": 0.2},
-        "walls": [{"from": list(a), "to": list(b), "thickness_m": t} for a, b, t in walls],
-        "circles": [{"center": list(c), "radius_m": r} for c, r in circles],
-    }, "test", 0.267)
+    return map_from_dict(
+        {
+            "name": "t",
+            "size_m": [10.0, 10.0],
+            "start": {"x": 2.0, "y": 5.0, "theta_deg": 0.0},
+            "goal": {"x": 9.0, "y": 9.0, "radius_m": 0.2},
+            "walls": [{"from": list(a), "to": list(b), "thickness_m": t} for a, b, t in walls],
+            "circles": [{"center": list(c), "radius_m": r} for c, r in circles],
+        },
+        "test",
+        0.267,
+    )
 
 
 def test_sonar_reads_a_wall_at_known_distance_and_angle(cfg):
     # A wall (surface at x = 3.95) across the whole world, robot at x = 2 facing +x.
     world = World(_spec(walls=[((4.0, 0.0), (4.0, 10.0), 0.1)]), cfg.robot, cfg.sonar, Pose(2.0, 5.0, 0.0))
     r = world.sense(None)
-    for i in (2, 3, 4, 5):            # the front sonars at +-10 and +-30 deg
+    for i in (2, 3, 4, 5):  # the front sonars at +-10 and +-30 deg
         sx = SONAR_XY_M[i, 0]
         # the nearest ray of the 15-degree fan is the one closest to the wall's normal
         half = math.radians(cfg.sonar.beam_width_deg / 2)
         best_angle = max(abs(SONAR_HEADING_RAD[i]) - half, 0.0)
         expected = (3.95 - 2.0 - sx) / math.cos(best_angle)
         assert r[i] == pytest.approx(expected, abs=1e-6)
-    assert r[0] == cfg.sonar.max_range_m and r[7] == cfg.sonar.max_range_m     # the sides see nothing
+    assert r[0] == cfg.sonar.max_range_m and r[7] == cfg.sonar.max_range_m  # the sides see nothing
     assert r[11] == pytest.approx((2.0 - 0.255) / math.cos(math.radians(2.5)))  # the rear sees x = 0
 
 
@@ -42,6 +48,7 @@ def test_sonar_turns_with_the_robot(cfg):
 
 def test_sonar_noise_is_seeded_and_clipped(cfg):
     import dataclasses
+
     sonar = dataclasses.replace(cfg.sonar, noise_std_m=0.2)
     world = World(_spec(walls=[((4.0, 0.0), (4.0, 10.0), 0.1)]), cfg.robot, sonar, Pose(2.5, 5.0, 0.0))
     a = world.sense(np.random.default_rng(3))
@@ -50,7 +57,7 @@ def test_sonar_noise_is_seeded_and_clipped(cfg):
     assert np.array_equal(a, b) and not np.array_equal(a, clean)
     assert a.min() >= 0.0 and a.max() <= sonar.max_range_m
     draws = np.concatenate([world.sense(np.random.default_rng(s))[3:5] - clean[3:5] for s in range(400)])
-    assert draws.std() == pytest.approx(0.2, rel=0.1)      # front readings (~1.3 m) are far from the clip limits
+    assert draws.std() == pytest.approx(0.2, rel=0.1)  # front readings (~1.3 m) are far from the clip limits
     assert abs(draws.mean()) < 0.03
 
 
@@ -58,10 +65,10 @@ def test_collision_with_wall_circle_and_boundary(cfg):
     spec = _spec(walls=[((4.0, 0.0), (4.0, 4.0), 0.1)], circles=[((6.0, 6.0), 0.4)])
     world = World(spec, cfg.robot, cfg.sonar, Pose(2.0, 5.0, 0.0))
     assert world.contact() is None and world.clearance_m() == pytest.approx(2.0 - 0.267, abs=1e-6)  # the boundary x = 0
-    world.pose = Pose(4.0 - 0.05 - 0.26, 2.0, 0.0)      # 7 mm into the wall
+    world.pose = Pose(4.0 - 0.05 - 0.26, 2.0, 0.0)  # 7 mm into the wall
     world.move(0.0, 0.0, 0.1)
     assert world.contact() == "wall 0"
-    world.pose = Pose(4.0 - 0.05 - 0.27, 2.0, 0.0)      # 3 mm clear
+    world.pose = Pose(4.0 - 0.05 - 0.27, 2.0, 0.0)  # 3 mm clear
     world.move(0.0, 0.0, 0.1)
     assert world.contact() is None
     world.pose = Pose(6.0, 6.0 - 0.4 - 0.2, 0.0)
@@ -75,5 +82,5 @@ def test_collision_with_wall_circle_and_boundary(cfg):
 def test_move_follows_the_exact_arc(cfg):
     world = World(_spec(), cfg.robot, cfg.sonar, Pose(2.0, 5.0, 0.0))
     for _ in range(10):
-        world.move(math.pi / 4, math.pi / 4, 0.2)           # a quarter circle of radius 1 m in 2 s
+        world.move(math.pi / 4, math.pi / 4, 0.2)  # a quarter circle of radius 1 m in 2 s
     assert (world.pose.x_m, world.pose.y_m) == pytest.approx((3.0, 6.0))

@@ -16,19 +16,30 @@ def _port():
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize("slave_args, master_args, words", [
-    (["--rate-hz", "20"], ["--rate-hz", "50"], "session.rate_hz"),
-    (["--deadband", "relative:0.2"], ["--deadband", "constant:0.1"], "deadband"),
-    (["--map", "map1"], ["--map", "map2"], "map is"),
-])
+@pytest.mark.parametrize(
+    "slave_args, master_args, words",
+    [
+        (["--rate-hz", "20"], ["--rate-hz", "50"], "session.rate_hz"),
+        (["--deadband", "relative:0.2"], ["--deadband", "constant:0.1"], "deadband"),
+        (["--map", "map1"], ["--map", "map2"], "map is"),
+    ],
+)
 def test_a_mismatched_pair_both_exit_2_with_one_line(slave_args, master_args, words):
     port = _port()
     exe = [sys.executable, "-m", "telehaptic"]
     session = ["--session", f"agree-{port}", "--time-limit", "20"]
-    slave = subprocess.Popen([*exe, "slave", *session, *slave_args, "--listen", f"tcp/127.0.0.1:{port}"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    master = subprocess.Popen([*exe, "master", *session, *master_args, "--connect", f"tcp/127.0.0.1:{port}"],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    slave = subprocess.Popen(
+        [*exe, "slave", *session, *slave_args, "--listen", f"tcp/127.0.0.1:{port}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    master = subprocess.Popen(
+        [*exe, "master", *session, *master_args, "--connect", f"tcp/127.0.0.1:{port}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         for role, proc in (("slave", slave), ("master", master)):
             _, err = proc.communicate(timeout=40)

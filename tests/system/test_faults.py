@@ -21,31 +21,60 @@ from telehaptic.netem.relay import control
 pytestmark = pytest.mark.system
 # (seconds after the robot is under way, relay command); the outage ends are written out
 SCRIPTS = {
-    "tcp_outages_and_delay_steps": (["--transport", "tcp", "--deadband", "relative:0.2"], [
-        (0.0, {"set": "m2s", "outage": True}), (10.0, {"set": "m2s", "outage": False}),
-        (13.0, {"set": "s2m", "outage": True}), (15.0, {"set": "s2m", "outage": False}),
-        (17.0, {"set": "both", "delay_ms": 1000}), (21.0, {"set": "both", "delay_ms": 200})]),
-    "udp_bursts_jitter_no_deadband": (["--transport", "udp", "--deadband", "none"], [
-        # Gilbert-Elliott: P_GB 0.05, P_BG 0.2 -> 20 % of the time in the bad state (all lost there)
-        (0.0, {"set": "both", "burst": [0.05, 0.2]}),
-        (4.0, {"set": "both", "jitter_ms": 50, "delay_ms": 1000}),
-        (9.0, {"set": "both", "jitter_ms": 50, "delay_ms": 200}),
-        (14.0, {"set": "both", "jitter_ms": 0, "burst": None})]),
+    "tcp_outages_and_delay_steps": (
+        ["--transport", "tcp", "--deadband", "relative:0.2"],
+        [
+            (0.0, {"set": "m2s", "outage": True}),
+            (10.0, {"set": "m2s", "outage": False}),
+            (13.0, {"set": "s2m", "outage": True}),
+            (15.0, {"set": "s2m", "outage": False}),
+            (17.0, {"set": "both", "delay_ms": 1000}),
+            (21.0, {"set": "both", "delay_ms": 200}),
+        ],
+    ),
+    "udp_bursts_jitter_no_deadband": (
+        ["--transport", "udp", "--deadband", "none"],
+        [
+            # Gilbert-Elliott: P_GB 0.05, P_BG 0.2 -> 20 % of the time in the bad state (all lost there)
+            (0.0, {"set": "both", "burst": [0.05, 0.2]}),
+            (4.0, {"set": "both", "jitter_ms": 50, "delay_ms": 1000}),
+            (9.0, {"set": "both", "jitter_ms": 50, "delay_ms": 200}),
+            (14.0, {"set": "both", "jitter_ms": 0, "burst": None}),
+        ],
+    ),
 }
 
 
 def _session(tmp_path: Path, name: str, args: list[str], script: list) -> dict:
     d = tmp_path / name
     d.mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(d), "--map", "map1",
-                             "--delay-ms", "200", "--time-limit", "150", "--no-recording", *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "telehaptic",
+            "run",
+            "--runs-dir",
+            str(d),
+            "--map",
+            "map1",
+            "--delay-ms",
+            "200",
+            "--time-limit",
+            "150",
+            "--no-recording",
+            *args,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 60
     while not glob.glob(f"{d}/*/pids.json") and time.monotonic() < deadline:
         time.sleep(0.1)
     (ports_file,) = glob.glob(f"{d}/*/ports.json")
     port = json.loads(Path(ports_file).read_text())["control"]
-    time.sleep(5.0)                                   # roles up (~2 s), the robot under way
+    time.sleep(5.0)  # roles up (~2 s), the robot under way
     t0 = time.time_ns()
     applied = []
     for at_s, cmd in script:
@@ -56,9 +85,14 @@ def _session(tmp_path: Path, name: str, args: list[str], script: list) -> dict:
     stats = control(port, {"stats": True})
     out, err = proc.communicate(timeout=240)
     run_dir = Path(ports_file).parent
-    return {"code": proc.returncode, "err": err, "applied": applied, "relay": stats,
-            "summary": json.loads((run_dir / "summary.json").read_text()),
-            "slave": json.loads((run_dir / "slave.json").read_text())}
+    return {
+        "code": proc.returncode,
+        "err": err,
+        "applied": applied,
+        "relay": stats,
+        "summary": json.loads((run_dir / "summary.json").read_text()),
+        "slave": json.loads((run_dir / "slave.json").read_text()),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -71,6 +105,7 @@ def sessions(tmp_path_factory):
             results[name] = _session(tmp, name, *SCRIPTS[name])
         except Exception as exc:  # noqa: BLE001 - reported by the test that needs it
             results[name] = {"error": repr(exc)}
+
     threads = [threading.Thread(target=one, args=(n,)) for n in SCRIPTS]
     for t in threads:
         t.start()
@@ -82,10 +117,12 @@ def sessions(tmp_path_factory):
 def _safe_and_done(r):
     assert "error" not in r, r.get("error")
     s = r["summary"]
-    print(f"\n{s['transport']} {s['deadband']}: goal {s['reached_goal']} in {s['time_s']:.2f} s, collided "
-          f"{s['collided']}, energy min {s['energy']}, stops {s['stops']}, stopped {s['watchdog_stopped_s']} s, "
-          f"transparency RMSE {s['transparency_rmse_n']:.3f} N, relay m2s {r['relay']['m2s']['dropped']} dropped "
-          f"of {r['relay']['m2s']['packets_in']}, s2m {r['relay']['s2m']['dropped']} of {r['relay']['s2m']['packets_in']}")
+    print(
+        f"\n{s['transport']} {s['deadband']}: goal {s['reached_goal']} in {s['time_s']:.2f} s, collided "
+        f"{s['collided']}, energy min {s['energy']}, stops {s['stops']}, stopped {s['watchdog_stopped_s']} s, "
+        f"transparency RMSE {s['transparency_rmse_n']:.3f} N, relay m2s {r['relay']['m2s']['dropped']} dropped "
+        f"of {r['relay']['m2s']['packets_in']}, s2m {r['relay']['s2m']['dropped']} of {r['relay']['s2m']['packets_in']}"
+    )
     assert r["code"] == 0, r["err"]
     assert s["reached_goal"] and not s["collided"], (s["end_reason"], s["time_s"])
     assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0, s["energy"]
@@ -101,7 +138,7 @@ def test_tcp_session_resumes_after_outages_in_each_direction_and_a_delay_step(se
 
 def test_udp_loss_bursts_and_jitter_without_deadband(sessions):
     r = sessions["udp_bursts_jitter_no_deadband"]
-    s = _safe_and_done(r)
+    _safe_and_done(r)
     lost = sum(r["relay"][d]["dropped"] for d in ("m2s", "s2m"))
     carried = sum(r["relay"][d]["packets_out"] for d in ("m2s", "s2m"))
-    assert lost > 0.05 * (lost + carried)            # the bursts did drop packets (about 20 % while on)
+    assert lost > 0.05 * (lost + carried)  # the bursts did drop packets (about 20 % while on)

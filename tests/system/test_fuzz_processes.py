@@ -36,24 +36,37 @@ def test_fuzzing_the_running_roles(tmp_path):
     session = "fuzz"
     common = ["--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--session", session]
     log = open(tmp_path / "roles.log", "w")
-    run = lambda *a: subprocess.Popen([sys.executable, "-m", "telehaptic", *a], stdout=log, stderr=subprocess.STDOUT)
-    procs = [run("netem", "--listen", f"tcp/127.0.0.1:{rp}", "--forward", f"tcp/127.0.0.1:{sp}", "--delay-ms", "200"),
-             run("slave", *common, "--listen", f"tcp/127.0.0.1:{sp}", "--report", str(tmp_path / "slave.json")),
-             run("master", *common, "--listen", f"tcp/127.0.0.1:{mp}", "--connect", f"tcp/127.0.0.1:{rp}",
-                 "--report", str(tmp_path / "master.json"))]
+
+    def run(*a):
+        return subprocess.Popen([sys.executable, "-m", "telehaptic", *a], stdout=log, stderr=subprocess.STDOUT)
+
+    procs = [
+        run("netem", "--listen", f"tcp/127.0.0.1:{rp}", "--forward", f"tcp/127.0.0.1:{sp}", "--delay-ms", "200"),
+        run("slave", *common, "--listen", f"tcp/127.0.0.1:{sp}", "--report", str(tmp_path / "slave.json")),
+        run(
+            "master",
+            *common,
+            "--listen",
+            f"tcp/127.0.0.1:{mp}",
+            "--connect",
+            f"tcp/127.0.0.1:{rp}",
+            "--report",
+            str(tmp_path / "master.json"),
+        ),
+    ]
     z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{sp}", f"tcp/127.0.0.1:{mp}"]))
-    seen = {s: deque(maxlen=200) for s in STREAMS}          # (arrival, payload) of the real streams
+    seen = {s: deque(maxlen=200) for s in STREAMS}  # (arrival, payload) of the real streams
 
     def on_sample(smp, stream):
         data = smp.payload.to_bytes()
-        try:                                  # the fuzzer's own puts come back to it: keep real ones
+        try:  # the fuzzer's own puts come back to it: keep real ones
             decode(data, STREAMS[stream])
         except WireError:
             return
         seen[stream].append((time.monotonic(), data))
+
     subs = [z.declare_subscriber(key(session, s), lambda smp, s=s: on_sample(smp, s)) for s in STREAMS]
-    pubs = {s: z.declare_publisher(key(session, s), congestion_control=zenoh.CongestionControl.BLOCK)
-            for s in STREAMS}
+    pubs = {s: z.declare_publisher(key(session, s), congestion_control=zenoh.CongestionControl.BLOCK) for s in STREAMS}
     sent = {s: 0 for s in STREAMS}
     kinds_sent: dict[str, int] = {}
     rng = np.random.default_rng(7)
@@ -61,7 +74,7 @@ def test_fuzzing_the_running_roles(tmp_path):
 
     def fuzz():
         k = 0
-        while not stop.wait(0.02):                              # 50 a second on each key
+        while not stop.wait(0.02):  # 50 a second on each key
             for stream, expect in STREAMS.items():
                 # a real message at least 1 s old: the receiver has it already, even through the relay
                 old = [p for t, p in list(seen[stream]) if t < time.monotonic() - 1.0]
@@ -72,16 +85,17 @@ def test_fuzzing_the_running_roles(tmp_path):
                 sent[stream] += 1
                 kinds_sent[kind] = kinds_sent.get(kind, 0) + 1
             k += 1
+
     try:
         time.sleep(3.0)
         fuzzer = threading.Thread(target=fuzz)
         fuzzer.start()
-        assert procs[1].wait(timeout=120) == 0                  # the slave ended normally
+        assert procs[1].wait(timeout=120) == 0  # the slave ended normally
         stop.set()
         fuzzer.join()
         time.sleep(0.5)
         procs[2].terminate()
-        assert procs[2].wait(timeout=20) == 0                   # so did the master (SIGTERM)
+        assert procs[2].wait(timeout=20) == 0  # so did the master (SIGTERM)
     finally:
         stop.set()
         for p in procs:

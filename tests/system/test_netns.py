@@ -73,22 +73,80 @@ def _counters(ns, dev):
 def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
     ns_slave, ns_master, dev = two_hosts
     exe = [sys.executable, "-m", "telehaptic"]
-    common = ["--map", "map1", "--delay-ms", "100", "--deadband", "relative:0.2", "--time-limit", "8",
-              "--session", "netns"]
+    common = [
+        "--map",
+        "map1",
+        "--delay-ms",
+        "100",
+        "--deadband",
+        "relative:0.2",
+        "--time-limit",
+        "8",
+        "--session",
+        "netns",
+    ]
     before = _counters(ns_master, dev)
     procs = []
     try:
-        procs.append(subprocess.Popen(["ip", "netns", "exec", ns_slave, *exe, "slave", *common,
-                                       "--listen", "tcp/10.213.0.1:7447", "--report", str(tmp_path / "slave.json")],
-                                      stdout=subprocess.DEVNULL, stderr=open(tmp_path / "slave.log", "w")))
-        procs.append(subprocess.Popen(["ip", "netns", "exec", ns_master, *exe, "netem", "--listen",
-                                       "tcp/127.0.0.1:7448", "--forward", "tcp/10.213.0.1:7447", "--delay-ms", "100",
-                                       "--report", str(tmp_path / "netem.json")],
-                                      stdout=subprocess.DEVNULL, stderr=open(tmp_path / "netem.log", "w")))
+        procs.append(
+            subprocess.Popen(
+                [
+                    "ip",
+                    "netns",
+                    "exec",
+                    ns_slave,
+                    *exe,
+                    "slave",
+                    *common,
+                    "--listen",
+                    "tcp/10.213.0.1:7447",
+                    "--report",
+                    str(tmp_path / "slave.json"),
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=open(tmp_path / "slave.log", "w"),
+            )
+        )
+        procs.append(
+            subprocess.Popen(
+                [
+                    "ip",
+                    "netns",
+                    "exec",
+                    ns_master,
+                    *exe,
+                    "netem",
+                    "--listen",
+                    "tcp/127.0.0.1:7448",
+                    "--forward",
+                    "tcp/10.213.0.1:7447",
+                    "--delay-ms",
+                    "100",
+                    "--report",
+                    str(tmp_path / "netem.json"),
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=open(tmp_path / "netem.log", "w"),
+            )
+        )
         time.sleep(0.5)
-        master = subprocess.Popen(["ip", "netns", "exec", ns_master, *exe, "master", *common,
-                                   "--connect", "tcp/127.0.0.1:7448", "--report", str(tmp_path / "master.json")],
-                                  stdout=subprocess.DEVNULL, stderr=open(tmp_path / "master.log", "w"))
+        master = subprocess.Popen(
+            [
+                "ip",
+                "netns",
+                "exec",
+                ns_master,
+                *exe,
+                "master",
+                *common,
+                "--connect",
+                "tcp/127.0.0.1:7448",
+                "--report",
+                str(tmp_path / "master.json"),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=open(tmp_path / "master.log", "w"),
+        )
         procs.append(master)
         assert procs[0].wait(timeout=60) == 0, (tmp_path / "slave.log").read_text()
         assert master.wait(timeout=30) == 0
@@ -101,7 +159,7 @@ def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
     after = _counters(ns_master, dev)
     relay = json.loads((tmp_path / "netem.json").read_text())["directions"]
     slave = json.loads((tmp_path / "slave.json").read_text())
-    assert slave["time_s"] > 7.0 and slave["tally"]["s2m_wave"][0] > 100        # a session ran across
+    assert slave["time_s"] > 7.0 and slave["tally"]["s2m_wave"][0] > 100  # a session ran across
     d = {k: after[k] - before[k] for k in after}
     # TCP payload on the veth = frame bytes minus the headers of every frame
     sent_payload = d["tx_bytes"] - HEADER_BYTES * d["tx_packets"]
@@ -110,6 +168,8 @@ def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
     # what may differ: SYN options, ARP frames and TCP options (SACK blocks on a few
     # frames) that the fixed header size does not see: 4, 40 and 160 bytes were seen in
     # ~15 kB, so the bound is 1.5 % (or 100 bytes)
-    for payload, relayed, what in ((sent_payload, relay["m2s"]["bytes_out"], "m2s"),
-                                   (recv_payload, relay["s2m"]["bytes_in"], "s2m")):
+    for payload, relayed, what in (
+        (sent_payload, relay["m2s"]["bytes_out"], "m2s"),
+        (recv_payload, relay["s2m"]["bytes_in"], "s2m"),
+    ):
         assert abs(payload - relayed) < max(100, 0.015 * relayed), (what, d, relay[what])

@@ -2,7 +2,6 @@
 (liveliness) and goes safe, and a restarted slave acts on nothing sent before it started."""
 
 import json
-import os
 import signal
 import socket
 import subprocess
@@ -36,19 +35,30 @@ def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
     sp, rp, cp = _port(), _port(), _port()
     common = ["--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--session", "restart"]
     log = open(tmp_path / "roles.log", "w")
-    netem = _role("netem", "--listen", f"tcp/127.0.0.1:{rp}", "--forward", f"tcp/127.0.0.1:{sp}",
-                  "--delay-ms", "200", "--control", f"127.0.0.1:{cp}", log=log)
+    netem = _role(
+        "netem",
+        "--listen",
+        f"tcp/127.0.0.1:{rp}",
+        "--forward",
+        f"tcp/127.0.0.1:{sp}",
+        "--delay-ms",
+        "200",
+        "--control",
+        f"127.0.0.1:{cp}",
+        log=log,
+    )
     slave_args = [*common, "--listen", f"tcp/127.0.0.1:{sp}"]
     first = _role("slave", *slave_args, "--report", str(tmp_path / "slave1.json"), log=log)
-    master = _role("master", *common, "--connect", f"tcp/127.0.0.1:{rp}", "--report", str(tmp_path / "master.json"),
-                   log=log)
+    master = _role(
+        "master", *common, "--connect", f"tcp/127.0.0.1:{rp}", "--report", str(tmp_path / "master.json"), log=log
+    )
     procs = [netem, first, master]
     try:
-        time.sleep(8.0)                                   # under way
+        time.sleep(8.0)  # under way
         first.send_signal(signal.SIGKILL)
         first.wait()
         time.sleep(1.5)
-        assert master.poll() is None                      # the master waits (transport.peer_timeout_s)
+        assert master.poll() is None  # the master waits (transport.peer_timeout_s)
         second = _role("slave", *slave_args, "--report", str(tmp_path / "slave2.json"), log=log)
         procs.append(second)
         assert second.wait(timeout=120) == 0
@@ -62,17 +72,19 @@ def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
     assert s2["first_cmd_sent_ns"] is not None and s2["first_cmd_sent_ns"] >= s2["started_ns"]
     m = json.loads((tmp_path / "master.json").read_text())
     assert m["reason"] == "stopped"
-    assert not (tmp_path / "slave1.json").exists()        # SIGKILL: no report, nothing half-written
+    assert not (tmp_path / "slave1.json").exists()  # SIGKILL: no report, nothing half-written
 
 
 def test_a_restarted_master_is_followed_and_the_robot_waits_for_it(tmp_path):
     sp, rp = _port(), _port()
     common = ["--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--session", "restart-m"]
     log = open(tmp_path / "roles.log", "w")
-    netem = _role("netem", "--listen", f"tcp/127.0.0.1:{rp}", "--forward", f"tcp/127.0.0.1:{sp}",
-                  "--delay-ms", "200", log=log)
-    slave = _role("slave", *common, "--listen", f"tcp/127.0.0.1:{sp}", "--report", str(tmp_path / "slave.json"),
-                  log=log)
+    netem = _role(
+        "netem", "--listen", f"tcp/127.0.0.1:{rp}", "--forward", f"tcp/127.0.0.1:{sp}", "--delay-ms", "200", log=log
+    )
+    slave = _role(
+        "slave", *common, "--listen", f"tcp/127.0.0.1:{sp}", "--report", str(tmp_path / "slave.json"), log=log
+    )
     master_args = [*common, "--connect", f"tcp/127.0.0.1:{rp}"]
     first = _role("master", *master_args, "--report", str(tmp_path / "master1.json"), log=log)
     procs = [netem, slave, first]
@@ -82,7 +94,7 @@ def test_a_restarted_master_is_followed_and_the_robot_waits_for_it(tmp_path):
         first.send_signal(signal.SIGKILL)
         first.wait()
         time.sleep(3.0)
-        assert slave.poll() is None                       # waiting, robot stopped
+        assert slave.poll() is None  # waiting, robot stopped
         restarted_at = time.time_ns()
         second = _role("master", *master_args, "--report", str(tmp_path / "master2.json"), log=log)
         procs.append(second)
@@ -93,8 +105,9 @@ def test_a_restarted_master_is_followed_and_the_robot_waits_for_it(tmp_path):
         _stop_all(procs, log)
     s = json.loads((tmp_path / "slave.json").read_text())
     assert s["outcome"] == "reached_goal" and s["collision"] is None
-    # stopped from just after the kill (the slave sees the master's socket close) until
-    # the new master's commands came
+    # stopped from just after the kill until the new master's commands came: the relay
+    # closes the slave's side once the 200 ms it holds have left, the slave sees the
+    # liveliness go and stops at its next tick (as in test_run.py)
     held = [(s["t0_ns"] + a * 1e9, s["t0_ns"] + b * 1e9) for a, b in s["stops"]["intervals_s"]]
-    assert any(a <= killed_at + 0.2e9 and b >= restarted_at for a, b in held), (held, killed_at, restarted_at)
+    assert any(a <= killed_at + 0.35e9 and b >= restarted_at for a, b in held), (held, killed_at, restarted_at)
     assert s["stops"]["count"] >= 1 and s["stops"]["longest_s"] >= 3.0

@@ -6,7 +6,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -15,8 +14,13 @@ pytestmark = pytest.mark.system
 
 def _run(tmp_path, *args, timeout=150, env=None):
     env = env or {k: v for k, v in os.environ.items() if k != "RUST_LOG"}
-    return subprocess.run([sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), *args],
-                          capture_output=True, text=True, timeout=timeout, env=env)
+    return subprocess.run(
+        [sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+    )
 
 
 def _summary(tmp_path):
@@ -34,35 +38,66 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
     assert s["streams"]["s2m_wave"]["reduction_pct"] > 80.0
     # every message crossed the relay: it carried at least the bytes the roles published
     w = s["wire"]
-    assert w["m2s_bytes"] >= sum(s["streams"][k]["message_bps"] for k in ("m2s_wave", "m2s_cmd")) / 8 * s["time_s"] * 0.9
+    assert (
+        w["m2s_bytes"] >= sum(s["streams"][k]["message_bps"] for k in ("m2s_wave", "m2s_cmd")) / 8 * s["time_s"] * 0.9
+    )
     assert w["s2m_bytes"] > 0
-    for role in ("slave", "master"):                 # both loops ran at 20 Hz (figures: BENCHMARKS.md)
+    for role in ("slave", "master"):  # both loops ran at 20 Hz (figures: BENCHMARKS.md)
         lp = s["loops"][role]
         assert abs(lp["period_ms"]["p50"] - 50.0) < 2.0 and lp["ticks"] > 20 * 20
     assert "reached the goal" in r.stdout and "saved in" in r.stdout
     for name in ("slave.json", "master.json", "netem.json", "summary.json", "session.rrd"):
         assert (run_dir / name).exists()
-    assert "zenoh" not in (run_dir / "slave.log").read_text()      # Zenoh's own log only when asked
+    assert "zenoh" not in (run_dir / "slave.log").read_text()  # Zenoh's own log only when asked
     from tests.app.test_telemetry import check_recording
+
     check_recording(run_dir / "session.rrd", s, "prf", distributed=True)
 
 
 def test_udp_with_one_percent_loss(tmp_path):
-    r = _run(tmp_path, "--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2",
-             "--transport", "udp", "--loss", "0.01", env={**os.environ, "RUST_LOG": "zenoh_transport=debug"})
+    r = _run(
+        tmp_path,
+        "--map",
+        "map1",
+        "--delay-ms",
+        "200",
+        "--deadband",
+        "relative:0.2",
+        "--transport",
+        "udp",
+        "--loss",
+        "0.01",
+        env={**os.environ, "RUST_LOG": "zenoh_transport=debug"},
+    )
     assert r.returncode == 0, r.stderr
     run_dir, s = _summary(tmp_path)
     assert not s["collided"] and s["transport"] == "udp"
-    for role in ("slave", "master"):                 # RUST_LOG: Zenoh's own log, in each role's log
+    for role in ("slave", "master"):  # RUST_LOG: Zenoh's own log, in each role's log
         log = (run_dir / f"{role}.log").read_text()
-        assert "New transport opened" in log and "\x1b[" not in log      # a file: no colour codes
+        assert "New transport opened" in log and "\x1b[" not in log  # a file: no colour codes
     assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
 
 
 def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", "map1",
-                             "--delay-ms", "200", "--set", "transport.peer_timeout_s=2"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "telehaptic",
+            "run",
+            "--runs-dir",
+            str(tmp_path),
+            "--map",
+            "map1",
+            "--delay-ms",
+            "200",
+            "--set",
+            "transport.peer_timeout_s=2",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 30
     pids = None
     while time.monotonic() < deadline:
@@ -72,7 +107,7 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
             break
         time.sleep(0.1)
     assert pids is not None
-    time.sleep(6.0)                                  # the robot is under way
+    time.sleep(6.0)  # the robot is under way
     killed_at = time.time_ns()
     os.kill(pids["master"], signal.SIGKILL)
     out, err = proc.communicate(timeout=60)
@@ -85,31 +120,35 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
     # the robot stops within the bound, and stays stopped to the end: the relay closes the
     # slave's side once the 200 ms it holds have left (commands the master sent before it
     # died), the slave sees the liveliness go at once, and stops at its next tick
-    (start_s, end_s), = [iv for iv in slave["stops"]["intervals_s"] if t0 + iv[1] * 1e9 > killed_at]
+    ((start_s, end_s),) = [iv for iv in slave["stops"]["intervals_s"] if t0 + iv[1] * 1e9 > killed_at]
     assert killed_at < t0 + start_s * 1e9 <= killed_at + 0.35e9 and end_s == pytest.approx(slave["time_s"])
-    assert slave["path_length_m"] > 0.5                   # it had been moving
+    assert slave["path_length_m"] > 0.5  # it had been moving
     # ... and the slave waits transport.peer_timeout_s, stopped, for a master to come back
     waited_s = (t0 + slave["time_s"] * 1e9 - killed_at) / 1e9
     assert 2.0 <= waited_s < 3.5
-    for pid in pids.values():                        # no orphans
+    for pid in pids.values():  # no orphans
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
 
 
 def test_ctrl_c_stops_all_three_and_keeps_the_data(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", "map1"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", "map1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and not list(tmp_path.glob("*/pids.json")):
         time.sleep(0.1)
     (pids_file,) = list(tmp_path.glob("*/pids.json"))
     pids = json.loads(pids_file.read_text())
-    time.sleep(6.0)                                  # the processes start (~2 s) and run a while
+    time.sleep(6.0)  # the processes start (~2 s) and run a while
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err
     slave = json.loads((pids_file.parent / "slave.json").read_text())
-    assert slave["outcome"] == "aborted" and slave["loop"]["ticks"] > 10          # its data up to then
+    assert slave["outcome"] == "aborted" and slave["loop"]["ticks"] > 10  # its data up to then
     assert (pids_file.parent / "summary.json").exists()
     for pid in pids.values():
         with pytest.raises(ProcessLookupError):

@@ -12,7 +12,7 @@ import pytest
 import zenoh
 
 from telehaptic.configfile import load_config
-from telehaptic.launcher import free_port
+from telehaptic.endpoints import free_port
 from telehaptic.transport import apply_security, zenoh_config
 
 pytestmark = pytest.mark.system
@@ -42,8 +42,9 @@ class Listener:
         self.port = free_port(__import__("socket").SOCK_STREAM)
         self.z = _node(role, sec, listen=[f"tls/127.0.0.1:{self.port}"])
         self.got = []
-        self.sub = self.z.declare_subscriber("telehaptic/s/**", lambda smp: self.got.append(
-            (str(smp.key_expr), smp.payload.to_bytes())))
+        self.sub = self.z.declare_subscriber(
+            "telehaptic/s/**", lambda smp: self.got.append((str(smp.key_expr), smp.payload.to_bytes()))
+        )
 
     def remote(self):
         """What arrived from elsewhere (a node also hears its own puts)."""
@@ -68,7 +69,7 @@ def test_without_the_credentials_a_process_cannot_connect(secure):
             "the master's certificate, a wrong password": replace(sec, users_file=str(foreign.users_file)),
         }
         for what, cred in attempts.items():
-            if cred is None:               # a plain tcp/ session cannot even speak to a tls/ port
+            if cred is None:  # a plain tcp/ session cannot even speak to a tls/ port
                 z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{slave.port}"]))
                 time.sleep(1.5)
             else:
@@ -115,25 +116,52 @@ def test_the_masters_credentials_publish_on_m2s_only(secure):
 def test_a_secured_distributed_session_reaches_the_goal(secure, tmp_path):
     sec, _ = secure
     cfg = tmp_path / "security.toml"
-    cfg.write_text("[security]\ntls = true\nauth = true\nacl = true\n" + "".join(
-        f'{k} = "{getattr(sec, k)}"\n' for k in ("ca_cert", "slave_cert", "slave_key", "master_cert", "master_key",
-                                                 "users_file")))
-    r = subprocess.run([sys.executable, "-m", "telehaptic", "run", "--config", str(cfg), "--runs-dir", str(tmp_path),
-                        "--deadband", "relative:0.2", "--no-recording"], capture_output=True, text=True, timeout=150)
+    cfg.write_text(
+        "[security]\ntls = true\nauth = true\nacl = true\n"
+        + "".join(
+            f'{k} = "{getattr(sec, k)}"\n'
+            for k in ("ca_cert", "slave_cert", "slave_key", "master_cert", "master_key", "users_file")
+        )
+    )
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "telehaptic",
+            "run",
+            "--config",
+            str(cfg),
+            "--runs-dir",
+            str(tmp_path),
+            "--deadband",
+            "relative:0.2",
+            "--no-recording",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=150,
+    )
     assert r.returncode == 0, r.stderr
     (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
     s = json.loads((run_dir / "summary.json").read_text())
-    assert s["reached_goal"] and not s["collided"] and s["wire"]["m2s_bytes"] > 0     # through the relay, in TLS
+    assert s["reached_goal"] and not s["collided"] and s["wire"]["m2s_bytes"] > 0  # through the relay, in TLS
 
 
-@pytest.mark.parametrize("setting, message", [
-    ("tls = true\n", "security.ca_cert: needed for security.tls"),
-    ("acl = true\n", "security.acl needs security.tls"),
-    ('auth = true\nusers_file = "/nonexistent"\n', "no such file"),
-])
+@pytest.mark.parametrize(
+    "setting, message",
+    [
+        ("tls = true\n", "security.ca_cert: needed for security.tls"),
+        ("acl = true\n", "security.acl needs security.tls"),
+        ('auth = true\nusers_file = "/nonexistent"\n', "no such file"),
+    ],
+)
 def test_an_incomplete_security_section_is_one_line(tmp_path, setting, message):
     cfg = tmp_path / "s.toml"
     cfg.write_text("[security]\n" + setting)
-    r = subprocess.run([sys.executable, "-m", "telehaptic", "run", "--config", str(cfg), "--runs-dir", str(tmp_path)],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "telehaptic", "run", "--config", str(cfg), "--runs-dir", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr

@@ -1,0 +1,232 @@
+"""`telehaptic run`: slave, relay and master as three OS processes on loopback, watched
+until the session ends; their reports merged into the run summary."""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from telehaptic.common.errors import ConfigError
+
+from .endpoints import free_port
+from .recordings import merge_recordings
+
+ROLE_ORDER = ("netem", "slave", "master")
+PEER_GRACE_S = 45.0  # beyond the time limit: waiting for the peers, writing reports
+
+
+def _session_args(args: Any, config_file: Path) -> list[str]:
+    """What both roles are started with: the session's merged configuration (one
+    file, so that they cannot differ) and the run's name."""
+    return ["--config", str(config_file), "--map", args.map, "--algorithm", args.algorithm, "--seed", str(args.seed)]
+
+
+def new_run_dir(root: Path) -> Path:
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    for n in range(100):
+        d = root / (stamp if n == 0 else f"{stamp}-{n}")
+        try:
+            d.mkdir(parents=True)
+            return d
+        except FileExistsError:
+            continue
+    raise ConfigError(f"{root}: cannot make a run folder")
+
+
+def run_session(args: Any) -> int:
+    """Slave, relay and master as three OS processes on loopback; merge their reports."""
+    from telehaptic.configfile import config_toml
+    from telehaptic.files import load_report, write_atomically
+    from telehaptic.merge import merge_reports
+    from telehaptic.session import session_from_args
+
+    cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
+    from telehaptic.viewer import open_viewer
+
+    viewer = open_viewer(args.viewer, args.web, args.web_port)
+    run_dir = new_run_dir(Path(args.runs_dir))
+    proto = args.transport
+    if cfg.security.tls and proto != "tcp":
+        raise ConfigError("security.tls: TLS runs over TCP; use --transport tcp")
+    from telehaptic.transport import check_security
+
+    for role in ("slave", "master"):
+        check_security(cfg.security, role)
+    zproto = "tls" if cfg.security.tls else proto  # what the roles speak; the relay carries its bytes
+    kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
+    slave_port, relay_port, control_port = free_port(kind), free_port(kind), free_port(socket.SOCK_STREAM)
+    session_id = f"run-{secrets.token_hex(4)}"
+    config_file = run_dir / "config.toml"  # the run repeats from its folder: --config config.toml
+    write_atomically(str(config_file), config_toml(cfg))
+    common = _session_args(args, config_file) + ["--session", session_id, "--recording-id", session_id]
+    live = ["--viewer", viewer.grpc_url] if viewer is not None else []
+    if args.no_recording and (viewer is not None or args.rrd):
+        raise ConfigError("--no-recording: not with --rrd, --viewer or --web")
+    exe = [sys.executable, "-m", "telehaptic"]
+
+    def rrd_arg(role: str) -> list[str]:
+        return [] if args.no_recording else ["--rrd", str(run_dir / f"{role}.rrd")]
+
+    cmds = {
+        "netem": exe
+        + [
+            "netem",
+            "--listen",
+            f"{proto}/127.0.0.1:{relay_port}",
+            "--forward",
+            f"{proto}/127.0.0.1:{slave_port}",
+            "--delay-ms",
+            repr(cfg.link.delay_ms),
+            "--jitter-ms",
+            repr(cfg.link.jitter_ms),
+            "--loss",
+            repr(cfg.link.loss),
+            "--rate-bps",
+            repr(cfg.link.rate_bps),
+            "--seed",
+            str(args.seed),
+            "--control",
+            f"127.0.0.1:{control_port}",
+            "--report",
+            str(run_dir / "netem.json"),
+        ],
+        "slave": exe
+        + [
+            "slave",
+            *common,
+            "--listen",
+            f"{zproto}/127.0.0.1:{slave_port}",
+            "--report",
+            str(run_dir / "slave.json"),
+            *rrd_arg("slave"),
+            *live,
+        ],
+        "master": exe
+        + [
+            "master",
+            *common,
+            "--connect",
+            f"{zproto}/127.0.0.1:{relay_port}",
+            "--report",
+            str(run_dir / "master.json"),
+            *rrd_arg("master"),
+            *live,
+        ],
+    }
+    (run_dir / "ports.json").write_text(
+        json.dumps({"slave": slave_port, "relay": relay_port, "control": control_port, "session": session_id}) + "\n"
+    )
+    procs: dict[str, subprocess.Popen] = {}
+    message = None
+    role_env = {"NO_COLOR": "1", **os.environ}  # the logs are files: no colour codes (RUST_LOG)
+    try:
+        for role in ROLE_ORDER:
+            log = open(run_dir / f"{role}.log", "w")
+            procs[role] = subprocess.Popen(
+                cmds[role], stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=role_env
+            )
+            if role == "netem":
+                time.sleep(0.2)
+        (run_dir / "pids.json").write_text(json.dumps({r: p.pid for r, p in procs.items()}) + "\n")
+        deadline = time.monotonic() + cfg.session.time_limit_s + PEER_GRACE_S
+        while procs["slave"].poll() is None:
+            for role in ("netem", "master"):
+                code = procs[role].poll()
+                if code is not None and message is None:
+                    message = f"the {role} process ended early (exit {code}); stopping the session"
+            if message and procs["slave"].poll() is None:
+                # The slave notices a lost master by itself (liveliness, watchdog: the robot
+                # stops at once) and waits transport.peer_timeout_s for it; give it that.
+                try:
+                    procs["slave"].wait(timeout=cfg.transport.peer_timeout_s + 5.0)
+                except subprocess.TimeoutExpired:
+                    procs["slave"].terminate()
+                break
+            if time.monotonic() > deadline:
+                message = "the session overran its time limit; stopping it"
+                procs["slave"].terminate()
+                break
+            time.sleep(0.1)
+        procs["slave"].wait(timeout=10.0)
+        if procs["master"].poll() is None:  # the session is over: the master ends now
+            procs["master"].send_signal(signal.SIGTERM)
+        try:
+            procs["master"].wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            procs["master"].terminate()
+    except KeyboardInterrupt:
+        message = "interrupted"
+    finally:
+        for role in ("master", "slave", "netem"):
+            p = procs.get(role)
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs.values():
+            try:
+                p.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    slave_rep = load_report(run_dir / "slave.json")
+    if slave_rep is None:
+        print(f"telehaptic run: the slave left no report; logs in {run_dir}", file=sys.stderr)
+        return 1
+    summary = merge_reports(
+        cfg, opts, slave_rep, load_report(run_dir / "master.json"), load_report(run_dir / "netem.json")
+    )
+    summary["transport"] = proto
+    summary["run_dir"] = str(run_dir)
+    recording = None if args.no_recording else merge_recordings(run_dir)
+    if recording is not None:
+        summary["recording"] = str(recording)
+        if args.rrd:
+            try:
+                shutil.copyfile(recording, args.rrd)
+            except OSError as exc:
+                print(f"telehaptic run: could not copy the recording to {args.rrd}: {exc.strerror}", file=sys.stderr)
+    from telehaptic.summary import summary_table
+
+    write_atomically(str(run_dir / "summary.json"), json.dumps(summary, indent=2) + "\n")
+    if args.json:
+        write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
+    if args.json != "-":
+        sys.stdout.write(summary_table(summary))
+        w = summary.get("wire")
+        if w:
+            sys.stdout.write(
+                f"  wire ({proto}, through the relay): m2s {w['m2s_bytes']} B ({w['m2s_bytes_per_s']:.0f} B/s), "
+                f"s2m {w['s2m_bytes']} B ({w['s2m_bytes_per_s']:.0f} B/s)\n"
+            )
+        loops = summary["loops"]
+        for role in ("slave", "master"):
+            lp = loops.get(role) or {}
+            if lp.get("period_ms"):
+                sys.stdout.write(
+                    f"  {role} loop: p50 {lp['period_ms']['p50']:.3f} ms, p99 {lp['period_ms']['p99']:.3f} ms, "
+                    f"max {lp['period_ms']['max']:.3f} ms, {lp['overruns']} overruns\n"
+                )
+        sys.stdout.write(f"  saved in {run_dir}\n")
+    status = 0
+    if slave_rep["outcome"] == "aborted" or message:
+        print(
+            f"telehaptic run: {message or slave_rep['reason']}; the slave's data up to then is in {run_dir}",
+            file=sys.stderr,
+        )
+        status = 130 if message == "interrupted" else 1
+    if viewer is not None and viewer.web_url and message != "interrupted":
+        from telehaptic.viewer import serve_until_interrupted
+
+        serve_until_interrupted(viewer)
+    elif viewer is not None:
+        viewer.stop()
+    return status
