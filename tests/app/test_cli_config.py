@@ -84,3 +84,21 @@ def test_bad_outage_windows_are_refused(value, message):
 
     with pytest.raises(ConfigError, match=message):
         load_config(overrides=[f"link.outages_s={value}"])
+
+
+def test_result_files_are_readable_by_others(tmp_path):
+    import os
+    import stat
+
+    out = tmp_path / "s.json"
+    old = os.umask(0o022)
+    try:
+        r = subprocess.run(
+            [sys.executable, "-m", "telehaptic", "sim", "--time-limit", "1", "--json", str(out)],
+            capture_output=True,
+            text=True,
+        )
+    finally:
+        os.umask(old)
+    assert r.returncode == 0, r.stderr
+    assert stat.S_IMODE(out.stat().st_mode) == 0o644

@@ -88,3 +88,20 @@ def test_a_config_outage_window_is_a_fault_of_both_directions(cfg):
     windowed = replace_section(cfg, "link", outages_s=((5.0, 7.0),))
     s, trace = _run(windowed, [])
     assert s["stops"]["count"] == 1 and s["stops"]["at_s"][0] == pytest.approx(5.0 + DELAY_S + 0.5 + TICK_S, abs=0.06)
+
+
+def test_a_rate_cap_on_virtual_time(cfg):
+    """The guidance alone is ~1.5 kB/s at 20 Hz: behind a 1 kB/s cap its queue grows and the
+    master steers on ever older guidance (a command's age is judged on its arrival: the
+    bound on age is issue 15's); the session stays passive and collides with nothing.
+    With room enough the cap changes nothing but the reconstruction's credit (a capped
+    link is not exact: the wave refresh is on)."""
+    from telehaptic.session import replace_section
+
+    spec = load_map("map1", cfg.robot.body_radius_m)
+    tight = run_sim(OPTS, replace_section(cfg, "link", rate_bps=8_000.0), spec)
+    roomy = run_sim(OPTS, replace_section(cfg, "link", rate_bps=64_000.0), spec)
+    for s in (tight, roomy):
+        assert not s["collided"] and s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
+    assert roomy["reached_goal"] and not tight["reached_goal"]
+    assert roomy["streams"]["s2m_wave"]["sent"] > roomy["time_s"] - 1  # refreshed every second
