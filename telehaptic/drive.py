@@ -13,7 +13,7 @@ import numpy as np
 
 from telehaptic.common.kinematics import Pose
 from telehaptic.common.ports import Link
-from telehaptic.master.node import MasterTick
+from telehaptic.master.node import MasterNode, MasterTick
 from telehaptic.slave.node import SlaveNode, SlaveTick
 from telehaptic.slave.plant import Plant
 from telehaptic.slave.step import Perception
@@ -100,7 +100,7 @@ def slave_values(node: SlaveNode, out: SlaveTick, before: Pose, after: Pose) -> 
     }
 
 
-def master_values(node: Any, out: MasterTick) -> dict[str, float]:
+def master_values(node: MasterNode, out: MasterTick) -> dict[str, float]:
     s = out.step
     return {
         "/force/F_m": s.force_m,

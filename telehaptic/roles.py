@@ -126,23 +126,16 @@ class SlaveRole:
 
     def tick(self, k: int) -> bool:
         """Tick k; False when the session is over."""
-        node, divider = self.node, self.cfg.session.perception_divider
+        node = self.node
         now_ns = self.now_ns = self.t0_ns + tick_ns(k, self.rate)
         present = self.raw_link.peer_present()
+        # perception every tick is inline (as in `sim`); slower, it is the thread's newest
+        inline = self.cfg.session.perception_divider == 1
         fresh = None
-        if divider > 1 and self.perception is not self._taken:  # the perception thread's newest
+        if not inline and self.perception is not self._taken:
             fresh = self._taken = self.perception
         out, pose, ended = robot_tick(
-            node,
-            self.plant,
-            self.link,
-            k,
-            now_ns,
-            divider == 1 and k % divider == 0,
-            self.rng_sonar,
-            fresh,
-            present,
-            self.tel,
+            node, self.plant, self.link, k, now_ns, inline, self.rng_sonar, fresh, present, self.tel
         )
         self.ticks = k + 1
         if self.tel is not None:
