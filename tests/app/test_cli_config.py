@@ -102,3 +102,51 @@ def test_result_files_are_readable_by_others(tmp_path):
         os.umask(old)
     assert r.returncode == 0, r.stderr
     assert stat.S_IMODE(out.stat().st_mode) == 0o644
+
+
+def _another(value, meta):
+    """An allowed value of a config field other than `value` (or `value` if there is none)."""
+    kind = meta["kind"]
+    if kind == "bool":
+        return not value
+    if kind == "choice":
+        return next((c for c in meta["choices"] if c != value), value)
+    if kind in ("text", "path"):
+        return value + "x" if value else "other"
+    if kind == "texts":
+        return ["tcp/127.0.0.1:1"]
+    if kind == "windows":
+        return [[1.0, 2.0]]
+    if kind in ("num", "int"):
+        lo, hi = meta.get("lo"), meta.get("hi")
+        for cand in (value * 2, value + 1, value / 2):
+            cand = int(cand) if kind == "int" else float(cand)
+            if (
+                cand != value
+                and (lo is None or cand > lo or (cand == lo and not meta.get("lo_open")))
+                and (hi is None or cand <= hi)
+            ):
+                return cand
+    return value
+
+
+def test_every_key_can_be_set_on_the_command_line():
+    """--set works for every key of every section: each changed to another allowed value reads back."""
+    import dataclasses
+
+    from telehaptic.configfile import _toml_value
+
+    cfg = load_config()
+    changed = 0
+    for section in dataclasses.fields(cfg):
+        for f in dataclasses.fields(getattr(cfg, section.name)):
+            value = config_to_dict(cfg)[section.name][f.name]
+            new = _another(value, f.metadata)
+            try:
+                got = config_to_dict(load_config(overrides=[f"{section.name}.{f.name}={_toml_value(new)}"]))
+            except Exception as exc:  # noqa: BLE001 - a cross-key rule (e.g. d_obs < sonar range) may refuse it
+                assert "must" in str(exc), (section.name, f.name, exc)
+                continue
+            assert got[section.name][f.name] == new, (section.name, f.name)
+            changed += new != value
+    assert changed >= 78  # of 83 keys: all but the vectors and the cross-checked ones

@@ -65,3 +65,14 @@ def test_the_felt_force_error_is_against_the_force_the_guidance_reported(cfg):
     assert rep["transparency_ticks"] == 40
     # no wave came back: F_m = b xdot_m, nothing like the 0.7 N reported; the error says so
     assert rep["transparency_rmse_n"] > 0.3
+
+
+def test_wave_refresh_only_on_a_link_that_may_lose_samples(cfg):
+    from telehaptic.session import replace_section
+
+    banded = replace_section(cfg, "deadband", kind="relative")
+    for exact, expect in ((True, 1), (False, 100 // 20)):
+        node, link = MasterNode(banded, band_of(banded), 2, Autopilot(cfg.operator, cfg.wheel), exact), HandLink(exact)
+        for k in range(100):  # no guidance: the wheel rests, u_m stays 0
+            node.tick(k * DT_NS, link)
+        assert link.count("m2s_wave") == expect, exact  # refresh every 1 s = 20 ticks
