@@ -72,6 +72,10 @@ def test_tcp_delays_the_stream_in_order_and_counts_bytes():
         assert seqs == list(range(n))  # in order
         rtts = np.array(rtts)
         assert np.all(rtts >= 0.3) and np.median(rtts) - 0.3 < 0.02  # 200 + 100 ms (accuracy: BENCHMARKS.md)
+        # a departure is counted just after it is sent: the reader may see the last bytes first
+        deadline = time.monotonic() + 1.0
+        while relay.stats()["s2m"]["bytes_out"] < n * 12 and time.monotonic() < deadline:
+            time.sleep(0.01)
         st = relay.stats()
         assert st["m2s"]["bytes_in"] == st["m2s"]["bytes_out"] == n * 12
         assert st["s2m"]["bytes_out"] == n * 12 and st["m2s"]["late_max_s"] < 0.1
