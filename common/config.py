@@ -191,6 +191,7 @@ class DeadbandConfig:
     """Deadband coders, section 3-2-2, 4-2-1 and Table 3-2."""
 
     kind: str = _choice("none", "constant", "relative")
+    directions: str = _choice("both", "feedback")
     delta: float = _num(0.0)
     epsilon: float = _num(0.0)
     delta_min: float = _num(0.0)

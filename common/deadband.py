@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .config import DeadbandConfig
+
 
 @dataclass(frozen=True)
 class Deadband:
@@ -60,6 +62,16 @@ def parse_deadband(text: str, delta_min: float = 0.0) -> Deadband:
                 return Deadband("constant", delta=number, delta_min=delta_min)
             return Deadband("relative", epsilon=number, delta_min=delta_min)
     raise ValueError(f"--deadband {text!r}: expected none, constant:D or relative:E with a number >= 0")
+
+
+def band_for(config: DeadbandConfig, stream: str) -> Deadband:
+    """The band that codes wave stream `stream` ("m2s_wave" or "s2m_wave"): the configured
+    one, except on the forward stream when only the feedback is coded (section 4-2-1)."""
+    if config.kind == "none" or (stream == "m2s_wave" and config.directions == "feedback"):
+        return Deadband()
+    if config.kind == "constant":
+        return Deadband("constant", delta=config.delta, delta_min=config.delta_min)
+    return Deadband("relative", epsilon=config.epsilon, delta_min=config.delta_min)
 
 
 def must_send(value: float, last_sent: float | None, band: Deadband) -> bool:

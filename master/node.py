@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from telehaptic.common.config import Config
-from telehaptic.common.deadband import CoderState, Deadband, code
+from telehaptic.common.deadband import CoderState, band_for, code
 from telehaptic.common.metrics import RunningRms
 from telehaptic.common.ports import M2S_CMD, M2S_WAVE, S2M_GUIDE, S2M_WAVE, Inbox, Link, Outbox
 from telehaptic.common.reconstruction import ArrivalObserver
@@ -36,7 +36,6 @@ class MasterTick:
 @dataclass
 class MasterNode:
     cfg: Config
-    band: Deadband
     epoch: int
     operator: Operator
     exact_link: bool
@@ -47,7 +46,10 @@ class MasterNode:
 
     def __post_init__(self) -> None:
         rate = self.cfg.session.rate_hz
-        self.params = MasterParams(self.cfg, 1.0 / rate, self.band, self.operator, self.exact_link)
+        # the band the slave codes v_s with (for the reconstruction), and ours on u_m
+        self.band = band_for(self.cfg.deadband, M2S_WAVE)
+        received = band_for(self.cfg.deadband, S2M_WAVE)
+        self.params = MasterParams(self.cfg, 1.0 / rate, received, self.operator, self.exact_link)
         self.state = initial_state(self.params)
         self.inbox = {S2M_WAVE: Inbox.since(WaveMsg, self.start_ns), S2M_GUIDE: Inbox.since(GuideMsg, self.start_ns)}
         self.outbox = {M2S_WAVE: Outbox(), M2S_CMD: Outbox()}

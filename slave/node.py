@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from telehaptic.common.config import Config
-from telehaptic.common.deadband import CoderState, Deadband, code
+from telehaptic.common.deadband import CoderState, band_for, code
 from telehaptic.common.kinematics import Pose
 from telehaptic.common.ports import M2S_CMD, M2S_WAVE, S2M_GUIDE, S2M_WAVE, Inbox, Link, Outbox
 from telehaptic.common.reconstruction import ArrivalObserver
@@ -45,7 +45,6 @@ class SlaveNode:
     algorithm: str
     goal: tuple[float, float, float]
     world_size_m: tuple[float, float]
-    band: Deadband
     epoch: int
     exact_link: bool
     start_ns: int = 0  # nothing sent before this is acted on
@@ -55,8 +54,11 @@ class SlaveNode:
 
     def __post_init__(self) -> None:
         rate = self.cfg.session.rate_hz
+        # the band the master codes u_m with (for the reconstruction), and ours on v_s
+        received = band_for(self.cfg.deadband, M2S_WAVE)
+        self.band = band_for(self.cfg.deadband, S2M_WAVE)
         self.params = SlaveParams(
-            self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, self.band, self.exact_link
+            self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, self.exact_link
         )
         self.state = initial_state(self.params)
         self.inbox = {M2S_WAVE: Inbox.since(WaveMsg, self.start_ns), M2S_CMD: Inbox.since(CmdMsg, self.start_ns)}

@@ -43,6 +43,7 @@ def announcement(cfg: Config, spec: MapSpec, role: str, session: str) -> dict[st
         "rate_hz": cfg.session.rate_hz,
         "b": cfg.wave.b,
         "deadband": band.label(),
+        "deadband_directions": cfg.deadband.directions,
         "delta_min": band.delta_min,
         "wave_dimensions": WAVE_DIMENSIONS,
     }
@@ -70,7 +71,17 @@ def disagreement(ours: dict[str, Any], theirs: dict[str, Any]) -> str | None:
     peer = theirs.get("role", "peer")
     if theirs.get("protocol") != ours["protocol"]:
         return f"protocol version {ours['protocol']} here, {theirs.get('protocol')!r} on the {peer}"
-    for name in ("session", "map", "map_digest", "rate_hz", "b", "deadband", "delta_min", "wave_dimensions"):
+    for name in (
+        "session",
+        "map",
+        "map_digest",
+        "rate_hz",
+        "b",
+        "deadband",
+        "deadband_directions",
+        "delta_min",
+        "wave_dimensions",
+    ):
         if theirs.get(name) != ours[name]:
             what = {
                 "map_digest": "the map's geometry",

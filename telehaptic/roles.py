@@ -33,7 +33,7 @@ from telehaptic.slave.step import Perception, perceive
 from .agreement import check_with_peer
 from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
 from .loop import FixedRateLoop
-from .session import SessionOptions, apply_options, band_of
+from .session import SessionOptions, apply_options
 from .summary import slave_side
 
 
@@ -112,7 +112,7 @@ class SlaveRole:
         self.rng_sonar = rngs.sonar
         self.plant = Plant(spec, cfg, rngs.start)
         # A real link may lose or bunch samples: the node credits nothing it cannot prove.
-        self.node = SlaveNode(cfg, opts.algorithm, spec.goal, spec.size_m, band_of(cfg), epoch, link.exact, start_ns)
+        self.node = SlaveNode(cfg, opts.algorithm, spec.goal, spec.size_m, epoch, link.exact, start_ns)
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
         self.max_ticks = int(math.ceil(cfg.session.time_limit_s * self.rate))
@@ -198,7 +198,7 @@ class MasterRole:
         self.now_ns = t0_ns
         self.link = TelemetryLink(link, tel, self) if tel is not None else link
         self.raw_link = link
-        self.node = MasterNode(cfg, band_of(cfg), epoch, Autopilot(cfg.operator, cfg.wheel), link.exact, start_ns)
+        self.node = MasterNode(cfg, epoch, Autopilot(cfg.operator, cfg.wheel), link.exact, start_ns)
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
         # the slave may start up to peer_timeout_s after us, and its time limit is the session's

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from telehaptic.common.config import Config
-from telehaptic.common.deadband import Deadband, parse_deadband
+from telehaptic.common.deadband import Deadband, band_for, parse_deadband
 from telehaptic.common.errors import ConfigError
 
 # option field -> (section, key, command-line spelling)
@@ -82,13 +82,8 @@ class SessionOptions:
 
 
 def band_of(cfg: Config) -> Deadband:
-    """The wave coder's deadband, as the config sets it."""
-    d = cfg.deadband
-    if d.kind == "constant":
-        return Deadband("constant", delta=d.delta, delta_min=d.delta_min)
-    if d.kind == "relative":
-        return Deadband("relative", epsilon=d.epsilon, delta_min=d.delta_min)
-    return Deadband()
+    """The feedback wave's deadband, as the config sets it (the summary's `deadband`)."""
+    return band_for(cfg.deadband, "s2m_wave")
 
 
 def apply_options(cfg: Config, opts: SessionOptions) -> Config:
@@ -118,6 +113,7 @@ def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str
         "jitter_ms": cfg.link.jitter_ms,
         "loss": cfg.link.loss,
         "deadband": band_of(cfg).label(),
+        "deadband_directions": cfg.deadband.directions,
         "noise_m": cfg.sonar.noise_std_m,
         "rate_hz": cfg.session.rate_hz,
     }

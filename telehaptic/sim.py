@@ -25,7 +25,7 @@ from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
 
 from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
-from .session import SessionOptions, apply_options, band_of
+from .session import SessionOptions, apply_options
 from .summary import build_summary, slave_side
 
 
@@ -68,11 +68,10 @@ class SimSession:
             link_params(cfg), (self.rngs.m2s, self.rngs.s2m), outage_faults(cfg.link.outages_s) + list(self.faults)
         )
         self.plant = Plant(self.spec, cfg, self.rngs.start)
-        band = band_of(cfg)
         self.slave = SlaveNode(
-            cfg, self.opts.algorithm, self.spec.goal, self.spec.size_m, band, self.epochs[0], self.link.exact
+            cfg, self.opts.algorithm, self.spec.goal, self.spec.size_m, self.epochs[0], self.link.exact
         )
-        self.master = MasterNode(cfg, band, self.epochs[1], Autopilot(cfg.operator, cfg.wheel), self.link.exact)
+        self.master = MasterNode(cfg, self.epochs[1], Autopilot(cfg.operator, cfg.wheel), self.link.exact)
 
 
 def run_sim(

@@ -60,3 +60,9 @@ def test_session_map_and_protocol_are_compared(cfg, spec, tmp_path):
 def test_a_bad_announcement_is_one_config_error(data):
     with pytest.raises(ConfigError, match="announcement"):
         decode_announcement(data)
+
+
+def test_which_streams_the_band_codes_is_compared(cfg, spec):
+    ours = announcement(cfg, spec, "slave", "s1")
+    theirs = announcement(replace_section(cfg, "deadband", directions="feedback"), spec, "master", "s1")
+    assert "deadband_directions is 'both' here but 'feedback' on the master" in disagreement(ours, theirs)

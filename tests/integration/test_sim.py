@@ -257,3 +257,20 @@ def test_bad_config_and_map_files_exit_2_with_one_line(tmp_path, kind, text, mes
         assert message in r.stderr or message == "map", r.stderr
         assert str(f.name) in r.stderr or kind == "config" and "peer_timeout_s" in r.stderr
     assert not (tmp_path / "runs").exists() or not list((tmp_path / "runs").iterdir())  # nothing started
+
+
+def test_the_thesis_reading_codes_the_feedback_only(cfg, specs):
+    """deadband.directions = "feedback" (section 4-2-1, Fig. 4-8): u_m goes every tick, v_s
+    through the band; both channels stay passive, and without the forward band's hold the
+    robot is not slowed (issue 13's finding 2: 32.65 s -> about 25.5 s on map 1)."""
+    from telehaptic.session import replace_section
+
+    opts = SessionOptions(map="map1", delay_ms=200, deadband="relative:0.2")
+    both = run_sim(opts, cfg, specs["map1"])
+    feedback = run_sim(opts, replace_section(cfg, "deadband", directions="feedback"), specs["map1"])
+    assert both["deadband_directions"] == "both" and feedback["deadband_directions"] == "feedback"
+    assert feedback["streams"]["m2s_wave"]["reduction_pct"] == 0.0
+    assert both["streams"]["m2s_wave"]["reduction_pct"] > 90.0
+    assert feedback["streams"]["s2m_wave"]["reduction_pct"] > 90.0
+    assert feedback["reached_goal"] and feedback["time_s"] < both["time_s"] - 5.0
+    _check_passive(feedback)

@@ -6,14 +6,13 @@ import pytest
 
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import Autopilot
-from telehaptic.session import band_of
 from tests.nodes import MS, HandLink, guide
 
 DT_NS = 50 * MS
 
 
 def _node(cfg, exact=True):
-    return MasterNode(cfg, band_of(cfg), epoch=2, operator=Autopilot(cfg.operator, cfg.wheel), exact_link=exact)
+    return MasterNode(cfg, epoch=2, operator=Autopilot(cfg.operator, cfg.wheel), exact_link=exact)
 
 
 def _run(node, link, ticks, guide_until, first=0, gamma=1.0, force=0.0):
@@ -72,7 +71,7 @@ def test_wave_refresh_only_on_a_link_that_may_lose_samples(cfg):
 
     banded = replace_section(cfg, "deadband", kind="relative")
     for exact, expect in ((True, 1), (False, 100 // 20)):
-        node, link = MasterNode(banded, band_of(banded), 2, Autopilot(cfg.operator, cfg.wheel), exact), HandLink(exact)
+        node, link = MasterNode(banded, 2, Autopilot(cfg.operator, cfg.wheel), exact), HandLink(exact)
         for k in range(100):  # no guidance: the wheel rests, u_m stays 0
             node.tick(k * DT_NS, link)
         assert link.count("m2s_wave") == expect, exact  # refresh every 1 s = 20 ticks

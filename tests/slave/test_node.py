@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from telehaptic.common.kinematics import Pose
-from telehaptic.session import band_of, replace_section
+from telehaptic.session import replace_section
 from telehaptic.slave.node import SlaveNode
 from tests.nodes import MS, HandLink, cmd, wave
 
@@ -19,7 +19,7 @@ FREE = np.full(16, 2.0)  # every sonar at its maximum range: nothing around
 def _node(cfg, exact=True, **deadband):
     if deadband:
         cfg = replace_section(cfg, "deadband", **deadband)
-    return SlaveNode(cfg, "prf", (9.0, 9.0, 0.2), (10.0, 10.0), band_of(cfg), epoch=1, exact_link=exact)
+    return SlaveNode(cfg, "prf", (9.0, 9.0, 0.2), (10.0, 10.0), epoch=1, exact_link=exact)
 
 
 def _drive(node, link, ticks, cmd_until_tick, omega=0.5, u=1.0, first=0):
