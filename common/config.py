@@ -251,6 +251,13 @@ class TransportConfig:
     watchdog_ramp_s: float = _num(0.0)
     peer_timeout_s: float = _num(0.0, lo_open=True)
     wave_refresh_s: float = _num(0.0)
+    wave_refresh_links: str = _choice("lossy", "all")
+
+    def refresh_ticks(self, rate_hz: float, exact_link: bool) -> int:
+        """Ticks between wave refreshes on this link (0: none)."""
+        if exact_link and self.wave_refresh_links == "lossy":
+            return 0
+        return int(round(self.wave_refresh_s * rate_hz))
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ class MasterNode:
         self.state = initial_state(self.params)
         self.inbox = {S2M_WAVE: Inbox.since(WaveMsg, self.start_ns), S2M_GUIDE: Inbox.since(GuideMsg, self.start_ns)}
         self.outbox = {M2S_WAVE: Outbox(), M2S_CMD: Outbox()}
-        self.refresh_ticks = 0 if self.exact_link else int(round(self.cfg.transport.wave_refresh_s * rate))
+        self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
         self.cmd_divider = self.cfg.session.cmd_divider()
         self.coder = CoderState()
         self.energy_sent_j = 0.0  # sum of u_m^2/2 dt: the forward wave's input energy

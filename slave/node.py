@@ -64,8 +64,7 @@ class SlaveNode:
         self.inbox = {M2S_WAVE: Inbox.since(WaveMsg, self.start_ns), M2S_CMD: Inbox.since(CmdMsg, self.start_ns)}
         self.outbox = {S2M_WAVE: Outbox(), S2M_GUIDE: Outbox()}
         # A link that may lose samples: refresh the wave so the receiver gets the energy back.
-        t = self.cfg.transport
-        self.refresh_ticks = 0 if self.exact_link else int(round(t.wave_refresh_s * rate))
+        self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
         self.coder = CoderState()
         self.energy_sent_j = 0.0  # sum of v_s^2/2 dt: the backward wave's input energy
         self.seq = {S2M_WAVE: 0, S2M_GUIDE: 0}

@@ -274,3 +274,23 @@ def test_the_thesis_reading_codes_the_feedback_only(cfg, specs):
     assert feedback["streams"]["s2m_wave"]["reduction_pct"] > 90.0
     assert feedback["reached_goal"] and feedback["time_s"] < both["time_s"] - 5.0
     _check_passive(feedback)
+
+
+def test_a_refresh_on_every_link_ends_the_phantom_force(cfg, specs):
+    """Issue 13's finding 3: on map 1 F_s is 0 throughout, yet with the deadband the
+    master's passive hold leaves a felt force and slows the robot. A wave refresh on the
+    exact simulated link too (transport.wave_refresh_links = "all") removes it and stays
+    passive."""
+    import statistics
+
+    from telehaptic.session import replace_section
+
+    opts = SessionOptions(map="map1", delay_ms=200, deadband="relative:0.2")
+    held, refreshed = Trace(), Trace()
+    lossy = run_sim(opts, cfg, specs["map1"], held)
+    every = run_sim(opts, replace_section(cfg, "transport", wave_refresh_links="all"), specs["map1"], refreshed)
+    assert max(held.force_s) == 0.0 and statistics.median(held.force_m) > 0.5  # felt, though nothing is near
+    assert statistics.median(refreshed.force_m) < 0.05
+    assert every["time_s"] < lossy["time_s"] - 5.0 and every["reached_goal"]
+    assert every["streams"]["s2m_wave"]["reduction_pct"] > 90.0  # a sample a second costs ~5 %
+    _check_passive(every)
