@@ -33,7 +33,7 @@ from telehaptic.slave.step import Perception, perceive
 from .agreement import check_with_peer
 from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
 from .loop import FixedRateLoop
-from .session import SessionOptions, apply_options
+from .session import SessionOptions
 from .summary import slave_side
 
 
@@ -241,12 +241,12 @@ class MasterRole:
 
 
 def run_slave(
-    opts: SessionOptions, base_cfg: Config, spec: MapSpec, link: Any, report_path: str | None, tel: Any = None
+    opts: SessionOptions, cfg: Config, spec: MapSpec, link: Any, report_path: str | None, tel: Any = None
 ) -> int:
-    """The robot side. Exit 0 when the session ended (goal, collision or time limit), 1 when
-    the master was lost or never came. `tel` (a telemetry.Telemetry) logs the session."""
+    """The robot side, on `cfg` (already layered: telehaptic.session.session_from_args).
+    Exit 0 when the session ended (goal, collision or time limit), 1 when the master was
+    lost or never came. `tel` (a telemetry.Telemetry) logs the session."""
     stop = Stop()
-    cfg = apply_options(base_cfg, opts)
     started_ns = time.time_ns()  # nothing sent before this process started is acted on
     if not _wait_for_peer(link, stop, "slave", cfg.transport.peer_timeout_s):
         return 1
@@ -267,10 +267,10 @@ def run_slave(
     return 1 if role.aborted else 0
 
 
-def run_master(opts: SessionOptions, base_cfg: Config, link: Any, report_path: str | None, tel: Any = None) -> int:
-    """The operator side: runs until the slave has come and gone (or the time limit)."""
+def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None) -> int:
+    """The operator side, on `cfg`: runs until the slave ends its session, or is gone for
+    peer_timeout_s, or the time limit."""
     stop = Stop()
-    cfg = apply_options(base_cfg, opts)
     if tel is not None:
         sys.setswitchinterval(0.0002)  # the telemetry thread gives the GIL back to the loop promptly
     started_ns = time.time_ns()
@@ -318,7 +318,7 @@ def run_role(role: str, args: Any) -> int:
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, args.report, tel)
-        return run_master(opts, cfg, link, args.report, tel)
+        return run_master(cfg, link, args.report, tel)
     finally:
         link.close()
         if tel is not None:

@@ -216,7 +216,6 @@ class Link:
     transport: TransportConfig  # mode, lease, keep-alive
     security: SecurityConfig | None = None  # None: none
     inbox: dict[str, deque] = field(default_factory=dict)
-    sent_bytes: dict[str, int] = field(default_factory=dict)
     peer_alive: threading.Event = field(default_factory=threading.Event)
     peer_seen: threading.Event = field(default_factory=threading.Event)
     end_reason: str | None = None  # what the slave said when its session ended
@@ -246,7 +245,6 @@ class Link:
                 priority=zenoh.Priority.REAL_TIME if realtime else zenoh.Priority.INTERACTIVE_HIGH,
                 express=True,
             )
-            self.sent_bytes[stream] = 0
         self._subs = []
         for stream in STREAMS:
             if stream in SENDS[self.role]:
@@ -299,7 +297,6 @@ class Link:
 
     def send(self, stream: str, data: bytes) -> None:
         self._pubs[stream].put(data)
-        self.sent_bytes[stream] += len(data)
 
     def drain(self, stream: str) -> list[bytes]:
         box = self.inbox[stream]
