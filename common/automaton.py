@@ -142,6 +142,10 @@ def guide(
     cap = cfg.v_max_mps * (cfg.iota if goal_dist <= cfg.d_near_goal_m else 1.0)
     if state == State.AT_GOAL:
         return Guidance(state, gamma_gtg, 0.0)
+    if state == State.UNSAFE and cfg.unsafe == "thesis":
+        # section 3-1-1 as written: "drive away" by the guidance gamma_c = phi + pi alone;
+        # the operator steers there through the round trip, no speed cap but v_max's
+        return Guidance(state, phi_rad + math.pi, cap, reverse_cap_mps=cap if rear_clear else 0.0)
     if state == State.UNSAFE:
         # Take-over towards gamma_c = phi + pi: the P3-DX turns on the spot (turn
         # radius 0, Table 4-1), which its round body can always do without contact,

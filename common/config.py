@@ -92,6 +92,7 @@ class SonarConfig:
     beam_width_deg: float = _num(0.0, 90.0)
     rays_per_beam: int = _int(1, 64)
     noise_std_m: float = _num(0.0)
+    median_window: int = _int(1, 15)
 
 
 @dataclass(frozen=True)
@@ -161,6 +162,7 @@ class AutomatonConfig:
     iota: float = _num(0.0, 1.0)
     v_max_mps: float = _num(0.0, lo_open=True)
     unsafe_turn_dps: float = _num(0.0, lo_open=True)
+    unsafe: str = _choice("spin", "thesis")
 
 
 @dataclass(frozen=True)
@@ -192,6 +194,7 @@ class DeadbandConfig:
 
     kind: str = _choice("none", "constant", "relative")
     directions: str = _choice("both", "feedback")
+    signal: str = _choice("wave", "force", "force_gate")
     delta: float = _num(0.0)
     epsilon: float = _num(0.0)
     delta_min: float = _num(0.0)

@@ -64,14 +64,39 @@ def parse_deadband(text: str, delta_min: float = 0.0) -> Deadband:
     raise ValueError(f"--deadband {text!r}: expected none, constant:D or relative:E with a number >= 0")
 
 
-def band_for(config: DeadbandConfig, stream: str) -> Deadband:
-    """The band that codes wave stream `stream` ("m2s_wave" or "s2m_wave"): the configured
-    one, except on the forward stream when only the feedback is coded (section 4-2-1)."""
-    if config.kind == "none" or (stream == "m2s_wave" and config.directions == "feedback"):
-        return Deadband()
+def configured_band(config: DeadbandConfig) -> Deadband:
+    """The band of the configuration, whatever it codes."""
     if config.kind == "constant":
         return Deadband("constant", delta=config.delta, delta_min=config.delta_min)
-    return Deadband("relative", epsilon=config.epsilon, delta_min=config.delta_min)
+    if config.kind == "relative":
+        return Deadband("relative", epsilon=config.epsilon, delta_min=config.delta_min)
+    return Deadband()
+
+
+def band_for(config: DeadbandConfig, stream: str) -> Deadband:
+    """The band that codes wave stream `stream` ("m2s_wave" or "s2m_wave"): the configured
+    one, except on the forward stream when only the feedback is coded (section 4-2-1),
+    and on the backward stream when the band judges the force F_s, not the wave."""
+    if stream == "m2s_wave" and config.directions == "feedback":
+        return Deadband()
+    if stream == "s2m_wave" and config.signal != "wave":
+        return Deadband()
+    return configured_band(config)
+
+
+def force_band(config: DeadbandConfig) -> Deadband | None:
+    """The band on the feedback force F_s (section 4-2-1: "the deadband approach is
+    applied to the feedback force F_s"), or None when the band codes the wave v_s.
+
+    signal "force": the slave's port holds F_s at the last value that left the band,
+    so the force the wave carries and the operator feels is F_s low-passed (Fig. 5-2);
+    the wave itself is sent every tick. signal "force_gate": the band on F_s decides
+    when the backward wave v_s is sent, and the master holds the wave in between
+    (the reading of section 4-1-8: "if no value is sent, the returning wave
+    v_m(t - tau) = v_m(t_k - tau)")."""
+    if config.signal == "wave" or config.kind == "none":
+        return None
+    return configured_band(config)
 
 
 def must_send(value: float, last_sent: float | None, band: Deadband) -> bool:

@@ -5,6 +5,9 @@ from __future__ import annotations
 import math
 
 BITS_PER_VALUE = 32  # the thesis's bandwidth measure (section 4-2, Table 4-5)
+# Table 3-2 and section 5-1-3: force JND 7-15 %, the thesis takes 10 % "of the feedback
+# force"; its forces are scaled to [0, 1] N (psi = 1, section 6-2), so 0.1 N of full scale.
+FORCE_JND_N = 0.1
 
 
 def reduction_pct(samples: int, sent: int) -> float:

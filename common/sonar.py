@@ -41,3 +41,12 @@ def to_world(points_robot: np.ndarray, x_m: float, y_m: float, phi_rad: float) -
     c, s = np.cos(phi_rad), np.sin(phi_rad)
     rot = np.array([[c, -s], [s, c]])
     return points_robot @ rot.T + np.array([x_m, y_m])
+
+
+def median_filter(history: tuple[np.ndarray, ...], ranges: np.ndarray, window: int) -> tuple[np.ndarray, tuple]:
+    """Each sonar's median over its last `window` readings (sonar.median_window; 1 = raw).
+    Returns the filtered ranges and the history to pass to the next call."""
+    if window <= 1:
+        return ranges, ()
+    kept = (*history, np.asarray(ranges, dtype=float))[-window:]
+    return np.median(np.stack(kept), axis=0), kept

@@ -16,7 +16,7 @@ from typing import Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, band_for, code
-from telehaptic.common.metrics import RunningRms
+from telehaptic.common.metrics import FORCE_JND_N, RunningRms
 from telehaptic.common.ports import M2S_CMD, M2S_WAVE, S2M_GUIDE, S2M_WAVE, Inbox, Link, Outbox
 from telehaptic.common.reconstruction import ArrivalObserver
 from telehaptic.common.watchdog import StopLog, watchdog_scale
@@ -62,6 +62,7 @@ class MasterNode:
         self.felt_force_s = 0.0  # F_s as the latest guidance reported it (tau ago)
         self.backward = ArrivalObserver()  # the backward channel, observed where it ends
         self.transparency = RunningRms()  # F_m(t) - F_s(t - tau)
+        self.within_jnd_ticks = 0  # ticks with |F_m(t) - F_s(t - tau)| <= the force JND
         self.blind = StopLog()
         self.k = 0
 
@@ -78,6 +79,7 @@ class MasterNode:
         if wave_in is not None:
             self.backward = self.backward.arrival(self.state.recon.energy_in_j, self.state.recon.energy_out_j)
         self.transparency.add(out.force_m - self.felt_force_s)
+        self.within_jnd_ticks += abs(out.force_m - self.felt_force_s) <= FORCE_JND_N
         sent_wave = self._send(now_ns, link, out, scale)
         if self.last_guide_ns is not None:  # waiting for the first guidance is not blindness
             self.blind.tick(self.k, scale)
@@ -113,5 +115,6 @@ class MasterNode:
             "backward_arrivals": self.backward.arrivals,
             "transparency_rmse_n": self.transparency.value,
             "transparency_ticks": self.transparency.n,
+            "within_jnd_ticks": self.within_jnd_ticks,
             "passive_ticks": self.state.recon.passive_ticks,
         }

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from telehaptic.common.config import Config
-from telehaptic.common.deadband import CoderState, band_for, code
+from telehaptic.common.deadband import CoderState, band_for, code, force_band
 from telehaptic.common.kinematics import Pose
 from telehaptic.common.ports import M2S_CMD, M2S_WAVE, S2M_GUIDE, S2M_WAVE, Inbox, Link, Outbox
 from telehaptic.common.reconstruction import ArrivalObserver
@@ -57,8 +57,14 @@ class SlaveNode:
         # the band the master codes u_m with (for the reconstruction), and ours on v_s
         received = band_for(self.cfg.deadband, M2S_WAVE)
         self.band = band_for(self.cfg.deadband, S2M_WAVE)
+        # deadband.signal: the band judges v_s ("wave"), holds F_s at the port ("force"),
+        # or judges F_s to gate the sending of v_s ("force_gate")
+        self.signal = self.cfg.deadband.signal
+        on_force = force_band(self.cfg.deadband)
+        self.gate_band = on_force if self.signal == "force_gate" else None
+        held = on_force if self.signal == "force" else None
         self.params = SlaveParams(
-            self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, self.exact_link
+            self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, self.exact_link, held
         )
         self.state = initial_state(self.params)
         self.inbox = {M2S_WAVE: Inbox.since(WaveMsg, self.start_ns), M2S_CMD: Inbox.since(CmdMsg, self.start_ns)}
@@ -106,7 +112,10 @@ class SlaveNode:
         return SlaveTick(out.v_mps, out.omega_radps, scale, out, sent_wave)
 
     def _send(self, now_ns: int, link: Link, out: SlaveOutput) -> bool:
-        send, self.coder = code(self.coder, out.v_s, self.band, self.refresh_ticks)
+        if self.gate_band is not None:
+            send, self.coder = code(self.coder, out.force_s, self.gate_band, self.refresh_ticks)
+        else:
+            send, self.coder = code(self.coder, out.v_s, self.band, self.refresh_ticks)
         self.energy_sent_j += 0.5 * out.v_s * out.v_s * self.params.dt_s
         wave_msg = None
         if send:
@@ -154,4 +163,14 @@ class SlaveNode:
             "forward_arrivals": self.forward.arrivals,
             "passive_ticks": self.state.recon.passive_ticks,
             "first_cmd_sent_ns": self.first_cmd_sent_ns,
+            "feedback": self.feedback_tally(),
         }
+
+    def feedback_tally(self) -> dict[str, Any]:
+        """The deadband-coded feedback as the thesis counts it (section 4-2, Table 4-5): the
+        force samples the band let through with deadband.signal "force", else the wave's."""
+        if self.params.held_force_band is not None:
+            coder = self.state.force_coder
+            return {"signal": self.signal, "samples": coder.samples, "sent": coder.sent}
+        samples, sent, _ = self.outbox[S2M_WAVE].as_tuple()
+        return {"signal": self.signal, "samples": samples, "sent": sent}

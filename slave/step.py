@@ -14,7 +14,7 @@ import numpy as np
 from telehaptic.common import prf, vfh, wave
 from telehaptic.common.automaton import Guidance, State, body_distances, guide
 from telehaptic.common.config import Config
-from telehaptic.common.deadband import Deadband
+from telehaptic.common.deadband import CoderState, Deadband, code
 from telehaptic.common.kinematics import Pose, limit_command
 from telehaptic.common.reconstruction import ReconState, reconstruct
 from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M, sonar_points, to_world
@@ -30,6 +30,7 @@ class SlaveParams:
     dt_s: float
     band: Deadband
     exact_link: bool = True  # constant delay, no loss: unsent ticks are withheld samples
+    held_force_band: Deadband | None = None  # deadband.signal "force": the port holds F_s in this band
 
     def __post_init__(self) -> None:
         if self.algorithm not in ("prf", "vfh"):
@@ -46,6 +47,8 @@ class SlaveState:
     recon: ReconState = ReconState()
     omega_cmd_radps: float = 0.0  # the latest omega_m from the master
     speed_mps: float = 0.0  # the last commanded linear speed
+    port_force_n: float = 0.0  # the force the port uses: F_s, or F_s held by its deadband
+    force_coder: CoderState = CoderState()  # the deadband on F_s (deadband.signal "force")
 
 
 @dataclass(frozen=True)
@@ -55,10 +58,11 @@ class SlaveOutput:
     u_s: float
     xdot_s: float
     v_s: float
-    force_s: float
+    force_s: float  # F_s as the force generator made it
     guidance: Guidance
     perception: Perception | None  # the one this tick used, when it brought a new one
     vfh_result: vfh.VfhResult | None = field(default=None, repr=False)
+    port_force_n: float = 0.0  # the force the wave carries: F_s, or F_s held by its deadband
 
 
 def initial_state(params: SlaveParams) -> SlaveState:
@@ -158,11 +162,16 @@ def slave_step(
     if perception is not None:
         force, force_vec, guidance = perception.force_s, perception.force_vec, perception.guidance
         vfh_state, vfh_result = perception.vfh_state, perception.vfh_result
+    # deadband.signal "force" (section 4-2-1): the band codes F_s itself, eq. 3-10/3-11 on the force
+    port_force, force_coder = force, state.force_coder
+    if params.held_force_band is not None:
+        changed, force_coder = code(state.force_coder, force, params.held_force_band)
+        port_force = force if changed else state.port_force_n
     omega_cmd = cmd_in.omega_radps if cmd_in is not None else state.omega_cmd_radps
     # wave in: u_s(t) = u_m(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
     u_s, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy, params.exact_link)
-    xdot_cmd = wave.slave_decode_velocity(u_s, force, b)  # eq. 3-7
+    xdot_cmd = wave.slave_decode_velocity(u_s, port_force, b)  # eq. 3-7
     if guidance.takeover_v_mps is not None:  # unsafe: the slave drives
         v, omega = guidance.takeover_v_mps, guidance.takeover_omega_radps
     else:
@@ -171,6 +180,9 @@ def slave_step(
         v, omega = limit_command(v, omega_cmd, cfg.robot)
     v, omega = v * command_scale, omega * command_scale
     # wave out: the port's velocity is what the robot is commanded to do
-    v_s = wave.slave_encode(v, force, b)  # eq. 3-7
-    out = SlaveOutput(v, omega, u_s, xdot_cmd, v_s, force, guidance, perception, vfh_result)
-    return out, SlaveState(state.tick + 1, guidance, vfh_state, force, force_vec, recon, omega_cmd, v)
+    v_s = wave.slave_encode(v, port_force, b)  # eq. 3-7
+    out = SlaveOutput(v, omega, u_s, xdot_cmd, v_s, force, guidance, perception, vfh_result, port_force)
+    new_state = SlaveState(
+        state.tick + 1, guidance, vfh_state, force, force_vec, recon, omega_cmd, v, port_force, force_coder
+    )
+    return out, new_state

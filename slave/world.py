@@ -19,7 +19,7 @@ import pymunk
 from telehaptic.common.config import RobotConfig, SonarConfig
 from telehaptic.common.kinematics import Pose, integrate_unicycle
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.sonar import N_SONARS, SONAR_HEADING_RAD, SONAR_XY_M
+from telehaptic.common.sonar import N_SONARS, SONAR_HEADING_RAD, SONAR_XY_M, median_filter
 
 from .raycast import StaticScene
 
@@ -84,6 +84,7 @@ class World:
         self._ray_origin_robot = np.repeat(SONAR_XY_M, sonar.rays_per_beam, axis=0)
         self.scene = StaticScene(spec, _BOUNDARY_RADIUS_M)
         self.pose = pose
+        self._history: tuple[np.ndarray, ...] = ()  # the last readings, for sonar.median_window
         self._place(pose)
 
     def _place(self, pose: Pose) -> None:
@@ -93,7 +94,8 @@ class World:
 
     def sense(self, rng: np.random.Generator | None) -> np.ndarray:
         """The 16 sonar ranges: nearest hit across each beam's fan of rays, plus
-        Gaussian noise from `rng`, clipped to [0, max range]."""
+        Gaussian noise from `rng`, clipped to [0, max range], then each sonar's median
+        over its last sonar.median_window readings."""
         p = self.pose
         c, s = math.cos(p.phi_rad), math.sin(p.phi_rad)
         rot = np.array([[c, -s], [s, c]])
@@ -103,7 +105,8 @@ class World:
         max_r = self.sonar.max_range_m
         if rng is not None and self.sonar.noise_std_m > 0.0:
             ranges = ranges + self.sonar.noise_std_m * rng.standard_normal(N_SONARS)
-        return np.clip(ranges, 0.0, max_r)
+        filtered, self._history = median_filter(self._history, np.clip(ranges, 0.0, max_r), self.sonar.median_window)
+        return filtered
 
     def move(self, v_mps: float, omega_radps: float, dt_s: float) -> Pose:
         """Drive one tick along the exact arc and place the body there."""

@@ -44,6 +44,7 @@ def announcement(cfg: Config, spec: MapSpec, role: str, session: str) -> dict[st
         "b": cfg.wave.b,
         "deadband": band.label(),
         "deadband_directions": cfg.deadband.directions,
+        "deadband_signal": cfg.deadband.signal,
         "delta_min": band.delta_min,
         "wave_dimensions": WAVE_DIMENSIONS,
     }
@@ -79,6 +80,7 @@ def disagreement(ours: dict[str, Any], theirs: dict[str, Any]) -> str | None:
         "b",
         "deadband",
         "deadband_directions",
+        "deadband_signal",
         "delta_min",
         "wave_dimensions",
     ):

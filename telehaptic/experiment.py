@@ -15,7 +15,9 @@ File format (config/experiments/thesis.toml is the reference):
 
 Sweeps: maps, algorithms, delays_ms, jitters_ms, losses, deadbands,
 noises_m, rates_hz. Scalars: runs, seed_start, time_limit_s, title, and
-`set` (a list of config overrides, as --set).
+`set` (a list of config overrides, as --set); a set's `set` adds to the
+defaults' `set` (applied after it), so that one profile in [defaults] can be
+varied one key per set (config/experiments/ablation.toml).
 """
 
 from __future__ import annotations
@@ -134,7 +136,10 @@ def load_experiment(path: Path) -> Experiment:
         raise ConfigError(f"{source}: no [[sets]]: an experiment needs at least one set")
     sets, tasks, seen = [], [], set()
     for i, raw in enumerate(raw_sets):
-        body = {**SET_DEFAULTS, **defaults, **_check_set(raw, f"sets[{i}]", source)}
+        own = _check_set(raw, f"sets[{i}]", source)
+        body = {**SET_DEFAULTS, **defaults, **own}
+        # overrides add up: the defaults' first, the set's after them (the later one wins)
+        body["set"] = [*defaults.get("set", []), *own.get("set", [])]
         set_name = body.get("name")
         if not set_name:
             raise ConfigError(f"{source}: sets[{i}] has no name")

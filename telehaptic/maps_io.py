@@ -12,12 +12,15 @@ SHIPPED = ("map1", "map2", "map3")
 
 
 def map_path(name_or_file: str) -> Path:
-    if name_or_file in SHIPPED:
-        return data_path("maps", f"{name_or_file}.toml")
+    """A shipped map by name (map1, map2, map3, or a variant under config/maps such as
+    map1_wide or corridor/w2.5), else a file."""
     path = Path(name_or_file)
-    if not path.exists():
-        raise ConfigError(f"--map {name_or_file}: not a shipped map ({', '.join(SHIPPED)}) nor an existing file")
-    return path
+    if path.exists():
+        return path
+    shipped = data_path("maps", f"{name_or_file}.toml")
+    if name_or_file and not name_or_file.endswith(".toml") and ".." not in path.parts and shipped.is_file():
+        return shipped
+    raise ConfigError(f"--map {name_or_file}: not a shipped map ({', '.join(SHIPPED)}, ...) nor an existing file")
 
 
 def load_map(name_or_file: str, robot_radius_m: float) -> MapSpec:

@@ -3,9 +3,9 @@ thesis's, Tables 5-1 ... 5-16) and a generated summary of where they agree.
 
 What sigma and Var are computed over (the thesis leaves it open): the
 standard deviation (ddof = 1) and variance, over the runs of one cell, of the
-per-run bandwidth of the backward wave stream `s2m_wave` in b/s — the
-deadband-coded feedback force stream whose bandwidth the tables report
-(32 bits per transmitted value, section 4-2).
+per-run bandwidth of the deadband-coded feedback (the summary's `feedback`:
+the backward wave `s2m_wave`, or the force samples when the band codes F_s,
+deadband.signal = "force") in b/s, 32 bits per transmitted value (section 4-2).
 """
 
 from __future__ import annotations
@@ -39,6 +39,14 @@ class Cell:
     reduction: float
     collisions: float  # % of runs that ended in a collision
     goals: float  # % of runs that reached the goal
+    felt_rmse: float = 0.0  # mean over runs of the RMS of F_m(t) - F_s(t - tau), N
+    within_jnd: float = 0.0  # mean share of ticks with that error within the force JND, %
+    passive: float = 100.0  # % of runs whose two channels stayed passive (eq. 3-18, both minima >= 0)
+
+
+def feedback_of(s: dict[str, Any]) -> dict[str, Any]:
+    """The deadband-coded feedback of one summary (older summaries: the backward wave)."""
+    return s.get("feedback") or s["streams"][STREAM]
 
 
 def cell_key(s: dict[str, Any]) -> tuple:
@@ -61,7 +69,7 @@ def aggregate(summaries: Iterable[dict[str, Any]]) -> dict[tuple, Cell]:
         groups.setdefault(cell_key(s), []).append(s)
     cells = {}
     for key, runs in groups.items():
-        bw = [r["streams"][STREAM]["payload_bps"] for r in runs]
+        bw = [feedback_of(r)["payload_bps"] for r in runs]
         times = [r["time_s"] for r in runs if r["reached_goal"]]
         sigma = statistics.stdev(bw) if len(bw) > 1 else 0.0
         cells[key] = Cell(
@@ -70,11 +78,18 @@ def aggregate(summaries: Iterable[dict[str, Any]]) -> dict[tuple, Cell]:
             sigma=sigma,
             var=sigma**2,
             time=statistics.mean(times) if times else None,
-            reduction=statistics.mean(r["streams"][STREAM]["reduction_pct"] for r in runs),
+            reduction=statistics.mean(feedback_of(r)["reduction_pct"] for r in runs),
             collisions=100.0 * sum(r["collided"] for r in runs) / len(runs),
             goals=100.0 * sum(r["reached_goal"] for r in runs) / len(runs),
+            felt_rmse=statistics.mean(r["transparency_rmse_n"] for r in runs),
+            within_jnd=statistics.mean(r.get("felt_force", {}).get("within_jnd_pct", 0.0) for r in runs),
+            passive=100.0 * sum(_passive(r) for r in runs) / len(runs),
         )
     return cells
+
+
+def _passive(s: dict[str, Any]) -> bool:
+    return s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
 
 
 def find(
@@ -236,6 +251,51 @@ def summary_lines(cells: dict[tuple, Cell], thesis: dict[str, Any]) -> list[str]
     return lines
 
 
+def _mean(values: list[float]) -> float | None:
+    return statistics.mean(values) if values else None
+
+
+def by_set_lines(cells: dict[tuple, Cell], titles: dict[str, str]) -> list[str]:
+    """One row per set, in the file's order: what each set's choices do, across maps
+    (config/experiments/ablation.toml reads this way). Without noise: the reduction, time
+    and felt-force error per algorithm; with noise: collisions and the goals at the most."""
+    out = [
+        "## By set",
+        "",
+        "Means over maps and deadbands. Without noise: reduction %, time to goal s, felt-force RMSE N "
+        "(PRF / VFH+; the time of the runs that reached the goal) and the share of ticks within the force "
+        "JND; with noise (σ > 0): the collision rate, and the goal rate at the largest σ; passive %: the "
+        "least, over the set's cells, share of runs whose both channels stayed passive (eq. 3-18).",
+        "",
+        "| set | reduction % | time s | felt RMSE N | JND % | collisions % σ = 0 | collisions % σ > 0 "
+        "| goal % at max σ | passive % | title |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, title in titles.items():
+        mine = {k: c for k, c in cells.items() if k[0] == name}
+        if not mine:
+            continue
+        clean = {k: c for k, c in mine.items() if k[4] == 0.0}
+        noisy = {k: c for k, c in mine.items() if k[4] > 0.0}
+        top = max((k[4] for k in noisy), default=None)
+
+        def per_alg(attr: str, digits: int, pool: dict[tuple, Cell] = clean) -> str:
+            values = []
+            for alg, _ in ALGORITHMS:
+                got = [getattr(c, attr) for k, c in pool.items() if k[2] == alg and getattr(c, attr) is not None]
+                values.append(fmt(_mean(got), digits))
+            return " / ".join(values)
+
+        out.append(
+            f"| {name} | {per_alg('reduction', 1)} | {per_alg('time', 2)} | {per_alg('felt_rmse', 3)} "
+            f"| {per_alg('within_jnd', 0)} | {fmt(_mean([c.collisions for c in clean.values()]), 0)} "
+            f"| {fmt(_mean([c.collisions for c in noisy.values()]), 0)} "
+            f"| {fmt(_mean([c.goals for k, c in noisy.items() if k[4] == top]), 0)} "
+            f"| {fmt(min(c.passive for c in mine.values()), 0)} | {title} |"
+        )
+    return out + [""]
+
+
 def render_tables(
     exp_name: str,
     description: str,
@@ -256,11 +316,16 @@ def render_tables(
         + (f", {wall_s:.0f} s of wall time" if wall_s is not None else "")
         + ".",
         "",
-        "Each cell reads **ours / thesis**. Bandwidth is the payload of the backward wave stream "
-        "(`s2m_wave`, the deadband-coded feedback force: 32 bits per value sent, per second); σ and Var are "
+        "Each cell reads **ours / thesis**. Bandwidth is the payload of the deadband-coded feedback "
+        "(the summary's `feedback`: the backward wave `s2m_wave`, or the force samples when the band codes "
+        "F_s; 32 bits per value sent, per second); σ and Var are "
         "the standard deviation (ddof = 1) and variance of that per-run bandwidth over the runs of the "
-        "column; Time is the mean time of the runs that reached the goal; Reduction is the mean of "
-        "100·(1 − sent/samples) of that stream; Collisions the share of runs that ended in one.",
+        "column (the seeds vary the start pose by up to 3 cm / 3° and the sonar noise's realisation; "
+        "without noise the runs barely differ, so σ says little there: the thesis's V-REP runs varied "
+        "in more ways); Time is the mean time of the runs that reached the goal; Reduction is the mean of "
+        "100·(1 − sent/samples) of that stream; Collisions the share of runs that ended in one; felt "
+        "RMSE the RMS of F_m(t) − F_s(t − τ) and JND % the share of ticks where it stays within the "
+        "0.1 N force JND (Table 3-2).",
         "",
         "## Summary",
         "",
@@ -270,17 +335,19 @@ def render_tables(
         "",
     ]
     out += thesis_tables(cells, thesis, titles)
+    out += by_set_lines(cells, titles)
     out += [
         "## Every cell",
         "",
         "| set | map | algorithm | deadband | noise m | delay ms | runs | goal % | "
-        "collisions % | time s | bandwidth b/s | σ | reduction % |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "collisions % | time s | bandwidth b/s | σ | reduction % | felt RMSE N | JND % |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for key, c in sorted(cells.items()):
         out.append(
             f"| {key[0]} | {key[1]} | {key[2]} | {key[3]} | {key[4]:g} | {key[5]:g} | {c.n} | {c.goals:.0f} | "
-            f"{c.collisions:.0f} | {fmt(c.time)} | {c.bandwidth:.1f} | {c.sigma:.2f} | {c.reduction:.1f} |"
+            f"{c.collisions:.0f} | {fmt(c.time)} | {c.bandwidth:.1f} | {c.sigma:.2f} | {c.reduction:.1f} | "
+            f"{c.felt_rmse:.3f} | {c.within_jnd:.0f} |"
         )
     if errors:
         out += ["", "## Failed runs", ""] + [f"- `{e['key']}`: {e['error']}" for e in errors]

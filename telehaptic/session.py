@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from telehaptic.common.config import Config
-from telehaptic.common.deadband import Deadband, band_for, parse_deadband
+from telehaptic.common.deadband import Deadband, configured_band, parse_deadband
 from telehaptic.common.errors import ConfigError
 
 # option field -> (section, key, command-line spelling)
@@ -82,8 +82,9 @@ class SessionOptions:
 
 
 def band_of(cfg: Config) -> Deadband:
-    """The feedback wave's deadband, as the config sets it (the summary's `deadband`)."""
-    return band_for(cfg.deadband, "s2m_wave")
+    """The feedback's deadband as the config sets it, whatever it codes (the summary's
+    `deadband`; `deadband_signal` says whether it judges the wave or the force)."""
+    return configured_band(cfg.deadband)
 
 
 def apply_options(cfg: Config, opts: SessionOptions) -> Config:
@@ -114,6 +115,7 @@ def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str
         "loss": cfg.link.loss,
         "deadband": band_of(cfg).label(),
         "deadband_directions": cfg.deadband.directions,
+        "deadband_signal": cfg.deadband.signal,
         "noise_m": cfg.sonar.noise_std_m,
         "rate_hz": cfg.session.rate_hz,
     }

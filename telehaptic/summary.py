@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from telehaptic.common.config import Config
-from telehaptic.common.metrics import stream_figures
+from telehaptic.common.metrics import FORCE_JND_N, reduction_pct, stream_figures
 from telehaptic.common.ports import STREAMS
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant
@@ -33,6 +33,32 @@ def _tally(t: Any) -> tuple[int, int, int]:
     """(values offered, values sent, message bytes) of a report's tally."""
     samples, sent, message_bytes = t
     return int(samples), int(sent), int(message_bytes)
+
+
+def felt_force(master: dict[str, Any]) -> dict[str, Any]:
+    """Transparency: F_m(t) against the true F_s(t - tau), and the share of ticks the
+    error stays within the force JND (Table 3-2)."""
+    ticks = master.get("transparency_ticks", 0)
+    within = master.get("within_jnd_ticks", 0)
+    return {
+        "rmse_n": round(master["transparency_rmse_n"], 6),
+        "jnd_n": FORCE_JND_N,
+        "within_jnd_pct": round(100.0 * within / ticks, 3) if ticks else 0.0,
+    }
+
+
+def feedback(slave: dict[str, Any], time_s: float) -> dict[str, Any]:
+    """The deadband-coded feedback as the thesis counts it (Table 4-5): the force samples the
+    band let through (deadband.signal "force") or the backward wave's (otherwise)."""
+    fb = slave["feedback"]
+    figures = stream_figures(fb["samples"], fb["sent"], 0, time_s, 0)
+    return {
+        "signal": fb["signal"],
+        "samples": fb["samples"],
+        "sent": fb["sent"],
+        "reduction_pct": round(reduction_pct(fb["samples"], fb["sent"]), 3),
+        "payload_bps": figures["payload_bps"],
+    }
 
 
 def build_summary(
@@ -68,6 +94,8 @@ def build_summary(
             "backward_min_j": round(master["backward_min_j"], 9),
         },
         "transparency_rmse_n": round(master["transparency_rmse_n"], 6),
+        "felt_force": felt_force(master),
+        "feedback": feedback(slave, stream_time_s.get("s2m_wave", time_s)),
         "collision": slave["collision"],
         "watchdog_stopped_s": round(slave["watchdog_stopped_s"], 3),
         "stops": {

@@ -150,3 +150,17 @@ def test_every_key_can_be_set_on_the_command_line():
             assert got[section.name][f.name] == new, (section.name, f.name)
             changed += new != value
     assert changed >= 78  # of 83 keys: all but the vectors and the cross-checked ones
+
+
+def test_shipped_map_variants_resolve_by_name_and_nothing_outside_config_maps(tmp_path, monkeypatch):
+    from telehaptic.common.errors import ConfigError
+    from telehaptic.maps_io import load_map
+
+    assert load_map("map1_wide", 0.267).name == "map1_wide"
+    for width in (1.6, 2.0, 3.5):  # the corridor sweep: wall y = x + width / sqrt(2)
+        spec = load_map(f"corridor/w{width:g}", 0.267)
+        assert spec.walls[0].start[1] == pytest.approx(width / 2**0.5, abs=1e-4)
+    monkeypatch.chdir(tmp_path)
+    for bad in ("../defaults", "corridor/../../defaults", "nope"):
+        with pytest.raises(ConfigError, match="not a shipped map"):
+            load_map(bad, 0.267)

@@ -158,3 +158,43 @@ def test_bad_experiment_file_is_refused_before_any_run(tmp_path, text, message):
     r = _cli("experiment", str(f), "--out", str(out))
     assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr
     assert not out.exists()
+
+
+def test_a_sets_overrides_add_to_the_defaults_and_win(tmp_path):
+    f = tmp_path / "abl.toml"
+    f.write_text(
+        '[defaults]\nmaps = ["map1"]\nruns = 1\nset = ["deadband.signal=force", "sonar.median_window=3"]\n'
+        '[[sets]]\nname = "base"\n'
+        '[[sets]]\nname = "one"\nset = ["sonar.median_window=5"]\n'
+    )
+    exp = load_experiment(f)
+    by_set = {t.set_name: t.overrides for t in exp.tasks}
+    assert by_set["base"] == ("deadband.signal=force", "sonar.median_window=3")
+    assert by_set["one"] == ("deadband.signal=force", "sonar.median_window=3", "sonar.median_window=5")
+    from telehaptic.configfile import load_config
+
+    cfg = load_config(overrides=by_set["one"])
+    assert cfg.sonar.median_window == 5 and cfg.deadband.signal == "force"
+
+
+@pytest.mark.parametrize("name", ["thesis", "ours", "ablation", "corridor"])
+def test_the_shipped_profiles_load_and_differ_where_they_say(name):
+    from telehaptic.configfile import load_config
+
+    exp = load_experiment(data_path("experiments", f"{name}.toml"))
+    cfgs = {t.set_name: load_config(overrides=t.overrides) for t in exp.tasks}
+    for set_name, cfg in cfgs.items():
+        thesis_like = name == "thesis" or set_name.startswith("thesis")
+        if thesis_like and "+" not in set_name:
+            assert (cfg.deadband.signal, cfg.deadband.directions, cfg.automaton.unsafe) == (
+                "force",
+                "feedback",
+                "thesis",
+            )
+            assert cfg.transport.wave_refresh_s == 0.0 and cfg.sonar.median_window == 1
+        elif (name == "ours" or set_name.startswith("ours")) and "-" not in set_name:
+            assert (cfg.deadband.signal, cfg.deadband.directions, cfg.automaton.unsafe) == ("wave", "both", "spin")
+            assert cfg.transport.wave_refresh_links == "all" and cfg.sonar.median_window == 5
+    if name == "ablation":  # each switched set differs from its base in its one choice
+        assert cfgs["thesis+unsafe"].automaton.unsafe == "spin" and cfgs["thesis+unsafe"].deadband.signal == "force"
+        assert cfgs["ours-signal"].deadband.signal == "force" and cfgs["ours-signal"].sonar.median_window == 5

@@ -119,3 +119,18 @@ def test_at_obstacle_is_seen_by_every_sonar_unsafe_only_ahead(cfg):
     behind[12] = 0.05  # touching behind: no take-over, no reversing
     g = _guide(cfg, behind)
     assert g.state == State.AT_OBSTACLE and g.takeover_v_mps is None and g.reverse_cap_mps == 0.0
+
+
+def test_the_thesis_unsafe_only_turns_the_guidance_round(cfg):
+    """automaton.unsafe = "thesis" (section 3-1-1 as written): gamma_c = phi + pi for the
+    operator's PD to steer to; no take-over, the speed the wave gives (v_max cap)."""
+    from dataclasses import replace
+
+    thesis = replace(cfg, automaton=replace(cfg.automaton, unsafe="thesis"))
+    ranges = np.full(16, 2.0)
+    ranges[3] = 0.05
+    g = _guide(thesis, ranges, pose=(1.0, 1.0, 0.4))
+    assert g.state == State.UNSAFE and g.gamma_rad == pytest.approx(0.4 + math.pi)
+    assert g.takeover_v_mps is None and g.takeover_omega_radps == 0.0
+    assert g.speed_cap_mps == cfg.automaton.v_max_mps
+    assert _guide(cfg, ranges, pose=(1.0, 1.0, 0.4)).takeover_v_mps == 0.0  # "spin" takes over

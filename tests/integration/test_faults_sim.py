@@ -98,7 +98,7 @@ def test_a_rate_cap_on_virtual_time(cfg):
     link is not exact: the wave refresh is on)."""
     from telehaptic.session import replace_section
 
-    spec = load_map("map1", cfg.robot.body_radius_m)
+    spec = load_map("map1_wide", cfg.robot.body_radius_m)  # nothing near: only the stale steering can stop it
     tight = run_sim(OPTS, replace_section(cfg, "link", rate_bps=8_000.0), spec)
     roomy = run_sim(OPTS, replace_section(cfg, "link", rate_bps=64_000.0), spec)
     for s in (tight, roomy):

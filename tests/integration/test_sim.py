@@ -294,3 +294,54 @@ def test_a_refresh_on_every_link_ends_the_phantom_force(cfg, specs):
     assert every["time_s"] < lossy["time_s"] - 5.0 and every["reached_goal"]
     assert every["streams"]["s2m_wave"]["reduction_pct"] > 90.0  # a sample a second costs ~5 %
     _check_passive(every)
+
+
+def test_the_band_on_the_force_gives_the_thesis_direction_without_a_slowdown(cfg, specs):
+    """deadband.signal = "force" (section 4-2-1): the band codes F_s, the port holds it, the wave
+    goes every tick. On map 1 PRF's force (ahead only) stays 0 while VFH+'s follows the walls:
+    PRF compresses far more than VFH+ (the thesis: 95 % against 42 %), the robot is not slowed,
+    and the wave channel stays passive."""
+    from telehaptic.session import replace_section
+
+    force = replace_section(cfg, "deadband", signal="force", directions="feedback")
+    runs = {}
+    for algorithm in ("prf", "vfh"):
+        plain = run_sim(SessionOptions(map="map1", algorithm=algorithm, delay_ms=200), cfg, specs["map1"])
+        opts = SessionOptions(map="map1", algorithm=algorithm, delay_ms=200, deadband="relative:0.2")
+        s = run_sim(opts, force, specs["map1"])
+        assert s["deadband_signal"] == "force" and s["feedback"]["signal"] == "force"
+        assert s["streams"]["s2m_wave"]["reduction_pct"] == 0.0  # the wave itself is not coded
+        assert s["feedback"]["samples"] == s["streams"]["s2m_wave"]["samples"]
+        assert s["reached_goal"] and s["time_s"] <= 1.05 * plain["time_s"]
+        _check_passive(s)
+        runs[algorithm] = s["feedback"]["reduction_pct"]
+    assert runs["prf"] > 95.0 and runs["vfh"] < runs["prf"] - 20.0
+
+
+def test_the_force_gate_holds_the_wave_and_is_passive_only_supervised(cfg, specs):
+    """deadband.signal = "force_gate" (section 4-1-8's sentence): the band on F_s decides when
+    v_s is sent and the master holds the wave between. On map 1 F_s stays 0 for PRF, so
+    hardly anything is sent; a held wave does not carry the robot's speed back, so the operator
+    feels its own motion as a force and the robot is slowed. The supervisor keeps it passive."""
+    from telehaptic.session import replace_section
+
+    gate = replace_section(cfg, "deadband", signal="force_gate", directions="feedback")
+    opts = SessionOptions(map="map1", delay_ms=200, deadband="relative:0.2")
+    s = run_sim(opts, gate, specs["map1"])
+    plain = run_sim(SessionOptions(map="map1", delay_ms=200), cfg, specs["map1"])
+    assert s["feedback"] == {**s["feedback"], "signal": "force_gate"}
+    assert s["streams"]["s2m_wave"]["reduction_pct"] > 99.0
+    assert s["felt_force"]["rmse_n"] > 1.0 and s["felt_force"]["within_jnd_pct"] < 5.0
+    assert s["reached_goal"] and s["time_s"] > 1.4 * plain["time_s"]
+    _check_passive(s)
+
+
+def test_the_summary_counts_the_wave_as_the_feedback_by_default(cfg, specs):
+    s = run_sim(SessionOptions(map="map2", algorithm="vfh", delay_ms=200, deadband="relative:0.2"), cfg, specs["map2"])
+    wave = s["streams"]["s2m_wave"]
+    fb = s["feedback"]
+    assert (fb["signal"], fb["samples"], fb["sent"]) == ("wave", wave["samples"], wave["sent"])
+    assert fb["reduction_pct"] == wave["reduction_pct"] and fb["payload_bps"] == wave["payload_bps"]
+    felt = s["felt_force"]
+    assert felt["rmse_n"] == s["transparency_rmse_n"] and felt["jnd_n"] == 0.1
+    assert 0.0 < felt["within_jnd_pct"] < 100.0

@@ -57,3 +57,32 @@ def test_the_robot_does_not_back_into_what_is_behind_it(cfg):
 def test_with_nothing_behind_the_same_command_keeps_reversing(cfg):
     world, _, hit = _pull_back(cfg, [])
     assert hit is None and world.pose.x_m == pytest.approx(5.0 - 0.3 * 200 * DT, abs=0.05)
+
+
+def _perceived(force):
+    from telehaptic.common.automaton import Guidance, State
+    from telehaptic.slave.step import Perception
+
+    return Perception(Pose(5.0, 5.0, 0.0), force, (force, 0.0), Guidance(State.NO_OBSTACLE, 0.0, 0.5), None)
+
+
+def test_the_force_signal_holds_f_s_at_the_port_until_it_leaves_its_band(cfg):
+    """deadband.signal = "force" (section 4-2-1): eq. 3-10/3-11 on F_s; the wave carries the
+    held force, so the operator feels F_s low-passed (Fig. 5-2)."""
+    from telehaptic.common.deadband import Deadband
+    from telehaptic.common.wave import slave_encode
+
+    band = Deadband("relative", epsilon=0.2, delta_min=0.01)
+    sp = SlaveParams(cfg, "prf", (9.0, 9.0, 0.2), (10.0, 10.0), DT, Deadband(), True, band)
+    state = initial_state(sp)
+    held = []
+    u = 1.0
+    for k, force in enumerate((0.5, 0.55, 0.59, 0.61, 0.3, 0.305)):
+        wave = WaveMsg(7, k + 1, k, int(k * DT * 1e9), (u,), 0.5 * u * u * DT * (k + 1))
+        out, state = slave_step(state, sp, Pose(5.0, 5.0, 0.0), None, wave, None, _perceived(force))
+        held.append(out.port_force_n)
+        assert out.force_s == force  # the generator's F_s is kept for the observers
+        assert out.v_s == pytest.approx(slave_encode(out.v_mps, out.port_force_n, cfg.wave.b))
+    # 0.5 sent; 0.55 and 0.59 inside 0.2 * 0.5 = 0.1; 0.61 leaves it; 0.3 leaves 0.122; 0.305 does not
+    assert held == [0.5, 0.5, 0.5, 0.61, 0.3, 0.3]
+    assert (state.force_coder.samples, state.force_coder.sent) == (6, 3)

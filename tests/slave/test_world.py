@@ -84,3 +84,25 @@ def test_move_follows_the_exact_arc(cfg):
     for _ in range(10):
         world.move(math.pi / 4, math.pi / 4, 0.2)  # a quarter circle of radius 1 m in 2 s
     assert (world.pose.x_m, world.pose.y_m) == pytest.approx((3.0, 6.0))
+
+
+def test_the_median_window_rejects_a_single_outlier():
+    import numpy as np
+
+    from telehaptic.common.sonar import median_filter
+
+    history: tuple = ()
+    readings = [np.full(16, 1.0), np.full(16, 1.0), np.full(16, 1.0)]
+    readings[1][4] = 0.02  # one reading of sonar 4 lands on the robot
+    out = []
+    for r in readings:
+        filtered, history = median_filter(history, r, 3)
+        out.append(filtered[4])
+    assert out[1] > 0.5 and out[2] == 1.0  # the outlier never comes through
+    same, kept = median_filter((), readings[1], 1)
+    assert same is readings[1] and kept == ()  # window 1: the raw reading (the thesis)
+    step = [np.full(16, 1.0)] * 2 + [np.full(16, 0.5)] * 2
+    history = ()
+    for r in step:
+        filtered, history = median_filter(history, r, 3)
+    assert filtered[0] == 0.5  # a real change comes through after (window + 1) / 2 readings
