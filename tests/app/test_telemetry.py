@@ -94,7 +94,10 @@ def check_recording(path, summary, algorithm="prf", distributed=False):
         for kind in ("packets_per_s", "bytes_per_s"):
             assert f"/rates/{stream}/{kind}" in chunks, (stream, kind)
     texts = _flat(_column(chunks, "/automaton", "TextLog:text"))
-    assert texts[0] == "no obstacle" and "close to goal" in texts  # state changes as text
+    # state changes as text: the first state, then changes only (on map 1 the walls are within
+    # d_obs all the way, so a run there may stay "at obstacle" to its goal)
+    assert texts and set(texts) <= {"no obstacle", "at obstacle", "unsafe", "close to goal", "at goal"}
+    assert all(a != b for a, b in zip(texts, texts[1:], strict=False))
     rays = _column(chunks, "/map/sonar/rays", "LineStrips2D:strips")
     assert rays and all(len(r) == 16 for r in rays)  # 16 sonars per perception
     return chunks
