@@ -194,7 +194,7 @@ def test_the_shipped_profiles_load_and_differ_where_they_say(name):
             assert cfg.transport.wave_refresh_s == 0.0 and cfg.sonar.median_window == 1
         elif (name == "ours" or set_name.startswith("ours")) and "-" not in set_name:
             assert (cfg.deadband.signal, cfg.deadband.directions, cfg.automaton.unsafe) == ("wave", "both", "spin")
-            assert cfg.transport.wave_refresh_links == "all" and cfg.sonar.median_window == 5
+            assert cfg.transport.wave_refresh_links == "all" and cfg.sonar.median_window == 3
     if name == "ablation":  # each switched set differs from its base in its one choice
         assert cfgs["thesis+unsafe"].automaton.unsafe == "spin" and cfgs["thesis+unsafe"].deadband.signal == "force"
-        assert cfgs["ours-signal"].deadband.signal == "force" and cfgs["ours-signal"].sonar.median_window == 5
+        assert cfgs["ours-signal"].deadband.signal == "force" and cfgs["ours-signal"].sonar.median_window == 3
