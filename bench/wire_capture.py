@@ -1,6 +1,6 @@
 """What a distributed session puts on the wire, measured from outside (issue 14).
 
-    .venv/bin/python bench/wire_capture.py [--runs N] [--quick]
+    .venv/bin/python bench/wire_capture.py [--runs N] [--quick] [--only TEXT] [--set KEY=VALUE ...]
 
 Runs `telehaptic run` (slave, netem relay, master on loopback) under a packet
 capture (`tcpdump -i lo`, needs root and tcpdump) and counts, per direction,
@@ -71,7 +71,9 @@ def read_pcap(path: Path) -> list[tuple[int, int, int, int]]:
     return out
 
 
-def run_one(map_name: str, algorithm: str, rate_hz: float, deadband: str, transport: str) -> dict:
+def run_one(
+    map_name: str, algorithm: str, rate_hz: float, deadband: str, transport: str, overrides: tuple[str, ...] = ()
+) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp_path = Path(tmp)
         pcap = tmp_path / "lo.pcap"
@@ -99,6 +101,7 @@ def run_one(map_name: str, algorithm: str, rate_hz: float, deadband: str, transp
             str(tmp_path / "runs"),
             "--no-recording",
             *(["--set", f"session.perception_divider={int(rate_hz // 20)}"] if rate_hz > 20 else []),
+            *(arg for o in overrides for arg in ("--set", o)),
             "--json",
             str(summary_path),
         ]
@@ -137,6 +140,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=1, help="runs per profile (the table gives their mean)")
     ap.add_argument("--quick", action="store_true", help="the two map1 20 Hz TCP profiles only")
     ap.add_argument("--only", default="", help="the profiles whose label contains this text")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a config override for every run")
     args = ap.parse_args()
     if shutil.which("tcpdump") is None:
         raise SystemExit("bench/wire_capture.py needs tcpdump (apt-get install tcpdump) and root")
@@ -147,7 +151,7 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|---|---|")
     for label, map_name, algorithm, rate, deadband, transport in profiles:
-        rows = [run_one(map_name, algorithm, rate, deadband, transport) for _ in range(args.runs)]
+        rows = [run_one(map_name, algorithm, rate, deadband, transport, tuple(args.set)) for _ in range(args.runs)]
 
         def mean(key: str, rows: list[dict] = rows) -> float:
             return sum(r[key] for r in rows) / len(rows)

@@ -195,6 +195,7 @@ class DeadbandConfig:
     kind: str = _choice("none", "constant", "relative")
     directions: str = _choice("both", "feedback")
     signal: str = _choice("wave", "force", "force_gate")
+    omega_radps: float = _num(0.0)
     delta: float = _num(0.0)
     epsilon: float = _num(0.0)
     delta_min: float = _num(0.0)
@@ -255,6 +256,7 @@ class TransportConfig:
     peer_timeout_s: float = _num(0.0, lo_open=True)
     wave_refresh_s: float = _num(0.0)
     wave_refresh_links: str = _choice("lossy", "all")
+    heartbeat_s: float = _num(0.0, lo_open=True)
 
     def refresh_ticks(self, rate_hz: float, exact_link: bool) -> int:
         """Ticks between wave refreshes on this link (0: none)."""
@@ -298,6 +300,12 @@ class Config:
     security: SecurityConfig
 
     def __post_init__(self) -> None:
+        t = self.transport
+        if self.deadband.omega_radps > 0.0 and t.heartbeat_s >= t.watchdog_s:
+            raise ConfigError(
+                f"transport.heartbeat_s = {t.heartbeat_s}: must be below transport.watchdog_s = {t.watchdog_s} "
+                "when deadband.omega_radps codes the command (the slave would stop between heartbeats)"
+            )
         if self.vfh.tau_low > self.vfh.tau_high:
             raise ConfigError(f"vfh.tau_low = {self.vfh.tau_low}: must not exceed vfh.tau_high = {self.vfh.tau_high}")
         if self.automaton.unsafe_release_m < self.automaton.d_min_m:

@@ -11,11 +11,11 @@ No clock, thread or I/O inside: the time and the `Link` are passed in.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from telehaptic.common.config import Config
-from telehaptic.common.deadband import CoderState, band_for, code
+from telehaptic.common.deadband import CoderState, Deadband, band_for, code
 from telehaptic.common.metrics import FORCE_JND_N, RunningRms
 from telehaptic.common.ports import M2S_CMD, M2S_WAVE, S2M_GUIDE, S2M_WAVE, Inbox, Link, Outbox
 from telehaptic.common.reconstruction import ArrivalObserver
@@ -55,6 +55,10 @@ class MasterNode:
         self.outbox = {M2S_WAVE: Outbox(), M2S_CMD: Outbox()}
         self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
         self.cmd_divider = self.cfg.session.cmd_divider()
+        # the command's coder (deadband.omega_radps; 0: every command tick) and its heartbeat
+        self.cmd_band = Deadband("constant", delta=self.cfg.deadband.omega_radps)
+        self.cmd_heartbeat = max(1, int(self.cfg.transport.heartbeat_s * rate / self.cmd_divider))
+        self.cmd_coder = CoderState()
         self.coder = CoderState()
         self.energy_sent_j = 0.0  # sum of u_m^2/2 dt: the forward wave's input energy
         self.seq = {M2S_WAVE: 0, M2S_CMD: 0}
@@ -96,10 +100,17 @@ class MasterNode:
         # The command is also the slave's keep-alive: once the guidance is stale the master
         # holds it (while its operator lets go over the ramp), so that the slave's own
         # watchdog stops the robot: an s2m outage stops it too.
-        if self.k % self.cmd_divider == 0 and scale == 1.0:
-            self.seq[M2S_CMD] += 1
-            cmd_msg = CmdMsg(self.epoch, self.seq[M2S_CMD], self.k, now_ns, out.omega_radps)
-        for stream, msg, coded in ((M2S_WAVE, wave_msg, True), (M2S_CMD, cmd_msg, False)):
+        # With deadband.omega_radps the command goes when omega_m left its band around the last
+        # one sent, else as a heartbeat; after a hold the first command goes at once.
+        due = self.k % self.cmd_divider == 0 and scale == 1.0
+        if scale < 1.0:
+            self.cmd_coder = replace(self.cmd_coder, last_sent=None)
+        if due:
+            send_cmd, self.cmd_coder = code(self.cmd_coder, out.omega_radps, self.cmd_band, self.cmd_heartbeat)
+            if send_cmd:
+                self.seq[M2S_CMD] += 1
+                cmd_msg = CmdMsg(self.epoch, self.seq[M2S_CMD], self.k, now_ns, out.omega_radps)
+        for stream, msg, coded in ((M2S_WAVE, wave_msg, True), (M2S_CMD, cmd_msg, due)):
             data = self.outbox[stream].offer(msg, 1, coded)
             if data is not None:
                 link.send(stream, data)

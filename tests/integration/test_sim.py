@@ -345,3 +345,19 @@ def test_the_summary_counts_the_wave_as_the_feedback_by_default(cfg, specs):
     felt = s["felt_force"]
     assert felt["rmse_n"] == s["transparency_rmse_n"] and felt["jnd_n"] == 0.1
     assert 0.0 < felt["within_jnd_pct"] < 100.0
+
+
+def test_a_coded_command_reaches_the_goal_without_a_watchdog_stop(cfg, specs):
+    """deadband.omega_radps (issue 14): omega_m goes when it moved 0.05 rad/s, else every
+    0.2 s; the robot gets there, the slave's watchdog never fires, fewer commands cross."""
+    from telehaptic.session import replace_section
+
+    coded = replace_section(cfg, "deadband", omega_radps=0.05)
+    opts = SessionOptions(map="map2", algorithm="vfh", delay_ms=200, deadband="relative:0.2")
+    s = run_sim(opts, coded, specs["map2"])
+    plain = run_sim(opts, cfg, specs["map2"])
+    assert s["reached_goal"] and not s["collided"] and s["watchdog_stopped_s"] == 0.0
+    assert plain["streams"]["m2s_cmd"]["reduction_pct"] == 0.0
+    assert s["streams"]["m2s_cmd"]["reduction_pct"] > 40.0
+    assert s["time_s"] < 1.1 * plain["time_s"]
+    _check_passive(s)

@@ -75,3 +75,43 @@ def test_wave_refresh_only_on_a_link_that_may_lose_samples(cfg):
         for k in range(100):  # no guidance: the wheel rests, u_m stays 0
             node.tick(k * DT_NS, link)
         assert link.count("m2s_wave") == expect, exact  # refresh every 1 s = 20 ticks
+
+
+def _coded(cfg, band=0.05, heartbeat_s=0.2):
+    from telehaptic.session import replace_section
+
+    cfg = replace_section(cfg, "deadband", omega_radps=band)
+    return _node(replace_section(cfg, "transport", heartbeat_s=heartbeat_s))
+
+
+def test_a_coded_command_goes_when_omega_moves_or_as_a_heartbeat(cfg):
+    """deadband.omega_radps: at a command tick omega_m is sent when it left the band around
+    the last one sent, else every transport.heartbeat_s (the slave's watchdog sees the master)."""
+    node, link = _coded(cfg), HandLink()
+    # heading error 0 throughout: omega_m stays 0, so only the heartbeat goes (every 4 ticks)
+    rows = _run(node, link, 40, guide_until=40, gamma=0.0)
+    sent_at = [i for i, r in enumerate(rows) if r[4]]
+    assert sent_at[0] == 0 and all(b - a == 4 for a, b in zip(sent_at, sent_at[1:], strict=False))
+    tally = node.report()["tally"]["m2s_cmd"]
+    assert tally[0] == 40 and tally[1] == len(sent_at) == 10  # 40 offered, 10 sent
+    # a turn: omega_m jumps by far more than the band, so it goes at once
+    node2, link2 = _coded(cfg), HandLink()
+    _run(node2, link2, 6, guide_until=6, gamma=0.0)
+    turn = _run(node2, link2, 1, guide_until=100, first=6, gamma=1.0)
+    assert turn[0][4] and abs(turn[0][2]) > 0.05
+
+
+def test_after_a_hold_the_first_coded_command_goes_at_once(cfg):
+    node, link = _coded(cfg, heartbeat_s=0.45), HandLink()
+    _run(node, link, 40, guide_until=10, gamma=0.0)  # blind from 0.95 s: commands held
+    rows = _run(node, link, 3, guide_until=100, first=40, gamma=0.0)
+    assert rows[0][1] == 1.0 and rows[0][4]  # omega_m unchanged (0), yet sent on the first fresh tick
+
+
+def test_a_heartbeat_slower_than_the_watchdog_is_refused(cfg):
+    from telehaptic.common.errors import ConfigError
+    from telehaptic.configfile import load_config
+
+    with pytest.raises(ConfigError, match="heartbeat_s = 0.5: must be below transport.watchdog_s"):
+        load_config(overrides=("deadband.omega_radps=0.05", "transport.heartbeat_s=0.5"))
+    assert load_config(overrides=("transport.heartbeat_s=0.5",)).transport.heartbeat_s == 0.5  # uncoded: unused
