@@ -196,6 +196,8 @@ class DeadbandConfig:
     directions: str = _choice("both", "feedback")
     signal: str = _choice("wave", "force", "force_gate")
     omega_radps: float = _num(0.0)
+    guide_heading_deg: float = _num(0.0, 180.0)
+    guide_force_n: float = _num(0.0)
     delta: float = _num(0.0)
     epsilon: float = _num(0.0)
     delta_min: float = _num(0.0)
@@ -301,10 +303,12 @@ class Config:
 
     def __post_init__(self) -> None:
         t = self.transport
-        if self.deadband.omega_radps > 0.0 and t.heartbeat_s >= t.watchdog_s:
+        coded = self.deadband.omega_radps > 0.0 or self.deadband.guide_heading_deg > 0.0
+        if coded and t.heartbeat_s >= t.watchdog_s:
             raise ConfigError(
                 f"transport.heartbeat_s = {t.heartbeat_s}: must be below transport.watchdog_s = {t.watchdog_s} "
-                "when deadband.omega_radps codes the command (the slave would stop between heartbeats)"
+                "when deadband.omega_radps or guide_heading_deg codes a stream (the watchdog would stop the "
+                "robot between heartbeats)"
             )
         if self.vfh.tau_low > self.vfh.tau_high:
             raise ConfigError(f"vfh.tau_low = {self.vfh.tau_low}: must not exceed vfh.tau_high = {self.vfh.tau_high}")

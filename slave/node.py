@@ -12,11 +12,13 @@ the driver's.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from telehaptic.common.angles import angle_diff
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, band_for, code, force_band
 from telehaptic.common.kinematics import Pose
@@ -72,6 +74,10 @@ class SlaveNode:
         # A link that may lose samples: refresh the wave so the receiver gets the energy back.
         self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
         self.coder = CoderState()
+        # the guidance's event rule (deadband.guide_heading_deg; 0: every perception) and heartbeat
+        self.guide_heartbeat = max(1, int(self.cfg.transport.heartbeat_s * rate))
+        self.guide_last: tuple[int, float, float, float] | None = None  # state, cap, heading error, F_s
+        self.guide_sent_k = 0
         self.energy_sent_j = 0.0  # sum of v_s^2/2 dt: the backward wave's input energy
         self.seq = {S2M_WAVE: 0, S2M_GUIDE: 0}
         self.last_cmd_ns: int | None = None
@@ -122,7 +128,8 @@ class SlaveNode:
             self.seq[S2M_WAVE] += 1
             wave_msg = WaveMsg(self.epoch, self.seq[S2M_WAVE], self.k, now_ns, (out.v_s,), self.energy_sent_j)
         guide_msg = None
-        if out.perception is not None:  # a fresh perception: the operator sees it
+        offered = out.perception is not None  # a fresh perception: the operator may see it
+        if offered and self._guide_due(out):
             self.seq[S2M_GUIDE] += 1
             p, g = out.perception.pose, out.guidance
             guide_msg = GuideMsg(
@@ -138,11 +145,30 @@ class SlaveNode:
                 p.phi_rad,
                 out.force_s,
             )
-        for stream, msg, values, coded in ((S2M_WAVE, wave_msg, 1, True), (S2M_GUIDE, guide_msg, 7, False)):
+        for stream, msg, values, coded in ((S2M_WAVE, wave_msg, 1, True), (S2M_GUIDE, guide_msg, 7, offered)):
             data = self.outbox[stream].offer(msg, values, coded)
             if data is not None:
                 link.send(stream, data)
         return wave_msg is not None
+
+    def _guide_due(self, out: SlaveOutput) -> bool:
+        """The guidance's event rule: a new state or speed cap, the heading error gamma_c - phi
+        (what the operator's PD acts on, eq. 4-2) or F_s out of their bands, or the heartbeat."""
+        assert out.perception is not None
+        d, g = self.cfg.deadband, out.guidance
+        now = (int(g.state), g.speed_cap_mps, angle_diff(g.gamma_rad, out.perception.pose.phi_rad), out.force_s)
+        last = self.guide_last
+        due = (
+            d.guide_heading_deg == 0.0
+            or last is None
+            or self.k - self.guide_sent_k >= self.guide_heartbeat
+            or now[:2] != last[:2]
+            or abs(angle_diff(now[2], last[2])) >= math.radians(d.guide_heading_deg)
+            or abs(now[3] - last[3]) >= d.guide_force_n
+        )
+        if due:
+            self.guide_last, self.guide_sent_k = now, self.k
+        return due
 
     def report(self, end_tick: int | None = None) -> dict[str, Any]:
         """This side's figures for the summary (JSON-ready)."""

@@ -361,3 +361,19 @@ def test_a_coded_command_reaches_the_goal_without_a_watchdog_stop(cfg, specs):
     assert s["streams"]["m2s_cmd"]["reduction_pct"] > 40.0
     assert s["time_s"] < 1.1 * plain["time_s"]
     _check_passive(s)
+
+
+@pytest.mark.parametrize("map_name", MAPS)
+def test_coded_guidance_and_command_reach_the_goal_and_nobody_goes_blind(cfg, specs, map_name):
+    """The guidance's event rule (deadband.guide_heading_deg = 5) with the coded command: every
+    map is reached without a collision, neither watchdog fires, most guidance is withheld."""
+    from telehaptic.session import replace_section
+
+    coded = replace_section(cfg, "deadband", omega_radps=0.05, guide_heading_deg=5.0)
+    for algorithm in ("prf", "vfh"):
+        opts = SessionOptions(map=map_name, algorithm=algorithm, delay_ms=200, deadband="relative:0.2")
+        s = run_sim(opts, coded, specs[map_name])
+        assert s["reached_goal"] and not s["collided"], (algorithm, s["collision"])
+        assert s["watchdog_stopped_s"] == 0.0 and s["master_blind_s"] == 0.0
+        assert s["streams"]["s2m_guide"]["reduction_pct"] > 40.0
+        _check_passive(s)

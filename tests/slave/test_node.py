@@ -103,3 +103,44 @@ def test_the_forward_observer_sees_each_arrival(cfg):
     node2.tick(0, link2, POSE)
     assert node2.report()["forward_min_j"] == pytest.approx(-0.5 * 1.0 * 0.05)  # seen as a non-passive channel
     assert math.isfinite(node2.report()["forward_min_j"])
+
+
+def _perception(gamma=0.0, phi=0.0, state=0, force=0.0, cap=0.5):
+    from telehaptic.common.automaton import Guidance, State
+    from telehaptic.slave.step import Perception
+
+    return Perception(Pose(5.0, 5.0, phi), force, (force, 0.0), Guidance(State(state), gamma, cap), None)
+
+
+def test_the_guidance_rule_sends_changes_and_a_heartbeat(cfg):
+    """deadband.guide_heading_deg (issue 14): at a perception the guidance goes when the heading
+    error, the state, the cap or F_s moved past its band, else every transport.heartbeat_s."""
+    from telehaptic.session import replace_section
+
+    coded = replace_section(cfg, "deadband", guide_heading_deg=5.0, guide_force_n=0.1)
+    node, link = _node(coded), HandLink()
+    script = (
+        [_perception()] * 9  # steady: the first, then the heartbeat every 4 ticks (0.2 s)
+        + [_perception(gamma=math.radians(3.0))]  # 3 deg: inside the band
+        + [_perception(gamma=math.radians(6.0))]  # 6 deg from the last sent: goes
+        + [_perception(gamma=math.radians(6.0), state=1)]  # a new state: goes
+        + [_perception(gamma=math.radians(6.0), state=1, force=0.05)]  # 0.05 N: inside
+        + [_perception(gamma=math.radians(6.0), state=1, force=0.15)]  # 0.15 N: goes
+        + [_perception(gamma=math.radians(6.0), phi=math.radians(6.0), state=1, force=0.15)]  # error 0: goes
+    )
+    sent = []
+    for k, p in enumerate(script):
+        before = link.count("s2m_guide")
+        node.tick(k * DT_NS, link, POSE, perception=p)
+        sent.append(link.count("s2m_guide") > before)
+    assert [k for k, s in enumerate(sent) if s] == [0, 4, 8, 10, 11, 13, 14]
+    samples, values_sent, _ = node.report()["tally"]["s2m_guide"]
+    assert (samples, values_sent) == (7 * len(script), 7 * 7)  # 7 values a guidance
+
+
+def test_without_a_guidance_band_every_perception_goes(cfg):
+    node, link = _node(cfg), HandLink()
+    for k in range(6):
+        node.tick(k * DT_NS, link, POSE, perception=_perception())
+    node.tick(6 * DT_NS, link, POSE)  # no perception this tick: nothing to send
+    assert link.count("s2m_guide") == 6 and node.report()["tally"]["s2m_guide"][0] == 6 * 7
