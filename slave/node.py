@@ -129,7 +129,7 @@ class SlaveNode:
             wave_msg = WaveMsg(self.epoch, self.seq[S2M_WAVE], self.k, now_ns, (out.v_s,), self.energy_sent_j)
         guide_msg = None
         offered = out.perception is not None  # a fresh perception: the operator may see it
-        if offered and self._guide_due(out):
+        if out.perception is not None and self._guide_due(out):
             self.seq[S2M_GUIDE] += 1
             p, g = out.perception.pose, out.guidance
             guide_msg = GuideMsg(
