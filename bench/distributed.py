@@ -1,11 +1,13 @@
 """Figures of distributed sessions (issue 5), for BENCHMARKS.md.
 
-    .venv/bin/python bench/distributed.py [latency] [loop] [wire]
+    .venv/bin/python bench/distributed.py [latency] [loop] [wire] [sparse]
 
 latency  one-way latency the pipeline adds on top of the relay's configured
          200 ms (Zenoh publisher -> relay -> subscriber, two Zenoh sessions,
          500 messages of 30 bytes at 50 Hz), p50/p99, tcp and udp
 loop     `telehaptic run --rate-hz 1000` for 20 s: both loops' period p50/p99/max, overruns
+sparse   the latency of messages 200 ms apart (a coded stream's heartbeat), express and
+         batched, tcp and udp, through the relay
 wire     `telehaptic run` at the thesis profile (20 Hz, 200 ms, map1, PRF) with no
          deadband, relative:0.2 and constant:0.1: bytes on the wire per second
          (relay counters: Zenoh framing, keep-alives and liveliness included)
@@ -27,7 +29,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def latency() -> None:
+def latency(period_s: float = 0.02, count: int = 500, cases: tuple = ()) -> None:
+    """One-way latency beyond the configured delay; `cases`: (proto, via_relay, express)."""
     import zenoh
 
     from telehaptic.endpoints import free_port
@@ -36,13 +39,14 @@ def latency() -> None:
     from telehaptic.transport import zenoh_config
 
     print(
-        "| transport | path | configured delay | latency beyond it, p50 | p99 | max "
+        "| transport | path | express | configured delay | latency beyond it, p50 | p99 | max "
         "| relay's own lateness, mean / max | messages |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     import socket
 
-    for proto, via_relay in (("tcp", False), ("tcp", True), ("udp", False), ("udp", True)):
+    cases = cases or tuple((p, r, True) for p, r in (("tcp", False), ("tcp", True), ("udp", False), ("udp", True)))
+    for proto, via_relay, express in cases:
         kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
         sp, rp = free_port(kind), free_port(kind)
         delay = 0.2 if via_relay else 0.0
@@ -68,22 +72,23 @@ def latency() -> None:
             "bench/lat",
             congestion_control=zenoh.CongestionControl.DROP,
             priority=zenoh.Priority.REAL_TIME,
-            express=True,
+            express=express,
         )
         time.sleep(1.0)
         sent = {}
-        for i in range(500):
+        for i in range(count):
             sent[i] = time.monotonic_ns()
             pub.put(i.to_bytes(4, "big") + bytes(26))
-            time.sleep(0.02)
+            time.sleep(period_s)
         time.sleep(0.6)
         lat = np.array([(got[i] - sent[i]) / 1e6 - delay * 1e3 for i in sent if i in got])
         st = relay.stats()["m2s"]
         own = f"{st['late_mean_s'] * 1e3:.3f} / {st['late_max_s'] * 1e3:.3f} ms" if via_relay else "—"
         print(
-            f"| {proto} | {'through the relay' if via_relay else 'direct'} | {delay * 1e3:.0f} ms | "
+            f"| {proto} | {'through the relay' if via_relay else 'direct'} | {'yes' if express else 'no'} "
+            f"| {delay * 1e3:.0f} ms | "
             f"{np.percentile(lat, 50):.3f} ms | {np.percentile(lat, 99):.3f} ms | {lat.max():.3f} ms | {own} | "
-            f"{len(lat)}/500 |",
+            f"{len(lat)}/{count} |",
             flush=True,
         )
         del sub
@@ -155,11 +160,17 @@ def wire() -> None:
             )
 
 
+def sparse() -> None:
+    """Coded streams are sparse (a heartbeat every 0.2 s): the latency of messages 200 ms
+    apart (upstream eclipse-zenoh/zenoh#1674 reports a penalty there), express or batched."""
+    latency(0.2, 100, tuple((p, True, e) for p in ("tcp", "udp") for e in (True, False)))
+
+
 def main() -> int:
     what = sys.argv[1:] or ["latency", "loop", "wire"]
     for name in what:
         print(f"\n### {name}\n")
-        {"latency": latency, "loop": loop, "wire": wire}[name]()
+        {"latency": latency, "loop": loop, "wire": wire, "sparse": sparse}[name]()
     return 0
 
 
