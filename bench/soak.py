@@ -35,12 +35,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from telehaptic.common.wire import CmdMsg, WaveMsg, encode  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.common.wire import M2S as M2S_DIR  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.common.wire import CmdMsg, Frame, WaveMsg, encode_frame  # noqa: E402 - the path is set above
 from telehaptic.hostile import KINDS, hostile  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.netem.relay import control  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.transport import key, zenoh_config  # noqa: E402 - runs from a checkout: the path is set above
 
-M2S = {"m2s/wave": WaveMsg, "m2s/cmd": CmdMsg}
+M2S = ("m2s/frame",)  # the master's frames: the slave's only inbound key
 NEAR_MISS_M = 0.05  # a session that came this close to an obstacle is kept too
 
 
@@ -82,9 +83,9 @@ def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Even
 def fuzz(
     slave_port: int, proto: str, session: str, rng: np.random.Generator, stop: threading.Event, sent: dict
 ) -> None:
-    """Hostile m2s messages straight to the slave. Peers do not forward for each other,
+    """Hostile m2s frames straight to the slave. Peers do not forward for each other,
     so a fuzzer connected only to the slave sees no m2s traffic: its payloads are made
-    from a template message (replay and out-of-order need a real one, so are left out)."""
+    from a template frame (replay and out-of-order need a real one, so are left out)."""
     import zenoh
 
     z = zenoh.open(zenoh_config([], [f"{proto}/127.0.0.1:{slave_port}"]))
@@ -93,13 +94,14 @@ def fuzz(
         time.sleep(0.05)
     pubs = {s: z.declare_publisher(key(session, s)) for s in M2S}
     now = time.time_ns()
-    template = {"m2s/wave": encode(WaveMsg(1, 1, 1, now, (0.1,), 0.0)), "m2s/cmd": encode(CmdMsg(1, 1, 1, now, 0.0))}
+    parts = (WaveMsg(1, 1, 1, now, (0.1,), 0.0), CmdMsg(1, 1, 1, now, 0.0))
+    template = {"m2s/frame": encode_frame(Frame(M2S_DIR, 1, 1, 1, now, parts))}
     kinds = [k for k in KINDS if k not in ("replay", "out_of_order")]
     k = 0
     while not stop.wait(0.05):
-        for s, expect in M2S.items():
+        for s in M2S:
             try:
-                pubs[s].put(hostile(kinds[k % len(kinds)], template[s], expect, rng))
+                pubs[s].put(hostile(kinds[k % len(kinds)], template[s], M2S_DIR, rng))
                 sent[s] += 1
             except Exception:  # noqa: BLE001 - the slave went away at the end
                 pass
@@ -198,7 +200,7 @@ def main() -> int:
         totals["other_faults"] += sum(1 for f in log if f[0] != "outage")
         totals["stops"] += (s.get("stops") or {}).get("count", 0)
         totals["hostile_sent"] += sum(sent.values())
-        totals["hostile_rejected"] += s["streams"]["m2s_wave"]["rejected"] + s["streams"]["m2s_cmd"]["rejected"]
+        totals["hostile_rejected"] += s["frames"]["m2s"]["rejected"]
         totals["forward_min_j"] = min(totals["forward_min_j"], s["energy"]["forward_min_j"])
         totals["backward_min_j"] = min(totals["backward_min_j"], s["energy"]["backward_min_j"])
         totals["min_clearance_m"] = min(totals["min_clearance_m"], s["min_clearance_m"])

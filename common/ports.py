@@ -1,22 +1,33 @@
-"""Message ports of a node: the link it is given, and one port per stream.
+"""Message ports of a node: the link it is given, one inbox and one outbox per direction.
 
 A node (slave.node, master.node) receives and sends bytes only through a
 `Link`; the driver decides what the link is (a delay line on virtual time,
-Zenoh on the wall clock). The stream names have one spelling, the summary's
-(docs/contract.md); the Zenoh key of `m2s_wave` is `telehaptic/<session>/m2s/wave`.
+Zenoh on the wall clock). Each tick a node sends at most one frame on its
+direction's key (`m2s_frame` -> telehaptic/<session>/m2s/frame), carrying the
+streams that have something to send. The stream names have one spelling, the
+summary's (docs/contract.md).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Generic, Protocol
+from typing import Protocol
 
 from .errors import WireError
-from .wire import M, Message, SeqGuard, decode, encode
+from .wire import M2S, S2M, CmdMsg, Frame, GuideMsg, Message, SeqGuard, WaveMsg, decode_frame, encode_frame, part_bytes
 
 M2S_WAVE, M2S_CMD, S2M_WAVE, S2M_GUIDE = "m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide"
 STREAMS = (M2S_WAVE, M2S_CMD, S2M_WAVE, S2M_GUIDE)
-SENDS = {"master": (M2S_WAVE, M2S_CMD), "slave": (S2M_WAVE, S2M_GUIDE)}
+M2S_FRAME, S2M_FRAME = "m2s_frame", "s2m_frame"  # the link's keys: one frame per direction
+FRAMES = (M2S_FRAME, S2M_FRAME)
+SENDS = {"master": (M2S_FRAME,), "slave": (S2M_FRAME,)}
+DIRECTION = {M2S_FRAME: M2S, S2M_FRAME: S2M}
+STREAMS_OF = {M2S: {M2S_WAVE: WaveMsg, M2S_CMD: CmdMsg}, S2M: {S2M_WAVE: WaveMsg, S2M_GUIDE: GuideMsg}}
+
+
+def stream_of(direction: str, msg: Message) -> str:
+    """The stream a frame's part belongs to."""
+    return f"{direction}_{'wave' if isinstance(msg, WaveMsg) else 'cmd' if isinstance(msg, CmdMsg) else 'guide'}"
 
 
 class Link(Protocol):
@@ -29,61 +40,89 @@ class Link(Protocol):
         reconstruction may credit it; eq. 3-13)."""
         ...
 
-    def send(self, stream: str, data: bytes) -> None: ...
+    def send(self, key: str, data: bytes) -> None: ...
 
-    def drain(self, stream: str) -> list[bytes]: ...
+    def drain(self, key: str) -> list[bytes]: ...
 
 
 @dataclass
-class Inbox(Generic[M]):
-    """One stream's receiver: decodes untrusted bytes, drops stale and replayed ones
-    (SeqGuard), counts both, and keeps the newest valid message of each batch."""
+class FrameInbox:
+    """One direction's receiver: decodes untrusted frames, drops stale and replayed ones
+    (one SeqGuard on the frame), counts both, and keeps each stream's newest part."""
 
-    expect: type[M]
+    direction: str
     guard: SeqGuard = field(default_factory=SeqGuard)
     accepted: int = 0
     rejected: int = 0
 
     @classmethod
-    def since(cls, expect: type[M], start_ns: int) -> Inbox[M]:
+    def since(cls, direction: str, start_ns: int) -> FrameInbox:
         """An inbox that refuses anything sent before start_ns (its process's start)."""
-        return cls(expect, SeqGuard(min_time_ns=start_ns))
+        return cls(direction, SeqGuard(min_time_ns=start_ns))
 
-    def take(self, payloads: list[bytes]) -> M | None:
-        newest = None
+    def take(self, payloads: list[bytes]) -> dict[str, Message]:
+        """The newest part of each stream among the frames accepted (streams with none absent)."""
+        newest: dict[str, Message] = {}
         for data in payloads:
             try:
-                msg = decode(data, self.expect)
-                self.guard = self.guard.accept(msg)
+                frame = decode_frame(data, self.direction)
+                self.guard = self.guard.accept(frame)
             except WireError:
                 self.rejected += 1
                 continue
             self.accepted += 1
-            newest = msg
+            for msg in frame.parts:
+                newest[stream_of(self.direction, msg)] = msg
         return newest
 
 
 @dataclass
-class Outbox:
-    """One stream's sender: counts the values offered, the values sent and the message
-    bytes (the summary's `samples`, `sent`, `message_bps`), and encodes."""
+class Tally:
+    """One stream's counts: the values offered, the values sent and the bytes of its parts
+    (the summary's `samples`, `sent`, `message_bps`)."""
 
     samples: int = 0
     sent: int = 0
     message_bytes: int = 0
 
-    def offer(self, msg: Message | None, values: int = 1, coded: bool = True) -> bytes | None:
-        """A tick's message (or None) as bytes to send. A coded stream (the waves) was
-        offered its values this tick whether or not it sends them; an uncoded one
-        (cmd, guide) only when it has a message."""
-        if coded or msg is not None:
-            self.samples += values
-        if msg is None:
-            return None
-        data = encode(msg)
-        self.sent += values
-        self.message_bytes += len(data)
-        return data
-
     def as_tuple(self) -> tuple[int, int, int]:
         return self.samples, self.sent, self.message_bytes
+
+
+@dataclass
+class FrameOutbox:
+    """One direction's sender: frames the tick's parts (none: nothing is sent), numbers
+    the frames, counts them and each stream's values and bytes."""
+
+    direction: str
+    epoch: int
+    seq: int = 0
+    frames: int = 0
+    frame_bytes: int = 0
+    tallies: dict[str, Tally] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.tallies = {s: Tally() for s in STREAMS_OF[self.direction]}
+
+    def offer(self, tick: int, time_ns: int, parts: dict[str, tuple[Message | None, int, bool]]) -> bytes | None:
+        """`parts`: stream -> (message or None, values it carries, offered this tick). A coded
+        stream (the waves) is offered its values every tick, sent or not; the others when due."""
+        carried = []
+        for stream, (msg, values, offered) in parts.items():
+            tally = self.tallies[stream]
+            if offered or msg is not None:
+                tally.samples += values
+            if msg is not None:
+                tally.sent += values
+                tally.message_bytes += part_bytes(msg)
+                carried.append(msg)
+        if not carried:
+            return None
+        self.seq += 1
+        data = encode_frame(Frame(self.direction, self.epoch, self.seq, tick, time_ns, tuple(carried)))
+        self.frames += 1
+        self.frame_bytes += len(data)
+        return data
+
+    def report(self) -> dict[str, int]:
+        return {"frames": self.frames, "bytes": self.frame_bytes}

@@ -1,35 +1,38 @@
-"""Versioned msgpack messages for the streams of docs/contract.md, and a strict
+"""Versioned msgpack frames for the streams of docs/contract.md, and a strict
 decoder for untrusted bytes.
 
-Layout: a msgpack array [version, kind, epoch, seq, tick, time_ns, *body].
+One frame per direction per tick, carrying that direction's streams when they
+have something to send (a tick where nothing is due sends nothing):
+
+  [version, epoch, seq, tick, time_ns, wave, cmd_or_guide]
   epoch    32-bit id of the sending process's session (a restart changes it)
-  seq      per-stream sequence number, +1 per message
+  seq      per-direction sequence number, +1 per frame
   tick     the sender's control tick the values belong to
   time_ns  the sender's clock at sending (virtual or wall), ns
-Bodies:
-  wave   [values (1-8 floats), energy_j]   (energy: cumulative u^2/2 dt sent so far)
-  cmd    [omega_radps]                     (also the keepalive, >= 5 Hz)
-  guide  [gamma_rad, state, speed_cap_mps, x_m, y_m, phi_rad, force_s]
-         (force_s: the haptic force F_s the slave generated, for the master's
-         transparency observer and the operator's view)
+  wave     nil | [values (1-8 floats), energy_j]  (energy: cumulative u^2/2 dt sent so far)
+  m2s:     cmd nil | omega_radps                  (also the keep-alive)
+  s2m:     guide nil | [gamma_rad, state, speed_cap_mps, x_m, y_m, phi_rad, force_s]
+           (force_s: the haptic force F_s the slave generated, for the master's
+           transparency observer and the operator's view)
 
-`decode` raises only WireError, whatever the bytes.
+The streams' messages (WaveMsg, CmdMsg, GuideMsg) are the frame's parts as
+the steps use them; they carry the frame's epoch, seq, tick and time.
+`decode_frame` raises only WireError, whatever the bytes.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TypeVar, overload
+from typing import TypeVar
 
 import msgpack
 
 from .errors import StaleMessage, WireError
 
-VERSION = 2  # 2: guide carries force_s
+VERSION = 3  # 2: guide carries force_s; 3: one frame per direction per tick
 MAX_MESSAGE_BYTES = 256
 MAX_VALUES = 8
-KIND_WAVE, KIND_CMD, KIND_GUIDE = 1, 2, 3
 _U32 = 2**32
 _U63 = 2**63
 
@@ -69,27 +72,78 @@ class GuideMsg:
 
 
 Message = WaveMsg | CmdMsg | GuideMsg
-_KIND_OF = {WaveMsg: KIND_WAVE, CmdMsg: KIND_CMD, GuideMsg: KIND_GUIDE}
+M = TypeVar("M", WaveMsg, CmdMsg, GuideMsg)
 
 
-def encode(msg: Message) -> bytes:
-    """The message as bytes (floats as float64, so a round trip is exact)."""
-    head = [VERSION, _KIND_OF[type(msg)], msg.epoch, msg.seq, msg.tick, msg.time_ns]
+M2S, S2M = "m2s", "s2m"
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One direction's frame: its header and the parts (at most one wave and one cmd
+    (m2s) or guide (s2m)), as the streams' messages."""
+
+    direction: str
+    epoch: int
+    seq: int
+    tick: int
+    time_ns: int
+    parts: tuple[Message, ...] = ()
+
+    def part(self, kind: type[M]) -> M | None:
+        for msg in self.parts:
+            if isinstance(msg, kind):
+                return msg
+        return None
+
+
+def _wave_body(msg: WaveMsg) -> list:
+    return [[float(v) for v in msg.values], float(msg.energy_j)]
+
+
+def _guide_body(msg: GuideMsg) -> list:
+    return [
+        float(msg.gamma_rad),
+        int(msg.state),
+        float(msg.speed_cap_mps),
+        float(msg.x_m),
+        float(msg.y_m),
+        float(msg.phi_rad),
+        float(msg.force_s),
+    ]
+
+
+def part_body(msg: Message) -> object:
+    """A part as the frame carries it (its bytes are the stream's share of the frame)."""
     if isinstance(msg, WaveMsg):
-        body = [[float(v) for v in msg.values], float(msg.energy_j)]
-    elif isinstance(msg, CmdMsg):
-        body = [float(msg.omega_radps)]
-    else:
-        body = [
-            float(msg.gamma_rad),
-            int(msg.state),
-            float(msg.speed_cap_mps),
-            float(msg.x_m),
-            float(msg.y_m),
-            float(msg.phi_rad),
-            float(msg.force_s),
-        ]
-    return msgpack.packb(head + body, use_bin_type=True)
+        return _wave_body(msg)
+    if isinstance(msg, CmdMsg):
+        return float(msg.omega_radps)
+    return _guide_body(msg)
+
+
+def part_bytes(msg: Message) -> int:
+    return len(msgpack.packb(part_body(msg), use_bin_type=True))
+
+
+def encode_frame(frame: Frame) -> bytes:
+    """The frame as bytes (floats as float64, so a round trip is exact)."""
+    second: type[CmdMsg] | type[GuideMsg] = CmdMsg if frame.direction == M2S else GuideMsg
+    for msg in frame.parts:
+        if not isinstance(msg, (WaveMsg, second)):
+            raise ValueError(f"a {frame.direction} frame carries no {type(msg).__name__}")
+    wave = frame.part(WaveMsg)
+    other: Message | None = frame.part(CmdMsg) if frame.direction == M2S else frame.part(GuideMsg)
+    body = [
+        VERSION,
+        frame.epoch,
+        frame.seq,
+        frame.tick,
+        frame.time_ns,
+        None if wave is None else _wave_body(wave),
+        None if other is None else part_body(other),
+    ]
+    return msgpack.packb(body, use_bin_type=True)
 
 
 def _int(obj: object, what: str, upper: int) -> int:
@@ -107,23 +161,13 @@ def _float(obj: object, what: str) -> float:
     return value
 
 
-M = TypeVar("M", WaveMsg, CmdMsg, GuideMsg)
-
-
-@overload
-def decode(data: bytes, expect: type[M]) -> M: ...
-@overload
-def decode(data: bytes, expect: None = None) -> Message: ...
-
-
-def decode(data: bytes, expect: type | None = None) -> Message:
-    """Decode and validate untrusted bytes; raise WireError for anything else."""
+def _unpack(data: bytes) -> object:
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise WireError("payload must be bytes")
     if len(data) > MAX_MESSAGE_BYTES:
         raise WireError(f"message of {len(data)} bytes exceeds {MAX_MESSAGE_BYTES}")
     try:
-        obj = msgpack.unpackb(
+        return msgpack.unpackb(
             bytes(data),
             raw=False,
             strict_map_key=True,
@@ -136,46 +180,55 @@ def decode(data: bytes, expect: type | None = None) -> Message:
         )
     except (ValueError, msgpack.UnpackException, TypeError, OverflowError, RecursionError) as exc:
         raise WireError(f"not msgpack ({type(exc).__name__})") from None
-    if not isinstance(obj, list) or len(obj) < 6:
-        raise WireError("not a message array")
+
+
+def _decode_wave(body: object, head: tuple[int, int, int, int]) -> WaveMsg:
+    if not isinstance(body, list) or len(body) != 2 or not isinstance(body[0], list):
+        raise WireError("wave must be [values, energy_j]")
+    if not 1 <= len(body[0]) <= MAX_VALUES:
+        raise WireError(f"wave must carry 1 to {MAX_VALUES} values")
+    values = tuple(_float(v, "wave value") for v in body[0])
+    return WaveMsg(*head, values, _float(body[1], "energy_j"))
+
+
+def _decode_guide(body: object, head: tuple[int, int, int, int]) -> GuideMsg:
+    if not isinstance(body, list) or len(body) != 7:
+        raise WireError("guide must have 7 fields")
+    return GuideMsg(
+        *head,
+        _float(body[0], "gamma_rad"),
+        _int(body[1], "state", 5),
+        _float(body[2], "speed_cap_mps"),
+        _float(body[3], "x_m"),
+        _float(body[4], "y_m"),
+        _float(body[5], "phi_rad"),
+        _float(body[6], "force_s"),
+    )
+
+
+def decode_frame(data: bytes, direction: str) -> Frame:
+    """Decode and validate an untrusted frame of `direction` ("m2s" or "s2m"); raise
+    WireError for anything else."""
+    obj = _unpack(data)
+    if not isinstance(obj, list) or len(obj) != 7:
+        raise WireError("not a frame array")
     if isinstance(obj[0], bool) or obj[0] != VERSION:
         raise WireError(f"unsupported version {obj[0]!r}")
-    kind = obj[1]
     head = (
-        _int(obj[2], "epoch", _U32),
-        _int(obj[3], "seq", _U63),
-        _int(obj[4], "tick", _U63),
-        _int(obj[5], "time_ns", _U63),
+        _int(obj[1], "epoch", _U32),
+        _int(obj[2], "seq", _U63),
+        _int(obj[3], "tick", _U63),
+        _int(obj[4], "time_ns", _U63),
     )
-    body = obj[6:]
-    msg: Message
-    if kind == KIND_WAVE and not isinstance(kind, bool):
-        if len(body) != 2 or not isinstance(body[0], list) or not 1 <= len(body[0]) <= MAX_VALUES:
-            raise WireError("wave body must be [values, energy_j]")
-        values = tuple(_float(v, "wave value") for v in body[0])
-        msg = WaveMsg(*head, values, _float(body[1], "energy_j"))
-    elif kind == KIND_CMD and not isinstance(kind, bool):
-        if len(body) != 1:
-            raise WireError("cmd body must be [omega_radps]")
-        msg = CmdMsg(*head, _float(body[0], "omega_radps"))
-    elif kind == KIND_GUIDE and not isinstance(kind, bool):
-        if len(body) != 7:
-            raise WireError("guide body must have 7 fields")
-        msg = GuideMsg(
-            *head,
-            _float(body[0], "gamma_rad"),
-            _int(body[1], "state", 5),
-            _float(body[2], "speed_cap_mps"),
-            _float(body[3], "x_m"),
-            _float(body[4], "y_m"),
-            _float(body[5], "phi_rad"),
-            _float(body[6], "force_s"),
-        )
-    else:
-        raise WireError(f"unknown message kind {kind!r}")
-    if expect is not None and not isinstance(msg, expect):
-        raise WireError(f"expected a {expect.__name__}, got a {type(msg).__name__}")
-    return msg
+    parts: list[Message] = []
+    if obj[5] is not None:
+        parts.append(_decode_wave(obj[5], head))
+    if obj[6] is not None:
+        if direction == M2S:
+            parts.append(CmdMsg(*head, _float(obj[6], "omega_radps")))
+        else:
+            parts.append(_decode_guide(obj[6], head))
+    return Frame(direction, *head, tuple(parts))
 
 
 @dataclass(frozen=True)
@@ -195,7 +248,7 @@ class SeqGuard:
     min_time_ns: int = 0
     last_time_ns: int = 0
 
-    def accept(self, msg: Message) -> SeqGuard:
+    def accept(self, msg: Message | Frame) -> SeqGuard:
         if msg.time_ns < self.min_time_ns:
             raise StaleMessage(f"message sent at {msg.time_ns} ns, before {self.min_time_ns} ns")
         if msg.epoch == self.epoch:

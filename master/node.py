@@ -17,10 +17,20 @@ from typing import Any
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, Deadband, band_for, code
 from telehaptic.common.metrics import FORCE_JND_N, RunningRms
-from telehaptic.common.ports import M2S_CMD, M2S_WAVE, S2M_GUIDE, S2M_WAVE, Inbox, Link, Outbox
+from telehaptic.common.ports import (
+    M2S_CMD,
+    M2S_FRAME,
+    M2S_WAVE,
+    S2M_FRAME,
+    S2M_GUIDE,
+    S2M_WAVE,
+    FrameInbox,
+    FrameOutbox,
+    Link,
+)
 from telehaptic.common.reconstruction import ArrivalObserver
 from telehaptic.common.watchdog import StopLog, watchdog_scale
-from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
+from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, WaveMsg
 
 from .operators import Operator
 from .step import MasterOutput, MasterParams, initial_state, master_step
@@ -41,8 +51,8 @@ class MasterNode:
     exact_link: bool
     start_ns: int = 0
     params: MasterParams = field(init=False)
-    inbox: dict[str, Inbox] = field(init=False)
-    outbox: dict[str, Outbox] = field(init=False)
+    inbox: FrameInbox = field(init=False)
+    outbox: FrameOutbox = field(init=False)
 
     def __post_init__(self) -> None:
         rate = self.cfg.session.rate_hz
@@ -51,8 +61,8 @@ class MasterNode:
         received = band_for(self.cfg.deadband, S2M_WAVE)
         self.params = MasterParams(self.cfg, 1.0 / rate, received, self.operator, self.exact_link)
         self.state = initial_state(self.params)
-        self.inbox = {S2M_WAVE: Inbox.since(WaveMsg, self.start_ns), S2M_GUIDE: Inbox.since(GuideMsg, self.start_ns)}
-        self.outbox = {M2S_WAVE: Outbox(), M2S_CMD: Outbox()}
+        self.inbox = FrameInbox.since(S2M, self.start_ns)
+        self.outbox = FrameOutbox(M2S, self.epoch)
         self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
         self.cmd_divider = self.cfg.session.cmd_divider()
         # the command's coder (deadband.omega_radps; 0: every command tick) and its heartbeat
@@ -61,7 +71,6 @@ class MasterNode:
         self.cmd_coder = CoderState()
         self.coder = CoderState()
         self.energy_sent_j = 0.0  # sum of u_m^2/2 dt: the forward wave's input energy
-        self.seq = {M2S_WAVE: 0, M2S_CMD: 0}
         self.last_guide_ns: int | None = None
         self.felt_force_s = 0.0  # F_s as the latest guidance reported it (tau ago)
         self.backward = ArrivalObserver()  # the backward channel, observed where it ends
@@ -71,8 +80,10 @@ class MasterNode:
         self.k = 0
 
     def tick(self, now_ns: int, link: Link) -> MasterTick:
-        wave_in = self.inbox[S2M_WAVE].take(link.drain(S2M_WAVE))
-        guide_in = self.inbox[S2M_GUIDE].take(link.drain(S2M_GUIDE))
+        got = self.inbox.take(link.drain(S2M_FRAME))
+        wave_in, guide_in = got.get(S2M_WAVE), got.get(S2M_GUIDE)
+        assert wave_in is None or isinstance(wave_in, WaveMsg)
+        assert guide_in is None or isinstance(guide_in, GuideMsg)
         if guide_in is not None:
             self.last_guide_ns = now_ns
             self.felt_force_s = guide_in.force_s
@@ -94,9 +105,8 @@ class MasterNode:
         send, self.coder = code(self.coder, out.u_m, self.band, self.refresh_ticks)
         self.energy_sent_j += 0.5 * out.u_m * out.u_m * self.params.dt_s
         wave_msg = cmd_msg = None
-        if send:
-            self.seq[M2S_WAVE] += 1
-            wave_msg = WaveMsg(self.epoch, self.seq[M2S_WAVE], self.k, now_ns, (out.u_m,), self.energy_sent_j)
+        if send:  # the frame's header (epoch, seq, tick, time) is the outbox's
+            wave_msg = WaveMsg(self.epoch, 0, self.k, now_ns, (out.u_m,), self.energy_sent_j)
         # The command is also the slave's keep-alive: once the guidance is stale the master
         # holds it (while its operator lets go over the ramp), so that the slave's own
         # watchdog stops the robot: an s2m outage stops it too.
@@ -108,19 +118,19 @@ class MasterNode:
         if due:
             send_cmd, self.cmd_coder = code(self.cmd_coder, out.omega_radps, self.cmd_band, self.cmd_heartbeat)
             if send_cmd:
-                self.seq[M2S_CMD] += 1
-                cmd_msg = CmdMsg(self.epoch, self.seq[M2S_CMD], self.k, now_ns, out.omega_radps)
-        for stream, msg, coded in ((M2S_WAVE, wave_msg, True), (M2S_CMD, cmd_msg, due)):
-            data = self.outbox[stream].offer(msg, 1, coded)
-            if data is not None:
-                link.send(stream, data)
+                cmd_msg = CmdMsg(self.epoch, 0, self.k, now_ns, out.omega_radps)
+        data = self.outbox.offer(self.k, now_ns, {M2S_WAVE: (wave_msg, 1, True), M2S_CMD: (cmd_msg, 1, due)})
+        if data is not None:
+            link.send(M2S_FRAME, data)
         return wave_msg is not None
 
     def report(self) -> dict[str, Any]:
         dt = self.params.dt_s
         return {
-            "tally": {s: list(o.as_tuple()) for s, o in self.outbox.items()},
-            "rejected": {s: i.rejected for s, i in self.inbox.items()},
+            "tally": {s: list(t.as_tuple()) for s, t in self.outbox.tallies.items()},
+            # a refused frame counts on each stream it would have carried
+            "rejected": {S2M_WAVE: self.inbox.rejected, S2M_GUIDE: self.inbox.rejected},
+            "frames": {"sent": self.outbox.report(), "rejected": self.inbox.rejected},
             "blind_s": self.blind.held_ticks * dt,
             "backward_min_j": self.backward.min_j,
             "backward_arrivals": self.backward.arrivals,

@@ -22,10 +22,20 @@ from telehaptic.common.angles import angle_diff
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, band_for, code, force_band
 from telehaptic.common.kinematics import Pose
-from telehaptic.common.ports import M2S_CMD, M2S_WAVE, S2M_GUIDE, S2M_WAVE, Inbox, Link, Outbox
+from telehaptic.common.ports import (
+    M2S_CMD,
+    M2S_FRAME,
+    M2S_WAVE,
+    S2M_FRAME,
+    S2M_GUIDE,
+    S2M_WAVE,
+    FrameInbox,
+    FrameOutbox,
+    Link,
+)
 from telehaptic.common.reconstruction import ArrivalObserver
 from telehaptic.common.watchdog import StopLog, watchdog_scale
-from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
+from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, WaveMsg
 
 from .step import Perception, SlaveOutput, SlaveParams, initial_state, slave_step
 
@@ -51,8 +61,8 @@ class SlaveNode:
     exact_link: bool
     start_ns: int = 0  # nothing sent before this is acted on
     params: SlaveParams = field(init=False)
-    inbox: dict[str, Inbox] = field(init=False)
-    outbox: dict[str, Outbox] = field(init=False)
+    inbox: FrameInbox = field(init=False)
+    outbox: FrameOutbox = field(init=False)
 
     def __post_init__(self) -> None:
         rate = self.cfg.session.rate_hz
@@ -69,8 +79,8 @@ class SlaveNode:
             self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, self.exact_link, held
         )
         self.state = initial_state(self.params)
-        self.inbox = {M2S_WAVE: Inbox.since(WaveMsg, self.start_ns), M2S_CMD: Inbox.since(CmdMsg, self.start_ns)}
-        self.outbox = {S2M_WAVE: Outbox(), S2M_GUIDE: Outbox()}
+        self.inbox = FrameInbox.since(M2S, self.start_ns)
+        self.outbox = FrameOutbox(S2M, self.epoch)
         # A link that may lose samples: refresh the wave so the receiver gets the energy back.
         self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
         self.coder = CoderState()
@@ -79,7 +89,6 @@ class SlaveNode:
         self.guide_last: tuple[int, float, float, float] | None = None  # state, cap, heading error, F_s
         self.guide_sent_k = 0
         self.energy_sent_j = 0.0  # sum of v_s^2/2 dt: the backward wave's input energy
-        self.seq = {S2M_WAVE: 0, S2M_GUIDE: 0}
         self.last_cmd_ns: int | None = None
         self.first_cmd_sent_ns: int | None = None
         self.forward = ArrivalObserver()  # the forward channel, observed where it ends
@@ -100,8 +109,10 @@ class SlaveNode:
     ) -> SlaveTick:
         """One tick at `now_ns` (the session clock). `peer_present`: the driver's
         transport still sees the master (a lost master stops the robot at once)."""
-        wave_in = self.inbox[M2S_WAVE].take(link.drain(M2S_WAVE))
-        cmd_in = self.inbox[M2S_CMD].take(link.drain(M2S_CMD))
+        got = self.inbox.take(link.drain(M2S_FRAME))
+        wave_in, cmd_in = got.get(M2S_WAVE), got.get(M2S_CMD)
+        assert wave_in is None or isinstance(wave_in, WaveMsg)
+        assert cmd_in is None or isinstance(cmd_in, CmdMsg)
         if cmd_in is not None:
             self.last_cmd_ns = now_ns
             if self.first_cmd_sent_ns is None:
@@ -124,17 +135,15 @@ class SlaveNode:
             send, self.coder = code(self.coder, out.v_s, self.band, self.refresh_ticks)
         self.energy_sent_j += 0.5 * out.v_s * out.v_s * self.params.dt_s
         wave_msg = None
-        if send:
-            self.seq[S2M_WAVE] += 1
-            wave_msg = WaveMsg(self.epoch, self.seq[S2M_WAVE], self.k, now_ns, (out.v_s,), self.energy_sent_j)
+        if send:  # the frame's header (epoch, seq, tick, time) is the outbox's
+            wave_msg = WaveMsg(self.epoch, 0, self.k, now_ns, (out.v_s,), self.energy_sent_j)
         guide_msg = None
         offered = out.perception is not None  # a fresh perception: the operator may see it
         if out.perception is not None and self._guide_due(out):
-            self.seq[S2M_GUIDE] += 1
             p, g = out.perception.pose, out.guidance
             guide_msg = GuideMsg(
                 self.epoch,
-                self.seq[S2M_GUIDE],
+                0,
                 self.k,
                 now_ns,
                 g.gamma_rad,
@@ -145,10 +154,9 @@ class SlaveNode:
                 p.phi_rad,
                 out.force_s,
             )
-        for stream, msg, values, coded in ((S2M_WAVE, wave_msg, 1, True), (S2M_GUIDE, guide_msg, 7, offered)):
-            data = self.outbox[stream].offer(msg, values, coded)
-            if data is not None:
-                link.send(stream, data)
+        data = self.outbox.offer(self.k, now_ns, {S2M_WAVE: (wave_msg, 1, True), S2M_GUIDE: (guide_msg, 7, offered)})
+        if data is not None:
+            link.send(S2M_FRAME, data)
         return wave_msg is not None
 
     def _guide_due(self, out: SlaveOutput) -> bool:
@@ -176,8 +184,10 @@ class SlaveNode:
         intervals = self.stops.closed(self.k if end_tick is None else end_tick)
         stops_s = [(b - a) * dt for a, b in intervals]
         return {
-            "tally": {s: list(o.as_tuple()) for s, o in self.outbox.items()},
-            "rejected": {s: i.rejected for s, i in self.inbox.items()},
+            "tally": {s: list(t.as_tuple()) for s, t in self.outbox.tallies.items()},
+            # a refused frame counts on each stream it would have carried
+            "rejected": {M2S_WAVE: self.inbox.rejected, M2S_CMD: self.inbox.rejected},
+            "frames": {"sent": self.outbox.report(), "rejected": self.inbox.rejected},
             "watchdog_stopped_s": self.stops.held_ticks * dt,
             "stops": {
                 "count": len(stops_s),
@@ -198,5 +208,5 @@ class SlaveNode:
         if self.params.held_force_band is not None:
             coder = self.state.force_coder
             return {"signal": self.signal, "samples": coder.samples, "sent": coder.sent}
-        samples, sent, _ = self.outbox[S2M_WAVE].as_tuple()
+        samples, sent, _ = self.outbox.tallies[S2M_WAVE].as_tuple()
         return {"signal": self.signal, "samples": samples, "sent": sent}

@@ -12,7 +12,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from telehaptic.common.kinematics import Pose
-from telehaptic.common.ports import Link
+from telehaptic.common.ports import DIRECTION, Link, stream_of
+from telehaptic.common.wire import decode_frame, part_bytes
 from telehaptic.master.node import MasterNode, MasterTick
 from telehaptic.slave.node import SlaveNode, SlaveTick
 from telehaptic.slave.plant import Plant
@@ -41,9 +42,12 @@ class TelemetryLink:
     def exact(self) -> bool:
         return self.link.exact
 
-    def send(self, stream: str, data: bytes) -> None:
-        self.link.send(stream, data)
-        self.tel.sent(stream, self.clock.now_ns, len(data))
+    def send(self, key: str, data: bytes) -> None:
+        """A frame: each part is logged on its stream with the bytes it takes in the frame."""
+        self.link.send(key, data)
+        direction = DIRECTION[key]
+        for msg in decode_frame(data, direction).parts:
+            self.tel.sent(stream_of(direction, msg), self.clock.now_ns, part_bytes(msg))
 
     def drain(self, stream: str) -> list[bytes]:
         return self.link.drain(stream)

@@ -1,58 +1,56 @@
-"""Hostile payloads for the fuzzers (tests, bench/soak.py): every kind of message
+"""Hostile payloads for the fuzzers (tests, bench/soak.py): every kind of frame
 a receiver must refuse and count in `rejected`.
 
-Kinds: random bytes, truncated and oversized real messages, a wrong version,
-a wrong kind for the key, NaN/inf values, negative or huge integers, a
-replay of a real message already seen, and an out-of-order copy (same epoch,
-an older seq). Not here, on purpose: a well-formed message with a fresh
-epoch and the current time. It is indistinguishable from a restarted peer;
-keeping it out is the job of authentication (docs/reliability.md).
+Kinds: random bytes, truncated and oversized real frames, a wrong version,
+a part of the other direction (a guide on m2s, a cmd on s2m), NaN/inf
+values, negative or huge integers, a replay of a real frame already seen,
+and an out-of-order copy (same epoch, an older seq). Not here, on purpose: a
+well-formed frame with a fresh epoch and the current time. It is
+indistinguishable from a restarted peer; keeping it out is the job of
+authentication (docs/reliability.md).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import msgpack
 import numpy as np
 
-from telehaptic.common.wire import MAX_MESSAGE_BYTES, VERSION, CmdMsg, GuideMsg, Message, WaveMsg, decode, encode
+from telehaptic.common.wire import M2S, MAX_MESSAGE_BYTES, VERSION, decode_frame
 
 KINDS = ("random", "truncated", "oversized", "version", "wrong_kind", "nonfinite", "bad_int", "replay", "out_of_order")
+_GUIDE = [0.0, 0, 0.5, 1.0, 1.0, 0.0, 0.0]
 
 
-def _head(msg: Message) -> list:
-    return msgpack.unpackb(encode(msg))
-
-
-def hostile(kind: str, real: bytes, expect: type, rng: np.random.Generator) -> bytes:
-    """One hostile payload of `kind`, made from `real` (a real message of this
-    stream that the receiver has already accepted)."""
-    msg = decode(real, expect)
+def hostile(kind: str, real: bytes, direction: str, rng: np.random.Generator) -> bytes:
+    """One hostile payload of `kind`, made from `real` (a real frame of this direction
+    that the receiver has already accepted)."""
+    decode_frame(real, direction)  # a real frame, or the caller is wrong
     if kind == "random":
         return rng.bytes(int(rng.integers(0, 400)))
     if kind == "truncated":
         return real[: int(rng.integers(0, len(real)))]
     if kind == "oversized":
         return real + rng.bytes(MAX_MESSAGE_BYTES + int(rng.integers(1, 2000)))
-    fields = _head(msg)
+    if kind == "replay":
+        return real
+    fields = msgpack.unpackb(real)
     if kind == "version":
         fields[0] = VERSION + int(rng.integers(1, 100))
-    elif kind == "wrong_kind":
-        fields[1] = {WaveMsg: 2, CmdMsg: 3, GuideMsg: 1}[expect]
+    elif kind == "wrong_kind":  # the other direction's part in the second slot
+        fields[6] = list(_GUIDE) if direction == M2S else 0.1
     elif kind == "nonfinite":
         bad = [math.nan, math.inf, -math.inf][int(rng.integers(0, 3))]
-        if expect is WaveMsg:
-            fields[6] = [bad]
+        if fields[5] is not None:
+            fields[5] = [[bad], fields[5][1]]
         else:
-            fields[6] = bad
+            fields[6] = bad if direction == M2S else [bad, *_GUIDE[1:]]
     elif kind == "bad_int":
-        fields[2 + int(rng.integers(0, 4))] = [-1, 2**64 - 1, "x", None][int(rng.integers(0, 4))]
-    elif kind == "replay":
-        return real
+        fields[1 + int(rng.integers(0, 4))] = [-1, 2**64 - 1, "x", None][int(rng.integers(0, 4))]
     elif kind == "out_of_order":
-        return encode(replace(msg, seq=max(0, msg.seq - 1 - int(rng.integers(0, 5))), time_ns=msg.time_ns + 1))
+        fields[2] = max(0, fields[2] - 1 - int(rng.integers(0, 5)))
+        fields[4] += 1
     else:
         raise ValueError(f"unknown hostile kind {kind!r}")
     return msgpack.packb(fields)

@@ -61,6 +61,26 @@ def feedback(slave: dict[str, Any], time_s: float) -> dict[str, Any]:
     }
 
 
+def frames(
+    master: dict[str, Any], slave: dict[str, Any], stream_time_s: dict[str, float], time_s: float
+) -> dict[str, Any]:
+    """One frame per direction per tick: each direction's frames and bytes sent (and per
+    second), and the frames its receiver refused."""
+    out = {}
+    for direction, sender, receiver, stream in (("m2s", master, slave, "m2s_wave"), ("s2m", slave, master, "s2m_wave")):
+        sent = sender.get("frames", {}).get("sent", {"frames": 0, "bytes": 0})
+        t = stream_time_s.get(stream, time_s)
+        per_s = 1.0 / t if t > 0 else 0.0
+        out[direction] = {
+            "frames": sent["frames"],
+            "bytes": sent["bytes"],
+            "frames_per_s": round(sent["frames"] * per_s, 3),
+            "bytes_per_s": round(sent["bytes"] * per_s, 3),
+            "rejected": receiver.get("frames", {}).get("rejected", 0),
+        }
+    return out
+
+
 def build_summary(
     cfg: Config,
     opts: SessionOptions,
@@ -105,6 +125,7 @@ def build_summary(
         },
         "master_blind_s": round(master["blind_s"], 3),
         "passive_ticks": {"slave": slave["passive_ticks"], "master": master["passive_ticks"]},
+        "frames": frames(master, slave, stream_time_s, time_s),
     }
     summary.update(extra)
     return summary

@@ -13,11 +13,12 @@ Settings, and why:
   * redial every 0.5-1 s, and give up a handshake after 2.5 s (Zenoh's 10 s
     default kept a UDP link down ~7 s after a 10 s outage had ended: the dial
     made during the outage waited for its lost handshake).
-  * wave and cmd publishers: priority REAL_TIME, express (no batching: small
-    20 Hz-1 kHz messages would otherwise wait for a batch to fill) and
-    congestion control DROP (a stale haptic sample is worth nothing; the
-    control loop must never block on a full queue). guide: INTERACTIVE_HIGH,
-    express, DROP.
+  * one publisher per direction (`m2s/frame`, `s2m/frame`: a tick's wave, cmd
+    or guide travel in one frame): priority REAL_TIME, express (no batching:
+    small 20 Hz-1 kHz messages would otherwise wait for a batch to fill; a lone
+    sparse message is not delayed either way, BENCHMARKS.md) and congestion
+    control DROP (a stale haptic sample is worth nothing; the control loop must
+    never block on a full queue).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from pathlib import Path
 import zenoh
 
 from telehaptic.common.config import SecurityConfig, TransportConfig
-from telehaptic.common.ports import SENDS, STREAMS
+from telehaptic.common.ports import FRAMES, SENDS
 
 OPEN_TIMEOUT_MS = 2500
 RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
@@ -41,7 +42,7 @@ END_REASONS = ("goal", "collision", "time limit")  # what the slave's s2m/end ma
 
 
 def key(session: str, stream: str) -> str:
-    """The key expression of a stream (`m2s_wave` -> telehaptic/<session>/m2s/wave) or of
+    """The key expression of a link key (`m2s_frame` -> telehaptic/<session>/m2s/frame) or of
     a liveliness token (`alive/master`)."""
     return f"telehaptic/{session}/{stream.replace('_', '/', 1)}"
 
@@ -237,16 +238,15 @@ class Link:
                 f"connect {self.connect}): {exc}"
             ) from None
         self._pubs = {}
-        for stream in SENDS[self.role]:
-            realtime = stream.endswith(("wave", "cmd"))
+        for stream in SENDS[self.role]:  # one frame per tick: the direction's streams together
             self._pubs[stream] = self.z.declare_publisher(
                 key(self.session_id, stream),
                 congestion_control=zenoh.CongestionControl.DROP,
-                priority=zenoh.Priority.REAL_TIME if realtime else zenoh.Priority.INTERACTIVE_HIGH,
+                priority=zenoh.Priority.REAL_TIME,
                 express=True,
             )
         self._subs = []
-        for stream in STREAMS:
+        for stream in FRAMES:
             if stream in SENDS[self.role]:
                 continue
             box: deque[bytes] = deque(maxlen=4096)  # bounded: a flood cannot exhaust memory

@@ -6,31 +6,68 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from telehaptic.common.errors import StaleMessage, WireError
-from telehaptic.common.wire import MAX_MESSAGE_BYTES, VERSION, CmdMsg, GuideMsg, SeqGuard, WaveMsg, decode, encode
+from telehaptic.common.wire import (
+    M2S,
+    MAX_MESSAGE_BYTES,
+    S2M,
+    VERSION,
+    CmdMsg,
+    Frame,
+    GuideMsg,
+    SeqGuard,
+    WaveMsg,
+    decode_frame,
+    encode_frame,
+    part_bytes,
+)
 
 u32 = st.integers(0, 2**32 - 1)
 u63 = st.integers(0, 2**63 - 1)
 fin = st.floats(allow_nan=False, allow_infinity=False)
-messages = st.one_of(
-    st.builds(WaveMsg, u32, u63, u63, u63, st.lists(fin, min_size=1, max_size=8).map(tuple), fin),
-    st.builds(CmdMsg, u32, u63, u63, u63, fin),
-    st.builds(GuideMsg, u32, u63, u63, u63, fin, st.integers(0, 4), fin, fin, fin, fin, fin),
-)
+values = st.lists(fin, min_size=1, max_size=8).map(tuple)
 
 
-@given(msg=messages)
-def test_round_trip(msg):
-    data = encode(msg)
+@st.composite
+def frames(draw):
+    """A frame of either direction with any of its parts (the parts share its header)."""
+    direction = draw(st.sampled_from((M2S, S2M)))
+    head = (draw(u32), draw(u63), draw(u63), draw(u63))
+    parts = []
+    if draw(st.booleans()):
+        parts.append(WaveMsg(*head, draw(values), draw(fin)))
+    if draw(st.booleans()):
+        if direction == M2S:
+            parts.append(CmdMsg(*head, draw(fin)))
+        else:
+            parts.append(GuideMsg(*head, draw(fin), draw(st.integers(0, 4)), *(draw(fin) for _ in range(5))))
+    return Frame(direction, *head, tuple(parts))
+
+
+@given(frame=frames())
+def test_round_trip(frame):
+    data = encode_frame(frame)
     assert len(data) <= MAX_MESSAGE_BYTES
-    assert decode(data) == msg
-    assert decode(data, type(msg)) == msg
+    assert decode_frame(data, frame.direction) == frame
 
 
 def test_known_bytes_and_size():
-    msg = WaveMsg(7, 1, 1, 50_000_000, (2.25,), 0.1265625)
-    data = encode(msg)
-    assert data == msgpack.packb([2, 1, 7, 1, 1, 50_000_000, [2.25], 0.1265625])
-    assert len(data) == 30  # 6 header bytes, uint32 time, [float64], float64
+    wave = WaveMsg(7, 1, 1, 50_000_000, (2.25,), 0.1265625)
+    cmd = CmdMsg(7, 1, 1, 50_000_000, 0.5)
+    data = encode_frame(Frame(M2S, 7, 1, 1, 50_000_000, (wave, cmd)))
+    assert data == msgpack.packb([3, 7, 1, 1, 50_000_000, [[2.25], 0.1265625], 0.5])
+    assert len(data) == 39  # header 10 bytes (uint32 time), [[float64], float64] 20, float64 9
+    assert part_bytes(wave) == 20 and part_bytes(cmd) == 9
+    heartbeat = encode_frame(Frame(M2S, 7, 2, 2, 100_000_000, (CmdMsg(7, 2, 2, 100_000_000, 0.5),)))
+    assert len(heartbeat) == 20  # header, nil for the wave, the cmd
+
+
+def test_a_frame_carries_only_its_direction_s_parts():
+    guide = GuideMsg(1, 2, 3, 4, 0.0, 0, 0.5, 1.0, 1.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="carries no GuideMsg"):
+        encode_frame(Frame(M2S, 1, 2, 3, 4, (guide,)))
+    s2m = encode_frame(Frame(S2M, 1, 2, 3, 4, (guide,)))
+    with pytest.raises(WireError, match="number"):
+        decode_frame(s2m, M2S)  # a guide where m2s has its cmd
 
 
 V = VERSION  # the current protocol version
@@ -40,49 +77,49 @@ def _packed(*items):
     return msgpack.packb(list(items))
 
 
+_CMD = encode_frame(Frame(M2S, 1, 2, 3, 4, (CmdMsg(1, 2, 3, 4, 0.5),)))
+
+
 @pytest.mark.parametrize(
-    "data, match",
+    "data, direction, match",
     [
-        (b"", "not msgpack"),
-        (encode(CmdMsg(1, 2, 3, 4, 0.5))[:-3], "not msgpack"),  # truncated
-        (b"\xc1", "not msgpack"),
-        (encode(CmdMsg(1, 2, 3, 4, 0.5)) + b"\x00", "not msgpack"),  # trailing bytes
-        (b"\x00" * (MAX_MESSAGE_BYTES + 1), "exceeds"),
-        (_packed(1, 2, 1, 2, 3, 4, 0.5), "unsupported version"),
-        (_packed(True, 2, 1, 2, 3, 4, 0.5), "unsupported version"),
-        (_packed(V, 9, 1, 2, 3, 4, 0.5), "unknown message kind"),
-        (_packed(V, 2, 1, 2, 3, 4, float("nan")), "finite"),
-        (_packed(V, 2, 1, 2, 3, 4, float("inf")), "finite"),
-        (_packed(V, 2, 1, 2, 3, 4, "0.5"), "number"),
-        (_packed(V, 2, -1, 2, 3, 4, 0.5), "epoch"),
-        (_packed(V, 2, 1, True, 3, 4, 0.5), "seq"),
-        (_packed(V, 2, 2**32, 2, 3, 4, 0.5), "epoch"),
-        (_packed(V, 1, 1, 2, 3, 4, [], 0.0), "wave body"),
-        (_packed(V, 1, 1, 2, 3, 4, [0.0] * 9, 0.0), "wave body"),
-        (_packed(V, 3, 1, 2, 3, 4, 0.0, 7, 0.0, 0.0, 0.0, 0.0, 0.0), "state"),
-        (_packed(V, 3, 1, 2, 3, 4, 0.0, 1, 0.0, 0.0, 0.0, 0.0), "7 fields"),
-        (msgpack.packb({"v": 1}), "not msgpack"),
-        (msgpack.packb([1, 2, 3]), "not a message array"),
+        (b"", M2S, "not msgpack"),
+        (_CMD[:-3], M2S, "not msgpack"),  # truncated
+        (b"\xc1", M2S, "not msgpack"),
+        (_CMD + b"\x00", M2S, "not msgpack"),  # trailing bytes
+        (b"\x00" * (MAX_MESSAGE_BYTES + 1), M2S, "exceeds"),
+        (_packed(2, 1, 2, 3, 4, None, 0.5), M2S, "unsupported version"),
+        (_packed(True, 1, 2, 3, 4, None, 0.5), M2S, "unsupported version"),
+        (_packed(V, 1, 2, 3, 4, None, float("nan")), M2S, "finite"),
+        (_packed(V, 1, 2, 3, 4, None, float("inf")), M2S, "finite"),
+        (_packed(V, 1, 2, 3, 4, None, "0.5"), M2S, "number"),
+        (_packed(V, -1, 2, 3, 4, None, 0.5), M2S, "epoch"),
+        (_packed(V, 1, True, 3, 4, None, 0.5), M2S, "seq"),
+        (_packed(V, 2**32, 2, 3, 4, None, 0.5), M2S, "epoch"),
+        (_packed(V, 1, 2, 3, 4, [[], 0.0], None), M2S, "1 to 8 values"),
+        (_packed(V, 1, 2, 3, 4, [[0.0] * 9, 0.0], None), M2S, "1 to 8 values"),
+        (_packed(V, 1, 2, 3, 4, [0.0, 0.0], None), M2S, "wave must be"),
+        (_packed(V, 1, 2, 3, 4, None, [0.0, 7, 0.0, 0.0, 0.0, 0.0, 0.0]), S2M, "state"),
+        (_packed(V, 1, 2, 3, 4, None, [0.0, 1, 0.0, 0.0, 0.0, 0.0]), S2M, "7 fields"),
+        (_packed(V, 1, 2, 3, 4, None, 0.5), S2M, "7 fields"),  # a cmd where s2m has its guide
+        (msgpack.packb({"v": 1}), M2S, "not msgpack"),
+        (msgpack.packb([1, 2, 3]), M2S, "not a frame array"),
     ],
 )
-def test_rejects_hostile_input(data, match):
+def test_rejects_hostile_input(data, direction, match):
     with pytest.raises(WireError, match=match):
-        decode(data)
-
-
-def test_wrong_kind_for_stream():
-    with pytest.raises(WireError, match="expected a WaveMsg"):
-        decode(encode(CmdMsg(1, 2, 3, 4, 0.5)), WaveMsg)
+        decode_frame(data, direction)
 
 
 @settings(max_examples=500)
-@given(data=st.binary(max_size=400))
-def test_arbitrary_bytes_only_raise_wire_error(data):
+@given(data=st.binary(max_size=400), direction=st.sampled_from((M2S, S2M)))
+def test_arbitrary_bytes_only_raise_wire_error(data, direction):
     try:
-        msg = decode(data)
+        frame = decode_frame(data, direction)
     except WireError:
         return
-    assert decode(encode(msg)) == msg and all(math.isfinite(v) for v in getattr(msg, "values", ()))
+    assert decode_frame(encode_frame(frame), direction) == frame
+    assert all(math.isfinite(v) for m in frame.parts for v in getattr(m, "values", ()))
 
 
 @given(
@@ -96,15 +133,16 @@ def test_arbitrary_bytes_only_raise_wire_error(data):
             st.lists(st.floats(), max_size=10),
         ),
         max_size=14,
-    )
+    ),
+    direction=st.sampled_from((M2S, S2M)),
 )
-def test_arbitrary_structures_only_raise_wire_error(data):
+def test_arbitrary_structures_only_raise_wire_error(data, direction):
     try:
         raw = msgpack.packb(data)
     except (OverflowError, ValueError):
         return
     try:
-        decode(raw)
+        decode_frame(raw, direction)
     except WireError:
         pass
 

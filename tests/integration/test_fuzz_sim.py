@@ -1,19 +1,20 @@
-"""Hostile messages injected into a simulated session's links (every kind of
-telehaptic.hostile, on every stream): none is acted on, each is counted in
-`rejected`, and the trajectory is the same as without them, to the bit."""
+"""Hostile frames injected into a simulated session's links (every kind of
+telehaptic.hostile, both directions): none is acted on, each is counted in
+`rejected` (the direction's frames, and each of its streams), and the
+trajectory is the same as without them, to the bit."""
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg
+from telehaptic.common.ports import DIRECTION, STREAMS_OF
 from telehaptic.configfile import load_config
 from telehaptic.hostile import KINDS, hostile
 from telehaptic.maps_io import load_map
 from telehaptic.session import SessionOptions
 from telehaptic.sim import Trace, run_sim
 
-EXPECT = {"m2s_wave": WaveMsg, "m2s_cmd": CmdMsg, "s2m_wave": WaveMsg, "s2m_guide": GuideMsg}
+KEYS = tuple(DIRECTION)  # the link's keys: one frame per direction
 CFG = load_config([], [])
 SPEC = load_map("map2", CFG.robot.body_radius_m)
 OPTS = SessionOptions(map="map2", algorithm="prf", delay_ms=200.0, deadband="relative:0.2", seed=3, time_limit_s=40.0)
@@ -29,7 +30,7 @@ CLEAN_SUMMARY, CLEAN_TRACE = _clean()
 
 class HostileEnd:
     """A node's link end that also delivers a hostile payload every `every` drains of
-    each stream, made from the newest real message of it (telehaptic.hostile)."""
+    its direction, made from the newest real frame of it (telehaptic.hostile)."""
 
     def __init__(self, end, plan, every, rng, injected):
         self.end, self.plan, self.every, self.rng, self.injected = end, plan, every, rng, injected
@@ -49,7 +50,7 @@ class HostileEnd:
         n = self.calls[stream] = self.calls.get(stream, 0) + 1
         if n % self.every == 0 and stream in self.seen:
             kind = self.plan[(n // self.every) % len(self.plan)]
-            out.append(hostile(kind, self.seen[stream], EXPECT[stream], self.rng))
+            out.append(hostile(kind, self.seen[stream], DIRECTION[stream], self.rng))
             self.injected[stream] += 1
         if got:  # the newest real message, once delivered
             self.seen[stream] = got[-1]
@@ -59,7 +60,7 @@ class HostileEnd:
 def _fuzzed(plan: list[str], every: int, seed: int):
     """Run with each node's link end also delivering hostile payloads; returns summary, trace, injected."""
     rng = np.random.default_rng(seed)
-    injected = {s: 0 for s in EXPECT}
+    injected = {k: 0 for k in KEYS}
 
     def links(master_end, slave_end):
         return (HostileEnd(master_end, plan, every, rng, injected), HostileEnd(slave_end, plan, every, rng, injected))
@@ -77,8 +78,10 @@ def _fuzzed(plan: list[str], every: int, seed: int):
 def test_hostile_messages_are_rejected_counted_and_change_nothing(plan, every, seed):
     summary, trace, injected = _fuzzed(plan, every, seed)
     assert sum(injected.values()) > 0
-    for stream, n in injected.items():
-        assert summary["streams"][stream]["rejected"] == n, (stream, plan)
+    for key, n in injected.items():
+        direction = DIRECTION[key]
+        assert summary["frames"][direction]["rejected"] == n, (key, plan)
+        assert all(summary["streams"][s]["rejected"] == n for s in STREAMS_OF[direction])
     assert trace.x_m == CLEAN_TRACE.x_m and trace.y_m == CLEAN_TRACE.y_m  # the same trajectory
     assert trace.force_m == CLEAN_TRACE.force_m
     for key in ("reached_goal", "collided", "time_s", "energy"):
@@ -89,4 +92,4 @@ def test_every_kind_on_every_stream_in_one_session():
     summary, trace, injected = _fuzzed(list(KINDS), 1, 0)
     assert CLEAN_SUMMARY["reached_goal"] and summary["reached_goal"] and trace.x_m == CLEAN_TRACE.x_m
     assert all(n > 100 for n in injected.values())
-    assert all(summary["streams"][s]["rejected"] == n for s, n in injected.items())
+    assert all(summary["frames"][DIRECTION[k]]["rejected"] == n for k, n in injected.items())

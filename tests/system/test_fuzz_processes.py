@@ -1,6 +1,6 @@
 """A raw-bytes fuzzer against the running processes: its own Zenoh session,
 connected to the slave's and the master's endpoints, publishes hostile
-payloads (telehaptic.hostile, every kind) on all four key expressions while a
+payloads (telehaptic.hostile, every kind) on both directions' frame keys while a
 session runs. Neither process crashes, none is acted on, each is counted in
 `rejected`, and the session still reaches the goal without a collision."""
 
@@ -17,12 +17,13 @@ import pytest
 import zenoh
 
 from telehaptic.common.errors import WireError
-from telehaptic.common.wire import CmdMsg, GuideMsg, WaveMsg, decode
+from telehaptic.common.ports import DIRECTION, FRAMES
+from telehaptic.common.wire import decode_frame
 from telehaptic.hostile import KINDS, hostile
 from telehaptic.transport import key, zenoh_config
 
 pytestmark = pytest.mark.system
-STREAMS = {"m2s/wave": WaveMsg, "m2s/cmd": CmdMsg, "s2m/wave": WaveMsg, "s2m/guide": GuideMsg}
+STREAMS = FRAMES  # the frame keys, m2s_frame and s2m_frame
 
 
 def _port():
@@ -60,7 +61,7 @@ def test_fuzzing_the_running_roles(tmp_path):
     def on_sample(smp, stream):
         data = smp.payload.to_bytes()
         try:  # the fuzzer's own puts come back to it: keep real ones
-            decode(data, STREAMS[stream])
+            decode_frame(data, DIRECTION[stream])
         except WireError:
             return
         seen[stream].append((time.monotonic(), data))
@@ -75,13 +76,13 @@ def test_fuzzing_the_running_roles(tmp_path):
     def fuzz():
         k = 0
         while not stop.wait(0.02):  # 50 a second on each key
-            for stream, expect in STREAMS.items():
+            for stream in STREAMS:
                 # a real message at least 1 s old: the receiver has it already, even through the relay
                 old = [p for t, p in list(seen[stream]) if t < time.monotonic() - 1.0]
                 if not old:
                     continue
                 kind = KINDS[k % len(KINDS)]
-                pubs[stream].put(hostile(kind, old[-1], expect, rng))
+                pubs[stream].put(hostile(kind, old[-1], DIRECTION[stream], rng))
                 sent[stream] += 1
                 kinds_sent[kind] = kinds_sent.get(kind, 0) + 1
             k += 1
@@ -109,10 +110,9 @@ def test_fuzzing_the_running_roles(tmp_path):
     master = json.loads((tmp_path / "master.json").read_text())
     assert slave["outcome"] == "reached_goal" and slave["collision"] is None
     assert sum(sent.values()) > 1000 and set(kinds_sent) == set(KINDS)
-    rejected = {**slave["rejected"], **master["rejected"]}
+    rejected = {"m2s_frame": slave["frames"]["rejected"], "s2m_frame": master["frames"]["rejected"]}
     for stream, n in sent.items():
-        # every hostile message that reached a receiver was rejected; a few sent in the
+        # every hostile frame that reached a receiver was rejected; a few sent in the
         # last moments may have found the slave gone
-        name = stream.replace("/", "_")
-        assert n * 0.97 <= rejected[name] <= n, (stream, n, rejected[name])
+        assert n * 0.97 <= rejected[stream] <= n, (stream, n, rejected[stream])
     print(f"hostile messages: {sum(sent.values())} {sent} by kind {kinds_sent}; rejected {rejected}")
