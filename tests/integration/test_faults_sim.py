@@ -40,7 +40,17 @@ def _moving_late(trace, windows, bound_s):
     return late
 
 
-def test_m2s_outages_stop_the_robot_within_the_bound_and_the_session_resumes(cfg):
+def _coded(cfg):
+    """The command and guidance coded (issue 14): the last of either may be a heartbeat up to
+    transport.heartbeat_s older when an outage begins, so the stop comes no later."""
+    from telehaptic.session import replace_section
+
+    return replace_section(cfg, "deadband", omega_radps=0.05, guide_heading_deg=5.0)
+
+
+@pytest.mark.parametrize("coded", [False, True], ids=["every-tick", "coded"])
+def test_m2s_outages_stop_the_robot_within_the_bound_and_the_session_resumes(cfg, coded):
+    cfg = _coded(cfg) if coded else cfg
     s, trace = _run(cfg, _outages("m2s", WINDOWS))
     t = cfg.transport
     # the last command arrives DELAY_S after the outage began; the watchdog latches it
@@ -53,7 +63,9 @@ def test_m2s_outages_stop_the_robot_within_the_bound_and_the_session_resumes(cfg
     assert any(v != 0.0 for tt, v in zip(trace.t_s, trace.v_mps, strict=True) if 11.0 < tt - TICK_S < 11.0 + DELAY_S)
 
 
-def test_s2m_outages_stop_the_robot_through_the_blind_master(cfg):
+@pytest.mark.parametrize("coded", [False, True], ids=["every-tick", "coded"])
+def test_s2m_outages_stop_the_robot_through_the_blind_master(cfg, coded):
+    cfg = _coded(cfg) if coded else cfg
     s, trace = _run(cfg, _outages("s2m", WINDOWS))
     t = cfg.transport
     # the last guidance reaches the master DELAY_S after the outage began; watchdog_s later
