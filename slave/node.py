@@ -162,7 +162,7 @@ class SlaveNode:
     def _guide_due(self, out: SlaveOutput) -> bool:
         """The guidance's event rule: a new state or speed cap, the heading error gamma_c - phi
         (what the operator's PD acts on, eq. 4-2) or F_s out of their bands, or the heartbeat."""
-        assert out.perception is not None
+        assert out.perception is not None  # the caller's: a guidance is offered at a perception
         d, g = self.cfg.deadband, out.guidance
         now = (int(g.state), g.speed_cap_mps, angle_diff(g.gamma_rad, out.perception.pose.phi_rad), out.force_s)
         last = self.guide_last

@@ -68,7 +68,7 @@ def frames(
     second), and the frames its receiver refused."""
     out = {}
     for direction, sender, receiver, stream in (("m2s", master, slave, "m2s_wave"), ("s2m", slave, master, "s2m_wave")):
-        sent = sender.get("frames", {}).get("sent", {"frames": 0, "bytes": 0})
+        sent = sender["frames"]["sent"]
         t = stream_time_s.get(stream, time_s)
         per_s = 1.0 / t if t > 0 else 0.0
         out[direction] = {
@@ -76,7 +76,7 @@ def frames(
             "bytes": sent["bytes"],
             "frames_per_s": round(sent["frames"] * per_s, 3),
             "bytes_per_s": round(sent["bytes"] * per_s, 3),
-            "rejected": receiver.get("frames", {}).get("rejected", 0),
+            "rejected": receiver["frames"]["rejected"],
         }
     return out
 
