@@ -68,7 +68,8 @@ def frames(
     second), and the frames its receiver refused."""
     out = {}
     for direction, sender, receiver, stream in (("m2s", master, slave, "m2s_wave"), ("s2m", slave, master, "s2m_wave")):
-        sent = sender["frames"]["sent"]
+        # a killed role leaves no report: its figures are absent (test_run: the master killed)
+        sent = sender.get("frames", {}).get("sent", {"frames": 0, "bytes": 0})
         t = stream_time_s.get(stream, time_s)
         per_s = 1.0 / t if t > 0 else 0.0
         out[direction] = {
@@ -76,7 +77,7 @@ def frames(
             "bytes": sent["bytes"],
             "frames_per_s": round(sent["frames"] * per_s, 3),
             "bytes_per_s": round(sent["bytes"] * per_s, 3),
-            "rejected": receiver["frames"]["rejected"],
+            "rejected": receiver.get("frames", {}).get("rejected", 0),
         }
     return out
 
