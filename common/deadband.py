@@ -122,8 +122,15 @@ class CoderState:
     since_sent: int = 0  # samples offered since the last one transmitted
 
 
-def code(state: CoderState, value: float, band: Deadband, refresh_after: int = 0) -> tuple[bool, CoderState]:
+def code(
+    state: CoderState, value: float, band: Deadband, refresh_after: int = 0, riding: bool = False
+) -> tuple[bool, CoderState]:
     """Offer one sample; returns whether it is transmitted.
+
+    `riding`: a frame leaves this tick anyway, so the sample goes in it (it costs
+    bytes there, not a packet) and becomes the band's new reference. For the
+    streams the thesis does not code (the command, issue 14); the waves' counts
+    stay the thesis's.
 
     `refresh_after` > 0 also transmits a sample that many samples after the last
     one even inside the deadband. Not in the thesis: on a real link a receiver
@@ -132,7 +139,7 @@ def code(state: CoderState, value: float, band: Deadband, refresh_after: int = 0
     cumulative energy; a sender that stays inside its deadband would never
     bring it (found with a 10 s outage: the robot never moved again).
     """
-    send = must_send(value, state.last_sent, band) or (0 < refresh_after <= state.since_sent + 1)
+    send = riding or must_send(value, state.last_sent, band) or (0 < refresh_after <= state.since_sent + 1)
     return send, CoderState(
         value if send else state.last_sent,
         state.samples + 1,

@@ -115,8 +115,8 @@ class MasterNode:
         due = self.k % self.cmd_divider == 0 and scale == 1.0
         if scale < 1.0:
             self.cmd_coder = replace(self.cmd_coder, last_sent=None)
-        if due:
-            send_cmd, self.cmd_coder = code(self.cmd_coder, out.omega_radps, self.cmd_band, self.cmd_heartbeat)
+        if due:  # a coded command also rides on a wave frame that leaves anyway: bytes, not a packet
+            send_cmd, self.cmd_coder = code(self.cmd_coder, out.omega_radps, self.cmd_band, self.cmd_heartbeat, send)
             if send_cmd:
                 cmd_msg = CmdMsg(self.epoch, 0, self.k, now_ns, out.omega_radps)
         data = self.outbox.offer(self.k, now_ns, {M2S_WAVE: (wave_msg, 1, True), M2S_CMD: (cmd_msg, 1, due)})

@@ -139,7 +139,7 @@ class SlaveNode:
             wave_msg = WaveMsg(self.epoch, 0, self.k, now_ns, (out.v_s,), self.energy_sent_j)
         guide_msg = None
         offered = out.perception is not None  # a fresh perception: the operator may see it
-        if out.perception is not None and self._guide_due(out):
+        if out.perception is not None and self._guide_due(out, riding=send):
             p, g = out.perception.pose, out.guidance
             guide_msg = GuideMsg(
                 self.epoch,
@@ -159,15 +159,18 @@ class SlaveNode:
             link.send(S2M_FRAME, data)
         return wave_msg is not None
 
-    def _guide_due(self, out: SlaveOutput) -> bool:
+    def _guide_due(self, out: SlaveOutput, riding: bool) -> bool:
         """The guidance's event rule: a new state or speed cap, the heading error gamma_c - phi
-        (what the operator's PD acts on, eq. 4-2) or F_s out of their bands, or the heartbeat."""
+        (what the operator's PD acts on, eq. 4-2) or F_s out of their bands, the heartbeat, or
+        `riding`: a wave frame leaves anyway, and the guidance costs bytes there, not a packet
+        (a fresh guidance also restarts the bands, so fewer frames follow)."""
         assert out.perception is not None  # the caller's: a guidance is offered at a perception
         d, g = self.cfg.deadband, out.guidance
         now = (int(g.state), g.speed_cap_mps, angle_diff(g.gamma_rad, out.perception.pose.phi_rad), out.force_s)
         last = self.guide_last
         due = (
             d.guide_heading_deg == 0.0
+            or riding
             or last is None
             or self.k - self.guide_sent_k >= self.guide_heartbeat
             or now[:2] != last[:2]

@@ -30,6 +30,10 @@ class HandLink:
             out.append(encode_frame(Frame(DIRECTION[key], head.epoch, seq, head.tick, head.time_ns, tuple(parts))))
         return out
 
+    def frames(self):
+        """The frames sent, decoded, in order."""
+        return [decode_frame(data, DIRECTION[key]) for key, data in self.sent]
+
     def count(self, stream):
         """Messages sent on `stream` (parts of the frames sent)."""
         n = 0

@@ -87,18 +87,47 @@ def _coded(cfg, band=0.05, heartbeat_s=0.2):
 def test_a_coded_command_goes_when_omega_moves_or_as_a_heartbeat(cfg):
     """deadband.omega_radps: at a command tick omega_m is sent when it left the band around
     the last one sent, else every transport.heartbeat_s (the slave's watchdog sees the master)."""
+    from telehaptic.common.wire import CmdMsg, WaveMsg
+    from telehaptic.session import replace_section
+
+    # the wave at 40 x 0.05 s tick: u_m is sent every tick, and the command rides on each
     node, link = _coded(cfg), HandLink()
-    # heading error 0 throughout: omega_m stays 0, so only the heartbeat goes (every 4 ticks)
-    rows = _run(node, link, 40, guide_until=40, gamma=0.0)
-    sent_at = [i for i, r in enumerate(rows) if r[4]]
-    assert sent_at[0] == 0 and all(b - a == 4 for a, b in zip(sent_at, sent_at[1:], strict=False))
-    tally = node.report()["tally"]["m2s_cmd"]
-    assert tally[0] == 40 and tally[1] == len(sent_at) == 10  # 40 offered, 10 sent
+    _run(node, link, 40, guide_until=40, gamma=0.0)
+    assert node.report()["tally"]["m2s_cmd"][:2] == [40, 40]
+    # the wave banded: heading error 0 throughout, omega_m stays 0, so the command goes alone
+    # only as the heartbeat, 4 ticks (0.2 s) after the last frame
+    node, link = _coded(replace_section(cfg, "deadband", kind="constant", delta=0.1)), HandLink()
+    _run(node, link, 40, guide_until=40, gamma=0.0)
+    frames = link.frames()
+    alone = [i for i, f in enumerate(frames) if f.part(WaveMsg) is None]
+    assert alone and all(frames[i].tick - frames[i - 1].tick == 4 for i in alone if i > 0)
+    assert all(f.part(CmdMsg) is not None for f in frames)
+    samples, sent, _ = node.report()["tally"]["m2s_cmd"]
+    assert samples == 40 and sent == len(frames) < 20
     # a turn: omega_m jumps by far more than the band, so it goes at once
     node2, link2 = _coded(cfg), HandLink()
     _run(node2, link2, 6, guide_until=6, gamma=0.0)
     turn = _run(node2, link2, 1, guide_until=100, first=6, gamma=1.0)
     assert turn[0][4] and abs(turn[0][2]) > 0.05
+
+
+def test_a_coded_command_rides_on_every_wave_frame(cfg):
+    """A frame that leaves for the wave carries the command too (bytes, not a packet), and
+    restarts the command's heartbeat: no frame goes for the command alone right after one."""
+    from telehaptic.common.wire import CmdMsg, WaveMsg
+    from telehaptic.session import replace_section
+
+    node, link = _coded(replace_section(cfg, "deadband", kind="relative", epsilon=0.2)), HandLink()
+    # a steady turn (omega_m constant: inside its band) while the wheel speeds up (u_m moves)
+    _run(node, link, 60, guide_until=60, gamma=0.3)
+    frames = link.frames()
+    with_wave = [f for f in frames if f.part(WaveMsg) is not None]
+    assert len(with_wave) >= 3 and all(f.part(CmdMsg) is not None for f in with_wave)
+    ticks = [f.tick for f in frames]
+    # the heartbeat (4 ticks) counts from the last frame: no gap longer, none needed shorter
+    # for the command alone
+    assert max(b - a for a, b in zip(ticks, ticks[1:], strict=False)) <= 4
+    assert len(frames) < 60 / 2
 
 
 def test_after_a_hold_the_first_coded_command_goes_at_once(cfg):

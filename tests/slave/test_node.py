@@ -117,7 +117,8 @@ def test_the_guidance_rule_sends_changes_and_a_heartbeat(cfg):
     error, the state, the cap or F_s moved past its band, else every transport.heartbeat_s."""
     from telehaptic.session import replace_section
 
-    coded = replace_section(cfg, "deadband", guide_heading_deg=5.0, guide_force_n=0.1)
+    # the wave banded (v_s stays put: no commands), so that the guidance does not ride on it
+    coded = replace_section(cfg, "deadband", guide_heading_deg=5.0, guide_force_n=0.1, kind="constant", delta=0.1)
     node, link = _node(coded), HandLink()
     script = (
         [_perception()] * 9  # steady: the first, then the heartbeat every 4 ticks (0.2 s)
@@ -136,6 +137,25 @@ def test_the_guidance_rule_sends_changes_and_a_heartbeat(cfg):
     assert [k for k, s in enumerate(sent) if s] == [0, 4, 8, 10, 11, 13, 14]
     samples, values_sent, _ = node.report()["tally"]["s2m_guide"]
     assert (samples, values_sent) == (7 * len(script), 7 * 7)  # 7 values a guidance
+
+
+def test_coded_guidance_rides_on_every_wave_frame(cfg):
+    """At a perception, a frame that leaves for the wave carries the guidance too, and the
+    guidance's heartbeat counts from it."""
+    from telehaptic.common.wire import GuideMsg, WaveMsg
+    from telehaptic.session import replace_section
+
+    coded = replace_section(cfg, "deadband", guide_heading_deg=5.0, kind="relative", epsilon=0.2)
+    node, link = _node(coded), HandLink()
+    for k in range(40):  # the operator's wave grows, so v_s leaves its band now and then
+        link.put("m2s_cmd", cmd(k + 1, k * DT_NS))
+        link.put("m2s_wave", wave(k + 1, k * DT_NS, 0.05 * k, 0.5 * sum((0.05 * i) ** 2 for i in range(k + 1)) * 0.05))
+        node.tick(k * DT_NS, link, POSE, perception=_perception())
+    frames = link.frames()
+    with_wave = [f for f in frames if f.part(WaveMsg) is not None]
+    assert len(with_wave) >= 3 and all(f.part(GuideMsg) is not None for f in with_wave)
+    ticks = [f.tick for f in frames]
+    assert max(b - a for a, b in zip(ticks, ticks[1:], strict=False)) <= 4
 
 
 def test_without_a_guidance_band_every_perception_goes(cfg):
