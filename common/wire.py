@@ -4,12 +4,21 @@ decoder for untrusted bytes.
 One frame per direction per tick, carrying that direction's streams when they
 have something to send (a tick where nothing is due sends nothing):
 
-  [version, epoch, seq, tick, time_ns, wave, cmd_or_guide]
+  [version, epoch, seq, tick, time_ns, wave, cmd_or_guide]   (protocol 4)
   epoch    32-bit id of the sending process's session (a restart changes it)
   seq      per-direction sequence number, +1 per frame
   tick     the sender's control tick the values belong to
   time_ns  the sender's clock at sending (virtual or wall), ns
   wave     nil | [values (1-8 floats), energy_j]  (energy: cumulative u^2/2 dt sent so far)
+
+Every value travels as a 32-bit float, as section 5-1-1 counts a sample; the wave
+encoders emit samples that 32 bits hold exactly (`sample32`), so the sender's
+energy account and the receiver's agree to the bit. The energy term stays a
+64-bit float: it is a running sum that the receiver's passivity check compares
+with its own, and 32 bits would round it by more than a sample's energy.
+The integers are msgpack's smallest (seq and tick fit 1-5 bytes); time_ns stays
+absolute (9 bytes), because the guards compare it across epochs and with the
+receiver's start.
   m2s:     cmd nil | omega_radps                  (also the keep-alive)
   s2m:     guide nil | [gamma_rad, state, speed_cap_mps, x_m, y_m, phi_rad, force_s]
            (force_s: the haptic force F_s the slave generated, for the master's
@@ -23,6 +32,7 @@ the steps use them; they carry the frame's epoch, seq, tick and time.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -30,11 +40,18 @@ import msgpack
 
 from .errors import StaleMessage, WireError
 
-VERSION = 3  # 2: guide carries force_s; 3: one frame per direction per tick
+VERSION = 4  # 2: guide carries force_s; 3: one frame per direction per tick; 4: 32-bit values
 MAX_MESSAGE_BYTES = 256
 MAX_VALUES = 8
 _U32 = 2**32
 _U63 = 2**63
+_PACK32 = msgpack.Packer(use_bin_type=True, use_single_float=True)  # floats as 32 bits
+_PACK64 = msgpack.Packer(use_bin_type=True)
+
+
+def sample32(value: float) -> float:
+    """The 32-bit float nearest `value`: a wave sample as the frame carries it."""
+    return struct.unpack("<f", struct.pack("<f", value))[0]
 
 
 @dataclass(frozen=True)
@@ -97,53 +114,59 @@ class Frame:
         return None
 
 
-def _wave_body(msg: WaveMsg) -> list:
-    return [[float(v) for v in msg.values], float(msg.energy_j)]
+_F32_MAX = 3.4028234663852886e38
+
+
+def _f32(value: float) -> float:
+    if not abs(value) <= _F32_MAX:
+        raise ValueError(f"{value!r} does not fit a 32-bit float")
+    return float(value)
+
+
+def _wave_bytes(msg: WaveMsg) -> bytes:
+    # [values as 32 bits, energy_j as 64]: two msgpack objects after a 2-array header
+    return b"\x92" + _PACK32.pack([_f32(v) for v in msg.values]) + _PACK64.pack(float(msg.energy_j))
 
 
 def _guide_body(msg: GuideMsg) -> list:
     return [
-        float(msg.gamma_rad),
+        _f32(msg.gamma_rad),
         int(msg.state),
-        float(msg.speed_cap_mps),
-        float(msg.x_m),
-        float(msg.y_m),
-        float(msg.phi_rad),
-        float(msg.force_s),
+        _f32(msg.speed_cap_mps),
+        _f32(msg.x_m),
+        _f32(msg.y_m),
+        _f32(msg.phi_rad),
+        _f32(msg.force_s),
     ]
 
 
-def part_body(msg: Message) -> object:
+def part_packed(msg: Message) -> bytes:
     """A part as the frame carries it (its bytes are the stream's share of the frame)."""
     if isinstance(msg, WaveMsg):
-        return _wave_body(msg)
+        return _wave_bytes(msg)
     if isinstance(msg, CmdMsg):
-        return float(msg.omega_radps)
-    return _guide_body(msg)
+        return _PACK32.pack(_f32(msg.omega_radps))
+    return _PACK32.pack(_guide_body(msg))
 
 
 def part_bytes(msg: Message) -> int:
-    return len(msgpack.packb(part_body(msg), use_bin_type=True))
+    return len(part_packed(msg))
 
 
 def encode_frame(frame: Frame) -> bytes:
-    """The frame as bytes (floats as float64, so a round trip is exact)."""
+    """The frame as bytes: a 7-array of msgpack objects (docs/contract.md)."""
     second: type[CmdMsg] | type[GuideMsg] = CmdMsg if frame.direction == M2S else GuideMsg
     for msg in frame.parts:
         if not isinstance(msg, (WaveMsg, second)):
             raise ValueError(f"a {frame.direction} frame carries no {type(msg).__name__}")
     wave = frame.part(WaveMsg)
     other: Message | None = frame.part(CmdMsg) if frame.direction == M2S else frame.part(GuideMsg)
-    body = [
-        VERSION,
-        frame.epoch,
-        frame.seq,
-        frame.tick,
-        frame.time_ns,
-        None if wave is None else _wave_body(wave),
-        None if other is None else part_body(other),
-    ]
-    return msgpack.packb(body, use_bin_type=True)
+    head = _PACK64.pack(VERSION) + b"".join(
+        _PACK64.pack(n) for n in (frame.epoch, frame.seq, frame.tick, frame.time_ns)
+    )
+    nil = _PACK64.pack(None)
+    body = (nil if wave is None else _wave_bytes(wave)) + (nil if other is None else part_packed(other))
+    return b"\x97" + head + body
 
 
 def _int(obj: object, what: str, upper: int) -> int:

@@ -19,7 +19,7 @@ from telehaptic.common.config import Config
 from telehaptic.common.deadband import Deadband
 from telehaptic.common.operator import wheel_step
 from telehaptic.common.reconstruction import ReconState, reconstruct
-from telehaptic.common.wire import GuideMsg, WaveMsg
+from telehaptic.common.wire import GuideMsg, WaveMsg, sample32
 
 from .operators import Operator
 
@@ -73,6 +73,6 @@ def master_step(
     omega, hand = omega * operator_scale, hand * operator_scale
     xdot_m = wheel_step(state.wheel_velocity_mps, hand, v_m, b, dt, cfg.wheel)  # Fig. 4-7
     force_m = wave.master_decode_force(xdot_m, v_m, b)  # eq. 3-7
-    u_m = wave.master_encode(xdot_m, force_m, b)  # eq. 3-7
+    u_m = sample32(wave.master_encode(xdot_m, force_m, b))  # eq. 3-7, a 32-bit sample (section 5-1-1)
     out = MasterOutput(force_m, xdot_m, u_m, v_m, omega)
     return out, MasterState(op_state, state.tick + 1, xdot_m, recon, guide_msg)

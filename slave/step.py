@@ -18,7 +18,7 @@ from telehaptic.common.deadband import CoderState, Deadband, code
 from telehaptic.common.kinematics import Pose, limit_command
 from telehaptic.common.reconstruction import ReconState, reconstruct
 from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M, sonar_points, to_world
-from telehaptic.common.wire import CmdMsg, WaveMsg
+from telehaptic.common.wire import CmdMsg, WaveMsg, sample32
 
 
 @dataclass(frozen=True)
@@ -180,7 +180,7 @@ def slave_step(
         v, omega = limit_command(v, omega_cmd, cfg.robot)
     v, omega = v * command_scale, omega * command_scale
     # wave out: the port's velocity is what the robot is commanded to do
-    v_s = wave.slave_encode(v, port_force, b)  # eq. 3-7
+    v_s = sample32(wave.slave_encode(v, port_force, b))  # eq. 3-7, a 32-bit sample (section 5-1-1)
     out = SlaveOutput(v, omega, u_s, xdot_cmd, v_s, force, guidance, perception, vfh_result, port_force)
     new_state = SlaveState(
         state.tick + 1, guidance, vfh_state, force, force_vec, recon, omega_cmd, v, port_force, force_coder

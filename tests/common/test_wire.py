@@ -19,12 +19,14 @@ from telehaptic.common.wire import (
     decode_frame,
     encode_frame,
     part_bytes,
+    sample32,
 )
 
 u32 = st.integers(0, 2**32 - 1)
 u63 = st.integers(0, 2**63 - 1)
-fin = st.floats(allow_nan=False, allow_infinity=False)
-values = st.lists(fin, min_size=1, max_size=8).map(tuple)
+fin = st.floats(allow_nan=False, allow_infinity=False)  # the energy: 64 bits
+fin32 = st.floats(allow_nan=False, allow_infinity=False, width=32)  # every value: 32 bits
+values = st.lists(fin32, min_size=1, max_size=8).map(tuple)
 
 
 @st.composite
@@ -37,9 +39,9 @@ def frames(draw):
         parts.append(WaveMsg(*head, draw(values), draw(fin)))
     if draw(st.booleans()):
         if direction == M2S:
-            parts.append(CmdMsg(*head, draw(fin)))
+            parts.append(CmdMsg(*head, draw(fin32)))
         else:
-            parts.append(GuideMsg(*head, draw(fin), draw(st.integers(0, 4)), *(draw(fin) for _ in range(5))))
+            parts.append(GuideMsg(*head, draw(fin32), draw(st.integers(0, 4)), *(draw(fin32) for _ in range(5))))
     return Frame(direction, *head, tuple(parts))
 
 
@@ -54,11 +56,27 @@ def test_known_bytes_and_size():
     wave = WaveMsg(7, 1, 1, 50_000_000, (2.25,), 0.1265625)
     cmd = CmdMsg(7, 1, 1, 50_000_000, 0.5)
     data = encode_frame(Frame(M2S, 7, 1, 1, 50_000_000, (wave, cmd)))
-    assert data == msgpack.packb([3, 7, 1, 1, 50_000_000, [[2.25], 0.1265625], 0.5])
-    assert len(data) == 39  # header 10 bytes (uint32 time), [[float64], float64] 20, float64 9
-    assert part_bytes(wave) == 20 and part_bytes(cmd) == 9
+    f32, f64 = msgpack.Packer(use_single_float=True), msgpack.Packer()
+    assert data == b"\x97" + f64.pack(4) + b"".join(map(f64.pack, (7, 1, 1, 50_000_000))) + (
+        b"\x92" + f32.pack([2.25]) + f64.pack(0.1265625) + f32.pack(0.5)
+    )
+    assert len(data) == 31  # header 10 bytes (uint32 time), [[float32], float64] 16, float32 5
+    assert part_bytes(wave) == 16 and part_bytes(cmd) == 5
     heartbeat = encode_frame(Frame(M2S, 7, 2, 2, 100_000_000, (CmdMsg(7, 2, 2, 100_000_000, 0.5),)))
-    assert len(heartbeat) == 20  # header, nil for the wave, the cmd
+    assert len(heartbeat) == 16  # header, nil for the wave, the cmd
+    guide = GuideMsg(7, 2, 2, 100_000_000, 0.1, 0, 0.5, 1.0, 2.0, 0.3, 0.2)
+    assert part_bytes(guide) == 1 + 6 * 5 + 1  # six float32 and the state
+
+
+def test_values_travel_as_32_bits_and_the_energy_as_64():
+    """Section 5-1-1 counts a sample as 32 bits; the running energy keeps 64 (the receiver's
+    passivity check compares it with its own sum)."""
+    wave = WaveMsg(7, 1, 1, 5, (0.1,), 0.1)
+    got = decode_frame(encode_frame(Frame(M2S, 7, 1, 1, 5, (wave,))), M2S).part(WaveMsg)
+    assert got is not None and got.values == (sample32(0.1),) != (0.1,) and got.energy_j == 0.1
+    assert sample32(sample32(0.1)) == sample32(0.1)  # what the encoders emit travels exactly
+    with pytest.raises(ValueError, match="32-bit"):
+        encode_frame(Frame(M2S, 7, 1, 1, 5, (WaveMsg(7, 1, 1, 5, (1e300,), 0.0),)))
 
 
 def test_a_frame_carries_only_its_direction_s_parts():
