@@ -129,6 +129,8 @@ def run_one(
         **{f"{w}_pkts_per_s": c.packets / t for w, c in ways.items()},
         **{f"{w}_l2_bytes_per_s": c.l2_bytes / t for w, c in ways.items()},
         **{f"{w}_relay_bytes_per_s": summary["wire"][f"{w}_bytes_per_s"] for w in ways},
+        **{f"{w}_leg_pkts_per_s": summary["wire"][f"{w}_leg_packets_per_s"] for w in ways},
+        **{f"{w}_leg_l2_bytes_per_s": summary["wire"][f"{w}_leg_l2_bytes_per_s"] for w in ways},
         "m2s_wave_msgs_per_s": st["m2s_wave"]["sent"] / t,
         "s2m_wave_msgs_per_s": st["s2m_wave"]["sent"] / t,
         "s2m_wave_reduction_pct": st["s2m_wave"]["reduction_pct"],

@@ -15,6 +15,12 @@ relay sets `reorder`), dropped (Bernoulli, Gilbert-Elliott bursts),
 duplicated, and discarded during an outage. Each direction has one scheduler thread that
 sleeps until the next departure: a departure is late by the thread's wake-up
 latency only (bench/relay_latency.py measures it).
+
+The master's leg (master <-> relay) is also counted as a packet capture would
+count it (`stats()["leg"]`): over TCP the kernel's own segment counters of
+each accepted connection (TCP_INFO: data, ACKs, keep-alives, handshakes),
+over UDP the datagrams; L2 bytes add each packet's Ethernet, IP and TCP
+(with the options in use) or UDP headers to the payload.
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from __future__ import annotations
 import heapq
 import json
 import socket
+import struct
 import threading
 import time
 import typing
@@ -40,6 +47,39 @@ UDP_BUFFER_BYTES = 4 << 20
 # socket and a thread per dial. A live link never idles this long (keep-alives
 # every lease/4 = 0.75 s).
 UDP_IDLE_S = 60.0
+ETHERNET_BYTES, UDP_HEADER_BYTES, TCP_HEADER_BYTES, TCP_TIMESTAMPS_BYTES = 14, 8, 20, 12
+_TCP_INFO_BYTES = 208  # up to tcpi_bytes_sent (linux/tcp.h, Linux >= 4.19)
+_TCPI_OPT_TIMESTAMPS = 1
+
+
+@dataclass(frozen=True)
+class LegCount:
+    """One connection of the master's leg as its relay-side socket saw it: segments and
+    payload bytes in (m2s) and out (s2m), and the bytes of one segment's headers."""
+
+    segs_in: int = 0
+    segs_out: int = 0
+    bytes_in: int = 0
+    bytes_out: int = 0
+    header_bytes: int = 0
+
+
+def tcp_leg_count(sock: socket.socket) -> LegCount | None:
+    """The kernel's counters of a connected TCP socket (None when it cannot give them)."""
+    try:
+        raw = sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_INFO, _TCP_INFO_BYTES)
+        ipv6 = sock.family == socket.AF_INET6
+    except OSError:
+        return None
+    if len(raw) < _TCP_INFO_BYTES:
+        return None
+    options = raw[5]
+    _, bytes_received = struct.unpack_from("=QQ", raw, 120)  # bytes acked, received
+    segs_out, segs_in = struct.unpack_from("=II", raw, 136)
+    (bytes_sent,) = struct.unpack_from("=Q", raw, 200)  # retransmissions included: they are on the wire
+    tcp = TCP_HEADER_BYTES + (TCP_TIMESTAMPS_BYTES if options & _TCPI_OPT_TIMESTAMPS else 0)
+    header = ETHERNET_BYTES + (40 if ipv6 else 20) + tcp
+    return LegCount(segs_in, segs_out, bytes_received, bytes_sent, header)
 
 
 @dataclass
@@ -151,6 +191,7 @@ class Relay:
     _stop: threading.Event = field(default_factory=threading.Event)
     connections: int = 0
     udp_idle_s: float = UDP_IDLE_S
+    _legs: dict[int, tuple[socket.socket, LegCount]] = field(default_factory=dict)  # TCP: per connection
 
     def __post_init__(self) -> None:
         if self.transport not in ("tcp", "udp"):
@@ -199,6 +240,7 @@ class Relay:
         def closer() -> None:
             while sched._heap and not self._stop.is_set():
                 time.sleep(0.01)
+            self._count_legs()  # the kernel's counters go with the socket
             for s in (src, dst):
                 try:
                     s.shutdown(socket.SHUT_RDWR)
@@ -224,6 +266,7 @@ class Relay:
                 s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
                 s.settimeout(0.2)
             self.connections += 1
+            self._legs[id(client)] = (client, LegCount())
             for src, dst, direction in ((client, upstream, "m2s"), (upstream, client, "s2m")):
                 t = threading.Thread(target=self._pump, args=(src, dst, direction), daemon=True)
                 t.start()
@@ -304,9 +347,46 @@ class Relay:
             sched = self.schedulers[name]
             sched.set_params(replace(sched.params, **changes))
 
+    def _count_legs(self) -> None:
+        for key, (sock, last) in list(self._legs.items()):
+            now = tcp_leg_count(sock)
+            if now is not None and now.segs_in >= last.segs_in:
+                self._legs[key] = (sock, now)
+
+    def leg(self) -> dict:
+        """The master's leg, per direction: packets and L2 bytes (module docstring)."""
+        if self.transport == "tcp":
+            self._count_legs()
+            counts = [c for _, c in self._legs.values()]
+            pkts = {"m2s": sum(c.segs_in for c in counts), "s2m": sum(c.segs_out for c in counts)}
+            payload = {"m2s": sum(c.bytes_in for c in counts), "s2m": sum(c.bytes_out for c in counts)}
+            headers = {
+                "m2s": sum(c.segs_in * c.header_bytes for c in counts),
+                "s2m": sum(c.segs_out * c.header_bytes for c in counts),
+            }
+            counted = "tcp_info segments"
+        else:  # what the master sent (before the link model's loss), what reached it
+            family_ip = 40 if ":" in self.listen[0] else 20
+            pkts = {
+                "m2s": self.schedulers["m2s"].model.counters.packets_in,
+                "s2m": self.schedulers["s2m"].stats.packets_out,
+            }
+            payload = {
+                "m2s": self.schedulers["m2s"].model.counters.bytes_in,
+                "s2m": self.schedulers["s2m"].stats.bytes_out,
+            }
+            headers = {d: n * (ETHERNET_BYTES + family_ip + UDP_HEADER_BYTES) for d, n in pkts.items()}
+            counted = "udp datagrams"
+        out: dict[str, object] = {"counted": counted}
+        for d in DIRECTIONS:
+            out[f"{d}_packets"] = pkts[d]
+            out[f"{d}_l2_bytes"] = payload[d] + headers[d]
+        return out
+
     def stats(self) -> dict:
         out: dict[str, object] = {name: s.stats.as_dict(s.model.counters) for name, s in self.schedulers.items()}
         out["connections"] = self.connections
+        out["leg"] = self.leg()
         if self.transport == "udp":
             out["udp_clients"] = len(self._udp_peers)  # the ones not yet forgotten (UDP_IDLE_S)
         return out

@@ -48,6 +48,14 @@ def merge_reports(
             "s2m_packets": relay["directions"]["s2m"]["packets_out"],
             "relay_late_max_ms": round(1e3 * max(relay["directions"][d]["late_max_s"] for d in ("m2s", "s2m")), 3),
         }
+        leg = relay.get("leg")
+        if leg is not None:  # the master's leg as a capture counts it: packets, L2 bytes
+            for d in ("m2s", "s2m"):
+                for what in ("packets", "l2_bytes"):
+                    n = leg[f"{d}_{what}"]
+                    extra["wire"][f"{d}_leg_{what}"] = n
+                    extra["wire"][f"{d}_leg_{what}_per_s"] = round(n / time_s, 3) if time_s else 0.0
+            extra["wire"]["leg_counted"] = leg["counted"]
     return build_summary(
         cfg, opts, slave, master, stream_time_s={"m2s_wave": master["time_s"], "m2s_cmd": master["time_s"]}, **extra
     )

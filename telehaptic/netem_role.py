@@ -63,6 +63,7 @@ def run_netem(args: Any) -> int:
                         "transport": proto,
                         "directions": {d: st[d] for d in ("m2s", "s2m")},
                         "connections": st["connections"],
+                        "leg": st["leg"],
                     }
                 )
                 + "\n",

@@ -187,3 +187,45 @@ def test_udp_clients_that_went_quiet_are_forgotten_and_a_live_one_is_kept():
         assert quiet.recv(64) == b"reply"
     finally:
         relay.close()
+
+
+def test_the_master_leg_counts_packets_and_l2_bytes_as_a_capture_would():
+    """stats()["leg"] (the summary's wire.*_leg_*): over TCP the kernel's segments of the
+    accepted connection, data and ACKs alike; over UDP the datagrams, each with its
+    Ethernet, IPv4 and UDP headers (42 bytes)."""
+    relay, port = _relay("tcp", _tcp_echo())
+    try:
+        c = socket.create_connection(("127.0.0.1", port))
+        c.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        n = 30
+        for i in range(n):  # one segment each (no delay, 20 ms apart), and its echo back
+            c.sendall(struct.pack("!Id", i, 0.0))
+            time.sleep(0.02)
+        deadline = time.monotonic() + 2.0
+        while relay.stats()["s2m"]["bytes_out"] < n * 12 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        leg = relay.stats()["leg"]
+        assert leg["counted"] == "tcp_info segments"
+        # the handshake's SYN and ACK, n data segments; echoes are ACKed by the client, alone
+        # or with its next data segment
+        assert n + 2 <= leg["m2s_packets"] <= 2 * n + 2
+        assert n + 1 <= leg["s2m_packets"] <= 2 * n + 2  # SYN-ACK, n echoes (and the ACKs of ours)
+        header = leg["m2s_l2_bytes"] - n * 12  # the payload is n * 12 bytes each way
+        assert header in (leg["m2s_packets"] * 66, leg["m2s_packets"] * 54)  # with or without timestamps
+        assert leg["s2m_l2_bytes"] - n * 12 == leg["s2m_packets"] * (header // leg["m2s_packets"])
+        c.close()
+    finally:
+        relay.close()
+    sink = _udp_sink()
+    relay, port = _relay("udp", sink.getsockname()[1], LinkParams(loss=0.5), seed=1)
+    try:
+        c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for i in range(100):
+            c.sendto(struct.pack("!I", i), ("127.0.0.1", port))
+        time.sleep(0.2)
+        leg = relay.stats()["leg"]
+        # what the master sent counts on its leg, lost on the link model or not
+        assert leg["m2s_packets"] == 100 and leg["m2s_l2_bytes"] == 100 * (4 + 42)
+        assert leg["s2m_packets"] == 0 and leg["s2m_l2_bytes"] == 0
+    finally:
+        relay.close()

@@ -42,6 +42,12 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
         w["m2s_bytes"] >= sum(s["streams"][k]["message_bps"] for k in ("m2s_wave", "m2s_cmd")) / 8 * s["time_s"] * 0.9
     )
     assert w["s2m_bytes"] > 0
+    # the master's leg as a capture counts it: every frame is a segment at least, and each
+    # carries its 66 (or 54) header bytes beside what the relay carried
+    assert w["leg_counted"] == "tcp_info segments"
+    for d in ("m2s", "s2m"):
+        assert w[f"{d}_leg_packets"] >= s["frames"][d]["frames"]
+        assert w[f"{d}_leg_l2_bytes"] >= w[f"{d}_bytes"] + 54 * w[f"{d}_leg_packets"]
     for role in ("slave", "master"):  # both loops ran at 20 Hz (figures: BENCHMARKS.md)
         lp = s["loops"][role]
         assert abs(lp["period_ms"]["p50"] - 50.0) < 2.0 and lp["ticks"] > 20 * 20
