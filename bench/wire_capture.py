@@ -1,6 +1,15 @@
 """What a distributed session puts on the wire, measured from outside (issue 14).
 
     .venv/bin/python bench/wire_capture.py [--runs N] [--quick] [--only TEXT] [--set KEY=VALUE ...]
+    .venv/bin/python bench/wire_capture.py --grid [--runs N]
+
+`--grid` is issue 14's acceptance grid: maps 2 and 3, PRF and VFH+, TCP and UDP,
+at 20 Hz, each without a deadband and with relative 0.2 and config/sparse.toml
+(the command and guidance coded), then map 1 at 1 kHz; one row per profile with
+the wave-sample, message (frame), wire-packet and wire-byte reductions against
+the same profile without a deadband and against issue 14's uncompressed session
+(map 2, VFH+, TCP: 62 / 46 packets/s and 6,130 / 5,800 L2 B/s, m2s / s2m; at
+1 kHz map 1: 1,124 / 1,102 and 131,900 / 129,800).
 
 Runs `telehaptic run` (slave, netem relay, master on loopback) under a packet
 capture (`tcpdump -i lo`, needs root and tcpdump) and counts, per direction,
@@ -72,7 +81,13 @@ def read_pcap(path: Path) -> list[tuple[int, int, int, int]]:
 
 
 def run_one(
-    map_name: str, algorithm: str, rate_hz: float, deadband: str, transport: str, overrides: tuple[str, ...] = ()
+    map_name: str,
+    algorithm: str,
+    rate_hz: float,
+    deadband: str,
+    transport: str,
+    overrides: tuple[str, ...] = (),
+    configs: tuple[str, ...] = (),
 ) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp_path = Path(tmp)
@@ -101,6 +116,7 @@ def run_one(
             str(tmp_path / "runs"),
             "--no-recording",
             *(["--set", f"session.perception_divider={int(rate_hz // 20)}"] if rate_hz > 20 else []),
+            *(arg for c in configs for arg in ("--config", str(ROOT / c))),
             *(arg for o in overrides for arg in ("--set", o)),
             "--json",
             str(summary_path),
@@ -131,10 +147,51 @@ def run_one(
         **{f"{w}_relay_bytes_per_s": summary["wire"][f"{w}_bytes_per_s"] for w in ways},
         **{f"{w}_leg_pkts_per_s": summary["wire"][f"{w}_leg_packets_per_s"] for w in ways},
         **{f"{w}_leg_l2_bytes_per_s": summary["wire"][f"{w}_leg_l2_bytes_per_s"] for w in ways},
+        **{f"{w}_frames_per_s": summary["frames"][w]["frames_per_s"] for w in ways},
+        **{f"{w}_wave_reduction_pct": st[f"{w}_wave"]["reduction_pct"] for w in ways},
         "m2s_wave_msgs_per_s": st["m2s_wave"]["sent"] / t,
         "s2m_wave_msgs_per_s": st["s2m_wave"]["sent"] / t,
         "s2m_wave_reduction_pct": st["s2m_wave"]["reduction_pct"],
     }
+
+
+# issue 14's uncompressed session (map2 VFH+, 20 Hz, TCP, before frames): packets/s, L2 B/s
+ISSUE_BASELINE = {"m2s": (62.0, 6130.0), "s2m": (46.0, 5800.0)}
+ISSUE_BASELINE_1KHZ = {"m2s": (1124.0, 131900.0), "s2m": (1102.0, 129800.0)}  # map1, 1 kHz, TCP
+GRID = [(m, a, 20.0, t) for m in ("map2", "map3") for a in ("prf", "vfh") for t in ("tcp", "udp")]
+GRID += [("map1", "prf", 1000.0, t) for t in ("tcp", "udp")]
+
+
+def _cut(after: float, before: float) -> str:
+    return f"{100.0 * (1.0 - after / before):.0f}" if before else "-"
+
+
+def grid(runs: int) -> None:
+    """One row per profile and direction: none vs relative 0.2 + config/sparse.toml."""
+    print(
+        "| session | transport | dir | wave samples cut % | frames/s none → coded (cut %) "
+        "| packets/s none → coded (cut %; vs issue %) | L2 B/s none → coded (cut %; vs issue %) |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for map_name, algorithm, rate, transport in GRID:
+        res = {}
+        for deadband, configs in (("none", ()), ("relative:0.2", ("config/sparse.toml",))):
+            rows = [run_one(map_name, algorithm, rate, deadband, transport, (), configs) for _ in range(runs)]
+            res[deadband] = {k: sum(r[k] for r in rows) / len(rows) for k in rows[0] if k != "reached_goal"}
+        none, coded = res["none"], res["relative:0.2"]
+        label = f"{map_name} {'PRF' if algorithm == 'prf' else 'VFH+'}, {rate:g} Hz"
+        for w in ("m2s", "s2m"):
+            base_pkts, base_bytes = (ISSUE_BASELINE_1KHZ if rate > 20 else ISSUE_BASELINE)[w]
+            f0, f1 = none[f"{w}_frames_per_s"], coded[f"{w}_frames_per_s"]
+            p0, p1 = none[f"{w}_pkts_per_s"], coded[f"{w}_pkts_per_s"]
+            b0, b1 = none[f"{w}_l2_bytes_per_s"], coded[f"{w}_l2_bytes_per_s"]
+            vs, vsb = f"; {_cut(p1, base_pkts)}", f"; {_cut(b1, base_bytes)}"
+            print(
+                f"| {label} | {transport} | {w} | {coded[f'{w}_wave_reduction_pct']:.1f} "
+                f"| {f0:.1f} → {f1:.1f} ({_cut(f1, f0)}) | {p0:.1f} → {p1:.1f} ({_cut(p1, p0)}{vs}) "
+                f"| {b0:,.0f} → {b1:,.0f} ({_cut(b1, b0)}{vsb}) |",
+                flush=True,
+            )
 
 
 def main() -> None:
@@ -143,9 +200,13 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="the two map1 20 Hz TCP profiles only")
     ap.add_argument("--only", default="", help="the profiles whose label contains this text")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a config override for every run")
+    ap.add_argument("--grid", action="store_true", help="issue 14's acceptance grid (module docstring)")
     args = ap.parse_args()
     if shutil.which("tcpdump") is None:
         raise SystemExit("bench/wire_capture.py needs tcpdump (apt-get install tcpdump) and root")
+    if args.grid:
+        grid(args.runs)
+        return
     profiles = [p for p in (PROFILES[:2] if args.quick else PROFILES) if args.only in p[0]]
     print(
         "| session | deadband | transport | s2m wave reduction % | m2s pkts/s | m2s L2 B/s | s2m pkts/s "
