@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -267,6 +268,20 @@ class TransportConfig:
         return int(round(self.wave_refresh_s * rate_hz))
 
 
+SESSION_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+
+
+def check_session_name(name: str, what: str) -> None:
+    """A session id is one key-expression chunk (telehaptic/<session>/...): letters, digits,
+    '_', '.', '-', 1 to 64 of them, starting with a letter or digit. Anything else could be
+    a wildcard ('*', '**', '$*') reaching another session's keys, or an empty or nested chunk."""
+    if not SESSION_NAME.fullmatch(name):
+        raise ConfigError(
+            f"{what} {name!r}: a session is 1 to 64 letters, digits, '_', '.' or '-', starting with a letter "
+            "or digit (no wildcards, no '/')"
+        )
+
+
 @dataclass(frozen=True)
 class SecurityConfig:
     """Zenoh TLS, user/password and access control (telehaptic/transport.py; docs/reliability.md)."""
@@ -303,6 +318,7 @@ class Config:
 
     def __post_init__(self) -> None:
         t = self.transport
+        check_session_name(t.session, "transport.session")
         coded = self.deadband.omega_radps > 0.0 or self.deadband.guide_heading_deg > 0.0
         if coded and t.heartbeat_s >= t.watchdog_s:
             raise ConfigError(

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from telehaptic.common.config import Config
+from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
 from telehaptic.master.node import MasterNode
@@ -307,7 +307,8 @@ def run_role(role: str, args: Any) -> int:
                 f"endpoint {ep}: security.tls is {'on' if cfg.security.tls else 'off'}, so use "
                 f"{'tls' if cfg.security.tls else 'tcp or udp'}/HOST:PORT"
             )
-    session = args.session or t.session
+    session = args.session if args.session is not None else t.session
+    check_session_name(session, "--session")
     tel = _role_telemetry(role, args, cfg, opts, spec, session)
     if os.environ.get("RUST_LOG"):  # Zenoh's own log, to the role's stderr (its .log under `run`)
         import zenoh

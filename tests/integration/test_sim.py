@@ -225,6 +225,12 @@ def test_bad_map_is_refused_with_one_line(tmp_path, text, message):
         (["sim", "--loss", "2"], "--loss"),
         (["view", "/nonexistent/x.rrd"], "no such recording"),
         (["slave", "--map", "map1"], "no endpoint"),
+        # a wildcard session would reach every session's keys (issue 15 finding 5)
+        (["slave", "--listen", "tcp/127.0.0.1:1", "--session", "*"], "--session '*': a session is"),
+        (["master", "--connect", "tcp/127.0.0.1:1", "--session", "**"], "--session '**': a session is"),
+        (["master", "--connect", "tcp/127.0.0.1:1", "--session", ""], "--session '': a session is"),
+        (["slave", "--listen", "tcp/127.0.0.1:1", "--session", "a/b"], "--session 'a/b': a session is"),
+        (["sim", "--set", "transport.session=$*"], "transport.session '$*': a session is"),
         (
             ["netem", "--listen", "tcp/127.0.0.1:1", "--forward", "udp/127.0.0.1:2"],
             "--listen is tcp but --forward is udp",
