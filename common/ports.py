@@ -10,9 +10,11 @@ summary's (docs/contract.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
+from .config import Config
 from .errors import WireError
 from .wire import M2S, S2M, CmdMsg, Frame, GuideMsg, Message, SeqGuard, WaveMsg, decode_frame, encode_frame, part_bytes
 
@@ -45,35 +47,108 @@ class Link(Protocol):
     def drain(self, key: str) -> list[bytes]: ...
 
 
+@dataclass(frozen=True)
+class Limits:
+    """What no real sender's frame goes beyond (issue 15): a frame past them is refused and
+    counted before it can move the sequence guard or the receiver's energy account.
+
+    A port's wave is at most (b v_max + psi) / sqrt(2b) (eq. 3-7 with the robot's top speed
+    and the largest force); twice that is the limit. Energy: a sender puts at most
+    wave_abs^2 / 2 a second into its channel (eq. 3-18), so a reported energy may grow no
+    faster than that over the receiver's own time since the last report it accepted.
+    """
+
+    wave_abs: float
+    omega_abs_radps: float  # 10x the turn rate: the PD may ask more than the robot turns
+    force_abs_n: float
+    speed_cap_max_mps: float
+    energy_rate_w: float
+    dt_s: float  # one tick: the most one frame's own sample adds is energy_rate_w * dt_s
+
+    @classmethod
+    def of(cls, cfg: Config) -> Limits:
+        b, psi, v = cfg.wave.b, max(cfg.prf.psi, cfg.vfh.psi), cfg.robot.max_speed_mps
+        wave = 2.0 * (b * v + psi) / math.sqrt(2.0 * b)
+        turn = math.radians(cfg.robot.max_turn_rate_dps)
+        return cls(wave, 10.0 * turn, 2.0 * psi, 2.0 * v, 0.5 * wave * wave, 1.0 / cfg.session.rate_hz)
+
+
+@dataclass(frozen=True)
+class EnergyBook:
+    """One sender epoch's reported energy as this receiver has seen it. `baseline_j`: what
+    the sender reported before its first sample this receiver got, beyond that sample's
+    own energy (sent before the receiver was there, or lost); it is not credited."""
+
+    epoch: int
+    baseline_j: float
+    last_j: float  # the last report accepted, less the baseline
+    last_ns: int  # when (the receiver's clock)
+
+
 @dataclass
 class FrameInbox:
-    """One direction's receiver: decodes untrusted frames, drops stale and replayed ones
-    (one SeqGuard on the frame), counts both, and keeps each stream's newest part."""
+    """One direction's receiver: decodes untrusted frames, refuses those beyond the
+    physical limits, drops stale and replayed ones (one SeqGuard on the frame), counts
+    both, and keeps each stream's newest part."""
 
     direction: str
     guard: SeqGuard = field(default_factory=SeqGuard)
+    limits: Limits | None = None
+    book: EnergyBook | None = None
     accepted: int = 0
     rejected: int = 0
 
     @classmethod
-    def since(cls, direction: str, start_ns: int) -> FrameInbox:
+    def since(cls, direction: str, start_ns: int, limits: Limits | None = None) -> FrameInbox:
         """An inbox that refuses anything sent before start_ns (its process's start)."""
-        return cls(direction, SeqGuard(min_time_ns=start_ns))
+        return cls(direction, SeqGuard(min_time_ns=start_ns), limits)
 
-    def take(self, payloads: list[bytes]) -> dict[str, Message]:
+    def take(self, payloads: list[bytes], now_ns: int = 0) -> dict[str, Message]:
         """The newest part of each stream among the frames accepted (streams with none absent)."""
         newest: dict[str, Message] = {}
         for data in payloads:
             try:
                 frame = decode_frame(data, self.direction)
+                frame, book = self._within_limits(frame, now_ns)
                 self.guard = self.guard.accept(frame)
             except WireError:
                 self.rejected += 1
                 continue
+            self.book = book
             self.accepted += 1
             for msg in frame.parts:
                 newest[stream_of(self.direction, msg)] = msg
         return newest
+
+    def _within_limits(self, frame: Frame, now_ns: int) -> tuple[Frame, EnergyBook | None]:
+        lim = self.limits
+        if lim is None:
+            return frame, self.book
+        cmd, guide, wave = frame.part(CmdMsg), frame.part(GuideMsg), frame.part(WaveMsg)
+        if cmd is not None and abs(cmd.omega_radps) > lim.omega_abs_radps:
+            raise WireError(f"omega {cmd.omega_radps:g} rad/s beyond {lim.omega_abs_radps:g}")
+        if guide is not None and not (
+            abs(guide.force_s) <= lim.force_abs_n and 0.0 <= guide.speed_cap_mps <= lim.speed_cap_max_mps
+        ):
+            raise WireError("guidance force or speed cap beyond the physical limits")
+        if wave is None:
+            return frame, self.book
+        if any(abs(v) > lim.wave_abs for v in wave.values) or wave.energy_j < 0.0:
+            raise WireError(f"wave beyond +-{lim.wave_abs:.3g} or a negative energy")
+        own_j = sum(0.5 * v * v * lim.dt_s for v in wave.values)
+        book = self.book
+        if book is None or book.epoch != frame.epoch:  # a sender's first sample here
+            book = EnergyBook(frame.epoch, max(0.0, wave.energy_j - own_j), 0.0, now_ns)
+        energy = wave.energy_j - book.baseline_j
+        rate_w = lim.energy_rate_w * len(wave.values)  # per DoF
+        allowed = book.last_j + rate_w * (max(0, now_ns - book.last_ns) / 1e9 + lim.dt_s)
+        if energy > allowed:
+            raise WireError(f"energy {wave.energy_j:.6g} J grew faster than a sender can put in")
+        book = EnergyBook(book.epoch, book.baseline_j, energy, now_ns)
+        if book.baseline_j > 0.0:
+            new_wave = replace(wave, energy_j=energy)
+            frame = replace(frame, parts=tuple(new_wave if m is wave else m for m in frame.parts))
+        return frame, book
 
 
 @dataclass

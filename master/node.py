@@ -26,6 +26,7 @@ from telehaptic.common.ports import (
     S2M_WAVE,
     FrameInbox,
     FrameOutbox,
+    Limits,
     Link,
 )
 from telehaptic.common.reconstruction import ArrivalObserver
@@ -61,7 +62,7 @@ class MasterNode:
         received = band_for(self.cfg.deadband, S2M_WAVE)
         self.params = MasterParams(self.cfg, 1.0 / rate, received, self.operator, self.exact_link)
         self.state = initial_state(self.params)
-        self.inbox = FrameInbox.since(S2M, self.start_ns)
+        self.inbox = FrameInbox.since(S2M, self.start_ns, Limits.of(self.cfg))
         self.outbox = FrameOutbox(M2S, self.epoch)
         self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
         self.cmd_divider = self.cfg.session.cmd_divider()
@@ -80,7 +81,7 @@ class MasterNode:
         self.k = 0
 
     def tick(self, now_ns: int, link: Link) -> MasterTick:
-        got = self.inbox.take(link.drain(S2M_FRAME))
+        got = self.inbox.take(link.drain(S2M_FRAME), now_ns)
         wave_in, guide_in = got.get(S2M_WAVE), got.get(S2M_GUIDE)
         assert wave_in is None or isinstance(wave_in, WaveMsg)
         assert guide_in is None or isinstance(guide_in, GuideMsg)

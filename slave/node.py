@@ -31,6 +31,7 @@ from telehaptic.common.ports import (
     S2M_WAVE,
     FrameInbox,
     FrameOutbox,
+    Limits,
     Link,
 )
 from telehaptic.common.reconstruction import ArrivalObserver
@@ -79,7 +80,7 @@ class SlaveNode:
             self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, self.exact_link, held
         )
         self.state = initial_state(self.params)
-        self.inbox = FrameInbox.since(M2S, self.start_ns)
+        self.inbox = FrameInbox.since(M2S, self.start_ns, Limits.of(self.cfg))
         self.outbox = FrameOutbox(S2M, self.epoch)
         # A link that may lose samples: refresh the wave so the receiver gets the energy back.
         self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
@@ -109,7 +110,7 @@ class SlaveNode:
     ) -> SlaveTick:
         """One tick at `now_ns` (the session clock). `peer_present`: the driver's
         transport still sees the master (a lost master stops the robot at once)."""
-        got = self.inbox.take(link.drain(M2S_FRAME))
+        got = self.inbox.take(link.drain(M2S_FRAME), now_ns)
         wave_in, cmd_in = got.get(M2S_WAVE), got.get(M2S_CMD)
         assert wave_in is None or isinstance(wave_in, WaveMsg)
         assert cmd_in is None or isinstance(cmd_in, CmdMsg)

@@ -4,7 +4,10 @@ a receiver must refuse and count in `rejected`.
 Kinds: random bytes, truncated and oversized real frames, a wrong version,
 a part of the other direction (a guide on m2s, a cmd on s2m), NaN/inf
 values, negative or huge integers, a replay of a real frame already seen,
-and an out-of-order copy (same epoch, an older seq). Not here, on purpose: a
+an out-of-order copy (same epoch, an older seq), and an extreme one: the real
+epoch, a far-ahead seq, and a value beyond what any port produces (a wave or
+energy of 1e300, a 1e300 rad/s command, a 1e300 N force in the guidance; issue
+15), which must be refused before it moves the sequence guard. Not here, on purpose: a
 well-formed frame with a fresh epoch and the current time. It is
 indistinguishable from a restarted peer; keeping it out is the job of
 authentication (docs/reliability.md).
@@ -19,7 +22,18 @@ import numpy as np
 
 from telehaptic.common.wire import M2S, MAX_MESSAGE_BYTES, VERSION, decode_frame
 
-KINDS = ("random", "truncated", "oversized", "version", "wrong_kind", "nonfinite", "bad_int", "replay", "out_of_order")
+KINDS = (
+    "random",
+    "truncated",
+    "oversized",
+    "version",
+    "wrong_kind",
+    "nonfinite",
+    "bad_int",
+    "replay",
+    "out_of_order",
+    "extreme",
+)
 _GUIDE = [0.0, 0, 0.5, 1.0, 1.0, 0.0, 0.0]
 
 
@@ -48,6 +62,15 @@ def hostile(kind: str, real: bytes, direction: str, rng: np.random.Generator) ->
             fields[6] = bad if direction == M2S else [bad, *_GUIDE[1:]]
     elif kind == "bad_int":
         fields[1 + int(rng.integers(0, 4))] = [-1, 2**64 - 1, "x", None][int(rng.integers(0, 4))]
+    elif kind == "extreme":
+        fields[2] += 2**40  # were it accepted, every real frame after it would look stale
+        if fields[5] is not None and rng.integers(0, 2) == 0:
+            value, energy = fields[5][0][0], fields[5][1]
+            fields[5] = [[1e300], energy] if rng.integers(0, 2) == 0 else [[value], 1e300]
+        elif direction == M2S:
+            fields[6] = 1e300
+        else:
+            fields[6] = [0.0, 0, 0.5, 1.0, 1.0, 0.0, 1e300]
     elif kind == "out_of_order":
         fields[2] = max(0, fields[2] - 1 - int(rng.integers(0, 5)))
         fields[4] += 1

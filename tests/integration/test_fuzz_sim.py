@@ -93,3 +93,14 @@ def test_every_kind_on_every_stream_in_one_session():
     assert CLEAN_SUMMARY["reached_goal"] and summary["reached_goal"] and trace.x_m == CLEAN_TRACE.x_m
     assert all(n > 100 for n in injected.values())
     assert all(summary["frames"][DIRECTION[k]]["rejected"] == n for k, n in injected.items())
+
+
+def test_extreme_values_are_refused_before_they_move_the_guard():
+    """Issue 15 finding 4: a 1e300 wave or energy, command or force, with the real epoch and
+    a far-ahead seq. Were any accepted, the energy account (and the supervisor) would be
+    gone, or every real frame after it refused as stale; instead each is refused, the
+    session is the clean one to the bit, and it reaches its goal."""
+    summary, trace, injected = _fuzzed(["extreme"], 3, 7)
+    assert all(n > 50 for n in injected.values())
+    assert all(summary["frames"][DIRECTION[k]]["rejected"] == n for k, n in injected.items())
+    assert summary["reached_goal"] and trace.x_m == CLEAN_TRACE.x_m and summary["energy"] == CLEAN_SUMMARY["energy"]

@@ -1,0 +1,87 @@
+"""The inbox's physical limits (issue 15 finding 4): a frame beyond them is refused and
+counted before it moves the sequence guard or the receiver's energy account."""
+
+import math
+
+import msgpack
+import pytest
+
+from telehaptic.common.ports import FrameInbox, Limits
+from telehaptic.common.wire import M2S, S2M, VERSION, CmdMsg, Frame, GuideMsg, WaveMsg, encode_frame
+from telehaptic.configfile import load_config
+
+CFG = load_config()
+LIM = Limits.of(CFG)
+DT_NS = 50_000_000
+
+
+def _wave(seq, value, energy, epoch=5):
+    t = seq * DT_NS
+    return encode_frame(Frame(M2S, epoch, seq, seq, t, (WaveMsg(epoch, seq, seq, t, (value,), energy),)))
+
+
+def _raw(seq, wave=None, second=None, epoch=5, t_ns=None):
+    t_ns = seq * DT_NS if t_ns is None else t_ns
+    return msgpack.packb([VERSION, epoch, seq, seq, t_ns, wave, second])  # float64: any value
+
+
+def test_the_limits_follow_from_the_ports():
+    # (b v_max + psi) / sqrt(2b) = (10 * 1.2 + 1) / sqrt(20), twice: 5.81; measured 1.39 at most
+    assert LIM.wave_abs == pytest.approx(2 * 13 / math.sqrt(20))
+    assert LIM.energy_rate_w == pytest.approx(LIM.wave_abs**2 / 2) and LIM.dt_s == 0.05
+    assert LIM.omega_abs_radps == pytest.approx(10 * math.radians(300))
+
+
+def test_beyond_the_limits_refused_before_the_guard_moves():
+    inbox = FrameInbox(M2S, limits=LIM)
+    e1 = 0.5 * 1.0 * 0.05
+    assert inbox.take([_wave(1, 1.0, e1)], DT_NS)
+    bad = [
+        _raw(2**40, [[1e300], e1], t_ns=DT_NS),  # a wave no port produces, with a far-ahead seq
+        _raw(2**40, [[1.0], 1e300], t_ns=DT_NS),  # an energy no sender can have put in
+        _raw(2**40, [[1.0], -1.0], t_ns=DT_NS),
+        _raw(2**40, None, 1e300, t_ns=DT_NS),  # a command beyond 10x the turn rate
+    ]
+    for i, data in enumerate(bad):
+        assert inbox.take([data], 2 * DT_NS) == {}, i
+    assert inbox.rejected == len(bad)
+    got = inbox.take([_wave(2, 1.0, 2 * e1)], 2 * DT_NS)  # the real next frame: not stale
+    assert got["m2s_wave"].energy_j == 2 * e1 and inbox.accepted == 2
+    s2m = FrameInbox(S2M, limits=LIM)
+    assert s2m.take([_raw(1, None, [0.0, 0, 0.5, 1.0, 1.0, 0.0, 1e300])], 0) == {}  # a 1e300 N force
+    assert s2m.take([_raw(2, None, [0.0, 0, -0.5, 1.0, 1.0, 0.0, 0.0])], 0) == {}  # a negative cap
+    assert s2m.rejected == 2
+
+
+def test_the_energy_may_grow_only_as_fast_as_a_sender_can_put_it_in():
+    inbox = FrameInbox(M2S, limits=LIM)
+    assert inbox.take([_wave(1, 1.0, 0.025)], 0)
+    per_s = LIM.energy_rate_w
+    # 1 s later (an outage, say): up to a second's worth, and a tick's, more
+    assert inbox.take([_wave(2, 1.0, 0.025 + per_s * 1.0)], 10**9)
+    assert not inbox.take([_wave(3, 1.0, 0.025 + per_s * 1.2 + 2 * per_s * LIM.dt_s)], 10**9)
+    assert inbox.rejected == 1
+
+
+def test_a_sender_older_than_the_receiver_is_credited_only_what_arrives():
+    """The first sample of an epoch reports what its sender put in before this receiver
+    saw it (another receiver, lost, or before it started): not credited here, and the
+    growth is judged from there on."""
+    inbox = FrameInbox(M2S, limits=LIM)
+    got = inbox.take([_wave(10, 1.0, 30.0)], 0)  # 30 J reported: the master ran for a while
+    assert got["m2s_wave"].energy_j == pytest.approx(0.5 * 1.0 * 0.05)  # the sample's own energy
+    got = inbox.take([_wave(11, 1.0, 30.025)], DT_NS)
+    assert got["m2s_wave"].energy_j == pytest.approx(0.05)
+    # a restarted sender (a new epoch, its energy from 0 again): a fresh account
+    got = inbox.take([_wave(20, 0.5, 0.5 * 0.25 * 0.05, epoch=6)], 2 * DT_NS)  # sent later
+    assert got["m2s_wave"].energy_j == pytest.approx(0.5 * 0.25 * 0.05) and inbox.book.epoch == 6
+
+
+def test_without_limits_the_inbox_checks_only_the_wire():
+    inbox = FrameInbox(M2S)
+    assert inbox.take([_raw(1, [[1e300], 1e300])], 0)["m2s_wave"].values == (1e300,)
+    inbox2 = FrameInbox(S2M, limits=LIM)
+    fine = encode_frame(Frame(S2M, 1, 1, 1, 0, (GuideMsg(1, 1, 1, 0, 0.3, 1, 0.5, 2.0, 3.0, 0.1, 0.8),)))
+    assert inbox2.take([fine], 0)["s2m_guide"].force_s == pytest.approx(0.8)
+    turn = encode_frame(Frame(M2S, 1, 1, 1, 0, (CmdMsg(1, 1, 1, 0, 9.2),)))  # the PD's largest ask, measured
+    assert FrameInbox(M2S, limits=LIM).take([turn], 0)["m2s_cmd"].omega_radps == pytest.approx(9.2)
