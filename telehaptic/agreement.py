@@ -4,7 +4,9 @@ Passivity and decoding depend on parameters both sides must share: the wave
 impedance b, the rate (every energy is a sum of u^2/2 dt), the deadband
 (the receiver's credit for withheld samples is the sender's band), the wave's
 dimensions, the protocol version; and they must be in the same session on the
-same map. Each role answers a query for its announcement
+same map. Each side's keep-alive (the longest it goes without a command, or a
+guidance, while live) must also stay below the other's watchdog, or the peer
+would stop between two of them. Each role answers a query for its announcement
 (`telehaptic/<session>/<its direction>/hello`) and asks the other's before its
 loop starts; a disagreement ends both with one line and exit status 2.
 """
@@ -32,9 +34,22 @@ def map_digest(spec: MapSpec) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
+def keep_alive_s(cfg: Config, role: str) -> float:
+    """The longest this role goes without a command (master) or a guidance (slave) while
+    live: the heartbeat when its stream is coded, else the stream's own period."""
+    s, d = cfg.session, cfg.deadband
+    if role == "master":
+        period, coded = s.cmd_divider() / s.rate_hz, d.omega_radps > 0.0
+    else:
+        period, coded = s.perception_divider / s.rate_hz, d.guide_heading_deg > 0.0
+    return max(period, cfg.transport.heartbeat_s) if coded else period
+
+
 def announcement(cfg: Config, spec: MapSpec, role: str, session: str) -> dict[str, Any]:
     band = band_of(cfg)
     return {
+        "keep_alive_s": keep_alive_s(cfg, role),
+        "watchdog_s": cfg.transport.watchdog_s,
         "protocol": VERSION,
         "role": role,
         "session": session,
@@ -94,6 +109,20 @@ def disagreement(ours: dict[str, Any], theirs: dict[str, Any]) -> str | None:
             if name == "map_digest":
                 return f"{what} differs between here and the {peer} (the same name, another file?)"
             return f"{what} is {ours[name]!r} here but {theirs.get(name)!r} on the {peer}"
+    return _keep_alive_disagreement(ours, theirs, peer)
+
+
+def _keep_alive_disagreement(ours: dict[str, Any], theirs: dict[str, Any], peer: str) -> str | None:
+    stream = {"master": "command", "slave": "guidance"}
+    for a, b, who, other in ((theirs, ours, f"the {peer}", "here"), (ours, theirs, "this side", f"on the {peer}")):
+        alive, watchdog = a.get("keep_alive_s"), b.get("watchdog_s")
+        if not isinstance(alive, (int, float)) or not isinstance(watchdog, (int, float)):
+            return f"the {peer}'s announcement has no keep-alive or watchdog"
+        if alive >= watchdog:
+            return (
+                f"{who} sends its {stream.get(a.get('role', ''), 'keep-alive')} at least every {alive:g} s, "
+                f"not below transport.watchdog_s = {watchdog:g} s {other} (transport.heartbeat_s)"
+            )
     return None
 
 

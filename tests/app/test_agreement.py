@@ -66,3 +66,23 @@ def test_which_streams_the_band_codes_is_compared(cfg, spec):
     ours = announcement(cfg, spec, "slave", "s1")
     theirs = announcement(replace_section(cfg, "deadband", directions="feedback"), spec, "master", "s1")
     assert "deadband_directions is 'both' here but 'feedback' on the master" in disagreement(ours, theirs)
+
+
+def test_each_side_s_keep_alive_must_beat_the_other_s_watchdog(cfg, spec):
+    """issue 14: a coded stream goes every transport.heartbeat_s, which is the other side's
+    watchdog's business: a master heartbeat of 0.45 s against a slave watchdog of 0.4 s
+    would stop the robot between two of them."""
+    coded = replace_section(cfg, "deadband", omega_radps=0.05, guide_heading_deg=5.0)
+    slave = announcement(replace_section(coded, "transport", watchdog_s=0.4), spec, "slave", "s1")
+    master = announcement(replace_section(coded, "transport", heartbeat_s=0.45), spec, "master", "s1")
+    assert master["keep_alive_s"] == 0.45 and slave["keep_alive_s"] == 0.2
+    why = disagreement(slave, master)
+    assert "the master sends its command at least every 0.45 s, not below transport.watchdog_s = 0.4 s here" in why
+    assert "this side sends its command at least every 0.45 s" in disagreement(master, slave)
+    # uncoded, the command goes every tick whatever the heartbeat: they agree
+    plain = announcement(replace_section(cfg, "transport", heartbeat_s=0.45), spec, "master", "s1")
+    assert plain["keep_alive_s"] == 0.05
+    assert (
+        disagreement(announcement(replace_section(cfg, "transport", watchdog_s=0.4), spec, "slave", "s1"), plain)
+        is None
+    )
