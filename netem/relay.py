@@ -16,8 +16,9 @@ duplicated, and discarded during an outage. Each direction has one scheduler thr
 sleeps until the next departure: a departure is late by the thread's wake-up
 latency only (bench/relay_latency.py measures it).
 
-The master's leg (master <-> relay) is also counted as a packet capture would
-count it (`stats()["leg"]`): over TCP the kernel's own segment counters of
+The master's leg (master <-> relay) and the slave's (relay <-> slave) are also
+counted as a packet capture would count them (`stats()["leg"]`,
+`stats()["forward_leg"]`): over TCP the kernel's own segment counters of
 each accepted connection (TCP_INFO: data, ACKs, keep-alives, handshakes),
 over UDP the datagrams; L2 bytes add each packet's Ethernet, IP and TCP
 (with the options in use) or UDP headers to the payload.
@@ -192,6 +193,7 @@ class Relay:
     connections: int = 0
     udp_idle_s: float = UDP_IDLE_S
     _legs: dict[int, tuple[socket.socket, LegCount]] = field(default_factory=dict)  # TCP: per connection
+    _forward_legs: dict[int, tuple[socket.socket, LegCount]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.transport not in ("tcp", "udp"):
@@ -267,6 +269,7 @@ class Relay:
                 s.settimeout(0.2)
             self.connections += 1
             self._legs[id(client)] = (client, LegCount())
+            self._forward_legs[id(upstream)] = (upstream, LegCount())
             for src, dst, direction in ((client, upstream, "m2s"), (upstream, client, "s2m")):
                 t = threading.Thread(target=self._pump, args=(src, dst, direction), daemon=True)
                 t.start()
@@ -348,33 +351,38 @@ class Relay:
             sched.set_params(replace(sched.params, **changes))
 
     def _count_legs(self) -> None:
-        for key, (sock, last) in list(self._legs.items()):
-            now = tcp_leg_count(sock)
-            if now is not None and now.segs_in >= last.segs_in:
-                self._legs[key] = (sock, now)
+        for legs in (self._legs, self._forward_legs):
+            for key, (sock, last) in list(legs.items()):
+                now = tcp_leg_count(sock)
+                if now is not None and now.segs_in >= last.segs_in:
+                    legs[key] = (sock, now)
 
-    def leg(self) -> dict:
-        """The master's leg, per direction: packets and L2 bytes (module docstring)."""
+    def leg(self, forward: bool = False) -> dict:
+        """The master's leg (or with `forward` the slave's: relay <-> slave), per direction:
+        packets and L2 bytes (module docstring)."""
         if self.transport == "tcp":
             self._count_legs()
-            counts = [c for _, c in self._legs.values()]
-            pkts = {"m2s": sum(c.segs_in for c in counts), "s2m": sum(c.segs_out for c in counts)}
-            payload = {"m2s": sum(c.bytes_in for c in counts), "s2m": sum(c.bytes_out for c in counts)}
-            headers = {
-                "m2s": sum(c.segs_in * c.header_bytes for c in counts),
-                "s2m": sum(c.segs_out * c.header_bytes for c in counts),
-            }
+            counts = [c for _, c in (self._forward_legs if forward else self._legs).values()]
+            # segments the relay's socket received and sent: on the master's leg m2s comes in,
+            # on the slave's it goes out
+            got = (sum(c.segs_in for c in counts), sum(c.bytes_in for c in counts))
+            gave = (sum(c.segs_out for c in counts), sum(c.bytes_out for c in counts))
+            head_in = sum(c.segs_in * c.header_bytes for c in counts)
+            head_out = sum(c.segs_out * c.header_bytes for c in counts)
+            into, out_of = (gave, got) if forward else (got, gave)  # (m2s, s2m)
+            pkts = {"m2s": into[0], "s2m": out_of[0]}
+            payload = {"m2s": into[1], "s2m": out_of[1]}
+            headers = {"m2s": head_out, "s2m": head_in} if forward else {"m2s": head_in, "s2m": head_out}
             counted = "tcp_info segments"
-        else:  # what the master sent (before the link model's loss), what reached it
-            family_ip = 40 if ":" in self.listen[0] else 20
-            pkts = {
-                "m2s": self.schedulers["m2s"].model.counters.packets_in,
-                "s2m": self.schedulers["s2m"].stats.packets_out,
-            }
-            payload = {
-                "m2s": self.schedulers["m2s"].model.counters.bytes_in,
-                "s2m": self.schedulers["s2m"].stats.bytes_out,
-            }
+        else:  # the datagrams as they entered (before the link model's loss) or left the relay
+            m2s, s2m = self.schedulers["m2s"], self.schedulers["s2m"]
+            if forward:
+                pkts = {"m2s": m2s.stats.packets_out, "s2m": s2m.model.counters.packets_in}
+                payload = {"m2s": m2s.stats.bytes_out, "s2m": s2m.model.counters.bytes_in}
+            else:
+                pkts = {"m2s": m2s.model.counters.packets_in, "s2m": s2m.stats.packets_out}
+                payload = {"m2s": m2s.model.counters.bytes_in, "s2m": s2m.stats.bytes_out}
+            family_ip = 40 if ":" in (self.forward if forward else self.listen)[0] else 20
             headers = {d: n * (ETHERNET_BYTES + family_ip + UDP_HEADER_BYTES) for d, n in pkts.items()}
             counted = "udp datagrams"
         out: dict[str, object] = {"counted": counted}
@@ -387,6 +395,7 @@ class Relay:
         out: dict[str, object] = {name: s.stats.as_dict(s.model.counters) for name, s in self.schedulers.items()}
         out["connections"] = self.connections
         out["leg"] = self.leg()
+        out["forward_leg"] = self.leg(forward=True)
         if self.transport == "udp":
             out["udp_clients"] = len(self._udp_peers)  # the ones not yet forgotten (UDP_IDLE_S)
         return out

@@ -64,6 +64,7 @@ def run_netem(args: Any) -> int:
                         "directions": {d: st[d] for d in ("m2s", "s2m")},
                         "connections": st["connections"],
                         "leg": st["leg"],
+                        "forward_leg": st["forward_leg"],
                     }
                 )
                 + "\n",

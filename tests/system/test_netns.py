@@ -157,7 +157,8 @@ def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
             if p.poll() is None:
                 p.kill()
     after = _counters(ns_master, dev)
-    relay = json.loads((tmp_path / "netem.json").read_text())["directions"]
+    report = json.loads((tmp_path / "netem.json").read_text())
+    relay = report["directions"]
     slave = json.loads((tmp_path / "slave.json").read_text())
     assert slave["time_s"] > 7.0 and slave["tally"]["s2m_wave"][0] > 100  # a session ran across
     d = {k: after[k] - before[k] for k in after}
@@ -173,3 +174,12 @@ def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
         (recv_payload, relay["s2m"]["bytes_in"], "s2m"),
     ):
         assert abs(payload - relayed) < max(100, 0.015 * relayed), (what, d, relay[what])
+
+    # the relay's own count of the slave's leg (the summary's wire.*_leg_* are the master's,
+    # counted the same way): the kernel's segments of its socket, as the veth saw them, less
+    # the ARP frames and the last FIN/ACKs after the relay read its counters
+    leg = report["forward_leg"]
+    assert leg["counted"] == "tcp_info segments"
+    for packets, l2, way in ((d["tx_packets"], d["tx_bytes"], "m2s"), (d["rx_packets"], d["rx_bytes"], "s2m")):
+        assert 0 <= packets - leg[f"{way}_packets"] <= 8, (way, d, leg)
+        assert abs(l2 - leg[f"{way}_l2_bytes"]) < max(600, 0.015 * l2), (way, d, leg)
