@@ -42,3 +42,28 @@ class StopLog:
     def closed(self, end_tick: int) -> list[tuple[int, int]]:
         """Every interval, the one still open ending at `end_tick`."""
         return self.intervals + ([(self.since, end_tick)] if self.since is not None else [])
+
+
+@dataclass(frozen=True)
+class Lateness:
+    """How late a peer's frames arrive, against the earliest any arrived (issue 15).
+
+    arrival - send time, at its smallest over the session, is the link's own delay plus
+    the offset between the two clocks; neither needs to be known. A frame that arrives
+    later than that was held somewhere (a backlog after this process stalled, a link that
+    slowed down, a relay told to delay), and its command is as old as that: the watchdog
+    judges it by `due_ns`, the time it would have arrived on the link's fastest path, not
+    by when it was drained. In a session on a constant delay every frame is due when it
+    arrives, so nothing changes there.
+    """
+
+    least_ns: int | None = None
+    late: int = 0  # frames later than the least by more than `bound_ns` of `seen`
+
+    def seen(self, sent_ns: int, now_ns: int, bound_ns: int) -> Lateness:
+        latency = now_ns - sent_ns
+        least = latency if self.least_ns is None else min(self.least_ns, latency)
+        return Lateness(least, self.late + int(latency - least > bound_ns))
+
+    def due_ns(self, sent_ns: int) -> int:
+        return sent_ns if self.least_ns is None else sent_ns + self.least_ns

@@ -35,7 +35,7 @@ from telehaptic.common.ports import (
     Link,
 )
 from telehaptic.common.reconstruction import ArrivalObserver
-from telehaptic.common.watchdog import StopLog, watchdog_scale
+from telehaptic.common.watchdog import Lateness, StopLog, watchdog_scale
 from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, WaveMsg
 
 from .step import Perception, SlaveOutput, SlaveParams, initial_state, slave_step
@@ -90,7 +90,8 @@ class SlaveNode:
         self.guide_last: tuple[int, float, float, float] | None = None  # state, cap, heading error, F_s
         self.guide_sent_k = 0
         self.energy_sent_j = 0.0  # sum of v_s^2/2 dt: the backward wave's input energy
-        self.last_cmd_ns: int | None = None
+        self.last_cmd_ns: int | None = None  # when the newest command would have arrived on time
+        self.lateness = Lateness()
         self.first_cmd_sent_ns: int | None = None
         self.forward = ArrivalObserver()  # the forward channel, observed where it ends
         self.stops = StopLog()
@@ -114,11 +115,13 @@ class SlaveNode:
         wave_in, cmd_in = got.get(M2S_WAVE), got.get(M2S_CMD)
         assert wave_in is None or isinstance(wave_in, WaveMsg)
         assert cmd_in is None or isinstance(cmd_in, CmdMsg)
-        if cmd_in is not None:
-            self.last_cmd_ns = now_ns
+        t = self.cfg.transport
+        if cmd_in is not None:  # its age on the clock, not on when it was drained (Lateness)
+            self.lateness = self.lateness.seen(cmd_in.time_ns, now_ns, int(t.watchdog_s * 1e9))
+            due = self.lateness.due_ns(cmd_in.time_ns)
+            self.last_cmd_ns = due if self.last_cmd_ns is None else max(self.last_cmd_ns, due)
             if self.first_cmd_sent_ns is None:
                 self.first_cmd_sent_ns = cmd_in.time_ns
-        t = self.cfg.transport
         scale = watchdog_scale(self.command_age_s(now_ns), t.watchdog_s, t.watchdog_ramp_s) if peer_present else 0.0
         out, self.state = slave_step(self.state, self.params, pose, ranges, wave_in, cmd_in, perception, scale)
         if wave_in is not None:
@@ -193,6 +196,7 @@ class SlaveNode:
             "rejected": {M2S_WAVE: self.inbox.rejected, M2S_CMD: self.inbox.rejected},
             "frames": {"sent": self.outbox.report(), "rejected": self.inbox.rejected},
             "watchdog_stopped_s": self.stops.held_ticks * dt,
+            "late_commands": self.lateness.late,
             "stops": {
                 "count": len(stops_s),
                 "longest_s": max(stops_s, default=0.0),

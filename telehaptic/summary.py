@@ -125,6 +125,9 @@ def build_summary(
             "at_s": slave["stops"]["at_s"],
         },
         "master_blind_s": round(master["blind_s"], 3),
+        # frames that arrived later than the link's fastest by more than the watchdog: a
+        # backlog after a stall, a link or relay that slowed down (common.watchdog.Lateness)
+        "late": {"commands": slave.get("late_commands", 0), "guidance": master.get("late_guidance", 0)},
         "passive_ticks": {"slave": slave["passive_ticks"], "master": master["passive_ticks"]},
         "frames": frames(master, slave, stream_time_s, time_s),
     }

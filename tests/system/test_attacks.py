@@ -1,0 +1,69 @@
+"""Attacks and failures of issue 15 against running roles (real processes on loopback),
+each measured from outside: the session's recording, its summary, its exit status."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tests.app.test_telemetry import read_recording
+
+pytestmark = pytest.mark.system
+
+
+def _start_run(tmp_path, *args):
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        found = list(tmp_path.glob("*/pids.json"))
+        if found:
+            return proc, found[0].parent, json.loads(found[0].read_text())
+        time.sleep(0.1)
+    proc.kill()
+    raise AssertionError("no pids.json")
+
+
+def _robot_speed(run_dir):
+    """(wall-clock ns, measured speed m/s) of every slave tick in the session's recording."""
+    chunks, _ = read_recording(run_dir / "session.rrd")
+    rows = []
+    for b in chunks["/robot/v"]:
+        times = b.column("wall_time").cast("int64").to_pylist()
+        rows += [(t, v[0]) for t, v in zip(times, b.column("Scalars:scalars").to_pylist(), strict=True)]
+    return sorted(rows)
+
+
+def test_a_stalled_slave_does_not_move_on_its_backlog(tmp_path):
+    """Finding 1: SIGSTOP the slave for 2 s, SIGCONT. Its loop skips the ticks it missed
+    instead of replaying them, and the commands that queued up meanwhile are judged by when
+    they were sent (their lateness), so the robot does not move on them: before, it drove
+    0.70 m on commands up to 1.5 s old. It resumes on fresh commands and reaches the goal."""
+    proc, run_dir, pids = _start_run(tmp_path, "--map", "map2", "--delay-ms", "200", "--deadband", "relative:0.2")
+    time.sleep(7.0)  # under way
+    stopped_ns = time.time_ns()
+    os.kill(pids["slave"], signal.SIGSTOP)
+    time.sleep(2.0)
+    resumed_ns = time.time_ns()
+    os.kill(pids["slave"], signal.SIGCONT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["reached_goal"] and not summary["collided"]
+    loop = summary["loops"]["slave"]
+    assert loop["stalls"] >= 1 and 1.8 <= loop["stalled_s"] <= 2.5 and loop["skipped_ticks"] >= 35
+    speed = _robot_speed(run_dir)
+    dt = 0.05
+    before = sum(abs(v) * dt for t, v in speed if stopped_ns - 1e9 <= t < stopped_ns)
+    moved = sum(abs(v) * dt for t, v in speed if stopped_ns <= t <= resumed_ns + 0.3e9)
+    assert before > 0.2  # it was moving (0.5 m/s at most) in the second before the stop
+    assert moved < 0.05, moved  # and not on the backlog: the stall and the 0.3 s after it
+    assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
