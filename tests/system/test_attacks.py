@@ -67,3 +67,32 @@ def test_a_stalled_slave_does_not_move_on_its_backlog(tmp_path):
     assert before > 0.2  # it was moving (0.5 m/s at most) in the second before the stop
     assert moved < 0.05, moved  # and not on the backlog: the stall and the 0.3 s after it
     assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
+
+
+def test_a_relay_that_delays_2_5_s_stops_the_robot_within_the_bound(tmp_path):
+    """Finding 2: the relay's delay raised from 200 ms to 2.5 s mid-session (its control
+    port). Before, every 2.5 s-old command was obeyed (11 m driven to 9 cm of an obstacle);
+    now the frames are 2.3 s later than the link's fastest, hence as old: the robot is still
+    from tau + watchdog + ramp + a tick = 1.0 s after the change (the bound of an m2s
+    outage, docs/reliability.md) until the delay is back, and then drives on."""
+    from telehaptic.netem.relay import control
+
+    proc, run_dir, _ = _start_run(tmp_path, "--map", "map2", "--delay-ms", "200", "--deadband", "relative:0.2")
+    port = json.loads((run_dir / "ports.json").read_text())["control"]
+    time.sleep(7.0)
+    changed_ns = time.time_ns()
+    assert control(port, {"set": "both", "delay_ms": 2500}) == {"ok": True}
+    time.sleep(6.0)
+    restored_ns = time.time_ns()
+    assert control(port, {"set": "both", "delay_ms": 200}) == {"ok": True}
+    out, err = proc.communicate(timeout=150)
+    assert proc.returncode == 0, err
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["reached_goal"] and not summary["collided"]
+    speed = _robot_speed(run_dir)
+    dt = 0.05
+    assert sum(abs(v) * dt for t, v in speed if changed_ns - 1e9 <= t < changed_ns) > 0.2  # it was moving
+    moved = sum(abs(v) * dt for t, v in speed if changed_ns + 1.0e9 <= t <= restored_ns)
+    assert moved < 0.02, moved
+    assert summary["late"]["guidance"] > 0  # the master saw its guidance come late
+    assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
