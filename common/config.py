@@ -260,6 +260,7 @@ class TransportConfig:
     wave_refresh_s: float = _num(0.0)
     wave_refresh_links: str = _choice("lossy", "all")
     heartbeat_s: float = _num(0.0, lo_open=True)
+    future_tolerance_s: float = _num(0.0, lo_open=True)
 
     def refresh_ticks(self, rate_hz: float, exact_link: bool) -> int:
         """Ticks between wave refreshes on this link (0: none)."""

@@ -16,7 +16,12 @@ from typing import Protocol
 
 from .config import Config
 from .errors import WireError
+from .watchdog import Lateness
 from .wire import M2S, S2M, CmdMsg, Frame, GuideMsg, Message, SeqGuard, WaveMsg, decode_frame, encode_frame, part_bytes
+
+# Before the first frame the link's delay and the clocks' offset are unknown: only a stamp
+# more than an hour ahead of the receiver's clock (2**63 - 1 ns, say) is refused then.
+FIRST_FUTURE_NS = 3600 * 10**9
 
 M2S_WAVE, M2S_CMD, S2M_WAVE, S2M_GUIDE = "m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide"
 STREAMS = (M2S_WAVE, M2S_CMD, S2M_WAVE, S2M_GUIDE)
@@ -64,13 +69,25 @@ class Limits:
     speed_cap_max_mps: float
     energy_rate_w: float
     dt_s: float  # one tick: the most one frame's own sample adds is energy_rate_w * dt_s
+    future_ns: int = 1_000_000_000  # transport.future_tolerance_s
+    late_ns: int = 500_000_000  # a frame this much later than the fastest is late: the watchdog
 
     @classmethod
     def of(cls, cfg: Config) -> Limits:
         b, psi, v = cfg.wave.b, max(cfg.prf.psi, cfg.vfh.psi), cfg.robot.max_speed_mps
         wave = 2.0 * (b * v + psi) / math.sqrt(2.0 * b)
         turn = math.radians(cfg.robot.max_turn_rate_dps)
-        return cls(wave, 10.0 * turn, 2.0 * psi, 2.0 * v, 0.5 * wave * wave, 1.0 / cfg.session.rate_hz)
+        t = cfg.transport
+        return cls(
+            wave,
+            10.0 * turn,
+            2.0 * psi,
+            2.0 * v,
+            0.5 * wave * wave,
+            1.0 / cfg.session.rate_hz,
+            int(t.future_tolerance_s * 1e9),
+            int(t.watchdog_s * 1e9),
+        )
 
 
 @dataclass(frozen=True)
@@ -95,8 +112,10 @@ class FrameInbox:
     guard: SeqGuard = field(default_factory=SeqGuard)
     limits: Limits | None = None
     book: EnergyBook | None = None
+    lateness: Lateness = field(default_factory=Lateness)
     accepted: int = 0
     rejected: int = 0
+    future: int = 0  # of the rejected: stamped ahead of the present (a forged or skewed clock)
 
     @classmethod
     def since(cls, direction: str, start_ns: int, limits: Limits | None = None) -> FrameInbox:
@@ -109,16 +128,34 @@ class FrameInbox:
         for data in payloads:
             try:
                 frame = decode_frame(data, self.direction)
+                self._not_from_the_future(frame, now_ns)
                 frame, book = self._within_limits(frame, now_ns)
                 self.guard = self.guard.accept(frame)
             except WireError:
                 self.rejected += 1
                 continue
             self.book = book
+            if self.limits is not None:
+                self.lateness = self.lateness.seen(frame.time_ns, now_ns, self.limits.late_ns)
             self.accepted += 1
             for msg in frame.parts:
                 newest[stream_of(self.direction, msg)] = msg
         return newest
+
+    def _not_from_the_future(self, frame: Frame, now_ns: int) -> None:
+        """A frame stamped ahead of the present (the receiver's clock, shifted by the link's
+        fastest arrival - send time) by more than the tolerance is forged or from a clock
+        that stepped: refused, counted, so that it can neither take the sequence guard's
+        epoch nor make every real frame after it look like a replay (issue 15 finding 3)."""
+        lim = self.limits
+        if lim is None:
+            return
+        ahead_ns = frame.time_ns - now_ns  # before any frame: against the clock itself
+        if self.lateness.least_ns is not None:
+            ahead_ns += self.lateness.least_ns
+        if ahead_ns > (lim.future_ns if self.lateness.least_ns is not None else FIRST_FUTURE_NS):
+            self.future += 1
+            raise WireError(f"stamped {ahead_ns / 1e9:.3g} s ahead of the present")
 
     def _within_limits(self, frame: Frame, now_ns: int) -> tuple[Frame, EnergyBook | None]:
         lim = self.limits

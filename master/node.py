@@ -30,7 +30,7 @@ from telehaptic.common.ports import (
     Link,
 )
 from telehaptic.common.reconstruction import ArrivalObserver
-from telehaptic.common.watchdog import Lateness, StopLog, watchdog_scale
+from telehaptic.common.watchdog import StopLog, watchdog_scale
 from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, WaveMsg
 
 from .operators import Operator
@@ -73,7 +73,6 @@ class MasterNode:
         self.coder = CoderState()
         self.energy_sent_j = 0.0  # sum of u_m^2/2 dt: the forward wave's input energy
         self.last_guide_ns: int | None = None  # when the newest guidance would have arrived on time
-        self.lateness = Lateness()
         self.felt_force_s = 0.0  # F_s as the latest guidance reported it (tau ago)
         self.backward = ArrivalObserver()  # the backward channel, observed where it ends
         self.transparency = RunningRms()  # F_m(t) - F_s(t - tau)
@@ -88,8 +87,7 @@ class MasterNode:
         assert guide_in is None or isinstance(guide_in, GuideMsg)
         t = self.cfg.transport
         if guide_in is not None:  # its age on the clock, not on when it was drained (Lateness)
-            self.lateness = self.lateness.seen(guide_in.time_ns, now_ns, int(t.watchdog_s * 1e9))
-            due = self.lateness.due_ns(guide_in.time_ns)
+            due = self.inbox.lateness.due_ns(guide_in.time_ns)
             self.last_guide_ns = due if self.last_guide_ns is None else max(self.last_guide_ns, due)
             self.felt_force_s = guide_in.force_s
         age = None if self.last_guide_ns is None else (now_ns - self.last_guide_ns) / 1e9
@@ -136,7 +134,8 @@ class MasterNode:
             "rejected": {S2M_WAVE: self.inbox.rejected, S2M_GUIDE: self.inbox.rejected},
             "frames": {"sent": self.outbox.report(), "rejected": self.inbox.rejected},
             "blind_s": self.blind.held_ticks * dt,
-            "late_guidance": self.lateness.late,
+            "late_frames": self.inbox.lateness.late,
+            "future_frames": self.inbox.future,
             "backward_min_j": self.backward.min_j,
             "backward_arrivals": self.backward.arrivals,
             "transparency_rmse_n": self.transparency.value,

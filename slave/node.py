@@ -35,7 +35,7 @@ from telehaptic.common.ports import (
     Link,
 )
 from telehaptic.common.reconstruction import ArrivalObserver
-from telehaptic.common.watchdog import Lateness, StopLog, watchdog_scale
+from telehaptic.common.watchdog import StopLog, watchdog_scale
 from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, WaveMsg
 
 from .step import Perception, SlaveOutput, SlaveParams, initial_state, slave_step
@@ -91,7 +91,6 @@ class SlaveNode:
         self.guide_sent_k = 0
         self.energy_sent_j = 0.0  # sum of v_s^2/2 dt: the backward wave's input energy
         self.last_cmd_ns: int | None = None  # when the newest command would have arrived on time
-        self.lateness = Lateness()
         self.first_cmd_sent_ns: int | None = None
         self.forward = ArrivalObserver()  # the forward channel, observed where it ends
         self.stops = StopLog()
@@ -117,8 +116,7 @@ class SlaveNode:
         assert cmd_in is None or isinstance(cmd_in, CmdMsg)
         t = self.cfg.transport
         if cmd_in is not None:  # its age on the clock, not on when it was drained (Lateness)
-            self.lateness = self.lateness.seen(cmd_in.time_ns, now_ns, int(t.watchdog_s * 1e9))
-            due = self.lateness.due_ns(cmd_in.time_ns)
+            due = self.inbox.lateness.due_ns(cmd_in.time_ns)
             self.last_cmd_ns = due if self.last_cmd_ns is None else max(self.last_cmd_ns, due)
             if self.first_cmd_sent_ns is None:
                 self.first_cmd_sent_ns = cmd_in.time_ns
@@ -196,7 +194,8 @@ class SlaveNode:
             "rejected": {M2S_WAVE: self.inbox.rejected, M2S_CMD: self.inbox.rejected},
             "frames": {"sent": self.outbox.report(), "rejected": self.inbox.rejected},
             "watchdog_stopped_s": self.stops.held_ticks * dt,
-            "late_commands": self.lateness.late,
+            "late_frames": self.inbox.lateness.late,
+            "future_frames": self.inbox.future,
             "stops": {
                 "count": len(stops_s),
                 "longest_s": max(stops_s, default=0.0),

@@ -7,7 +7,9 @@ values, negative or huge integers, a replay of a real frame already seen,
 an out-of-order copy (same epoch, an older seq), and an extreme one: the real
 epoch, a far-ahead seq, and a value beyond what any port produces (a wave or
 energy of 1e300, a 1e300 rad/s command, a 1e300 N force in the guidance; issue
-15), which must be refused before it moves the sequence guard. Not here, on purpose: a
+15), which must be refused before it moves the sequence guard; and one from the
+future: a fresh epoch stamped 2**63 - 1 ns or an hour ahead (issue 15 finding
+3: once accepted, every real frame after it was refused as a replay). Not here, on purpose: a
 well-formed frame with a fresh epoch and the current time. It is
 indistinguishable from a restarted peer; keeping it out is the job of
 authentication (docs/reliability.md).
@@ -33,6 +35,7 @@ KINDS = (
     "replay",
     "out_of_order",
     "extreme",
+    "future",
 )
 _GUIDE = [0.0, 0, 0.5, 1.0, 1.0, 0.0, 0.0]
 
@@ -71,6 +74,9 @@ def hostile(kind: str, real: bytes, direction: str, rng: np.random.Generator) ->
             fields[6] = 1e300
         else:
             fields[6] = [0.0, 0, 0.5, 1.0, 1.0, 0.0, 1e300]
+    elif kind == "future":
+        fields[1] = (fields[1] + 1 + int(rng.integers(0, 2**31))) % 2**32  # a fresh epoch
+        fields[4] = 2**63 - 1 if rng.integers(0, 2) == 0 else fields[4] + 3600 * 10**9
     elif kind == "out_of_order":
         fields[2] = max(0, fields[2] - 1 - int(rng.integers(0, 5)))
         fields[4] += 1

@@ -127,7 +127,9 @@ def build_summary(
         "master_blind_s": round(master["blind_s"], 3),
         # frames that arrived later than the link's fastest by more than the watchdog: a
         # backlog after a stall, a link or relay that slowed down (common.watchdog.Lateness)
-        "late": {"commands": slave.get("late_commands", 0), "guidance": master.get("late_guidance", 0)},
+        "late": {"m2s": slave.get("late_frames", 0), "s2m": master.get("late_frames", 0)},
+        # frames refused as stamped ahead of the present (forged, or a clock that stepped)
+        "future": {"m2s": slave.get("future_frames", 0), "s2m": master.get("future_frames", 0)},
         "passive_ticks": {"slave": slave["passive_ticks"], "master": master["passive_ticks"]},
         "frames": frames(master, slave, stream_time_s, time_s),
     }

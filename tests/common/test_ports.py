@@ -85,3 +85,33 @@ def test_without_limits_the_inbox_checks_only_the_wire():
     assert inbox2.take([fine], 0)["s2m_guide"].force_s == pytest.approx(0.8)
     turn = encode_frame(Frame(M2S, 1, 1, 1, 0, (CmdMsg(1, 1, 1, 0, 9.2),)))  # the PD's largest ask, measured
     assert FrameInbox(M2S, limits=LIM).take([turn], 0)["m2s_cmd"].omega_radps == pytest.approx(9.2)
+
+
+def test_a_frame_from_the_future_is_refused_and_cannot_take_the_epoch():
+    """Finding 3: a fresh epoch stamped 2**63 - 1 ns was accepted, and every real frame after
+    it refused as a replay. Ahead of the present (the receiver's clock shifted by the link's
+    fastest arrival - send time) by more than transport.future_tolerance_s: refused."""
+    delay = 200_000_000
+    inbox = FrameInbox(M2S, limits=LIM)
+    assert inbox.take([_wave(1, 1.0, 0.025)], DT_NS + delay)  # sent at 50 ms, here at 250 ms
+    forged = [
+        _raw(1, [[1.0], 0.05], epoch=99, t_ns=2**63 - 1),
+        _raw(1, [[1.0], 0.05], epoch=99, t_ns=4 * DT_NS + 10**9),
+    ]
+    assert inbox.take(forged, 2 * DT_NS + delay) == {}
+    assert inbox.rejected == inbox.future == 2
+    assert inbox.take([_wave(2, 1.0, 0.05)], 2 * DT_NS + delay)  # the real sender goes on
+    # within the tolerance (a delay that shrank, jitter): accepted, and the new fastest
+    assert inbox.take([_wave(3, 1.0, 0.075)], 3 * DT_NS + delay - 300_000_000)
+    assert inbox.lateness.least_ns == delay - 300_000_000
+    # before any frame only the absurd is refused: an hour ahead of the receiver's clock
+    fresh = FrameInbox(M2S, limits=LIM)
+    assert fresh.take([_raw(1, [[1.0], 0.025], t_ns=2**63 - 1)], 0) == {} and fresh.future == 1
+    assert fresh.take([_raw(1, [[1.0], 0.025], t_ns=10 * 10**9)], 0)  # a clock 10 s ahead: accepted
+
+
+def test_lateness_counts_frames_later_than_the_fastest_by_the_watchdog():
+    inbox = FrameInbox(M2S, limits=LIM)
+    inbox.take([_wave(1, 1.0, 0.025)], DT_NS + 200_000_000)
+    inbox.take([_wave(2, 1.0, 0.05)], 2 * DT_NS + 900_000_000)  # 700 ms later than the fastest
+    assert inbox.lateness.late == 1 and inbox.lateness.due_ns(2 * DT_NS) == 2 * DT_NS + 200_000_000

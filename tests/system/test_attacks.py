@@ -94,5 +94,5 @@ def test_a_relay_that_delays_2_5_s_stops_the_robot_within_the_bound(tmp_path):
     assert sum(abs(v) * dt for t, v in speed if changed_ns - 1e9 <= t < changed_ns) > 0.2  # it was moving
     moved = sum(abs(v) * dt for t, v in speed if changed_ns + 1.0e9 <= t <= restored_ns)
     assert moved < 0.02, moved
-    assert summary["late"]["guidance"] > 0  # the master saw its guidance come late
+    assert summary["late"]["s2m"] > 0  # the master saw its guidance come late
     assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
