@@ -215,9 +215,9 @@ class ReconstructionConfig:
 class SessionConfig:
     """Timing and per-run randomisation of a session."""
 
-    rate_hz: float = _num(0.0, 10_000.0, lo_open=True)
+    rate_hz: float = _num(1.0, 10_000.0)  # below 1 Hz no watchdog or heartbeat bound holds
     perception_divider: int = _int(1, 1000)
-    time_limit_s: float = _num(0.0, lo_open=True)
+    time_limit_s: float = _num(0.0, 86_400.0, lo_open=True)  # a day at most
     start_jitter_m: float = _num(0.0)
     start_jitter_deg: float = _num(0.0)
     cmd_rate_hz: float = _num(5.0)
@@ -233,10 +233,10 @@ class LinkConfig:
     """The network between the two sides, each direction alike: the delay line of a
     simulated session, the relay of `telehaptic run` (its start values)."""
 
-    delay_ms: float = _num(0.0)
-    jitter_ms: float = _num(0.0)
+    delay_ms: float = _num(0.0, 60_000.0)  # the relay's control port takes the same ranges
+    jitter_ms: float = _num(0.0, 10_000.0)
     loss: float = _num(0.0, 1.0)
-    rate_bps: float = _num(0.0)
+    rate_bps: float = _num(0.0, 1e10)
     outages_s: tuple[tuple[float, float], ...] = _windows()
 
     @property
@@ -327,6 +327,8 @@ class Config:
                 "when deadband.omega_radps or guide_heading_deg codes a stream (the watchdog would stop the "
                 "robot between heartbeats)"
             )
+        if 0.0 < self.link.rate_bps < 1000.0:
+            raise ConfigError(f"link.rate_bps = {self.link.rate_bps}: must be 0 (no cap) or at least 1000 b/s")
         if self.vfh.tau_low > self.vfh.tau_high:
             raise ConfigError(f"vfh.tau_low = {self.vfh.tau_low}: must not exceed vfh.tau_high = {self.vfh.tau_high}")
         if self.automaton.unsafe_release_m < self.automaton.d_min_m:

@@ -53,10 +53,12 @@ class LinkParams:
     reorder: bool = False  # datagrams: let jitter reorder them (else FIFO)
 
     def __post_init__(self) -> None:
-        for name in ("delay_s", "jitter_s", "rate_bps"):
+        for name, hi in (("delay_s", 60.0), ("jitter_s", 10.0), ("rate_bps", 1e10)):
             v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"link {name} must be a finite number >= 0, not {v!r}")
+            if not (math.isfinite(v) and 0.0 <= v <= hi):
+                raise ValueError(f"link {name} must be a number in [0, {hi:g}], not {v!r}")
+        if 0.0 < self.rate_bps < 1000.0:
+            raise ValueError(f"link rate_bps must be 0 (no cap) or at least 1000, not {self.rate_bps!r}")
         for name in ("loss", "duplicate"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:

@@ -392,7 +392,11 @@ class Relay:
         return out
 
     def stats(self) -> dict:
-        out: dict[str, object] = {name: s.stats.as_dict(s.model.counters) for name, s in self.schedulers.items()}
+        out: dict[str, object] = {}
+        for name, sched in self.schedulers.items():
+            p = sched.params
+            settings = {"delay_ms": p.delay_s * 1e3, "jitter_ms": p.jitter_s * 1e3, "outage": p.outage}
+            out[name] = sched.stats.as_dict(sched.model.counters) | settings
         out["connections"] = self.connections
         out["leg"] = self.leg()
         out["forward_leg"] = self.leg(forward=True)
@@ -413,11 +417,78 @@ class Relay:
                 pass
 
 
+MAX_CONTROL_LINE = 4096  # bytes: a command is a few dozen
+# the documented ranges of a control command's values (docs/contract.md, netem)
+CONTROL_RANGES = {
+    "delay_ms": (0.0, 60_000.0),
+    "jitter_ms": (0.0, 10_000.0),
+    "loss": (0.0, 1.0),
+    "duplicate": (0.0, 1.0),
+    "rate_bps": (0.0, 1e10),
+}
+MIN_RATE_BPS = 1000.0  # a cap below this (1e-300, say) would hold the link for ever: 0 = none
+_SCALE = {"delay_ms": ("delay_s", 1e-3), "jitter_ms": ("jitter_s", 1e-3)}
+
+
+def _number(cmd: dict, key: str) -> float:
+    value = cmd[key]
+    lo, hi = CONTROL_RANGES[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
+        raise ValueError(f"{key} must be a number in [{lo:g}, {hi:g}], not {value!r}")
+    if key == "rate_bps" and 0 < value < MIN_RATE_BPS:
+        raise ValueError(f"rate_bps must be 0 (no cap) or at least {MIN_RATE_BPS:g}, not {value!r}")
+    return float(value)
+
+
+def parse_command(line: str) -> tuple[str, dict[str, object]] | None:
+    """A control line -> (direction, changes), or None for {"stats": true}; ValueError,
+    with the reason, for anything else: types are checked ("false" is not false), values
+    are within CONTROL_RANGES, unknown keys are refused."""
+    try:
+        cmd = json.loads(line)
+    except json.JSONDecodeError:
+        raise ValueError("not JSON") from None
+    if not isinstance(cmd, dict):
+        raise ValueError("a command is a JSON object")
+    if cmd == {"stats": True}:
+        return None
+    unknown = set(cmd) - {"set", "outage", "burst", *CONTROL_RANGES}
+    if unknown:
+        raise ValueError(f"unknown key(s) {sorted(unknown)}")
+    direction = cmd.get("set", "both")
+    if direction not in ("m2s", "s2m", "both"):
+        raise ValueError(f"set must be m2s, s2m or both, not {direction!r}")
+    changes: dict[str, object] = {}
+    for key in CONTROL_RANGES:
+        if key in cmd:
+            name, scale = _SCALE.get(key, (key, 1.0))
+            changes[name] = _number(cmd, key) * scale
+    if "outage" in cmd:
+        if not isinstance(cmd["outage"], bool):
+            raise ValueError(f"outage must be true or false, not {cmd['outage']!r}")
+        changes["outage"] = cmd["outage"]
+    if "burst" in cmd:  # [P_GB, P_BG] (Gilbert-Elliott), or null for none
+        burst = cmd["burst"]
+        if burst is None:
+            changes["burst"] = None
+        elif (
+            isinstance(burst, list)
+            and len(burst) == 2
+            and all(not isinstance(p, bool) and isinstance(p, (int, float)) and 0 <= p <= 1 for p in burst)
+        ):
+            changes["burst"] = GilbertElliott(float(burst[0]), float(burst[1]))
+        else:
+            raise ValueError(f"burst must be [P_GB, P_BG] in [0, 1], or null, not {burst!r}")
+    return direction, changes
+
+
 def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> socket.socket:
     """A line-oriented JSON control port (loopback only), one command per line:
     {"set": "m2s"|"s2m"|"both", "delay_ms": 1000, "jitter_ms": 5, "loss": 0.1,
      "outage": true, "rate_bps": 64000, "burst": [0.05, 0.3]}  ->  {"ok": true}
     {"stats": true}                      ->  the counters
+    Anything else gets {"ok": false, "error": ...} and the connection stays up; a line
+    longer than MAX_CONTROL_LINE ends the connection (issue 15 finding 11).
     """
     srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -425,34 +496,35 @@ def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> 
     srv.listen(4)
     srv.settimeout(0.2)
 
+    def reply_to(line: str) -> dict:
+        try:
+            parsed = parse_command(line)
+            if parsed is None:
+                return relay.stats()
+            direction, changes = parsed
+            relay.update(direction, **changes)
+            return {"ok": True}
+        except (ValueError, TypeError) as exc:
+            return {"ok": False, "error": str(exc)}
+
     def handle(conn: socket.socket) -> None:
-        with conn, conn.makefile("rw") as fh:
-            for line in fh:
+        with conn, conn.makefile("rw", encoding="utf-8", errors="replace") as fh:
+            while not stop.is_set():
                 try:
-                    cmd = json.loads(line)
-                    if "stats" in cmd:
-                        reply = relay.stats()
-                    else:
-                        changes: dict[str, object] = {}
-                        for key, scale, name in (
-                            ("delay_ms", 1e-3, "delay_s"),
-                            ("jitter_ms", 1e-3, "jitter_s"),
-                            ("loss", 1.0, "loss"),
-                            ("duplicate", 1.0, "duplicate"),
-                            ("rate_bps", 1.0, "rate_bps"),
-                        ):
-                            if key in cmd:
-                                changes[name] = float(cmd[key]) * scale
-                        if "outage" in cmd:
-                            changes["outage"] = bool(cmd["outage"])
-                        if "burst" in cmd:  # [P_GB, P_BG] (Gilbert-Elliott), or null for none
-                            changes["burst"] = GilbertElliott(*map(float, cmd["burst"])) if cmd["burst"] else None
-                        relay.update(cmd.get("set", "both"), **changes)
-                        reply = {"ok": True}
-                except (ValueError, TypeError, KeyError) as exc:
-                    reply = {"ok": False, "error": str(exc)}
-                fh.write(json.dumps(reply) + "\n")
-                fh.flush()
+                    line = fh.readline(MAX_CONTROL_LINE + 1)
+                except OSError:
+                    return
+                if not line:
+                    return
+                too_long = len(line) > MAX_CONTROL_LINE and not line.endswith("\n")
+                reply = {"ok": False, "error": f"line longer than {MAX_CONTROL_LINE}"} if too_long else reply_to(line)
+                try:
+                    fh.write(json.dumps(reply) + "\n")
+                    fh.flush()
+                except OSError:
+                    return
+                if too_long:
+                    return
 
     def loop() -> None:
         while not stop.is_set():
@@ -462,6 +534,7 @@ def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> 
                 continue
             except OSError:
                 return
+            conn.settimeout(None)
             threading.Thread(target=handle, args=(conn,), daemon=True).start()
 
     threading.Thread(target=loop, name="relay-control", daemon=True).start()

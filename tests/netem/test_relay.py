@@ -1,5 +1,6 @@
 """The netem relay on loopback: delay accuracy, order, loss, duplication, outages, runtime control."""
 
+import json
 import socket
 import struct
 import threading
@@ -228,4 +229,63 @@ def test_the_master_leg_counts_packets_and_l2_bytes_as_a_capture_would():
         assert leg["m2s_packets"] == 100 and leg["m2s_l2_bytes"] == 100 * (4 + 42)
         assert leg["s2m_packets"] == 0 and leg["s2m_l2_bytes"] == 0
     finally:
+        relay.close()
+
+
+@pytest.mark.parametrize(
+    "line, error",
+    [
+        ('{"outage": "false"}', "outage must be true or false"),  # was taken as true
+        ("[1, 2]", "a command is a JSON object"),  # killed the handler thread
+        ("null", "a command is a JSON object"),
+        ("not json", "not JSON"),
+        ('{"delay_ms": 1e300}', "delay_ms must be a number in [0, 60000]"),
+        ('{"delay_ms": "100"}', "delay_ms must be a number"),
+        ('{"delay_ms": true}', "delay_ms must be a number"),
+        ('{"rate_bps": 1e-300}', "rate_bps must be 0 (no cap) or at least 1000"),
+        ('{"loss": 2}', "loss must be a number in [0, 1]"),
+        ('{"set": "up"}', "set must be m2s, s2m or both"),
+        ('{"burst": [0.1]}', "burst must be [P_GB, P_BG]"),
+        ('{"dealy_ms": 100}', "unknown key"),
+    ],
+)
+def test_the_control_port_refuses_bad_commands_and_keeps_serving(line, error):
+    """Issue 15 finding 11: each bad line gets ok: false with the reason, changes nothing,
+    and the same connection answers the next command."""
+    relay, _ = _relay("tcp", _tcp_echo())
+    stop = threading.Event()
+    port = _free_port()
+    srv = serve_control(relay, "127.0.0.1", port, stop)
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=2) as s, s.makefile("rw") as fh:
+            fh.write(line + "\n")
+            fh.flush()
+            reply = json.loads(fh.readline())
+            assert reply["ok"] is False and error in reply["error"], reply
+            fh.write('{"stats": true}\n')
+            fh.flush()
+            stats = json.loads(fh.readline())
+            assert stats["m2s"]["outage"] is False and stats["m2s"]["delay_ms"] == 0.0
+    finally:
+        stop.set()
+        srv.close()
+        relay.close()
+
+
+def test_a_control_line_without_end_is_cut_at_4_kb():
+    relay, _ = _relay("tcp", _tcp_echo())
+    stop = threading.Event()
+    port = _free_port()
+    srv = serve_control(relay, "127.0.0.1", port, stop)
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=2) as s, s.makefile("rw") as fh:
+            fh.write("x" * 100_000)  # no newline: the handler reads 4 kB, answers and closes
+            fh.flush()
+            reply = json.loads(fh.readline())
+            assert reply == {"ok": False, "error": "line longer than 4096"}
+        assert control(port, {"set": "m2s", "delay_ms": 100}) == {"ok": True}  # the port lives on
+        assert relay.stats()["m2s"]["delay_ms"] == pytest.approx(100.0)
+    finally:
+        stop.set()
+        srv.close()
         relay.close()

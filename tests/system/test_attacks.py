@@ -96,3 +96,63 @@ def test_a_relay_that_delays_2_5_s_stops_the_robot_within_the_bound(tmp_path):
     assert moved < 0.02, moved
     assert summary["late"]["s2m"] > 0  # the master saw its guidance come late
     assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
+
+
+def _free_port():
+    import socket
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def test_the_relay_control_port_refuses_bad_lines_and_lives_on(tmp_path):
+    """Finding 11 against a running `telehaptic netem`: '"outage": "false"' turned the outage
+    on, a JSON line that was not an object killed the handler, lines had no length limit
+    (300 MB: 344 MB RSS), and 1e300 ms delays and 1e-300 b/s caps were taken. Each is refused
+    with its reason now, nothing changes, and the port answers after them all."""
+    import socket
+
+    from telehaptic.netem.relay import control
+
+    ctl = _free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "telehaptic", "netem", "--listen", f"tcp/127.0.0.1:{_free_port()}"]
+        + ["--forward", f"tcp/127.0.0.1:{_free_port()}", "--control", f"127.0.0.1:{ctl}", "--delay-ms", "200"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 20
+        while True:
+            try:
+                control(ctl, {"stats": True})
+                break
+            except OSError:
+                assert time.monotonic() < deadline and proc.poll() is None
+                time.sleep(0.1)
+        bad = ['{"outage": "false"}', "[1]", "5", '{"delay_ms": 1e300}', '{"rate_bps": 1e-300}', '{"set": "x"}']
+        with socket.create_connection(("127.0.0.1", ctl), timeout=5) as s, s.makefile("rw") as fh:
+            for line in bad:  # one connection: the handler survives each
+                fh.write(line + "\n")
+                fh.flush()
+                assert json.loads(fh.readline())["ok"] is False, line
+        with socket.create_connection(("127.0.0.1", ctl), timeout=5) as s:
+            try:
+                for _ in range(300):  # 30 MB without a newline: cut at 4 kB, the connection closed
+                    s.sendall(b"x" * 100_000)
+            except OSError:
+                pass
+        stats = control(ctl, {"stats": True})
+        assert stats["m2s"]["outage"] is False and stats["s2m"]["outage"] is False
+        assert stats["m2s"]["delay_ms"] == pytest.approx(200.0)
+        rss_kb = int(next(x for x in open(f"/proc/{proc.pid}/status") if x.startswith("VmRSS")).split()[1])
+        assert rss_kb < 200_000, rss_kb
+        assert control(ctl, {"set": "m2s", "outage": True}) == {"ok": True}
+        assert control(ctl, {"stats": True})["m2s"]["outage"] is True
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
