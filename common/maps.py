@@ -15,6 +15,12 @@ from typing import Any
 from .config import suggest
 from .errors import ConfigError
 
+# A map the simulator can tick at 1 kHz: the VFH+ grid of a 500 m side at 0.1 m is 25 M
+# cells (25 MB); 2 000 shapes cost a 16-sonar ray cast ~1 ms (a 1e6 m map wanted 90 TiB,
+# 100 000 circles 8 s a tick; issue 15 finding 13)
+MAX_SIDE_M = 500.0
+MAX_SHAPES = 2000
+
 
 @dataclass(frozen=True)
 class Wall:
@@ -97,8 +103,8 @@ def map_from_dict(data: Mapping[str, Any], source: str, robot_radius_m: float) -
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{source}: name must be a non-empty string")
     size = _pair(top["size_m"], "size_m", source)
-    if size[0] <= 0 or size[1] <= 0:
-        raise ConfigError(f"{source}: size_m = {list(size)}: both sides must be > 0")
+    if not (0 < size[0] <= MAX_SIDE_M and 0 < size[1] <= MAX_SIDE_M):
+        raise ConfigError(f"{source}: size_m = {list(size)}: each side must be in (0, {MAX_SIDE_M:g}] m")
     st = _table(top["start"], "start", source, ("x", "y", "theta_deg"))
     start = (
         _number(st["x"], "start.x", source),
@@ -111,6 +117,11 @@ def map_from_dict(data: Mapping[str, Any], source: str, robot_radius_m: float) -
         _number(gt["y"], "goal.y", source),
         _number(gt["radius_m"], "goal.radius_m", source, positive=True),
     )
+    shapes = len(_list(top.get("walls", []), "walls", source)) + len(_list(top.get("circles", []), "circles", source))
+    if shapes > MAX_SHAPES:
+        raise ConfigError(
+            f"{source}: {shapes} walls and circles: at most {MAX_SHAPES} (each sonar ray meets every one)"
+        )
     walls = []
     for i, w in enumerate(_list(top.get("walls", []), "walls", source)):
         t = _table(w, f"walls[{i}]", source, ("from", "to", "thickness_m"))

@@ -262,7 +262,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "certs":
             from telehaptic.certs import make_certs
 
-            out = make_certs(Path(args.dir), args.host)
+            try:
+                out = make_certs(Path(args.dir), args.host)
+            except OSError as exc:
+                raise ConfigError(f"certs {args.dir}: cannot write there ({exc.strerror})") from None
             print(f"made the CA, both roles' certificates and passwords in {args.dir}; use --config {out}")
             return 0
         if args.command == "experiment":

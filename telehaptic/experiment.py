@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import os
 import sys
 import time
@@ -47,6 +48,7 @@ SWEEPS = {  # file key -> (SessionOptions field, element type)
     "noises_m": ("noise_m", float),
     "rates_hz": ("rate_hz", float),
 }
+MAX_RUNS = 1_000_000  # a week of this machine at 2 runs/s
 SCALARS = {"name": str, "title": str, "runs": int, "seed_start": int, "time_limit_s": float, "set": list}
 SET_DEFAULTS: dict[str, Any] = {
     "algorithms": ["prf"],
@@ -134,7 +136,9 @@ def load_experiment(path: Path) -> Experiment:
     raw_sets = data.get("sets")
     if not isinstance(raw_sets, list) or not raw_sets:
         raise ConfigError(f"{source}: no [[sets]]: an experiment needs at least one set")
-    sets, tasks, seen = [], [], set()
+    sets: list[dict] = []
+    tasks: list[Task] = []
+    seen: set[str] = set()
     for i, raw in enumerate(raw_sets):
         own = _check_set(raw, f"sets[{i}]", source)
         body = {**SET_DEFAULTS, **defaults, **own}
@@ -159,6 +163,9 @@ def load_experiment(path: Path) -> Experiment:
             except ConfigError as exc:
                 raise ConfigError(f"{source}: sets[{i}] ({set_name}): {exc}") from None
         sweep_keys = list(SWEEPS)
+        size = runs * math.prod(len(body[k]) for k in sweep_keys)
+        if len(tasks) + size > MAX_RUNS:  # checked before the grid is built (1e9 runs: MemoryError)
+            raise ConfigError(f"{source}: {len(tasks) + size:,} runs: at most {MAX_RUNS:,} in one experiment")
         for combo in itertools.product(*(body[k] for k in sweep_keys)):
             for seed in range(body["seed_start"], body["seed_start"] + runs):
                 opts = {SWEEPS[k][0]: v for k, v in zip(sweep_keys, combo, strict=True)}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import signal
 import sys
 import threading
@@ -24,6 +25,14 @@ def run_netem(args: Any) -> int:
     fproto, fhost, fport = parse_endpoint(args.forward[0])
     if proto != fproto:
         raise ConfigError(f"--listen is {proto} but --forward is {fproto}")
+    control_at = None
+    if args.control:
+        chost, _, cport = args.control.rpartition(":")
+        if not cport.isdigit() or not 1 <= int(cport) <= 65535:
+            raise ConfigError(f"--control {args.control}: expected HOST:PORT with a port in 1-65535")
+        control_at = (chost or "127.0.0.1", int(cport))
+    if not (math.isfinite(args.report_every_s) and args.report_every_s > 0):
+        raise ConfigError(f"--report-every-s {args.report_every_s}: must be a number > 0")
     burst = None
     if args.burst:
         try:
@@ -47,9 +56,12 @@ def run_netem(args: Any) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     ctl = None
-    if args.control:
-        chost, _, cport = args.control.rpartition(":")
-        ctl = serve_control(relay, chost or "127.0.0.1", int(cport), stop)
+    if control_at is not None:
+        try:
+            ctl = serve_control(relay, *control_at, stop)
+        except OSError as exc:
+            relay.close()
+            raise ConfigError(f"--control {args.control}: cannot listen there ({exc.strerror})") from None
     from telehaptic.files import write_atomically
 
     def report() -> None:

@@ -383,3 +383,58 @@ def test_coded_guidance_and_command_reach_the_goal_and_nobody_goes_blind(cfg, sp
         assert s["watchdog_stopped_s"] == 0.0 and s["master_blind_s"] == 0.0
         assert s["streams"]["s2m_guide"]["reduction_pct"] > 40.0
         _check_passive(s)
+
+
+def _input_cases(tmp):
+    """Issue 15 finding 13: inputs that gave "internal error", hung, or ran out of memory."""
+    import os
+    import re
+
+    from telehaptic.maps_io import map_path
+
+    fifo = tmp / "fifo.toml"
+    os.mkfifo(fifo)
+    nested = tmp / "nested.toml"
+    nested.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    big = tmp / "big.toml"
+    big.write_text(re.sub(r"size_m = \[[^\]]*\]", "size_m = [1e6, 1e6]", map_path("map2").read_text()))
+    many = tmp / "many.toml"
+    many.write_text(
+        map_path("map2").read_text()
+        + "".join(
+            f"\n[[circles]]\ncenter = [{9.5 - (i % 20) * 0.01:.3f}, 0.3]\nradius_m = 0.001\n" for i in range(2100)
+        )
+    )
+    huge = tmp / "huge.toml"
+    smoke = (Path(__file__).resolve().parents[2] / "config/experiments/smoke.toml").read_text()
+    huge.write_text(smoke.replace("runs = 2", "runs = 1000000000"))
+    net = ["netem", "--listen", "tcp/127.0.0.1:1", "--forward", "tcp/127.0.0.1:2"]
+    return [
+        (["sim", "--map", str(fifo)], "not a regular file"),
+        (["sim", "--config", str(fifo)], "not a regular file"),
+        (["sim", "--config", "/dev/zero"], "not a regular file"),
+        (["experiment", str(fifo), "--out", str(tmp / "o1")], "not a regular file"),
+        (["sim", "--config", str(nested)], "nested too deeply"),
+        (["sim", "--map", str(big), "--algorithm", "vfh"], "each side must be in (0, 500] m"),
+        (["sim", "--map", str(many)], "at most 2000"),
+        (["experiment", str(huge), "--out", str(tmp / "o2")], "at most 1,000,000 in one experiment"),
+        (["sim", "--delay-ms", "1e308"], "link.delay_ms"),
+        (["sim", "--time-limit", "1e308"], "session.time_limit_s"),
+        (["run", "--rate-hz", "1e-300", "--runs-dir", str(tmp / "r")], "session.rate_hz"),
+        (["sim", "--set", "link.rate_bps=1e-300"], "at least 1000 b/s"),
+        ([*net, "--control", "127.0.0.1:abc"], "port in 1-65535"),
+        ([*net, "--control", "127.0.0.1:99999"], "port in 1-65535"),
+        ([*net, "--report-every-s", "nan"], "--report-every-s nan"),
+        ([*net, "--delay-ms", "1e308"], "delay_s must be a number in [0, 60]"),
+        (["certs", "/proc/x"], "cannot write there"),
+    ]
+
+
+def test_bad_input_gives_one_line_and_exit_2_within_seconds(tmp_path):
+    for args, message in _input_cases(tmp_path):
+        try:
+            r = subprocess.run([sys.executable, "-m", "telehaptic", *args], capture_output=True, text=True, timeout=20)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"{args}: hung") from None
+        assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, (args, r.stderr)
+    assert not (tmp_path / "r").exists() or not list((tmp_path / "r").iterdir())  # nothing started
