@@ -66,6 +66,24 @@ def _wait_for_peer(link: Any, stop: Stop, role: str, timeout_s: float) -> bool:
     return True
 
 
+class Presence:
+    """Whether the peer is there: its liveliness token and its own frames together (issue 15
+    finding 7: a stranger holding `alive/master` hid a killed master, and the slave ran to
+    its time limit). Once a frame has been accepted, a peer unheard for `silence_s` (the
+    Zenoh lease: its frames come every heartbeat, or wave refresh, when it is alive) is
+    gone, whatever the liveliness says."""
+
+    def __init__(self, silence_s: float) -> None:
+        self.silence_s = silence_s
+        self.accepted = 0
+        self.heard_at: float | None = None
+
+    def present(self, alive: bool, accepted: int, now: float) -> bool:
+        if accepted != self.accepted:
+            self.accepted, self.heard_at = accepted, now
+        return alive and (self.heard_at is None or now - self.heard_at <= self.silence_s)
+
+
 class PeerWait:
     """How long a role has been without its peer (liveliness); `expired` once that
     exceeds the timeout, so that a role waits, safe, for the peer to come back."""
@@ -117,6 +135,7 @@ class SlaveRole:
         self.t0_ns = t0_ns
         self.max_ticks = int(math.ceil(cfg.session.time_limit_s * self.rate))
         self.peer_wait = PeerWait(cfg.transport.peer_timeout_s)
+        self.presence = Presence(cfg.transport.lease_ms / 1000.0)
         self.reason = "time limit"
         self.aborted = False
         self.ticks = 0
@@ -128,7 +147,7 @@ class SlaveRole:
         """Tick k; False when the session is over."""
         node = self.node
         now_ns = self.now_ns = self.t0_ns + tick_ns(k, self.rate)
-        present = self.raw_link.peer_present()
+        present = self.presence.present(self.raw_link.peer_present(), node.inbox.accepted, time.monotonic())
         # perception every tick is inline (as in `sim`); slower, it is the thread's newest
         inline = self.cfg.session.perception_divider == 1
         fresh = None
@@ -204,6 +223,7 @@ class MasterRole:
         # the slave may start up to peer_timeout_s after us, and its time limit is the session's
         self.max_ticks = int(math.ceil((cfg.session.time_limit_s + cfg.transport.peer_timeout_s) * self.rate))
         self.peer_wait = PeerWait(cfg.transport.peer_timeout_s)
+        self.presence = Presence(cfg.transport.lease_ms / 1000.0)
         self.reason = "time limit"
         self.ticks = 0
         self.loop: FixedRateLoop | None = None
@@ -222,7 +242,10 @@ class MasterRole:
         if ended is not None:
             self.reason = f"slave ended ({ended})"
             return False
-        if self.peer_wait.expired(self.raw_link.peer_present(), time.monotonic()):
+        now = time.monotonic()
+        if self.peer_wait.expired(
+            self.presence.present(self.raw_link.peer_present(), self.node.inbox.accepted, now), now
+        ):
             self.reason = "slave gone"
             return False
         if self.stop is not None and self.stop.event.is_set():

@@ -156,3 +156,32 @@ def test_the_relay_control_port_refuses_bad_lines_and_lives_on(tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
+    """Finding 7: a stranger holding `alive/master` kept a killed master "present", so the
+    slave ran to its time limit. The master's own frames count too: unheard for the lease
+    (3 s) it is gone, and the slave ends "master lost" peer_timeout_s after that."""
+    import zenoh
+
+    from telehaptic.transport import key, zenoh_config
+
+    proc, run_dir, pids = _start_run(
+        tmp_path, "--map", "map2", "--time-limit", "40", "--set", "transport.peer_timeout_s=2"
+    )
+    ports = json.loads((run_dir / "ports.json").read_text())
+    z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{ports['slave']}"]))
+    try:
+        token = z.liveliness().declare_token(key(ports["session"], "alive/master"))
+        time.sleep(6.0)  # under way, with the stranger's token beside the master's
+        killed = time.monotonic()
+        os.kill(pids["master"], signal.SIGKILL)
+        out, err = proc.communicate(timeout=60)
+        ended = time.monotonic()
+        token.undeclare()
+    finally:
+        z.close()
+    assert proc.returncode == 1
+    slave = json.loads((run_dir / "slave.json").read_text())
+    assert slave["reason"] == "master lost", slave["reason"]
+    assert ended - killed < 3.0 + 2.0 + 4.0  # the lease, the peer timeout, the run's own ending
