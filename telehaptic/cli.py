@@ -251,6 +251,9 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from telehaptic.lifecycle import die_with_parent_from_env
+
+    die_with_parent_from_env()  # a role under `run` ends with it (telehaptic/lifecycle.py)
     try:
         args = build_parser().parse_args(argv)
         if args.command == "sim":

@@ -37,6 +37,7 @@ from typing import Any
 from telehaptic.common.config import suggest
 from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import load_config, read_toml
+from telehaptic.lifecycle import die_with_parent
 
 SWEEPS = {  # file key -> (SessionOptions field, element type)
     "maps": ("map", str),
@@ -298,7 +299,10 @@ def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[
                 record(_safe_run(task))
         else:
             ctx = get_context("fork") if sys.platform.startswith("linux") else get_context("spawn")
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            # the workers end with this process, killed or not (telehaptic/lifecycle.py)
+            with ProcessPoolExecutor(
+                max_workers=jobs, mp_context=ctx, initializer=die_with_parent, initargs=(os.getpid(),)
+            ) as pool:
                 pending = set()
                 queue = iter(todo)
                 try:

@@ -43,10 +43,15 @@ def new_run_dir(root: Path) -> Path:
     raise ConfigError(f"{root}: cannot make a run folder")
 
 
+def _interrupt(signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
 def run_session(args: Any) -> int:
     """Slave, relay and master as three OS processes on loopback; merge their reports."""
     from telehaptic.configfile import config_toml
     from telehaptic.files import load_report, write_atomically
+    from telehaptic.lifecycle import child_env
     from telehaptic.merge import merge_reports
     from telehaptic.session import session_from_args
 
@@ -128,7 +133,11 @@ def run_session(args: Any) -> int:
     )
     procs: dict[str, subprocess.Popen] = {}
     message = None
-    role_env = {"NO_COLOR": "1", **os.environ}  # the logs are files: no colour codes (RUST_LOG)
+    # the logs are files: no colour codes (RUST_LOG); the roles end with `run` (lifecycle.py)
+    role_env = child_env({"NO_COLOR": "1", **os.environ})
+    # SIGTERM and SIGHUP end the session as Ctrl-C does: the roles are stopped, what they
+    # wrote is merged into the summary (issue 15 finding 9: before, they ran on)
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
     try:
         for role in ROLE_ORDER:
             log = open(run_dir / f"{role}.log", "w")
@@ -167,6 +176,8 @@ def run_session(args: Any) -> int:
     except KeyboardInterrupt:
         message = "interrupted"
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         for role in ("master", "slave", "netem"):
             p = procs.get(role)
             if p is not None and p.poll() is None:

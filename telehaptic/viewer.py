@@ -22,6 +22,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from telehaptic.common.errors import ConfigError
+from telehaptic.lifecycle import end_with_this_process
 
 START_TIMEOUT_S = 15.0
 
@@ -149,6 +150,7 @@ def spawn_native(port: int | None = None) -> Viewer:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
+        preexec_fn=end_with_this_process,  # a killed session takes its viewer with it
     )
     _wait_listening(proc, [port], "the Rerun viewer")
     return Viewer(grpc_url("127.0.0.1", port))
@@ -179,6 +181,7 @@ def serve_web(
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
+        preexec_fn=end_with_this_process,  # a killed session takes its viewer with it
     )
     _wait_listening(proc, [grpc_port, web_port], "the Rerun web viewer")
     url = grpc_url("127.0.0.1", grpc_port)

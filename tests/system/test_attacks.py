@@ -185,3 +185,69 @@ def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
     slave = json.loads((run_dir / "slave.json").read_text())
     assert slave["reason"] == "master lost", slave["reason"]
     assert ended - killed < 3.0 + 2.0 + 4.0  # the lease, the peer timeout, the run's own ending
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as fh:  # a zombie has ended: it only waits to be reaped
+        return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def _gone_within(pids, seconds):
+    deadline = time.monotonic() + seconds
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return [p for p in pids if _alive(p)]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_run_ends_its_roles_on_sigterm_and_sighup_and_keeps_their_data(tmp_path, sig):
+    """Finding 9: SIGTERM or SIGHUP to `run` left the relay running indefinitely and the
+    master for 17 s, with no summary. Now they end as with Ctrl-C: every role stopped, the
+    summary written from what they wrote, exit 130."""
+    proc, run_dir, pids = _start_run(tmp_path, "--map", "map2", "--no-recording")
+    time.sleep(6.0)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    assert _gone_within(list(pids.values()), 5.0) == []
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["time_s"] > 3.0 and summary["path_length_m"] > 0.5
+
+
+def test_a_killed_run_takes_its_roles_with_it(tmp_path):
+    """SIGKILL cannot be caught: each role asked the kernel to be told when `run` dies."""
+    proc, run_dir, pids = _start_run(tmp_path, "--map", "map2", "--no-recording")
+    time.sleep(5.0)
+    proc.kill()
+    proc.wait(timeout=10)
+    assert _gone_within(list(pids.values()), 10.0) == []
+
+
+def test_a_killed_experiment_takes_its_workers_with_it(tmp_path):
+    exp = tmp_path / "e.toml"
+    exp.write_text(
+        'name = "e"\n[defaults]\nmaps = ["map2"]\nalgorithms = ["prf", "vfh"]\n'
+        '[[sets]]\nname = "s"\nruns = 40\ndelays_ms = [200.0]\ndeadbands = ["none"]\n'
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "telehaptic", "experiment", str(exp), "--jobs", "2", "--out", str(tmp_path / "o")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 30
+    workers = []
+    while len(workers) < 2 and time.monotonic() < deadline:
+        time.sleep(0.2)
+        workers = [
+            int(p)
+            for p in os.listdir("/proc")
+            if p.isdigit() and open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[1] == str(proc.pid)
+        ]
+    assert len(workers) >= 2
+    proc.kill()
+    proc.wait(timeout=10)
+    assert _gone_within(workers, 10.0) == []
