@@ -48,6 +48,10 @@ UDP_BUFFER_BYTES = 4 << 20
 # socket and a thread per dial. A live link never idles this long (keep-alives
 # every lease/4 = 0.75 s).
 UDP_IDLE_S = 60.0
+# At most this many UDP clients at once; a new one past it evicts the one quiet the longest
+# (issue 15 finding 6: 3 000 source ports in a second took a socket and a thread each, and
+# the relay stopped forwarding). The roles are one client; a redial is a new one.
+MAX_UDP_PEERS = 64
 ETHERNET_BYTES, UDP_HEADER_BYTES, TCP_HEADER_BYTES, TCP_TIMESTAMPS_BYTES = 14, 8, 20, 12
 _TCP_INFO_BYTES = 208  # up to tcpi_bytes_sent (linux/tcp.h, Linux >= 4.19)
 _TCPI_OPT_TIMESTAMPS = 1
@@ -192,6 +196,7 @@ class Relay:
     _stop: threading.Event = field(default_factory=threading.Event)
     connections: int = 0
     udp_idle_s: float = UDP_IDLE_S
+    evicted: int = 0  # UDP clients evicted by MAX_UDP_PEERS
     _legs: dict[int, tuple[socket.socket, LegCount]] = field(default_factory=dict)  # TCP: per connection
     _forward_legs: dict[int, tuple[socket.socket, LegCount]] = field(default_factory=dict)
 
@@ -218,6 +223,7 @@ class Relay:
         self.sock.settimeout(0.2)
         self._udp_peers: dict[tuple, socket.socket] = {}
         self._udp_last: dict[tuple, float] = {}  # client -> time of its last packet, either way
+        self._udp_count: dict[tuple, int] = {}  # client -> datagrams it sent
         self._udp_lock = threading.Lock()
 
     # --- TCP ---------------------------------------------------------------------
@@ -286,9 +292,16 @@ class Relay:
     def _udp_upstream(self, client_addr: tuple) -> socket.socket:
         with self._udp_lock:
             self._udp_last[client_addr] = time.monotonic()
+            self._udp_count[client_addr] = self._udp_count.get(client_addr, 0) + 1
             up = self._udp_peers.get(client_addr)
             if up is not None:
                 return up
+            if len(self._udp_peers) >= MAX_UDP_PEERS:  # a flood of sources: the least used goes
+                victim = min(self._udp_peers, key=lambda a: (self._udp_count.get(a, 0), self._udp_last.get(a, 0.0)))
+                self._udp_peers.pop(victim).close()  # its thread ends on the closed socket
+                self._udp_last.pop(victim, None)
+                self._udp_count.pop(victim, None)
+                self.evicted += 1
             family = socket.AF_INET6 if ":" in self.forward[0] else socket.AF_INET
             up = socket.socket(family, socket.SOCK_DGRAM)
             up.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_BUFFER_BYTES)
@@ -321,6 +334,7 @@ class Relay:
             if self._udp_peers.get(client_addr) is up:
                 del self._udp_peers[client_addr]
                 del self._udp_last[client_addr]
+                self._udp_count.pop(client_addr, None)
         up.close()  # a datagram still queued for it is dropped (the scheduler skips OSError)
         return True
 
@@ -332,7 +346,12 @@ class Relay:
                 continue
             except OSError:
                 return
-            self.schedulers["m2s"].offer((self._udp_upstream(addr), None), data)
+            try:
+                up = self._udp_upstream(addr)
+            except (OSError, RuntimeError):  # out of sockets or threads: drop it, keep serving
+                self.schedulers["m2s"].model.counters.dropped += 1
+                continue
+            self.schedulers["m2s"].offer((up, None), data)
 
     # --- control -----------------------------------------------------------------
     def start(self) -> Relay:
@@ -402,6 +421,7 @@ class Relay:
         out["forward_leg"] = self.leg(forward=True)
         if self.transport == "udp":
             out["udp_clients"] = len(self._udp_peers)  # the ones not yet forgotten (UDP_IDLE_S)
+            out["udp_evicted"] = self.evicted
         return out
 
     def close(self) -> None:

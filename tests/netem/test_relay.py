@@ -289,3 +289,45 @@ def test_a_control_line_without_end_is_cut_at_4_kb():
         stop.set()
         srv.close()
         relay.close()
+
+
+def test_a_flood_of_udp_sources_evicts_them_not_the_real_client():
+    """Issue 15 finding 6: 3 000 source ports in a second took a socket and a thread each,
+    and the relay forwarded nothing more. Now at most MAX_UDP_PEERS, the least used evicted."""
+    from telehaptic.netem.relay import MAX_UDP_PEERS
+
+    sink = _udp_sink()
+    relay, port = _relay("udp", sink.getsockname()[1])
+    try:
+        real = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for i in range(20):  # the real client: a history of datagrams
+            real.sendto(struct.pack("!I", i), ("127.0.0.1", port))
+        flood = []
+        for _ in range(3000):
+            f = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            f.sendto(b"x", ("127.0.0.1", port))
+            flood.append(f)
+            if len(flood) % 200 == 0:  # keep this process's own descriptors few
+                for g in flood:
+                    g.close()
+                flood = []
+        for g in flood:
+            g.close()
+        deadline = time.monotonic() + 5
+        while relay.stats()["m2s"]["packets_in"] < 3020 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        st = relay.stats()
+        assert st["udp_clients"] <= MAX_UDP_PEERS and st["udp_evicted"] >= 3000 - MAX_UDP_PEERS
+        assert ("127.0.0.1", real.getsockname()[1]) in relay._udp_peers  # never evicted: it is used
+        real.sendto(struct.pack("!I", 999), ("127.0.0.1", port))  # still forwarded
+        got = []
+        try:
+            while True:
+                data = sink.recv(64)
+                if len(data) == 4:
+                    got.append(struct.unpack("!I", data)[0])
+        except TimeoutError:
+            pass
+        assert got[-1] == 999 and got[:20] == list(range(20))
+    finally:
+        relay.close()

@@ -15,12 +15,13 @@ from tests.app.test_telemetry import read_recording
 pytestmark = pytest.mark.system
 
 
-def _start_run(tmp_path, *args):
+def _start_run(tmp_path, *args, preexec_fn=None):
     proc = subprocess.Popen(
         [sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=preexec_fn,
     )
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
@@ -251,3 +252,44 @@ def test_a_killed_experiment_takes_its_workers_with_it(tmp_path):
     proc.kill()
     proc.wait(timeout=10)
     assert _gone_within(workers, 10.0) == []
+
+
+def test_3000_udp_sources_leave_the_session_reaching_its_goal(tmp_path):
+    """Finding 6: 3 000 UDP source ports within a second at the relay killed its receive
+    thread (a socket and a thread per source): the relay stayed up and forwarded nothing."""
+    import resource
+    import socket
+
+    def common_limit():  # the usual 1 024 descriptors a process, which the flood used up
+        resource.setrlimit(resource.RLIMIT_NOFILE, (1024, 1024))
+
+    proc, run_dir, _ = _start_run(
+        tmp_path,
+        "--map",
+        "map2",
+        "--transport",
+        "udp",
+        "--deadband",
+        "relative:0.2",
+        "--no-recording",
+        preexec_fn=common_limit,
+    )
+    relay_port = json.loads((run_dir / "ports.json").read_text())["relay"]
+    time.sleep(5.0)
+    socks = []
+    for _ in range(3000):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.sendto(b"\x00" * 8, ("127.0.0.1", relay_port))
+        socks.append(s)
+        if len(socks) == 200:
+            for x in socks:
+                x.close()
+            socks = []
+    for x in socks:
+        x.close()
+    out, err = proc.communicate(timeout=150)
+    assert proc.returncode == 0, err
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["reached_goal"] and not summary["collided"]
+    netem = json.loads((run_dir / "netem.json").read_text())
+    assert netem["directions"]["m2s"]["packets_in"] > 3000  # the flood did arrive
