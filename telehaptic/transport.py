@@ -163,6 +163,9 @@ def apply_security(c: zenoh.Config, sec, role: str) -> None:
         c.insert_json5("access_control", json.dumps(acl_rules(role)))
 
 
+MAX_ZENOH_MESSAGE_BYTES = 64 * 1024
+
+
 def zenoh_config(
     listen: list[str],
     connect: list[str],
@@ -193,6 +196,10 @@ def zenoh_config(
     # trips over the 200 ms links of the thesis (0.8 s) with room. A link slower than
     # about 600 ms one way needs more (OPEN_TIMEOUT_MS): its handshakes would time out.
     c.insert_json5("transport/unicast/open_timeout", json.dumps(open_timeout_ms))
+    # Nothing in the protocol is bigger than 1 kB (a frame: 256 bytes at most, an
+    # announcement 1 kB): Zenoh's 1 GiB default let a 900 MB message take the slave to
+    # 2.3 GB (issue 15 finding 6). Past this Zenoh drops the message and closes that link.
+    c.insert_json5("transport/link/rx/max_message_size", json.dumps(MAX_ZENOH_MESSAGE_BYTES))
     return c
 
 

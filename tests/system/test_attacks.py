@@ -293,3 +293,32 @@ def test_3000_udp_sources_leave_the_session_reaching_its_goal(tmp_path):
     assert summary["reached_goal"] and not summary["collided"]
     netem = json.loads((run_dir / "netem.json").read_text())
     assert netem["directions"]["m2s"]["packets_in"] > 3000  # the flood did arrive
+
+
+def test_a_huge_message_does_not_swell_the_slave(tmp_path):
+    """Finding 6: Zenoh's 1 GiB default message size let a 900 MB message take the slave to
+    2.3 GB. Now 64 kB: a 200 MB put by a stranger is dropped at the slave's link."""
+    import zenoh
+
+    from telehaptic.transport import key, zenoh_config
+
+    proc, run_dir, pids = _start_run(tmp_path, "--map", "map2", "--no-recording")
+    ports = json.loads((run_dir / "ports.json").read_text())
+    time.sleep(4.0)
+
+    def rss_mb():
+        with open(f"/proc/{pids['slave']}/status") as fh:
+            return int(next(x for x in fh if x.startswith("VmRSS")).split()[1]) / 1024
+
+    before = rss_mb()
+    z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{ports['slave']}"]))
+    try:
+        z.put(key(ports["session"], "m2s/frame"), b"\x00" * (200 << 20))
+        time.sleep(3.0)
+        after = rss_mb()
+    finally:
+        z.close()
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    assert after - before < 10.0, (before, after)  # 53 -> 73 MB before the limit, on this machine
+    assert json.loads((run_dir / "summary.json").read_text())["reached_goal"]
