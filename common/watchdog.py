@@ -67,3 +67,10 @@ class Lateness:
 
     def due_ns(self, sent_ns: int) -> int:
         return sent_ns if self.least_ns is None else sent_ns + self.least_ns
+
+    def freshest_ns(self, last_ns: int | None, sent_ns: int) -> int:
+        """When the newest of a stream's messages would have arrived on time: the one
+        before (`last_ns`, None for none) or this one, sent at `sent_ns`. A watchdog's
+        age counts from it."""
+        due = self.due_ns(sent_ns)
+        return due if last_ns is None else max(last_ns, due)

@@ -87,8 +87,7 @@ class MasterNode:
         assert guide_in is None or isinstance(guide_in, GuideMsg)
         t = self.cfg.transport
         if guide_in is not None:  # its age on the clock, not on when it was drained (Lateness)
-            due = self.inbox.lateness.due_ns(guide_in.time_ns)
-            self.last_guide_ns = due if self.last_guide_ns is None else max(self.last_guide_ns, due)
+            self.last_guide_ns = self.inbox.lateness.freshest_ns(self.last_guide_ns, guide_in.time_ns)
             self.felt_force_s = guide_in.force_s
         age = None if self.last_guide_ns is None else (now_ns - self.last_guide_ns) / 1e9
         scale = watchdog_scale(age, t.watchdog_s, t.watchdog_ramp_s)  # feedback watchdog: blind -> let go

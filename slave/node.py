@@ -116,8 +116,7 @@ class SlaveNode:
         assert cmd_in is None or isinstance(cmd_in, CmdMsg)
         t = self.cfg.transport
         if cmd_in is not None:  # its age on the clock, not on when it was drained (Lateness)
-            due = self.inbox.lateness.due_ns(cmd_in.time_ns)
-            self.last_cmd_ns = due if self.last_cmd_ns is None else max(self.last_cmd_ns, due)
+            self.last_cmd_ns = self.inbox.lateness.freshest_ns(self.last_cmd_ns, cmd_in.time_ns)
             if self.first_cmd_sent_ns is None:
                 self.first_cmd_sent_ns = cmd_in.time_ns
         scale = watchdog_scale(self.command_age_s(now_ns), t.watchdog_s, t.watchdog_ramp_s) if peer_present else 0.0

@@ -232,6 +232,19 @@ def test_the_master_leg_counts_packets_and_l2_bytes_as_a_capture_would():
         relay.close()
 
 
+@pytest.fixture
+def control_port():
+    """A TCP relay with its control port: (relay, port)."""
+    relay, _ = _relay("tcp", _tcp_echo())
+    stop = threading.Event()
+    port = _free_port()
+    srv = serve_control(relay, "127.0.0.1", port, stop)
+    yield relay, port
+    stop.set()
+    srv.close()
+    relay.close()
+
+
 @pytest.mark.parametrize(
     "line, error",
     [
@@ -249,46 +262,30 @@ def test_the_master_leg_counts_packets_and_l2_bytes_as_a_capture_would():
         ('{"dealy_ms": 100}', "unknown key"),
     ],
 )
-def test_the_control_port_refuses_bad_commands_and_keeps_serving(line, error):
+def test_the_control_port_refuses_bad_commands_and_keeps_serving(control_port, line, error):
     """Issue 15 finding 11: each bad line gets ok: false with the reason, changes nothing,
     and the same connection answers the next command."""
-    relay, _ = _relay("tcp", _tcp_echo())
-    stop = threading.Event()
-    port = _free_port()
-    srv = serve_control(relay, "127.0.0.1", port, stop)
-    try:
-        with socket.create_connection(("127.0.0.1", port), timeout=2) as s, s.makefile("rw") as fh:
-            fh.write(line + "\n")
-            fh.flush()
-            reply = json.loads(fh.readline())
-            assert reply["ok"] is False and error in reply["error"], reply
-            fh.write('{"stats": true}\n')
-            fh.flush()
-            stats = json.loads(fh.readline())
-            assert stats["m2s"]["outage"] is False and stats["m2s"]["delay_ms"] == 0.0
-    finally:
-        stop.set()
-        srv.close()
-        relay.close()
+    _, port = control_port
+    with socket.create_connection(("127.0.0.1", port), timeout=2) as s, s.makefile("rw") as fh:
+        fh.write(line + "\n")
+        fh.flush()
+        reply = json.loads(fh.readline())
+        assert reply["ok"] is False and error in reply["error"], reply
+        fh.write('{"stats": true}\n')
+        fh.flush()
+        stats = json.loads(fh.readline())
+        assert stats["m2s"]["outage"] is False and stats["m2s"]["delay_ms"] == 0.0
 
 
-def test_a_control_line_without_end_is_cut_at_4_kb():
-    relay, _ = _relay("tcp", _tcp_echo())
-    stop = threading.Event()
-    port = _free_port()
-    srv = serve_control(relay, "127.0.0.1", port, stop)
-    try:
-        with socket.create_connection(("127.0.0.1", port), timeout=2) as s, s.makefile("rw") as fh:
-            fh.write("x" * 100_000)  # no newline: the handler reads 4 kB, answers and closes
-            fh.flush()
-            reply = json.loads(fh.readline())
-            assert reply == {"ok": False, "error": "line longer than 4096"}
-        assert control(port, {"set": "m2s", "delay_ms": 100}) == {"ok": True}  # the port lives on
-        assert relay.stats()["m2s"]["delay_ms"] == pytest.approx(100.0)
-    finally:
-        stop.set()
-        srv.close()
-        relay.close()
+def test_a_control_line_without_end_is_cut_at_4_kb(control_port):
+    relay, port = control_port
+    with socket.create_connection(("127.0.0.1", port), timeout=2) as s, s.makefile("rw") as fh:
+        fh.write("x" * 100_000)  # no newline: the handler reads 4 kB, answers and closes
+        fh.flush()
+        reply = json.loads(fh.readline())
+        assert reply == {"ok": False, "error": "line longer than 4096"}
+    assert control(port, {"set": "m2s", "delay_ms": 100}) == {"ok": True}  # the port lives on
+    assert relay.stats()["m2s"]["delay_ms"] == pytest.approx(100.0)
 
 
 def test_a_flood_of_udp_sources_evicts_them_not_the_real_client():
