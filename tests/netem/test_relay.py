@@ -299,10 +299,11 @@ def test_a_flood_of_udp_sources_evicts_them_not_the_real_client():
         real = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         for i in range(20):  # the real client: a history of datagrams
             real.sendto(struct.pack("!I", i), ("127.0.0.1", port))
-        flood = []
+        flood, sources = [], set()
         for _ in range(3000):
             f = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             f.sendto(b"x", ("127.0.0.1", port))
+            sources.add(f.getsockname()[1])  # a port closed below may come back: one client
             flood.append(f)
             if len(flood) % 200 == 0:  # keep this process's own descriptors few
                 for g in flood:
@@ -314,7 +315,10 @@ def test_a_flood_of_udp_sources_evicts_them_not_the_real_client():
         while relay.stats()["m2s"]["packets_in"] < 3020 and time.monotonic() < deadline:
             time.sleep(0.05)
         st = relay.stats()
-        assert st["udp_clients"] <= MAX_UDP_PEERS and st["udp_evicted"] >= 3000 - MAX_UDP_PEERS
+        assert st["udp_clients"] == MAX_UDP_PEERS and len(sources) > 2 * MAX_UDP_PEERS
+        # every client past the cap was evicted: each distinct port at least once, a reused
+        # port once more for each time it came back after its eviction
+        assert len(sources) + 1 - MAX_UDP_PEERS <= st["udp_evicted"] <= 3000 + 1 - MAX_UDP_PEERS
         assert ("127.0.0.1", real.getsockname()[1]) in relay._udp_peers  # never evicted: it is used
         real.sendto(struct.pack("!I", 999), ("127.0.0.1", port))  # still forwarded
         got = []
