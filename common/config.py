@@ -261,6 +261,8 @@ class TransportConfig:
     wave_refresh_links: str = _choice("lossy", "all")
     heartbeat_s: float = _num(0.0, lo_open=True)
     future_tolerance_s: float = _num(0.0, lo_open=True)
+    max_age_s: float = _num(0.0, 3600.0)
+    clock_refresh_s: float = _num(0.0, 3600.0, lo_open=True)
 
     def refresh_ticks(self, rate_hz: float, exact_link: bool) -> int:
         """Ticks between wave refreshes on this link (0: none)."""
@@ -316,6 +318,15 @@ class Config:
     link: LinkConfig
     transport: TransportConfig
     security: SecurityConfig
+
+    def max_age_s(self) -> float:
+        """The oldest a frame may arrive (transport.max_age_s; 0: the link's delay, five
+        times its jitter and the watchdog's latch, so that a session on its configured link
+        never meets it)."""
+        t = self.transport
+        if t.max_age_s > 0.0:
+            return t.max_age_s
+        return self.link.delay_s + 5.0 * self.link.jitter_ms / 1000.0 + t.watchdog_s
 
     def __post_init__(self) -> None:
         t = self.transport

@@ -14,10 +14,24 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
+from .clock import Heard, PeerClock, measure
 from .config import Config
 from .errors import WireError
 from .watchdog import Lateness
-from .wire import M2S, S2M, CmdMsg, Frame, GuideMsg, Message, SeqGuard, WaveMsg, decode_frame, encode_frame, part_bytes
+from .wire import (
+    M2S,
+    S2M,
+    CmdMsg,
+    Echo,
+    Frame,
+    GuideMsg,
+    Message,
+    SeqGuard,
+    WaveMsg,
+    decode_frame,
+    encode_frame,
+    part_bytes,
+)
 
 # Before the first frame the link's delay and the clocks' offset are unknown: only a stamp
 # more than an hour ahead of the receiver's clock (2**63 - 1 ns, say) is refused then.
@@ -71,6 +85,8 @@ class Limits:
     dt_s: float  # one tick: the most one frame's own sample adds is energy_rate_w * dt_s
     future_ns: int = 1_000_000_000  # transport.future_tolerance_s
     late_ns: int = 500_000_000  # a frame this much later than the fastest is late: the watchdog
+    max_age_ns: int = 10**12  # transport.max_age_s: an older frame is refused (its commands are stale)
+    presence_ns: int = 3_000_000_000  # transport.lease_ms: a peer heard this recently is in control
 
     @classmethod
     def of(cls, cfg: Config) -> Limits:
@@ -87,6 +103,8 @@ class Limits:
             1.0 / cfg.session.rate_hz,
             int(t.future_tolerance_s * 1e9),
             int(t.watchdog_s * 1e9),
+            int(cfg.max_age_s() * 1e9),
+            t.lease_ms * 1_000_000,
         )
 
 
@@ -102,25 +120,64 @@ class EnergyBook:
     last_ns: int  # when (the receiver's clock)
 
 
+class Unsynced(WireError):
+    """A frame of a peer epoch this side has no handshake with yet."""
+
+
+PEER = {M2S: "master", S2M: "slave"}
+MAX_CLOCKS = 4  # peer epochs with a handshake kept (the one in control and newcomers)
+
+
 @dataclass
 class FrameInbox:
     """One direction's receiver: decodes untrusted frames, refuses those beyond the
-    physical limits, drops stale and replayed ones (one SeqGuard on the frame), counts
-    both, and keeps each stream's newest part."""
+    physical limits, those from the future and those too old (the age bound), drops stale
+    and replayed ones (one SeqGuard on the frame), counts all, and keeps each stream's
+    newest part.
+
+    With `handshake` (distributed sessions: the two clocks are not one) a peer epoch is
+    accepted only once one of its frames echoed a stamp of this process (common/clock.py),
+    which also measures the peer's clock: ages and the future are judged on it, never on
+    the raw difference of two hosts' clocks (issue 15 finding 8). A second epoch with a
+    handshake while the one in control is still heard is a second peer: refused, counted,
+    one note (finding 3). Without it (a simulated session: one clock, one process) the
+    offset is 0 and an epoch is accepted as SeqGuard says. `notes` collects the lines the
+    driver should print (the node does no I/O)."""
 
     direction: str
     guard: SeqGuard = field(default_factory=SeqGuard)
     limits: Limits | None = None
     book: EnergyBook | None = None
     lateness: Lateness = field(default_factory=Lateness)
+    handshake: bool = False
+    start_ns: int = 0
+    clocks: dict[int, PeerClock] = field(default_factory=dict)
+    heard: Heard | None = None  # the newest frame heard (any epoch)
+    heard_in_control: Heard | None = None  # the newest of the epoch in control
+    peer_accepts: int | None = None  # the epoch the peer's newest accepted echo says it accepts
+    heard_accepts: int | None = None  # the same, of any frame heard (a peer that refuses us says so)
+    last_accepted_ns: int | None = None
     accepted: int = 0
     rejected: int = 0
     future: int = 0  # of the rejected: stamped ahead of the present (a forged or skewed clock)
+    old: int = 0  # of the rejected: older than the age bound
+    unsynced: int = 0  # frames of an epoch without a handshake (the first ones are not rejected)
+    intruders: int = 0  # of the rejected: a second peer's
+    notes: list[str] = field(default_factory=list)
+    _noted_offset_ns: int | None = None
+    _noted_old: bool = False
+    _noted_intruders: set[int] = field(default_factory=set)
 
     @classmethod
-    def since(cls, direction: str, start_ns: int, limits: Limits | None = None) -> FrameInbox:
-        """An inbox that refuses anything sent before start_ns (its process's start)."""
-        return cls(direction, SeqGuard(min_time_ns=start_ns), limits)
+    def since(cls, direction: str, start_ns: int, limits: Limits | None = None, handshake: bool = False) -> FrameInbox:
+        """An inbox that refuses anything sent before start_ns (its process's start): with
+        `handshake`, anything that does not echo a stamp of ours from after it."""
+        guard = SeqGuard() if handshake else SeqGuard(min_time_ns=start_ns)
+        return cls(direction, guard, limits, handshake=handshake, start_ns=start_ns)
+
+    @property
+    def peer(self) -> str:
+        return PEER[self.direction]
 
     def take(self, payloads: list[bytes], now_ns: int = 0) -> dict[str, Message]:
         """The newest part of each stream among the frames accepted (streams with none absent)."""
@@ -130,7 +187,18 @@ class FrameInbox:
                 frame = decode_frame(data, self.direction)
                 self._not_from_the_future(frame, now_ns)
                 frame, book = self._within_limits(frame, now_ns)
-                self.guard = self.guard.accept(frame)
+                if self.handshake:
+                    self._shake(frame, now_ns)
+                self._not_too_old(frame, now_ns)
+                guard = self.guard
+                if self.handshake and frame.epoch != guard.epoch:
+                    # the handshake let this epoch take over: its own sequence, its own clock
+                    guard, self.lateness = SeqGuard(), Lateness()
+                self.guard = guard.accept(frame)
+            except Unsynced:
+                self.unsynced += 1
+                self.rejected += self.guard.epoch is not None  # the first handshake is not a refusal
+                continue
             except WireError:
                 self.rejected += 1
                 continue
@@ -138,22 +206,116 @@ class FrameInbox:
             if self.limits is not None:
                 self.lateness = self.lateness.seen(frame.time_ns, now_ns, self.limits.late_ns)
             self.accepted += 1
+            self.last_accepted_ns, self._noted_old = now_ns, False
+            if self.handshake:
+                self.heard_in_control = Heard(frame.time_ns, now_ns)
+                if frame.echo is not None:
+                    self.peer_accepts = frame.echo.accepted_epoch
             for msg in frame.parts:
                 newest[stream_of(self.direction, msg)] = msg
         return newest
 
-    def _not_from_the_future(self, frame: Frame, now_ns: int) -> None:
-        """A frame stamped ahead of the present (the receiver's clock, shifted by the link's
-        fastest arrival - send time) by more than the tolerance is forged or from a clock
-        that stepped: refused, counted, so that it can neither take the sequence guard's
-        epoch nor make every real frame after it look like a replay (issue 15 finding 3)."""
+    def echo(self, now_ns: int) -> Echo | None:
+        """What this side's next echo carries: the newest frame of the peer in control while
+        it is heard (so that a stranger's frames cannot crowd it out), else the newest heard."""
+        heard = self.heard_in_control if self._in_control(now_ns) else self.heard
+        return None if heard is None else heard.echo(now_ns, self.guard.epoch)
+
+    def clock(self) -> PeerClock | None:
+        """The clock of the peer epoch in control, else the newest measured (None: none)."""
+        in_control = None if self.guard.epoch is None else self.clocks.get(self.guard.epoch)
+        return in_control or next(reversed(self.clocks.values()), None)
+
+    def _in_control(self, now_ns: int) -> bool:
+        lim, last = self.limits, self.last_accepted_ns
+        return lim is not None and last is not None and now_ns - last <= lim.presence_ns
+
+    def _shake(self, frame: Frame, now_ns: int) -> None:
+        """Hear the frame (echoed back by this side's next frames), measure the peer's clock
+        from its echo, and refuse it (Unsynced) when its epoch has no handshake yet, or
+        (WireError) when it is a second peer's while the one in control is heard."""
+        self.heard = Heard(frame.time_ns, now_ns)
+        if frame.echo is not None:
+            self.heard_accepts = frame.echo.accepted_epoch
+        sample = None if frame.echo is None else measure(frame.echo, frame.time_ns, now_ns, self.start_ns)
+        if sample is not None:
+            clock = self.clocks.pop(frame.epoch, None) or PeerClock(frame.epoch)
+            self.clocks[frame.epoch] = clock.add(sample)
+            while len(self.clocks) > MAX_CLOCKS:  # the oldest newcomer goes; the one in control stays
+                del self.clocks[next(e for e in self.clocks if e != self.guard.epoch)]
+        if frame.epoch not in self.clocks:
+            raise Unsynced(f"epoch {frame.epoch:#010x}: no handshake yet")
+        in_control = self.guard.epoch
+        if in_control is not None and frame.epoch != in_control and self._in_control(now_ns):
+            self.intruders += 1
+            if frame.epoch not in self._noted_intruders:
+                self._noted_intruders.add(frame.epoch)
+                self.notes.append(
+                    f"a second {self.peer} (epoch {frame.epoch:#010x}) is refused: {self.peer} "
+                    f"{in_control:#010x} is in control"
+                )
+            raise WireError("a second peer")
+        if sample is not None:
+            self._note_offset(self.clocks[frame.epoch])
+
+    def _note_offset(self, clock: PeerClock) -> None:
+        """One line when the peer's clock is off ours by more than the tolerance, and again
+        when that offset changes by more than it (a clock that stepped)."""
+        lim = self.limits
+        best = clock.best
+        if lim is None or abs(best.offset_ns) <= lim.future_ns:
+            return
+        noted = self._noted_offset_ns
+        if noted is not None and abs(best.offset_ns - noted) <= lim.future_ns:
+            return
+        self._noted_offset_ns = best.offset_ns
+        side = "ahead of" if best.offset_ns > 0 else "behind"
+        self.notes.append(
+            f"the {self.peer}'s clock is {abs(best.offset_ns) / 1e9:.2f} s {side} this host's (round trip "
+            f"{best.rtt_ns / 1e9:.3f} s): its frames are aged on the measured offset; synchronise the "
+            "clocks (NTP) to merge the recordings"
+        )
+
+    def _not_too_old(self, frame: Frame, now_ns: int) -> None:
+        """A frame older than the age bound on the peer's measured clock is refused and counted:
+        its commands (guidance) are stale however they got here (issue 15 finding 2)."""
         lim = self.limits
         if lim is None:
             return
-        ahead_ns = frame.time_ns - now_ns  # before any frame: against the clock itself
-        if self.lateness.least_ns is not None:
-            ahead_ns += self.lateness.least_ns
-        if ahead_ns > (lim.future_ns if self.lateness.least_ns is not None else FIRST_FUTURE_NS):
+        clock = self.clocks.get(frame.epoch) if self.handshake else None
+        sent_ns = clock.local_ns(frame.time_ns) if clock is not None else frame.time_ns
+        age_ns = now_ns - sent_ns
+        if age_ns <= lim.max_age_ns:
+            return
+        self.old += 1
+        if not self._noted_old:
+            self._noted_old = True
+            self.notes.append(
+                f"the {self.peer}'s frames arrive {age_ns / 1e9:.2f} s old (bound {lim.max_age_ns / 1e9:g} s, "
+                "transport.max_age_s): refused until they are fresh again"
+            )
+        raise WireError(f"{age_ns / 1e9:.3g} s old")
+
+    def _not_from_the_future(self, frame: Frame, now_ns: int) -> None:
+        """A frame stamped ahead of the present by more than the tolerance is forged or from a
+        clock that stepped: refused, counted, so that it can neither take the sequence guard's
+        epoch nor make every real frame after it look like a replay (issue 15 finding 3). The
+        present: on the peer epoch's measured clock once it has a handshake, else the
+        receiver's clock shifted by the link's fastest arrival - send time."""
+        lim = self.limits
+        if lim is None:
+            return
+        clock = self.clocks.get(frame.epoch) if self.handshake else None
+        if clock is not None:
+            ahead_ns, bound = clock.local_ns(frame.time_ns) - now_ns, lim.future_ns
+        elif self.handshake:  # another host's clock, not yet measured
+            ahead_ns, bound = frame.time_ns - now_ns, FIRST_FUTURE_NS
+        else:
+            ahead_ns = frame.time_ns - now_ns  # before any frame: against the clock itself
+            if self.lateness.least_ns is not None:
+                ahead_ns += self.lateness.least_ns
+            bound = lim.future_ns if self.lateness.least_ns is not None else FIRST_FUTURE_NS
+        if ahead_ns > bound:
             self.future += 1
             raise WireError(f"stamped {ahead_ns / 1e9:.3g} s ahead of the present")
 
@@ -189,6 +351,46 @@ class FrameInbox:
 
 
 @dataclass
+class EchoSender:
+    """When this side's frames carry an echo (common/wire.py): on every frame until the peer
+    says it accepts this epoch (the handshake), a frame of its own for each newly heard peer
+    frame meanwhile; after that riding on a frame at most every `refresh_ns`."""
+
+    epoch: int
+    refresh_ns: int
+    sent_ns: int | None = None
+    echoed_ns: int | None = None  # the peer stamp of the last echo sent
+
+    def plan(self, inbox: FrameInbox, now_ns: int) -> tuple[Echo | None, bool]:
+        """(the echo for this tick's frame or None, whether it is worth a frame of its own)."""
+        echo = inbox.echo(now_ns)
+        if echo is None:
+            return None, False
+        confirmed = inbox.peer_accepts == self.epoch
+        if confirmed and self.sent_ns is not None and now_ns - self.sent_ns < self.refresh_ns:
+            return None, False
+        return echo, not confirmed and echo.time_ns != self.echoed_ns
+
+    def sent(self, echo: Echo, now_ns: int) -> None:
+        self.sent_ns, self.echoed_ns = now_ns, echo.time_ns
+
+
+def clock_report(inbox: FrameInbox) -> dict[str, object]:
+    """The summary's `clock` of one side: the peer's clock as measured, and the frames the
+    handshake and the age bound refused."""
+    clock = inbox.clock()
+    best = None if clock is None else clock.best
+    return {
+        "offset_s": None if best is None else best.offset_ns / 1e9,
+        "rtt_s": None if best is None else best.rtt_ns / 1e9,
+        "samples": 0 if clock is None else len(clock.samples),
+        "old_frames": inbox.old,
+        "unsynced_frames": inbox.unsynced,
+        "intruder_frames": inbox.intruders,
+    }
+
+
+@dataclass
 class Tally:
     """One stream's counts: the values offered, the values sent and the bytes of its parts
     (the summary's `samples`, `sent`, `message_bps`)."""
@@ -216,9 +418,17 @@ class FrameOutbox:
     def __post_init__(self) -> None:
         self.tallies = {s: Tally() for s in STREAMS_OF[self.direction]}
 
-    def offer(self, tick: int, time_ns: int, parts: dict[str, tuple[Message | None, int, bool]]) -> bytes | None:
+    def offer(
+        self,
+        tick: int,
+        time_ns: int,
+        parts: dict[str, tuple[Message | None, int, bool]],
+        echo: Echo | None = None,
+        echo_alone: bool = False,
+    ) -> bytes | None:
         """`parts`: stream -> (message or None, values it carries, offered this tick). A coded
-        stream (the waves) is offered its values every tick, sent or not; the others when due."""
+        stream (the waves) is offered its values every tick, sent or not; the others when due.
+        `echo` rides on the frame; `echo_alone`: it is worth a frame of its own."""
         carried = []
         for stream, (msg, values, offered) in parts.items():
             tally = self.tallies[stream]
@@ -228,10 +438,10 @@ class FrameOutbox:
                 tally.sent += values
                 tally.message_bytes += part_bytes(msg)
                 carried.append(msg)
-        if not carried:
+        if not carried and not (echo is not None and echo_alone):
             return None
         self.seq += 1
-        data = encode_frame(Frame(self.direction, self.epoch, self.seq, tick, time_ns, tuple(carried)))
+        data = encode_frame(Frame(self.direction, self.epoch, self.seq, tick, time_ns, tuple(carried), echo))
         self.frames += 1
         self.frame_bytes += len(data)
         return data

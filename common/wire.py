@@ -4,7 +4,7 @@ decoder for untrusted bytes.
 One frame per direction per tick, carrying that direction's streams when they
 have something to send (a tick where nothing is due sends nothing):
 
-  [version, epoch, seq, tick, time_ns, wave, cmd_or_guide]   (protocol 4)
+  [version, epoch, seq, tick, time_ns, wave, cmd_or_guide(, echo)]   (protocol 5)
   epoch    32-bit id of the sending process's session (a restart changes it)
   seq      per-direction sequence number, +1 per frame
   tick     the sender's control tick the values belong to
@@ -16,6 +16,14 @@ encoders emit samples that 32 bits hold exactly (`sample32`), so the sender's
 energy account and the receiver's agree to the bit. The energy term stays a
 64-bit float: it is a running sum that the receiver's passivity check compares
 with its own, and 32 bits would round it by more than a sample's energy.
+  echo     (distributed sessions, issue 15) absent | [peer_time_ns, hold_ns, accepted_epoch]:
+           the time_ns of the newest peer frame this side heard, how long it held it
+           before this frame left, and the peer epoch it accepts (nil: none yet). The
+           four stamps of NTP's on-wire exchange: the receiver gets the round trip and
+           the clocks' offset from it (common/clock.py), and a new epoch is accepted only
+           with an echo of one of the receiver's own stamps (a handshake). It rides on a
+           frame that leaves anyway: on every frame until the peer has accepted this epoch,
+           then every transport.clock_refresh_s.
 The integers are msgpack's smallest (seq and tick fit 1-5 bytes); time_ns stays
 absolute (9 bytes), because the guards compare it across epochs and with the
 receiver's start.
@@ -40,7 +48,7 @@ import msgpack
 
 from .errors import StaleMessage, WireError
 
-VERSION = 4  # 2: guide carries force_s; 3: one frame per direction per tick; 4: 32-bit values
+VERSION = 5  # 2: guide carries force_s; 3: one frame per direction per tick; 4: 32-bit values; 5: echo
 MAX_MESSAGE_BYTES = 256
 MAX_VALUES = 8
 _U32 = 2**32
@@ -89,6 +97,17 @@ class GuideMsg:
 
 
 Message = WaveMsg | CmdMsg | GuideMsg
+
+
+@dataclass(frozen=True)
+class Echo:
+    """A frame's echo of the newest peer frame its sender heard (the module's docstring)."""
+
+    time_ns: int  # that frame's time_ns (the peer's clock)
+    hold_ns: int  # how long the sender held it before this frame left (its own clock)
+    accepted_epoch: int | None  # the peer epoch the sender accepts, None: none yet
+
+
 M = TypeVar("M", WaveMsg, CmdMsg, GuideMsg)
 
 
@@ -106,6 +125,7 @@ class Frame:
     tick: int
     time_ns: int
     parts: tuple[Message, ...] = ()
+    echo: Echo | None = None
 
     def part(self, kind: type[M]) -> M | None:
         for msg in self.parts:
@@ -154,7 +174,7 @@ def part_bytes(msg: Message) -> int:
 
 
 def encode_frame(frame: Frame) -> bytes:
-    """The frame as bytes: a 7-array of msgpack objects (docs/contract.md)."""
+    """The frame as bytes: a 7-array of msgpack objects, 8 with an echo (docs/contract.md)."""
     second: type[CmdMsg] | type[GuideMsg] = CmdMsg if frame.direction == M2S else GuideMsg
     for msg in frame.parts:
         if not isinstance(msg, (WaveMsg, second)):
@@ -166,7 +186,10 @@ def encode_frame(frame: Frame) -> bytes:
     )
     nil = _PACK64.pack(None)
     body = (nil if wave is None else _wave_bytes(wave)) + (nil if other is None else part_packed(other))
-    return b"\x97" + head + body
+    if frame.echo is None:
+        return b"\x97" + head + body
+    e = frame.echo
+    return b"\x98" + head + body + _PACK64.pack([e.time_ns, e.hold_ns, e.accepted_epoch])
 
 
 def _int(obj: object, what: str, upper: int) -> int:
@@ -233,7 +256,7 @@ def decode_frame(data: bytes, direction: str) -> Frame:
     """Decode and validate an untrusted frame of `direction` ("m2s" or "s2m"); raise
     WireError for anything else."""
     obj = _unpack(data)
-    if not isinstance(obj, list) or len(obj) != 7:
+    if not isinstance(obj, list) or len(obj) not in (7, 8):
         raise WireError("not a frame array")
     if isinstance(obj[0], bool) or obj[0] != VERSION:
         raise WireError(f"unsupported version {obj[0]!r}")
@@ -251,7 +274,14 @@ def decode_frame(data: bytes, direction: str) -> Frame:
             parts.append(CmdMsg(*head, _float(obj[6], "omega_radps")))
         else:
             parts.append(_decode_guide(obj[6], head))
-    return Frame(direction, *head, tuple(parts))
+    return Frame(direction, *head, tuple(parts), _decode_echo(obj[7]) if len(obj) == 8 else None)
+
+
+def _decode_echo(body: object) -> Echo:
+    if not isinstance(body, list) or len(body) != 3:
+        raise WireError("echo must be [peer_time_ns, hold_ns, accepted_epoch]")
+    accepted = None if body[2] is None else _int(body[2], "echo accepted_epoch", _U32)
+    return Echo(_int(body[0], "echo time_ns", _U63), _int(body[1], "echo hold_ns", _U63), accepted)
 
 
 @dataclass(frozen=True)

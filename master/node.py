@@ -24,14 +24,16 @@ from telehaptic.common.ports import (
     S2M_FRAME,
     S2M_GUIDE,
     S2M_WAVE,
+    EchoSender,
     FrameInbox,
     FrameOutbox,
     Limits,
     Link,
+    clock_report,
 )
 from telehaptic.common.reconstruction import ArrivalObserver
 from telehaptic.common.watchdog import StopLog, watchdog_scale
-from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, WaveMsg
+from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, Message, WaveMsg
 
 from .operators import Operator
 from .step import MasterOutput, MasterParams, initial_state, master_step
@@ -51,6 +53,7 @@ class MasterNode:
     operator: Operator
     exact_link: bool
     start_ns: int = 0
+    handshake: bool = False  # two clocks (a distributed session): common.ports.FrameInbox
     params: MasterParams = field(init=False)
     inbox: FrameInbox = field(init=False)
     outbox: FrameOutbox = field(init=False)
@@ -62,7 +65,8 @@ class MasterNode:
         received = band_for(self.cfg.deadband, S2M_WAVE)
         self.params = MasterParams(self.cfg, 1.0 / rate, received, self.operator, self.exact_link)
         self.state = initial_state(self.params)
-        self.inbox = FrameInbox.since(S2M, self.start_ns, Limits.of(self.cfg))
+        self.inbox = FrameInbox.since(S2M, self.start_ns, Limits.of(self.cfg), self.handshake)
+        self.echoes = EchoSender(self.epoch, int(self.cfg.transport.clock_refresh_s * 1e9))
         self.outbox = FrameOutbox(M2S, self.epoch)
         self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
         self.cmd_divider = self.cfg.session.cmd_divider()
@@ -120,10 +124,20 @@ class MasterNode:
             send_cmd, self.cmd_coder = code(self.cmd_coder, out.omega_radps, self.cmd_band, self.cmd_heartbeat, send)
             if send_cmd:
                 cmd_msg = CmdMsg(self.epoch, 0, self.k, now_ns, out.omega_radps)
-        data = self.outbox.offer(self.k, now_ns, {M2S_WAVE: (wave_msg, 1, True), M2S_CMD: (cmd_msg, 1, due)})
+        echo, alone = self.echoes.plan(self.inbox, now_ns) if self.handshake else (None, False)
+        parts: dict[str, tuple[Message | None, int, bool]] = {M2S_WAVE: (wave_msg, 1, True), M2S_CMD: (cmd_msg, 1, due)}
+        data = self.outbox.offer(self.k, now_ns, parts, echo, alone)
         if data is not None:
             link.send(M2S_FRAME, data)
+            if echo is not None:
+                self.echoes.sent(echo, now_ns)
         return wave_msg is not None
+
+    def refused(self) -> bool:
+        """The slave's frames say it accepts another master's epoch (a second master is
+        refused; common.ports.FrameInbox)."""
+        named = self.inbox.heard_accepts
+        return self.handshake and named is not None and named != self.epoch
 
     def report(self) -> dict[str, Any]:
         dt = self.params.dt_s
@@ -135,6 +149,7 @@ class MasterNode:
             "blind_s": self.blind.held_ticks * dt,
             "late_frames": self.inbox.lateness.late,
             "future_frames": self.inbox.future,
+            "clock": clock_report(self.inbox),
             "backward_min_j": self.backward.min_j,
             "backward_arrivals": self.backward.arrivals,
             "transparency_rmse_n": self.transparency.value,

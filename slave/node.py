@@ -29,14 +29,16 @@ from telehaptic.common.ports import (
     S2M_FRAME,
     S2M_GUIDE,
     S2M_WAVE,
+    EchoSender,
     FrameInbox,
     FrameOutbox,
     Limits,
     Link,
+    clock_report,
 )
 from telehaptic.common.reconstruction import ArrivalObserver
 from telehaptic.common.watchdog import StopLog, watchdog_scale
-from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, WaveMsg
+from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, Message, WaveMsg
 
 from .step import Perception, SlaveOutput, SlaveParams, initial_state, slave_step
 
@@ -61,6 +63,7 @@ class SlaveNode:
     epoch: int
     exact_link: bool
     start_ns: int = 0  # nothing sent before this is acted on
+    handshake: bool = False  # two clocks (a distributed session): common.ports.FrameInbox
     params: SlaveParams = field(init=False)
     inbox: FrameInbox = field(init=False)
     outbox: FrameOutbox = field(init=False)
@@ -80,7 +83,8 @@ class SlaveNode:
             self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, self.exact_link, held
         )
         self.state = initial_state(self.params)
-        self.inbox = FrameInbox.since(M2S, self.start_ns, Limits.of(self.cfg))
+        self.inbox = FrameInbox.since(M2S, self.start_ns, Limits.of(self.cfg), self.handshake)
+        self.echoes = EchoSender(self.epoch, int(self.cfg.transport.clock_refresh_s * 1e9))
         self.outbox = FrameOutbox(S2M, self.epoch)
         # A link that may lose samples: refresh the wave so the receiver gets the energy back.
         self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
@@ -155,9 +159,16 @@ class SlaveNode:
                 p.phi_rad,
                 out.force_s,
             )
-        data = self.outbox.offer(self.k, now_ns, {S2M_WAVE: (wave_msg, 1, True), S2M_GUIDE: (guide_msg, 7, offered)})
+        echo, alone = self.echoes.plan(self.inbox, now_ns) if self.handshake else (None, False)
+        parts: dict[str, tuple[Message | None, int, bool]] = {
+            S2M_WAVE: (wave_msg, 1, True),
+            S2M_GUIDE: (guide_msg, 7, offered),
+        }
+        data = self.outbox.offer(self.k, now_ns, parts, echo, alone)
         if data is not None:
             link.send(S2M_FRAME, data)
+            if echo is not None:
+                self.echoes.sent(echo, now_ns)
         return wave_msg is not None
 
     def _guide_due(self, out: SlaveOutput, riding: bool) -> bool:
@@ -195,6 +206,7 @@ class SlaveNode:
             "watchdog_stopped_s": self.stops.held_ticks * dt,
             "late_frames": self.inbox.lateness.late,
             "future_frames": self.inbox.future,
+            "clock": clock_report(self.inbox),
             "stops": {
                 "count": len(stops_s),
                 "longest_s": max(stops_s, default=0.0),

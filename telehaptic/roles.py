@@ -100,6 +100,12 @@ class PeerWait:
         return self.gone_since is not None and now - self.gone_since > self.timeout_s
 
 
+def _print_notes(role: str, notes: list[str]) -> None:
+    """The node's lines (a clock skew, stale frames, a second peer) to this role's log."""
+    while notes:
+        print(f"telehaptic {role}: {notes.pop(0)}", file=sys.stderr, flush=True)
+
+
 def _period_ms(loop: FixedRateLoop | None, dt_s: float) -> float:
     s = loop.starts_ns if loop is not None else []
     return (s[-1] - s[-2]) / 1e6 if len(s) > 1 else dt_s * 1e3
@@ -121,6 +127,7 @@ class SlaveRole:
         start_ns: int,
         tel: Any = None,
         stop: Stop | None = None,
+        handshake: bool = True,
     ) -> None:
         self.cfg, self.spec, self.tel, self.stop = cfg, spec, tel, stop
         self.now_ns = t0_ns
@@ -130,7 +137,7 @@ class SlaveRole:
         self.rng_sonar = rngs.sonar
         self.plant = Plant(spec, cfg, rngs.start)
         # A real link may lose or bunch samples: the node credits nothing it cannot prove.
-        self.node = SlaveNode(cfg, opts.algorithm, spec.goal, spec.size_m, epoch, link.exact, start_ns)
+        self.node = SlaveNode(cfg, opts.algorithm, spec.goal, spec.size_m, epoch, link.exact, start_ns, handshake)
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
         self.max_ticks = int(math.ceil(cfg.session.time_limit_s * self.rate))
@@ -157,6 +164,7 @@ class SlaveRole:
             node, self.plant, self.link, k, now_ns, inline, self.rng_sonar, fresh, present, self.tel
         )
         self.ticks = k + 1
+        _print_notes("slave", node.inbox.notes)
         if self.tel is not None:
             new = self.plant.pose
             self.tel.state(now_ns, int(out.step.guidance.state))
@@ -211,13 +219,22 @@ class MasterRole:
     """The operator side's loop body (see SlaveRole)."""
 
     def __init__(
-        self, cfg: Config, link: Any, epoch: int, t0_ns: int, start_ns: int, tel: Any = None, stop: Stop | None = None
+        self,
+        cfg: Config,
+        link: Any,
+        epoch: int,
+        t0_ns: int,
+        start_ns: int,
+        tel: Any = None,
+        stop: Stop | None = None,
+        handshake: bool = True,
     ) -> None:
         self.cfg, self.tel, self.stop = cfg, tel, stop
         self.now_ns = t0_ns
         self.link = TelemetryLink(link, tel, self) if tel is not None else link
         self.raw_link = link
-        self.node = MasterNode(cfg, epoch, Autopilot(cfg.operator, cfg.wheel), link.exact, start_ns)
+        self.node = MasterNode(cfg, epoch, Autopilot(cfg.operator, cfg.wheel), link.exact, start_ns, handshake)
+        self.refused_since: float | None = None
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
         # the slave may start up to peer_timeout_s after us, and its time limit is the session's
@@ -232,6 +249,7 @@ class MasterRole:
         now_ns = self.now_ns = self.t0_ns + tick_ns(k, self.rate)
         out = self.node.tick(now_ns, self.link)
         self.ticks = k + 1
+        _print_notes("master", self.node.inbox.notes)
         if self.tel is not None:
             self.tel.tick(
                 now_ns,
@@ -243,6 +261,8 @@ class MasterRole:
             self.reason = f"slave ended ({ended})"
             return False
         now = time.monotonic()
+        if self._refused(now):
+            return False
         if self.peer_wait.expired(
             self.presence.present(self.raw_link.peer_present(), self.node.inbox.accepted, now), now
         ):
@@ -252,6 +272,20 @@ class MasterRole:
             self.reason = "stopped"
             return False
         return k + 1 < self.max_ticks
+
+    def _refused(self, now: float) -> bool:
+        """The slave has said, for a lease, that it accepts another master: this one ends."""
+        if not self.node.refused():
+            self.refused_since = None
+            return False
+        if self.refused_since is None:
+            self.refused_since = now
+        if now - self.refused_since <= self.cfg.transport.lease_ms / 1000.0:
+            return False
+        named = self.node.inbox.heard_accepts
+        self.reason = "refused: the slave accepts another master"
+        print(f"telehaptic master: refused: the slave accepts another master (epoch {named:#010x})", file=sys.stderr)
+        return True
 
     def report(self) -> dict[str, Any]:
         return {
@@ -304,7 +338,7 @@ def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None)
     role.loop = FixedRateLoop(cfg.session.rate_hz)
     role.loop.run(role.tick)
     _write_report(report_path, role.report())
-    return 0
+    return 1 if role.reason.startswith("refused") else 0
 
 
 # --- the role processes (`telehaptic slave|master`) ------------------------------------

@@ -2,12 +2,13 @@
 counted before it moves the sequence guard or the receiver's energy account."""
 
 import math
+from dataclasses import replace
 
 import msgpack
 import pytest
 
 from telehaptic.common.ports import FrameInbox, Limits
-from telehaptic.common.wire import M2S, S2M, VERSION, CmdMsg, Frame, GuideMsg, WaveMsg, encode_frame
+from telehaptic.common.wire import M2S, S2M, VERSION, CmdMsg, Echo, Frame, GuideMsg, WaveMsg, encode_frame
 from telehaptic.configfile import load_config
 
 CFG = load_config()
@@ -58,8 +59,8 @@ def test_the_energy_may_grow_only_as_fast_as_a_sender_can_put_it_in():
     assert inbox.take([_wave(1, 1.0, 0.025)], 0)
     per_s = LIM.energy_rate_w
     # 1 s later (an outage, say): up to a second's worth, and a tick's, more
-    assert inbox.take([_wave(2, 1.0, 0.025 + per_s * 1.0)], 10**9)
-    assert not inbox.take([_wave(3, 1.0, 0.025 + per_s * 1.2 + 2 * per_s * LIM.dt_s)], 10**9)
+    assert inbox.take([_wave(20, 1.0, 0.025 + per_s * 1.0)], 10**9)  # sent at 1 s: fresh
+    assert not inbox.take([_wave(21, 1.0, 0.025 + per_s * 1.2 + 2 * per_s * LIM.dt_s)], 10**9)
     assert inbox.rejected == 1
 
 
@@ -111,7 +112,64 @@ def test_a_frame_from_the_future_is_refused_and_cannot_take_the_epoch():
 
 
 def test_lateness_counts_frames_later_than_the_fastest_by_the_watchdog():
-    inbox = FrameInbox(M2S, limits=LIM)
+    inbox = FrameInbox(M2S, limits=replace(LIM, max_age_ns=10**10))  # no age bound in the way
     inbox.take([_wave(1, 1.0, 0.025)], DT_NS + 200_000_000)
     inbox.take([_wave(2, 1.0, 0.05)], 2 * DT_NS + 900_000_000)  # 700 ms later than the fastest
     assert inbox.lateness.late == 1 and inbox.lateness.due_ns(2 * DT_NS) == 2 * DT_NS + 200_000_000
+
+
+# --- the handshake and the peer's clock (issue 15 findings 3 and 8) -------------------------
+
+S = 10**9
+START = 100 * S  # the receiver's process started at 100 s on its own clock
+
+
+def _framed(seq, t_ns, echo=None, epoch=5, omega=0.1):
+    return encode_frame(Frame(M2S, epoch, seq, seq, t_ns, (CmdMsg(epoch, seq, seq, t_ns, omega),), echo))
+
+
+def _shaking():
+    return FrameInbox.since(M2S, START, LIM, handshake=True)
+
+
+def test_a_new_epoch_is_accepted_only_with_an_echo_of_our_own_stamp():
+    inbox = _shaking()
+    skew = -10 * S  # the master's clock is 10 s behind ours
+    assert not inbox.take([_framed(1, START + skew)], START + 10 * DT_NS)  # no echo yet: waits
+    assert (inbox.unsynced, inbox.rejected) == (1, 0)  # the first handshake is no refusal
+    assert inbox.echo(START + 11 * DT_NS) == Echo(START + skew, DT_NS, None)  # what we send back
+    # a stamp of ours from before this process started: a captured frame replayed
+    assert not inbox.take([_framed(2, START + skew, Echo(START - S, 0, None))], START + 12 * DT_NS)
+    # ours, sent at START + 1 tick, held 20 ms by the master, back at START + 5 ticks
+    echo = Echo(START + DT_NS, 20 * 10**6, None)
+    got = inbox.take([_framed(3, START + skew + 3 * DT_NS, echo)], START + 5 * DT_NS)
+    assert got["m2s_cmd"].omega_radps == pytest.approx(0.1)
+    best = inbox.clock().best
+    assert best.rtt_ns == 4 * DT_NS - 20 * 10**6 and best.offset_ns == pytest.approx(skew, abs=DT_NS)
+    assert "behind this host's" in inbox.notes[0] and len(inbox.notes) == 1
+    # from now on the offset ages its frames: one sent 1 s ago on its clock is refused as old
+    assert inbox.take([_framed(4, START + skew + 6 * DT_NS)], START + 6 * DT_NS + 100 * 10**6)
+    assert not inbox.take([_framed(5, START + skew + 7 * DT_NS)], START + 7 * DT_NS + S)
+    assert inbox.old == 1 and "arrive 0.99 s old" in inbox.notes[-1]  # offset -10.01 s
+
+
+def test_a_second_peer_is_refused_while_the_first_is_heard_and_a_restart_takes_over():
+    inbox = _shaking()
+    inbox.take([_framed(1, START + DT_NS, Echo(START, 0, None), epoch=5)], START + 2 * DT_NS)
+    assert inbox.guard.epoch == 5
+    rogue = _framed(1, START + 3 * DT_NS, Echo(START + DT_NS, 0, None), epoch=6)  # a valid echo, even
+    assert not inbox.take([rogue], START + 3 * DT_NS)
+    assert inbox.intruders == 1 and inbox.guard.epoch == 5 and "second master" in inbox.notes[-1]
+    assert inbox.echo(START + 4 * DT_NS).time_ns == START + DT_NS  # still echoing the one in control
+    later = START + 2 * DT_NS + LIM.presence_ns + DT_NS  # epoch 5 unheard for a lease: restarted
+    assert inbox.take([_framed(2, later - DT_NS, Echo(later - 2 * DT_NS, 0, 5), epoch=6)], later)
+    assert inbox.guard.epoch == 6 and inbox.peer_accepts == 5
+
+
+def test_a_far_future_stamp_with_a_fresh_epoch_takes_nothing():
+    inbox = _shaking()
+    inbox.take([_framed(1, START + DT_NS, Echo(START, 0, None))], START + 2 * DT_NS)
+    forged = _framed(1, 2**63 - 1, Echo(START + DT_NS, 0, None), epoch=7)
+    assert not inbox.take([forged], START + 3 * DT_NS)
+    assert inbox.future == 1 and 7 not in inbox.clocks
+    assert inbox.take([_framed(2, START + 3 * DT_NS)], START + 4 * DT_NS)  # the real one goes on

@@ -12,6 +12,7 @@ from telehaptic.common.wire import (
     S2M,
     VERSION,
     CmdMsg,
+    Echo,
     Frame,
     GuideMsg,
     SeqGuard,
@@ -57,7 +58,7 @@ def test_known_bytes_and_size():
     cmd = CmdMsg(7, 1, 1, 50_000_000, 0.5)
     data = encode_frame(Frame(M2S, 7, 1, 1, 50_000_000, (wave, cmd)))
     f32, f64 = msgpack.Packer(use_single_float=True), msgpack.Packer()
-    assert data == b"\x97" + f64.pack(4) + b"".join(map(f64.pack, (7, 1, 1, 50_000_000))) + (
+    assert data == b"\x97" + f64.pack(5) + b"".join(map(f64.pack, (7, 1, 1, 50_000_000))) + (
         b"\x92" + f32.pack([2.25]) + f64.pack(0.1265625) + f32.pack(0.5)
     )
     assert len(data) == 31  # header 10 bytes (uint32 time), [[float32], float64] 16, float32 5
@@ -66,6 +67,20 @@ def test_known_bytes_and_size():
     assert len(heartbeat) == 16  # header, nil for the wave, the cmd
     guide = GuideMsg(7, 2, 2, 100_000_000, 0.1, 0, 0.5, 1.0, 2.0, 0.3, 0.2)
     assert part_bytes(guide) == 1 + 6 * 5 + 1  # six float32 and the state
+
+
+def test_an_echo_makes_an_8_array_and_comes_back():
+    """Protocol 5: a frame may carry the echo of the peer's newest frame (common/clock.py)."""
+    echo = Echo(1_797_000_000_000_000_000, 12_000_000, 0xDEADBEEF)
+    frame = Frame(S2M, 7, 3, 3, 150_000_000, (), echo)
+    data = encode_frame(frame)
+    assert data[0] == 0x98 and decode_frame(data, S2M) == frame
+    assert len(data) - len(encode_frame(Frame(S2M, 7, 3, 3, 150_000_000))) == 1 + 9 + 5 + 5
+    none_yet = Frame(M2S, 7, 3, 3, 150_000_000, (), Echo(5, 0, None))
+    assert decode_frame(encode_frame(none_yet), M2S) == none_yet
+    for bad in ([5, 0], [5, -1, None], [5, 0, 2**32], "x"):
+        with pytest.raises(WireError):
+            decode_frame(msgpack.packb([VERSION, 7, 3, 3, 5, None, None, bad]), M2S)
 
 
 def test_values_travel_as_32_bits_and_the_energy_as_64():

@@ -55,8 +55,10 @@ def _distributed_over_an_exact_in_process_link(cfg, opts, spec):
     parts = SimSession(eff, opts, spec)  # the same seed's generators and epochs
     link = SimLink(link_params(eff), (parts.rngs.m2s, parts.rngs.s2m))
     sent = []
-    slave = SlaveRole(eff, opts, spec, Recorder(link.slave, sent, link), parts.epochs[0], t0_ns=0, start_ns=0)
-    master = MasterRole(eff, Recorder(link.master, sent, link), parts.epochs[1], t0_ns=0, start_ns=0)
+    # one clock, as in `sim`: no handshake (tests/integration/test_handshake.py has it)
+    slave_end, master_end = Recorder(link.slave, sent, link), Recorder(link.master, sent, link)
+    slave = SlaveRole(eff, opts, spec, slave_end, parts.epochs[0], t0_ns=0, start_ns=0, handshake=False)
+    master = MasterRole(eff, master_end, parts.epochs[1], t0_ns=0, start_ns=0, handshake=False)
     poses = []
     k = 0
     while True:

@@ -77,12 +77,15 @@ def test_commands_again_end_the_stop_and_a_lost_master_stops_at_once(cfg):
     assert (gone.command_scale, gone.v_mps, gone.omega_radps) == (0.0, 0.0, 0.0)
 
 
-def test_a_late_backlog_does_not_count_as_fresh_from_its_send_time_but_from_its_arrival(cfg):
-    """Ages are the node's own tick times (no clock shared with the master): a command
-    is fresh when it is accepted, whatever its sender's stamp."""
+def test_a_command_older_than_the_age_bound_is_refused_and_counted(cfg):
+    """On one clock (a simulated session) a frame's age is now - its stamp: one older than
+    transport.max_age_s (0.5 s here: no delay, the watchdog's latch) moves nothing."""
     node, link = _node(cfg), HandLink()
-    link.put("m2s_cmd", cmd(1, 0, 0.3))
-    assert node.tick(10_000 * MS, link, POSE).command_scale == 1.0
+    link.put("m2s_cmd", cmd(1, 0, 0.3))  # sent 10 s ago
+    assert node.tick(10_000 * MS, link, POSE).command_scale == 0.0
+    assert node.report()["clock"]["old_frames"] == 1 and node.inbox.rejected == 1
+    link.put("m2s_cmd", cmd(2, 9_600 * MS, 0.3))  # 0.45 s old: obeyed
+    assert node.tick(10_050 * MS, link, POSE).command_scale == 1.0
 
 
 def test_wave_refresh_only_on_a_link_that_may_lose_samples(cfg):
