@@ -9,10 +9,12 @@ epoch, a far-ahead seq, and a value beyond what any port produces (a wave or
 energy of 1e300, a 1e300 rad/s command, a 1e300 N force in the guidance; issue
 15), which must be refused before it moves the sequence guard; and one from the
 future: a fresh epoch stamped 2**63 - 1 ns or an hour ahead (issue 15 finding
-3: once accepted, every real frame after it was refused as a replay). Not here, on purpose: a
-well-formed frame with a fresh epoch and the current time. It is
-indistinguishable from a restarted peer; keeping it out is the job of
-authentication (docs/reliability.md).
+3: once accepted, every real frame after it was refused as a replay). ROLE_KINDS adds one
+for the distributed roles only: a fresh epoch stamped with the present and no echo, which
+their handshake refuses (a simulated session has none). Not here, on purpose: such a frame
+with a valid echo of the receiver's frames. It is indistinguishable from a restarted peer
+once the one in control is silent; keeping it out is the job of authentication
+(docs/reliability.md).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ KINDS = (
     "extreme",
     "future",
 )
+ROLE_KINDS = (*KINDS, "fresh_epoch")
 _GUIDE = [0.0, 0, 0.5, 1.0, 1.0, 0.0, 0.0]
 
 
@@ -77,6 +80,9 @@ def hostile(kind: str, real: bytes, direction: str, rng: np.random.Generator) ->
     elif kind == "future":
         fields[1] = (fields[1] + 1 + int(rng.integers(0, 2**31))) % 2**32  # a fresh epoch
         fields[4] = 2**63 - 1 if rng.integers(0, 2) == 0 else fields[4] + 3600 * 10**9
+    elif kind == "fresh_epoch":  # a restarted peer's frame, but no handshake: no echo
+        fields[1] = (fields[1] + 1 + int(rng.integers(0, 2**31))) % 2**32
+        fields = fields[:7]
     elif kind == "out_of_order":
         fields[2] = max(0, fields[2] - 1 - int(rng.integers(0, 5)))
         fields[4] += 1

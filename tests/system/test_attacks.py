@@ -322,3 +322,45 @@ def test_a_huge_message_does_not_swell_the_slave(tmp_path):
     assert proc.returncode == 0, err
     assert after - before < 10.0, (before, after)  # 53 -> 73 MB before the limit, on this machine
     assert json.loads((run_dir / "summary.json").read_text())["reached_goal"]
+
+
+def test_a_skewed_master_is_measured_and_obeyed(tmp_path):
+    """Finding 8: the master's host 10 s behind the slave's (libfaketime on the master's
+    process only). Before, the slave refused its frames in silence as "sent before it
+    started" (163 frames, 8 s; the goal in 30.6 s); now the frames' echoes measure the
+    offset: one line in each log, the offset in the reports, nothing refused."""
+    import libfaketime
+
+    port = _free_port()
+    base = [sys.executable, "-m", "telehaptic"]
+    common = ["--map", "map1", "--time-limit", "60"]
+    slave = subprocess.Popen(
+        [*base, "slave", "--listen", f"tcp/127.0.0.1:{port}", *common, "--report", str(tmp_path / "slave.json")],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    _, preload = libfaketime.get_reload_information()
+    skewed = {**os.environ, **preload, "FAKETIME": "-10s"}
+    time.sleep(1.5)  # the slave listens; the master starts a moment later, as a user would
+    master = subprocess.Popen(
+        [*base, "master", "--connect", f"tcp/127.0.0.1:{port}", *common, "--report", str(tmp_path / "master.json")],
+        stderr=subprocess.PIPE,
+        text=True,
+        env=skewed,
+    )
+    try:
+        _, slave_err = slave.communicate(timeout=90)
+        _, master_err = master.communicate(timeout=30)
+    finally:
+        for p in (slave, master):
+            if p.poll() is None:
+                p.kill()
+    assert slave.returncode == 0 and master.returncode == 0, slave_err + master_err
+    rep = json.loads((tmp_path / "slave.json").read_text())
+    mrep = json.loads((tmp_path / "master.json").read_text())
+    assert rep["outcome"] == "reached_goal" and rep["time_s"] < 26.0  # 22-24 s without a skew
+    assert rep["clock"]["offset_s"] == pytest.approx(-10.0, abs=0.1)
+    assert mrep["clock"]["offset_s"] == pytest.approx(10.0, abs=0.1)
+    assert rep["frames"]["rejected"] == 0 and rep["clock"]["old_frames"] == 0
+    assert slave_err.count("the master's clock is 9.9") == 1 and "s behind this host's" in slave_err
+    assert master_err.count("the slave's clock is") == 1 and "s ahead of this host's" in master_err

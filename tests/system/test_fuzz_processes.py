@@ -19,7 +19,7 @@ import zenoh
 from telehaptic.common.errors import WireError
 from telehaptic.common.ports import DIRECTION, FRAMES
 from telehaptic.common.wire import decode_frame
-from telehaptic.hostile import KINDS, hostile
+from telehaptic.hostile import ROLE_KINDS, hostile
 from telehaptic.transport import key, zenoh_config
 
 pytestmark = pytest.mark.system
@@ -81,7 +81,7 @@ def test_fuzzing_the_running_roles(tmp_path):
                 old = [p for t, p in list(seen[stream]) if t < time.monotonic() - 1.0]
                 if not old:
                     continue
-                kind = KINDS[k % len(KINDS)]
+                kind = ROLE_KINDS[k % len(ROLE_KINDS)]
                 pubs[stream].put(hostile(kind, old[-1], DIRECTION[stream], rng))
                 sent[stream] += 1
                 kinds_sent[kind] = kinds_sent.get(kind, 0) + 1
@@ -109,7 +109,7 @@ def test_fuzzing_the_running_roles(tmp_path):
     slave = json.loads((tmp_path / "slave.json").read_text())
     master = json.loads((tmp_path / "master.json").read_text())
     assert slave["outcome"] == "reached_goal" and slave["collision"] is None
-    assert sum(sent.values()) > 1000 and set(kinds_sent) == set(KINDS)
+    assert sum(sent.values()) > 1000 and set(kinds_sent) == set(ROLE_KINDS)
     rejected = {"m2s_frame": slave["frames"]["rejected"], "s2m_frame": master["frames"]["rejected"]}
     for stream, n in sent.items():
         # every hostile frame that reached a receiver was rejected; a few sent in the
