@@ -22,6 +22,7 @@ varied one key per set (config/experiments/ablation.toml).
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import math
@@ -37,6 +38,7 @@ from typing import Any
 from telehaptic.common.config import suggest
 from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import load_config, read_toml
+from telehaptic.files import AppendLog, UsageError, check_free_space
 from telehaptic.lifecycle import die_with_parent
 
 SWEEPS = {  # file key -> (SessionOptions field, element type)
@@ -282,15 +284,28 @@ def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[
         raise ConfigError(
             f"{out}: already holds {len(done)} finished runs; pass --resume to go on, or choose another --out"
         )
-    write_set_configs(exp, out)
+    # a record is a few kB: refuse a disk that cannot hold a handful, before any run
+    check_free_space(out, 256_000, "an experiment", "free space, or choose another --out")
+    log = AppendLog(jsonl)
+    if log.dropped_bytes:
+        done = read_done(jsonl)  # the torn record (whole but for its newline, perhaps) runs again
+        print(
+            f"telehaptic experiment: dropped a torn last line of {jsonl} ({log.dropped_bytes} bytes, a run cut "
+            "off mid-write); that run goes again",
+            file=sys.stderr,
+        )
     todo = [t for t in exp.tasks if t.key not in done]
     progress = Progress(len(exp.tasks), len(exp.tasks) - len(todo))
-    with open(jsonl, "a") as fh:
+    with contextlib.closing(log):
+        write_set_configs(exp, out)
 
         def record(rec: dict[str, Any]) -> None:
-            fh.write(json.dumps(rec) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
+            try:
+                log.append(json.dumps(rec))
+            except UsageError as exc:  # a full disk: what is written stays whole
+                raise UsageError(
+                    f"{exc}; the {len(done)} finished runs before it are kept: free space and go on with --resume"
+                ) from None
             done[rec["key"]] = rec
             progress.update("error" in rec)
 

@@ -23,6 +23,7 @@ def write_atomically(path: str, text: str) -> None:
         sys.stdout.write(text)
         return
     target = Path(path)
+    tmp = None
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
@@ -33,7 +34,65 @@ def write_atomically(path: str, text: str) -> None:
             fh.write(text)
         os.replace(tmp, target)
     except OSError as exc:
+        if tmp is not None:  # a full disk: no half-written temporary left behind
+            Path(tmp).unlink(missing_ok=True)
         raise UsageError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def check_free_space(folder: Path, need_bytes: int, what: str, hint: str) -> None:
+    """Refuse, in one line and before anything starts, to begin what would fill the disk
+    that `folder` (or its nearest existing parent) is on (issue 15 finding 10)."""
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    try:
+        st = os.statvfs(probe)
+    except OSError:
+        return  # nothing to measure: the write itself will say what is wrong
+    free = st.f_bavail * st.f_frsize
+    if free < need_bytes:
+        raise UsageError(f"{folder}: {free / 1e6:.2f} MB free; {what} needs about {need_bytes / 1e6:g} MB: {hint}")
+
+
+class AppendLog:
+    """A JSON-lines file appended to record by record, never torn: each line goes in one
+    write, is synced, and a write that fails (a full disk) is cut back off, so the file
+    always ends with a whole line. A torn last line left by a crash mid-write is dropped
+    when the file is opened (`dropped_bytes`), so that the next record does not glue onto it."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        try:
+            self.fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_APPEND, 0o666)
+            self.dropped_bytes = self._drop_torn_tail()
+        except OSError as exc:
+            raise UsageError(f"cannot write {path}: {exc.strerror}") from None
+
+    def _drop_torn_tail(self) -> int:
+        size = os.fstat(self.fd).st_size
+        if size == 0:
+            return 0
+        tail = os.pread(self.fd, min(size, 1 << 20), max(0, size - (1 << 20)))
+        if tail.endswith(b"\n"):
+            return 0
+        keep = size - len(tail) + tail.rfind(b"\n") + 1 if b"\n" in tail else 0
+        os.ftruncate(self.fd, keep)
+        return size - keep
+
+    def append(self, line: str) -> None:
+        data = (line.rstrip("\n") + "\n").encode()
+        size = os.fstat(self.fd).st_size
+        try:
+            written = os.write(self.fd, data)
+            if written != len(data):
+                raise OSError(28, os.strerror(28))  # a short write: ENOSPC
+            os.fsync(self.fd)
+        except OSError as exc:
+            os.ftruncate(self.fd, size)  # the file ends with the last whole record again
+            raise UsageError(f"cannot write {self.path}: {exc.strerror}") from None
+
+    def close(self) -> None:
+        os.close(self.fd)
 
 
 def load_report(path: Path) -> dict[str, Any] | None:

@@ -43,6 +43,20 @@ def new_run_dir(root: Path) -> Path:
     raise ConfigError(f"{root}: cannot make a run folder")
 
 
+def _write_summary(summary: dict[str, Any], run_dir: Path, json_path: str | None) -> str | None:
+    """summary.json in the run folder, and --json; what could not be written, or None."""
+    from telehaptic.files import UsageError, write_atomically
+
+    text = json.dumps(summary, indent=2) + "\n"
+    try:
+        write_atomically(str(run_dir / "summary.json"), text)
+        if json_path:
+            write_atomically(json_path, text)
+    except UsageError as exc:
+        return str(exc)
+    return None
+
+
 def _interrupt(signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
@@ -50,7 +64,7 @@ def _interrupt(signum: int, _frame: Any) -> None:
 def run_session(args: Any) -> int:
     """Slave, relay and master as three OS processes on loopback; merge their reports."""
     from telehaptic.configfile import config_toml
-    from telehaptic.files import load_report, write_atomically
+    from telehaptic.files import check_free_space, load_report, write_atomically
     from telehaptic.lifecycle import child_env
     from telehaptic.merge import merge_reports
     from telehaptic.session import session_from_args
@@ -58,6 +72,11 @@ def run_session(args: Any) -> int:
     cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
     from telehaptic.viewer import open_viewer
 
+    # a recording takes ~0.35 MB per second of session (BENCHMARKS.md): refuse a disk that
+    # cannot hold it before anything starts (issue 15 finding 10: a full disk lost everything)
+    need = 1_000_000 if args.no_recording else 2_000_000 + int(400_000 * cfg.session.time_limit_s)
+    hint = "free space, choose another --runs-dir" + ("" if args.no_recording else ", or pass --no-recording")
+    check_free_space(Path(args.runs_dir), need, "a session of this time limit", hint)
     viewer = open_viewer(args.viewer, args.web, args.web_port)
     run_dir = new_run_dir(Path(args.runs_dir))
     proto = args.transport
@@ -207,9 +226,7 @@ def run_session(args: Any) -> int:
                 print(f"telehaptic run: could not copy the recording to {args.rrd}: {exc.strerror}", file=sys.stderr)
     from telehaptic.summary import summary_table
 
-    write_atomically(str(run_dir / "summary.json"), json.dumps(summary, indent=2) + "\n")
-    if args.json:
-        write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
+    unwritten = _write_summary(summary, run_dir, args.json)
     if args.json != "-":
         sys.stdout.write(summary_table(summary))
         w = summary.get("wire")
@@ -228,6 +245,9 @@ def run_session(args: Any) -> int:
                 )
         sys.stdout.write(f"  saved in {run_dir}\n")
     status = 0
+    if unwritten:  # the disk filled during the session: the table above is what is kept
+        print(f"telehaptic run: {unwritten}; the summary is the table above", file=sys.stderr)
+        status = 1
     if slave_rep["outcome"] == "aborted" or message:
         print(
             f"telehaptic run: {message or slave_rep['reason']}; the slave's data up to then is in {run_dir}",

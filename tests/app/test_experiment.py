@@ -198,3 +198,99 @@ def test_the_shipped_profiles_load_and_differ_where_they_say(name):
     if name == "ablation":  # each switched set differs from its base in its one choice
         assert cfgs["thesis+unsafe"].automaton.unsafe == "spin" and cfgs["thesis+unsafe"].deadband.signal == "force"
         assert cfgs["ours-signal"].deadband.signal == "force" and cfgs["ours-signal"].sonar.median_window == 3
+
+
+# --- a full disk and torn files (issue 15 finding 10) -------------------------------------
+
+TINY = """name = "tiny"
+[defaults]
+maps = ["map1"]
+algorithms = ["prf", "vfh"]
+runs = 6
+time_limit_s = 1.0
+[[sets]]
+name = "a"
+delays_ms = [0.0, 200.0]
+deadbands = ["none"]
+"""
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 1 MB tmpfs at tmp_path/disk (as root, as CI runs; otherwise skipped)."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(disk)], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    yield disk
+    subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def _fill(disk):
+    """Write zeros until the disk is full (another program filling it)."""
+    with open(disk / "filler", "wb") as fh:
+        try:
+            while True:
+                fh.write(b"\0" * 65536)
+                fh.flush()
+        except OSError:
+            pass
+
+
+def _lines(path):
+    data = path.read_bytes()
+    assert data.endswith(b"\n")  # whole lines only
+    return [json.loads(line) for line in data.splitlines()]
+
+
+def test_a_disk_that_fills_mid_experiment_keeps_whole_lines_and_resume_finishes(tmp_path, small_disk):
+    """Before: "internal error: OSError", exit 1, a torn last line that --resume glued the
+    next record onto. Now: one line, exit 2, the file ends with a whole record."""
+    exp_file = tmp_path / "tiny.toml"
+    exp_file.write_text(TINY.replace("runs = 6", "runs = 15").replace("time_limit_s = 1.0", "time_limit_s = 4.0"))
+    out = small_disk / "out"
+    exp = load_experiment(exp_file)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "telehaptic", "experiment", str(exp_file), "--out", str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    jsonl = out / "results.jsonl"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not jsonl.exists() or jsonl.read_bytes().count(b"\n") < 2):
+        time.sleep(0.05)
+    _fill(small_disk)  # the disk fills while the experiment runs
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and "No space left on device" in err and "--resume" in err, err
+    assert "Traceback" not in err and "internal error" not in err
+    kept = _lines(jsonl)
+    assert 2 <= len(kept) < len(exp.tasks)
+    assert not list(out.glob(".*.tmp"))  # no temporaries left behind
+    (small_disk / "filler").unlink()
+    r = _cli("experiment", str(exp_file), "--out", str(out), "--resume")
+    assert r.returncode == 0, r.stderr
+    done = _lines(jsonl)
+    assert sorted(d["key"] for d in done) == sorted(t.key for t in exp.tasks)  # each run once, none lost
+
+
+def test_resume_drops_a_torn_last_line_instead_of_gluing_onto_it(tmp_path):
+    """Before, --resume appended the next record to a torn last line, losing a finished
+    run (53 of 54)."""
+    exp_file = tmp_path / "tiny.toml"
+    exp_file.write_text(TINY.replace("runs = 6", "runs = 2"))
+    out = tmp_path / "out"
+    assert _cli("experiment", str(exp_file), "--out", str(out)).returncode == 0
+    jsonl = out / "results.jsonl"
+    lines = jsonl.read_bytes().splitlines(keepends=True)
+    jsonl.write_bytes(b"".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])  # the last one torn
+    r = _cli("experiment", str(exp_file), "--out", str(out), "--resume")
+    assert r.returncode == 0 and "dropped a torn last line" in r.stderr, r.stderr
+    assert sorted(d["key"] for d in _lines(jsonl)) == sorted(t.key for t in load_experiment(exp_file).tasks)
+
+
+def test_run_refuses_a_disk_too_full_for_its_recording(tmp_path, small_disk):
+    started = time.monotonic()
+    r = _cli("run", "--map", "map1", "--runs-dir", str(small_disk / "runs"))
+    assert r.returncode == 2 and time.monotonic() - started < 20
+    assert "MB free; a session of this time limit needs about 50 MB" in r.stderr and "--no-recording" in r.stderr
+    assert r.stderr.count("\n") == 1 and not (small_disk / "runs").exists()  # one line, nothing started
