@@ -98,7 +98,7 @@ class LinkModel:
         self.rng = rng
         self.stream = stream
         self.counters = LinkCounters()
-        self._last_due_ns = 0
+        self._last_due_ns: dict[object, int] = {}  # per flow (a relay's connection): its order
         self._next_free_ns = 0  # rate cap: when the link is free again
         self._bad = False
 
@@ -116,9 +116,16 @@ class LinkModel:
             lost = lost or self.rng.random() < (ge.loss_bad if self._bad else ge.loss_good)
         return lost
 
-    def schedule(self, now_ns: int, nbytes: int) -> list[int]:
+    def forget(self, flow: object) -> None:
+        """A flow (connection) that ended: its order is kept no more."""
+        self._last_due_ns.pop(flow, None)
+
+    def schedule(self, now_ns: int, nbytes: int, flow: object = None) -> list[int]:
         """Departure times (ns, the caller's clock) of the copies of a packet offered at
-        `now_ns`; [] if it is lost."""
+        `now_ns`; [] if it is lost. A stream keeps its order per `flow`: one connection's
+        bytes never overtake each other, but a new connection does not wait behind an old
+        one's (issue 15 finding 6: 20 s of delay for a moment left the link dead, the
+        connection Zenoh opened again queued behind the old one's held bytes)."""
         p, c = self.params, self.counters
         c.packets_in += 1
         c.bytes_in += nbytes
@@ -144,8 +151,9 @@ class LinkModel:
             if p.rate_bps > 0.0:
                 self._next_free_ns = max(now_ns, self._next_free_ns) + int(round(8e9 * nbytes / p.rate_bps))
                 t = max(t, self._next_free_ns)
+            last = self._last_due_ns.get(flow, 0)
             if self.stream or not p.reorder:
-                t = max(t, self._last_due_ns)  # in order
-            self._last_due_ns = max(self._last_due_ns, t)
+                t = max(t, last)  # in order
+            self._last_due_ns[flow] = max(last, t)
             due.append(t)
         return due

@@ -143,9 +143,11 @@ class Scheduler:
             self._cv.notify()
 
     def offer(self, dest: object, data: bytes) -> None:
+        """A packet for `dest`; a stream keeps its order per destination (connection)."""
         now_ns = time.monotonic_ns()
         with self._cv:
-            for due_ns in self.model.schedule(now_ns, len(data)):
+            flow = dest if self.model.stream else None
+            for due_ns in self.model.schedule(now_ns, len(data), flow):
                 heapq.heappush(self._heap, (due_ns, self._seq, dest, data))
                 self._seq += 1
             self._cv.notify()
@@ -175,6 +177,14 @@ class Scheduler:
                 st.bytes_out += len(data)
                 st.late_max_s = max(st.late_max_s, late)
                 st.late_sum_s += late
+
+    def pending_for(self, dest: object) -> bool:
+        with self._cv:
+            return any(entry[2] is dest for entry in self._heap)
+
+    def forget(self, dest: object) -> None:
+        with self._cv:
+            self.model.forget(dest)
 
     def close(self) -> None:
         with self._cv:
@@ -245,9 +255,10 @@ class Relay:
             sched.offer(dst, data)
 
         # The peer closed: close the other side once what is queued has left.
-        def closer() -> None:
-            while sched._heap and not self._stop.is_set():
+        def closer() -> None:  # once this connection's own bytes have left
+            while sched.pending_for(dst) and not self._stop.is_set():
                 time.sleep(0.01)
+            sched.forget(dst)
             self._count_legs()  # the kernel's counters go with the socket
             for s in (src, dst):
                 try:

@@ -56,6 +56,7 @@ def _write_report(path: str | None, report: dict[str, Any]) -> None:
 def _wait_for_peer(link: Any, stop: Stop, role: str, timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
     while not link.peer_seen.wait(0.1):
+        _unstick(link)
         if stop.event.is_set() or time.monotonic() > deadline:
             print(
                 f"telehaptic {role}: no {'master' if role == 'slave' else 'slave'} appeared within "
@@ -98,6 +99,25 @@ class PeerWait:
         elif self.gone_since is None:
             self.gone_since = now
         return self.gone_since is not None and now - self.gone_since > self.timeout_s
+
+
+def _unstick(link: Any) -> None:
+    """A new Zenoh session when the start is stuck (telehaptic.transport.Link.unstick)."""
+    unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
+    if unstick is not None:
+        unstick(time.monotonic())
+
+
+def never_started(inbox: Any, ticks: int, rate_hz: float, timeout_s: float, peer: str) -> str | None:
+    """Why a session that has run `ticks` without accepting one frame of its peer cannot
+    start (issue 15 finding 12: it sat silent to its time limit), or None."""
+    if inbox.accepted or ticks < timeout_s * rate_hz:
+        return None
+    if inbox.heard is None:
+        return f"no frame of the {peer} arrived in {timeout_s:g} s (its liveliness is there)"
+    if inbox.clock() is not None:
+        return f"every frame of the {peer} arrived older than transport.max_age_s ({inbox.old} in {timeout_s:g} s)"
+    return f"no handshake with the {peer} in {timeout_s:g} s: its frames arrive, ours do not reach it"
 
 
 def _print_notes(role: str, notes: list[str]) -> None:
@@ -165,6 +185,7 @@ class SlaveRole:
         )
         self.ticks = k + 1
         _print_notes("slave", node.inbox.notes)
+        _unstick(self.raw_link)
         if self.tel is not None:
             new = self.plant.pose
             self.tel.state(now_ns, int(out.step.guidance.state))
@@ -178,6 +199,10 @@ class SlaveRole:
             return False
         if self.peer_wait.expired(present, time.monotonic()):  # waited, stopped, for it to come back
             return self._abort("master lost")
+        why = never_started(node.inbox, self.ticks, self.rate, self.cfg.transport.peer_timeout_s, "master")
+        if why is not None:
+            print(f"telehaptic slave: cannot start: {why}", file=sys.stderr)
+            return self._abort("no start")
         if self.stop is not None and self.stop.event.is_set():
             return self._abort("stopped")
         return k + 1 < self.max_ticks
@@ -212,6 +237,8 @@ class SlaveRole:
         rep["loop"] = self.loop.stats() if self.loop is not None else {}
         rep["t0_ns"] = self.t0_ns  # the session clock's zero (stops are after it)
         rep["started_ns"] = self.node.start_ns
+        rep["full_drains"] = getattr(self.raw_link, "full_drains", 0)
+        rep["reopened"] = getattr(self.raw_link, "reopened", 0)
         return rep
 
 
@@ -250,6 +277,7 @@ class MasterRole:
         out = self.node.tick(now_ns, self.link)
         self.ticks = k + 1
         _print_notes("master", self.node.inbox.notes)
+        _unstick(self.raw_link)
         if self.tel is not None:
             self.tel.tick(
                 now_ns,
@@ -270,6 +298,11 @@ class MasterRole:
             return False
         if self.stop is not None and self.stop.event.is_set():
             self.reason = "stopped"
+            return False
+        why = never_started(self.node.inbox, self.ticks, self.rate, self.cfg.transport.peer_timeout_s, "slave")
+        if why is not None:
+            print(f"telehaptic master: cannot start: {why}", file=sys.stderr)
+            self.reason = "no start"
             return False
         return k + 1 < self.max_ticks
 
@@ -293,6 +326,8 @@ class MasterRole:
             "reason": self.reason,
             "time_s": self.ticks * self.node.params.dt_s,
             "loop": self.loop.stats() if self.loop is not None else {},
+            "full_drains": getattr(self.raw_link, "full_drains", 0),
+            "reopened": getattr(self.raw_link, "reopened", 0),
             **self.node.report(),
         }
 
@@ -338,7 +373,7 @@ def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None)
     role.loop = FixedRateLoop(cfg.session.rate_hz)
     role.loop.run(role.tick)
     _write_report(report_path, role.report())
-    return 1 if role.reason.startswith("refused") else 0
+    return 1 if role.reason.startswith("refused") or role.reason == "no start" else 0
 
 
 # --- the role processes (`telehaptic slave|master`) ------------------------------------
@@ -373,6 +408,7 @@ def run_role(role: str, args: Any) -> int:
         zenoh.try_init_log_from_env()
     hello = encode_announcement(announcement(cfg, spec, role, session))
     link = Link(session, role, listen, connect, t, cfg.security, hello=hello)
+    link.start_timeout_s = 3.0 + 6.0 * cfg.link.delay_s  # the handshakes' round trips, with room
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, args.report, tel)

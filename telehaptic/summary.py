@@ -133,6 +133,12 @@ def build_summary(
         # the peer's clock as each side measured it from the frames' echoes (distributed
         # sessions), and the frames the age bound and the handshake refused (common.ports)
         "clock": {"m2s": slave.get("clock"), "s2m": master.get("clock")},
+        # ticks whose drain found the Zenoh inbox full (telehaptic.transport.INBOX_FRAMES): a
+        # flood, or a loop that stalled; what the ring dropped Zenoh does not count
+        "inbox_full": {"m2s": slave.get("full_drains", 0), "s2m": master.get("full_drains", 0)},
+        # times each role opened its Zenoh session again because the start was stuck
+        # (telehaptic.transport.Link.unstick: a declaration lost on a reordering link)
+        "reopened": {"slave": slave.get("reopened", 0), "master": master.get("reopened", 0)},
         "passive_ticks": {"slave": slave["passive_ticks"], "master": master["passive_ticks"]},
         "frames": frames(master, slave, stream_time_s, time_s),
     }

@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import json
 import threading
-from collections import deque
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -203,13 +201,12 @@ def zenoh_config(
     return c
 
 
-def _appender(box: deque[bytes]) -> Callable[[zenoh.Sample], None]:
-    """A subscriber callback that keeps each sample's bytes in `box`."""
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        box.append(sample.payload.to_bytes())
-
-    return on_sample
+# The peer's frames wait in a Zenoh ring of this many (the newest kept): the loop drains it
+# each tick, so a flood of strangers' messages costs the loop at most this many decodes a
+# tick and never a Python call on Zenoh's threads (issue 15 finding 6: ~265 k garbage
+# messages a second through a Python callback each stretched the slave's loop to 1 s).
+# A frame is at most 256 bytes and Zenoh's largest message 64 kB: at most 16 MB waiting.
+INBOX_FRAMES = 256
 
 
 @dataclass
@@ -223,16 +220,24 @@ class Link:
     connect: list[str]
     transport: TransportConfig  # mode, lease, keep-alive
     security: SecurityConfig | None = None  # None: none
-    inbox: dict[str, deque] = field(default_factory=dict)
+    full_drains: int = 0  # drains that found the ring full (a flood, or a loop that stalled)
+    heard_frames: bool = False  # a frame of the peer's direction has arrived
+    reopened: int = 0  # times the Zenoh session was opened again (unstick)
+    start_timeout_s: float = 4.0  # unstick: connected this long without a peer's frame
     peer_alive: threading.Event = field(default_factory=threading.Event)
     peer_seen: threading.Event = field(default_factory=threading.Event)
     end_reason: str | None = None  # what the slave said when its session ended
     hello: bytes = b""  # this role's announcement (telehaptic.agreement)
     exact: bool = False
+    _stuck_since: float | None = None
 
     def __post_init__(self) -> None:
         if self.role not in SENDS:
             raise ValueError(f"role must be master or slave, not {self.role!r}")
+        self._open()
+
+    def _open(self) -> None:
+        """The Zenoh session and everything declared on it."""
         cfg = zenoh_config(self.listen, self.connect, self.transport)
         apply_security(cfg, self.security, self.role)
         try:
@@ -252,24 +257,52 @@ class Link:
                 priority=zenoh.Priority.REAL_TIME,
                 express=True,
             )
-        self._subs = []
+        self._rings: dict[str, zenoh.Subscriber] = {}
         for stream in FRAMES:
-            if stream in SENDS[self.role]:
-                continue
-            box: deque[bytes] = deque(maxlen=4096)  # bounded: a flood cannot exhaust memory
-            self.inbox[stream] = box
-            self._subs.append(self.z.declare_subscriber(key(self.session_id, stream), _appender(box)))
+            if stream not in SENDS[self.role]:
+                self._rings[stream] = self.z.declare_subscriber(
+                    key(self.session_id, stream), zenoh.handlers.RingChannel(INBOX_FRAMES)
+                )
         # The announcement is answerable before the liveliness token says we are here.
         own_dir = "m2s" if self.role == "master" else "s2m"
-        self._hello_q = self.z.declare_queryable(
-            key(self.session_id, f"{own_dir}/hello"), lambda q: q.reply(q.key_expr, self.hello)
-        )
+        self._hello_q = self.z.declare_queryable(key(self.session_id, f"{own_dir}/hello"), self._answer_hello)
+        self._subs = []
         if self.role == "master":  # the slave says when (and how) the session ended
             self._subs.append(self.z.declare_subscriber(key(self.session_id, "s2m/end"), self._on_end))
         self._token = self.z.liveliness().declare_token(key(self.session_id, f"alive/{self.role}"))
         self._live_sub = self.z.liveliness().declare_subscriber(
             key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True
         )
+
+    def unstick(self, now_s: float) -> None:
+        """Open the Zenoh session again when it has been connected to a peer for
+        start_timeout_s without the peer's first frame (issue 15 finding 12). Over UDP with
+        jitter the relay reorders datagrams, and Zenoh drops a reliable message that arrives
+        after a later one; a declaration or interest lost at the start is never sent again,
+        so a session sat with a direction, the liveliness or the announcement dead for good
+        (at 200 ms and 30 ms jitter: 2 of 8 runs; one at 300 ms heard 1 667 master frames at
+        the slave and none at the master). A new session is a new transport: everything is
+        declared anew. Called by the roles until the first frame has arrived."""
+        if self.heard_frames or not self._connected():
+            self._stuck_since = None
+            return
+        if self._stuck_since is None:
+            self._stuck_since = now_s
+        elif now_s - self._stuck_since >= self.start_timeout_s:
+            self._stuck_since = None
+            self.reopened += 1
+            self.close()
+            self.peer_alive.clear()  # the new session's liveliness history says it again
+            self._open()
+
+    def _connected(self) -> bool:
+        try:
+            return any(True for _ in self.z.info.peers_zid())
+        except zenoh.ZError:
+            return False
+
+    def _answer_hello(self, query: zenoh.Query) -> None:
+        query.reply(query.key_expr, self.hello)
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
@@ -306,10 +339,17 @@ class Link:
         self._pubs[stream].put(data)
 
     def drain(self, stream: str) -> list[bytes]:
-        box = self.inbox[stream]
-        out = []
-        while box:
-            out.append(box.popleft())
+        """The frames waiting, oldest first. A full ring (INBOX_FRAMES drained at once) has
+        dropped some, how many Zenoh does not say: counted in `full_drains`."""
+        ring = self._rings[stream]
+        out: list[bytes] = []
+        while len(out) < INBOX_FRAMES:
+            sample = ring.try_recv()
+            if sample is None:
+                break
+            out.append(sample.payload.to_bytes())
+        self.full_drains += len(out) == INBOX_FRAMES
+        self.heard_frames = self.heard_frames or bool(out)
         return out
 
     def close(self) -> None:

@@ -332,3 +332,46 @@ def test_a_flood_of_udp_sources_evicts_them_not_the_real_client():
         assert got[-1] == 999 and got[:20] == list(range(20))
     finally:
         relay.close()
+
+
+def _tcp_echo_many():
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+
+    def serve(conn):
+        with conn:
+            while data := conn.recv(65536):
+                conn.sendall(data)
+
+    def run():
+        while True:
+            conn, _ = srv.accept()
+            threading.Thread(target=serve, args=(conn,), daemon=True).start()
+
+    threading.Thread(target=run, daemon=True).start()
+    return srv.getsockname()[1]
+
+
+def test_a_delay_held_by_one_connection_does_not_hold_the_next():
+    """Issue 15 finding 6: 20 s of delay for a moment, then restored, left the link dead: the
+    stream's order was kept per direction, so the connection Zenoh opens again once its
+    lease is over queued behind the old one's held bytes. The order is per connection."""
+    relay, port = _relay("tcp", _tcp_echo_many(), LinkParams(delay_s=0.05), LinkParams(delay_s=0.05))
+    try:
+        old = socket.create_connection(("127.0.0.1", port))
+        relay.update("m2s", delay_s=20.0)
+        old.sendall(b"held")
+        time.sleep(0.2)
+        relay.update("m2s", delay_s=0.05)
+        new = socket.create_connection(("127.0.0.1", port))
+        new.settimeout(5.0)
+        started = time.monotonic()
+        new.sendall(b"fresh")
+        assert new.recv(16) == b"fresh" and time.monotonic() - started < 1.0
+        old.settimeout(0.5)
+        old.sendall(b"next")  # the old connection keeps its own order: behind its held bytes
+        with pytest.raises(TimeoutError):
+            old.recv(16)
+    finally:
+        relay.close()

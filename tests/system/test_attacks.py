@@ -364,3 +364,72 @@ def test_a_skewed_master_is_measured_and_obeyed(tmp_path):
     assert rep["frames"]["rejected"] == 0 and rep["clock"]["old_frames"] == 0
     assert slave_err.count("the master's clock is 9.9") == 1 and "s behind this host's" in slave_err
     assert master_err.count("the slave's clock is") == 1 and "s ahead of this host's" in master_err
+
+
+def _loop_p99_ms(summary):
+    return summary["loops"]["slave"]["period_ms"]["p99"]
+
+
+def test_a_garbage_flood_keeps_the_slave_loop_on_time(tmp_path):
+    """Finding 6: a flood of garbage on m2s/frame at the slave's endpoint stretched its loop
+    to 1 s (a Python callback per message on Zenoh's threads). The frames now wait in a
+    Zenoh ring the loop drains: its p99 period stays within 2x an unflooded session's,
+    measured here on the same machine, and the session reaches its goal."""
+    flood = [sys.executable, str(os.path.join(os.path.dirname(__file__), "..", "..", "bench", "flood.py"))]
+    args = ("--map", "map2", "--deadband", "relative:0.2", "--no-recording")
+    clean_proc, clean_dir, _ = _start_run(tmp_path / "clean", *args)
+    assert clean_proc.wait(timeout=120) == 0
+    clean = json.loads((clean_dir / "summary.json").read_text())
+    proc, run_dir, _ = _start_run(tmp_path / "flood", *args)
+    ports = json.loads((run_dir / "ports.json").read_text())
+    flooder = subprocess.Popen(
+        [
+            *flood,
+            "--connect",
+            f"tcp/127.0.0.1:{ports['slave']}",
+            "--key",
+            f"telehaptic/{ports['session']}/m2s/frame",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        out, err = proc.communicate(timeout=150)
+    finally:
+        flooder.terminate()
+        put = json.loads(flooder.communicate(timeout=30)[0])
+    assert proc.returncode == 0, err
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["reached_goal"] and not summary["collided"]
+    assert put["put"] > 200_000  # a flood: (measured ~50 k messages a second from one Python process)
+    assert summary["frames"]["m2s"]["rejected"] > 10_000 and summary["inbox_full"]["m2s"] > 0
+    print(f"slave loop p99: {_loop_p99_ms(clean):.2f} ms clean, {_loop_p99_ms(summary):.2f} ms flooded; {put}")
+    assert _loop_p99_ms(summary) <= 2.0 * _loop_p99_ms(clean)
+
+
+def test_ten_udp_sessions_with_jitter_all_start(tmp_path):
+    """Finding 12: over UDP with 30 ms of jitter the relay reorders datagrams, Zenoh drops a
+    reliable message that arrives after a later one, and a declaration lost at the start
+    is never sent again: sessions sat with a direction dead, silent, to their time limit
+    (2 of 8 at 200 ms here before the fix). A role connected for a few seconds without
+    its peer's first frame now opens its Zenoh session again. Ten sessions, five at a
+    time: every one starts and reaches its goal."""
+    results = []
+    for wave in (range(0, 5), range(5, 10)):
+        procs = {
+            seed: subprocess.Popen(
+                [sys.executable, "-m", "telehaptic", "run", "--transport", "udp", "--jitter-ms", "30"]
+                + ["--delay-ms", "200", "--seed", str(100 + seed), "--no-recording", "--time-limit", "100"]
+                + ["--runs-dir", str(tmp_path / f"s{seed}"), "--json", str(tmp_path / f"s{seed}.json")],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            for seed in wave
+        }
+        for seed, p in procs.items():
+            _, err = p.communicate(timeout=200)
+            summary = json.loads((tmp_path / f"s{seed}.json").read_text()) if p.returncode == 0 else {}
+            results.append((seed, p.returncode, summary.get("reached_goal"), summary.get("reopened"), err[-300:]))
+    print("\n".join(map(str, results)))
+    assert all(rc == 0 and goal for _, rc, goal, _, _ in results), results
