@@ -137,7 +137,7 @@ def check_with_peer(link: Any, role: str, timeout_s: float) -> None:
     while data is None and time.monotonic() < deadline:
         data = link.ask_peer_hello(min(2.5, max(0.1, deadline - time.monotonic())))
         if data is None and hasattr(link, "unstick"):  # its queryable's declaration lost?
-            link.unstick(time.monotonic())
+            link.unstick(time.monotonic(), False)
             time.sleep(0.1)  # a query to no known queryable returns at once
     peer = "slave" if role == "master" else "master"
     if data is None:

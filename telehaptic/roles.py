@@ -72,17 +72,29 @@ class Presence:
     finding 7: a stranger holding `alive/master` hid a killed master, and the slave ran to
     its time limit). Once a frame has been accepted, a peer unheard for `silence_s` (the
     Zenoh lease: its frames come every heartbeat, or wave refresh, when it is alive) is
-    gone, whatever the liveliness says."""
+    gone, whatever the liveliness says. A peer whose token went is gone at once (a killed
+    process; what the link still held for it arrives within `grace_s`), and back once its
+    frames have gone on for longer than that: a Zenoh session opened again
+    (telehaptic.transport.Link.unstick) whose new token's declaration was lost on a
+    reordering link (finding 12: two of ten UDP sessions ended "slave gone")."""
 
-    def __init__(self, silence_s: float) -> None:
-        self.silence_s = silence_s
+    def __init__(self, silence_s: float, grace_s: float = 1.0) -> None:
+        self.silence_s, self.grace_s = silence_s, grace_s
         self.accepted = 0
         self.heard_at: float | None = None
+        self.alive = False
+        self.gone_at: float | None = None  # when the token last went
 
     def present(self, alive: bool, accepted: int, now: float) -> bool:
         if accepted != self.accepted:
             self.accepted, self.heard_at = accepted, now
-        return alive and (self.heard_at is None or now - self.heard_at <= self.silence_s)
+        if self.alive and not alive:
+            self.gone_at = now
+        self.alive = alive
+        if self.heard_at is None:
+            return alive
+        back = self.gone_at is not None and self.heard_at - self.gone_at > self.grace_s
+        return now - self.heard_at <= self.silence_s and (alive or back)
 
 
 class PeerWait:
@@ -101,11 +113,11 @@ class PeerWait:
         return self.gone_since is not None and now - self.gone_since > self.timeout_s
 
 
-def _unstick(link: Any) -> None:
+def _unstick(link: Any, started: bool = False) -> None:
     """A new Zenoh session when the start is stuck (telehaptic.transport.Link.unstick)."""
     unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
     if unstick is not None:
-        unstick(time.monotonic())
+        unstick(time.monotonic(), started)
 
 
 def never_started(inbox: Any, ticks: int, rate_hz: float, timeout_s: float, peer: str) -> str | None:
@@ -162,7 +174,7 @@ class SlaveRole:
         self.t0_ns = t0_ns
         self.max_ticks = int(math.ceil(cfg.session.time_limit_s * self.rate))
         self.peer_wait = PeerWait(cfg.transport.peer_timeout_s)
-        self.presence = Presence(cfg.transport.lease_ms / 1000.0)
+        self.presence = Presence(cfg.transport.lease_ms / 1000.0, 1.0 + cfg.link.delay_s)
         self.reason = "time limit"
         self.aborted = False
         self.ticks = 0
@@ -185,7 +197,7 @@ class SlaveRole:
         )
         self.ticks = k + 1
         _print_notes("slave", node.inbox.notes)
-        _unstick(self.raw_link)
+        _unstick(self.raw_link, node.inbox.accepted > 0)
         if self.tel is not None:
             new = self.plant.pose
             self.tel.state(now_ns, int(out.step.guidance.state))
@@ -238,6 +250,7 @@ class SlaveRole:
         rep["t0_ns"] = self.t0_ns  # the session clock's zero (stops are after it)
         rep["started_ns"] = self.node.start_ns
         rep["full_drains"] = getattr(self.raw_link, "full_drains", 0)
+        rep["frames"]["rejected"] += getattr(self.raw_link, "oversized", 0)  # dropped at the drain
         rep["reopened"] = getattr(self.raw_link, "reopened", 0)
         return rep
 
@@ -267,7 +280,7 @@ class MasterRole:
         # the slave may start up to peer_timeout_s after us, and its time limit is the session's
         self.max_ticks = int(math.ceil((cfg.session.time_limit_s + cfg.transport.peer_timeout_s) * self.rate))
         self.peer_wait = PeerWait(cfg.transport.peer_timeout_s)
-        self.presence = Presence(cfg.transport.lease_ms / 1000.0)
+        self.presence = Presence(cfg.transport.lease_ms / 1000.0, 1.0 + cfg.link.delay_s)
         self.reason = "time limit"
         self.ticks = 0
         self.loop: FixedRateLoop | None = None
@@ -277,7 +290,7 @@ class MasterRole:
         out = self.node.tick(now_ns, self.link)
         self.ticks = k + 1
         _print_notes("master", self.node.inbox.notes)
-        _unstick(self.raw_link)
+        _unstick(self.raw_link, self.node.inbox.accepted > 0)
         if self.tel is not None:
             self.tel.tick(
                 now_ns,
@@ -321,6 +334,11 @@ class MasterRole:
         return True
 
     def report(self) -> dict[str, Any]:
+        rep = self._report()
+        rep["frames"]["rejected"] += getattr(self.raw_link, "oversized", 0)  # dropped at the drain
+        return rep
+
+    def _report(self) -> dict[str, Any]:
         return {
             "role": "master",
             "reason": self.reason,

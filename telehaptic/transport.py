@@ -32,6 +32,7 @@ import zenoh
 
 from telehaptic.common.config import SecurityConfig, TransportConfig
 from telehaptic.common.ports import FRAMES, SENDS
+from telehaptic.common.wire import MAX_MESSAGE_BYTES
 
 OPEN_TIMEOUT_MS = 2500
 RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
@@ -201,12 +202,13 @@ def zenoh_config(
     return c
 
 
-# The peer's frames wait in a Zenoh ring of this many (the newest kept): the loop drains it
-# each tick, so a flood of strangers' messages costs the loop at most this many decodes a
-# tick and never a Python call on Zenoh's threads (issue 15 finding 6: ~265 k garbage
-# messages a second through a Python callback each stretched the slave's loop to 1 s).
-# A frame is at most 256 bytes and Zenoh's largest message 64 kB: at most 16 MB waiting.
-INBOX_FRAMES = 256
+# The peer's frames wait in a Zenoh ring of this many (the newest kept), drained whole each
+# tick: no Python call on Zenoh's threads per message (issue 15 finding 6: ~265 k garbage
+# messages a second through a Python callback each stretched the slave's loop to 1 s), and
+# room for a tick of a stranger's flood (~90 k a second arrive from one Python flooder here)
+# so that the peer's own frame is seldom pushed out. Waiting: at most 4 096 of Zenoh's
+# largest message (64 kB), 256 MB; a message longer than a frame is counted, not copied.
+INBOX_FRAMES = 4096
 
 
 @dataclass
@@ -221,7 +223,7 @@ class Link:
     transport: TransportConfig  # mode, lease, keep-alive
     security: SecurityConfig | None = None  # None: none
     full_drains: int = 0  # drains that found the ring full (a flood, or a loop that stalled)
-    heard_frames: bool = False  # a frame of the peer's direction has arrived
+    oversized: int = 0  # messages on a frame key longer than any frame: dropped at the drain
     reopened: int = 0  # times the Zenoh session was opened again (unstick)
     start_timeout_s: float = 4.0  # unstick: connected this long without a peer's frame
     peer_alive: threading.Event = field(default_factory=threading.Event)
@@ -274,16 +276,17 @@ class Link:
             key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True
         )
 
-    def unstick(self, now_s: float) -> None:
-        """Open the Zenoh session again when it has been connected to a peer for
-        start_timeout_s without the peer's first frame (issue 15 finding 12). Over UDP with
-        jitter the relay reorders datagrams, and Zenoh drops a reliable message that arrives
-        after a later one; a declaration or interest lost at the start is never sent again,
-        so a session sat with a direction, the liveliness or the announcement dead for good
-        (at 200 ms and 30 ms jitter: 2 of 8 runs; one at 300 ms heard 1 667 master frames at
-        the slave and none at the master). A new session is a new transport: everything is
-        declared anew. Called by the roles until the first frame has arrived."""
-        if self.heard_frames or not self._connected():
+    def unstick(self, now_s: float, started: bool) -> None:
+        """Open the Zenoh session again when this side dials (`connect`) and has not
+        `started` (no frame of the peer accepted) for start_timeout_s (issue 15 finding 12).
+        Over UDP with jitter the relay reorders datagrams, and Zenoh drops a reliable message
+        that arrives after a later one; a declaration or interest lost at the start is never
+        sent again, so a session sat with a direction, the liveliness or the announcement
+        dead for good (at 200 ms and 30 ms of jitter 2 of 8 runs; one at 300 ms heard 1 667
+        master frames at the slave and none at the master). A new session is a new
+        transport, on which both ends declare everything anew, so only the dialling side
+        does it (a listener that did too would tear down the other's fresh attempt)."""
+        if started or not self.connect:
             self._stuck_since = None
             return
         if self._stuck_since is None:
@@ -292,14 +295,7 @@ class Link:
             self._stuck_since = None
             self.reopened += 1
             self.close()
-            self.peer_alive.clear()  # the new session's liveliness history says it again
             self._open()
-
-    def _connected(self) -> bool:
-        try:
-            return any(True for _ in self.z.info.peers_zid())
-        except zenoh.ZError:
-            return False
 
     def _answer_hello(self, query: zenoh.Query) -> None:
         query.reply(query.key_expr, self.hello)
@@ -343,13 +339,16 @@ class Link:
         dropped some, how many Zenoh does not say: counted in `full_drains`."""
         ring = self._rings[stream]
         out: list[bytes] = []
-        while len(out) < INBOX_FRAMES:
+        for _ in range(INBOX_FRAMES):
             sample = ring.try_recv()
             if sample is None:
                 break
+            if len(sample.payload) > MAX_MESSAGE_BYTES:
+                self.oversized += 1
+                continue
             out.append(sample.payload.to_bytes())
-        self.full_drains += len(out) == INBOX_FRAMES
-        self.heard_frames = self.heard_frames or bool(out)
+        else:
+            self.full_drains += 1
         return out
 
     def close(self) -> None:
