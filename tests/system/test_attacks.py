@@ -95,7 +95,8 @@ def test_a_relay_that_delays_2_5_s_stops_the_robot_within_the_bound(tmp_path):
     assert sum(abs(v) * dt for t, v in speed if changed_ns - 1e9 <= t < changed_ns) > 0.2  # it was moving
     moved = sum(abs(v) * dt for t, v in speed if changed_ns + 1.0e9 <= t <= restored_ns)
     assert moved < 0.02, moved
-    assert summary["late"]["s2m"] > 0  # the master saw its guidance come late
+    # the master saw its guidance come late, or too old to take (transport.max_age_s)
+    assert summary["late"]["s2m"] + summary["clock"]["s2m"]["old_frames"] > 0
     assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
 
 
@@ -378,7 +379,7 @@ def test_a_garbage_flood_keeps_the_slave_loop_on_time(tmp_path):
     [security] a stranger may publish): the robot moves on no garbage, and the session
     either reaches its goal or ends saying why."""
     flood = [sys.executable, str(os.path.join(os.path.dirname(__file__), "..", "..", "bench", "flood.py"))]
-    args = ("--map", "map2", "--deadband", "relative:0.2", "--no-recording", "--time-limit", "45")
+    args = ("--map", "map2", "--deadband", "relative:0.2", "--no-recording", "--time-limit", "35")
     clean_proc, clean_dir, _ = _start_run(tmp_path / "clean", *args)
     assert clean_proc.wait(timeout=120) == 0
     clean = json.loads((clean_dir / "slave.json").read_text())
@@ -399,9 +400,10 @@ def test_a_garbage_flood_keeps_the_slave_loop_on_time(tmp_path):
     print(f"slave loop p99: {p99[0]:.2f} ms clean, {p99[1]:.2f} ms flooded; {put}; {flooded['reason']}")
     assert put["put"] > 1_000_000 and flooded["frames"]["rejected"] > 100_000 and flooded["full_drains"] > 0
     assert p99[1] <= 2.0 * p99[0]
-    if flooded["outcome"] != "reached_goal":  # drowned: nothing of the master's got through
-        assert flooded["reason"] == "no start" and flooded["path_length_m"] < 0.05, flooded["reason"]
-        assert "cannot start" in (run_dir / "slave.log").read_text()
+    assert flooded["collision"] is None  # nothing of the garbage steered it
+    assert flooded["outcome"] != "aborted" or flooded["reason"] == "no start", flooded["reason"]
+    if flooded["reason"] == "no start":  # drowned: nothing of the master's got through
+        assert flooded["path_length_m"] < 0.05 and "cannot start" in (run_dir / "slave.log").read_text()
 
 
 def test_udp_sessions_with_jitter_start_or_say_why(tmp_path):

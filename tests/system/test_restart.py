@@ -71,7 +71,7 @@ def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
     # the first command it acted on was sent after it started: nothing older is accepted
     assert s2["first_cmd_sent_ns"] is not None and s2["first_cmd_sent_ns"] >= s2["started_ns"]
     m = json.loads((tmp_path / "master.json").read_text())
-    assert m["reason"] == "stopped"
+    assert m["reason"] in ("stopped", "slave ended (goal)")  # SIGTERM, or the new slave's end came first
     assert not (tmp_path / "slave1.json").exists()  # SIGKILL: no report, nothing half-written
 
 
