@@ -440,3 +440,53 @@ def test_udp_sessions_with_jitter_start_or_say_why(tmp_path):
         else:
             assert any(w in logs for w in ("cannot start", "appeared within", "lost")), (seed, rc, logs)
     assert sum(bool(goal) for _, _, goal, _, _ in results) >= 4, results
+
+
+def test_1000_idle_tcp_connections_do_not_keep_the_master_out(tmp_path):
+    """Finding 6: 1 000 idle TCP connections to an unsecured slave kept the master out ("no
+    master appeared within 30 s"). Here they are opened before the master starts, under
+    the usual 1 024 descriptors: the master gets in (Zenoh gives up a handshake that does
+    not come, and the master dials again while it has not started) and the session
+    reaches its goal."""
+    import resource
+    import socket
+
+    def common_limit():
+        resource.setrlimit(resource.RLIMIT_NOFILE, (1024, 1024))
+
+    port = _free_port()
+    base = [sys.executable, "-m", "telehaptic"]
+    common = ["--map", "map1", "--time-limit", "60"]
+    slave = subprocess.Popen(
+        [*base, "slave", "--listen", f"tcp/127.0.0.1:{port}", *common, "--report", str(tmp_path / "slave.json")],
+        preexec_fn=common_limit,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    socks, procs = [], [slave]
+    try:
+        deadline = time.monotonic() + 20
+        while not socks and time.monotonic() < deadline:  # the slave listens
+            try:
+                socks.append(socket.create_connection(("127.0.0.1", port), timeout=1))
+            except OSError:
+                time.sleep(0.1)
+        while len(socks) < 1000:
+            socks.append(socket.create_connection(("127.0.0.1", port), timeout=2))
+        master = subprocess.Popen(
+            [*base, "master", "--connect", f"tcp/127.0.0.1:{port}", *common, "--report", str(tmp_path / "master.json")],
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        procs.append(master)
+        _, slave_err = slave.communicate(timeout=150)
+        master.communicate(timeout=60)
+    finally:
+        for s in socks:
+            s.close()
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    assert slave.returncode == 0, slave_err
+    rep = json.loads((tmp_path / "slave.json").read_text())
+    assert rep["outcome"] == "reached_goal" and rep["collision"] is None
