@@ -113,6 +113,9 @@ class PeerWait:
         return self.gone_since is not None and now - self.gone_since > self.timeout_s
 
 
+PEER_OF = {"slave": "master", "master": "slave"}
+
+
 def _unstick(link: Any, started: bool = False) -> None:
     """A new Zenoh session when the start is stuck (telehaptic.transport.Link.unstick)."""
     unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
@@ -120,16 +123,20 @@ def _unstick(link: Any, started: bool = False) -> None:
         unstick(time.monotonic(), started)
 
 
-def never_started(inbox: Any, ticks: int, rate_hz: float, timeout_s: float, peer: str) -> str | None:
-    """Why a session that has run `ticks` without accepting one frame of its peer cannot
-    start (issue 15 finding 12: it sat silent to its time limit), or None."""
+def cannot_start(role: str, inbox: Any, ticks: int, rate_hz: float, timeout_s: float) -> bool:
+    """A session that has run `ticks` without accepting one frame of its peer for timeout_s
+    cannot start (issue 15 finding 12: it sat silent to its time limit): one line why."""
     if inbox.accepted or ticks < timeout_s * rate_hz:
-        return None
+        return False
+    peer = PEER_OF[role]
     if inbox.heard is None:
-        return f"no frame of the {peer} arrived in {timeout_s:g} s (its liveliness is there)"
-    if inbox.clock() is not None:
-        return f"every frame of the {peer} arrived older than transport.max_age_s ({inbox.old} in {timeout_s:g} s)"
-    return f"no handshake with the {peer} in {timeout_s:g} s: its frames arrive, ours do not reach it"
+        why = f"no frame of the {peer} arrived in {timeout_s:g} s (its liveliness is there)"
+    elif inbox.clock() is not None:
+        why = f"every frame of the {peer} arrived older than transport.max_age_s ({inbox.old} in {timeout_s:g} s)"
+    else:
+        why = f"no handshake with the {peer} in {timeout_s:g} s: its frames arrive, ours do not reach it"
+    print(f"telehaptic {role}: cannot start: {why}", file=sys.stderr)
+    return True
 
 
 def _print_notes(role: str, notes: list[str]) -> None:
@@ -211,9 +218,7 @@ class SlaveRole:
             return False
         if self.peer_wait.expired(present, time.monotonic()):  # waited, stopped, for it to come back
             return self._abort("master lost")
-        why = never_started(node.inbox, self.ticks, self.rate, self.cfg.transport.peer_timeout_s, "master")
-        if why is not None:
-            print(f"telehaptic slave: cannot start: {why}", file=sys.stderr)
+        if cannot_start("slave", node.inbox, self.ticks, self.rate, self.cfg.transport.peer_timeout_s):
             return self._abort("no start")
         if self.stop is not None and self.stop.event.is_set():
             return self._abort("stopped")
@@ -312,9 +317,7 @@ class MasterRole:
         if self.stop is not None and self.stop.event.is_set():
             self.reason = "stopped"
             return False
-        why = never_started(self.node.inbox, self.ticks, self.rate, self.cfg.transport.peer_timeout_s, "slave")
-        if why is not None:
-            print(f"telehaptic master: cannot start: {why}", file=sys.stderr)
+        if cannot_start("master", self.node.inbox, self.ticks, self.rate, self.cfg.transport.peer_timeout_s):
             self.reason = "no start"
             return False
         return k + 1 < self.max_ticks
