@@ -18,7 +18,8 @@ services:
     image: telehaptic:latest
     depends_on: [slave]
     command: ["netem", "--listen", "tcp/0.0.0.0:7448", "--forward", "tcp/slave:7447",
-              "--delay-ms", "200", "--control", "0.0.0.0:7449", "--report", "/runs/netem.json"]
+              "--delay-ms", "200", "--control", "0.0.0.0:7449", "--control-secret-file", "/runs/control.secret",
+              "--report", "/runs/netem.json"]
     volumes: ["./runs/compose:/runs"]
     networks: [teleop]
 

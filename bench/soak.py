@@ -38,16 +38,21 @@ sys.path.insert(0, str(ROOT))
 from telehaptic.common.wire import M2S as M2S_DIR  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.common.wire import CmdMsg, Frame, WaveMsg, encode_frame  # noqa: E402 - the path is set above
 from telehaptic.hostile import KINDS, hostile  # noqa: E402 - runs from a checkout: the path is set above
-from telehaptic.netem.relay import control  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.netem.relay import control as control_port  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.transport import key, zenoh_config  # noqa: E402 - runs from a checkout: the path is set above
 
 M2S = ("m2s/frame",)  # the master's frames: the slave's only inbound key
 NEAR_MISS_M = 0.05  # a session that came this close to an obstacle is kept too
 
 
-def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Event, log: list) -> None:
+def faults(ports: dict, rng: np.random.Generator, proto: str, stop: threading.Event, log: list) -> None:
     """Random faults through the relay's control port; each is logged as
     (kind, direction, length or value, wall-clock time it began)."""
+    secret = Path(ports["control_secret_file"]).read_text().strip()
+
+    def control(cmd: dict) -> dict:
+        return control_port(ports["control"], cmd, secret=secret)
+
     while not stop.wait(float(rng.uniform(2.0, 6.0))):
         what = rng.choice(["outage", "delay", "jitter", "burst"] if proto == "udp" else ["outage", "delay", "jitter"])
         d = str(rng.choice(["m2s", "s2m", "both"]))
@@ -55,26 +60,26 @@ def faults(port: int, rng: np.random.Generator, proto: str, stop: threading.Even
         try:
             if what == "outage":
                 length = float(rng.choice([0.3, 0.5, 2.0, 10.0]))
-                control(port, {"set": d, "outage": True})
+                control({"set": d, "outage": True})
                 stop.wait(length)
-                control(port, {"set": d, "outage": False})
+                control({"set": d, "outage": False})
                 log.append(("outage", d, length, at))
             elif what == "delay":
                 delay_ms = round(float(rng.uniform(200, 1000)))
-                control(port, {"set": "both", "delay_ms": delay_ms})
+                control({"set": "both", "delay_ms": delay_ms})
                 stop.wait(float(rng.uniform(1, 5)))
-                control(port, {"set": "both", "delay_ms": 200})
+                control({"set": "both", "delay_ms": 200})
                 log.append(("delay", "both", delay_ms, at))
             elif what == "jitter":
                 jitter_ms = round(float(rng.uniform(5, 50)))
-                control(port, {"set": d, "jitter_ms": jitter_ms})
+                control({"set": d, "jitter_ms": jitter_ms})
                 stop.wait(float(rng.uniform(1, 5)))
-                control(port, {"set": d, "jitter_ms": 0})
+                control({"set": d, "jitter_ms": 0})
                 log.append(("jitter", d, jitter_ms, at))
             else:
-                control(port, {"set": d, "burst": [0.05, 0.2]})
+                control({"set": d, "burst": [0.05, 0.2]})
                 stop.wait(float(rng.uniform(2, 6)))
-                control(port, {"set": d, "burst": None})
+                control({"set": d, "burst": None})
                 log.append(("burst", d, 0.2, at))
         except OSError:
             return  # the session ended: the relay is gone
@@ -173,7 +178,7 @@ def main() -> int:
             log: list[tuple] = []
             rng_faults, rng_fuzz = rng.spawn(2)  # a Generator is not shared between threads
             threads = [
-                threading.Thread(target=faults, args=(ports["control"], rng_faults, proto, stop, log)),
+                threading.Thread(target=faults, args=(ports, rng_faults, proto, stop, log)),
                 threading.Thread(target=fuzz, args=(ports["slave"], proto, ports["session"], rng_fuzz, stop, sent)),
             ]
             time.sleep(3.0)

@@ -27,8 +27,11 @@ over UDP the datagrams; L2 bytes add each packet's Ethernet, IP and TCP
 from __future__ import annotations
 
 import heapq
+import hmac
 import json
+import os
 import socket
+import stat
 import struct
 import threading
 import time
@@ -207,6 +210,7 @@ class Relay:
     connections: int = 0
     udp_idle_s: float = UDP_IDLE_S
     evicted: int = 0  # UDP clients evicted by MAX_UDP_PEERS
+    control_refused: int = 0  # control commands without the secret (serve_control)
     _legs: dict[int, tuple[socket.socket, LegCount]] = field(default_factory=dict)  # TCP: per connection
     _forward_legs: dict[int, tuple[socket.socket, LegCount]] = field(default_factory=dict)
 
@@ -430,6 +434,7 @@ class Relay:
         out["connections"] = self.connections
         out["leg"] = self.leg()
         out["forward_leg"] = self.leg(forward=True)
+        out["control_refused"] = self.control_refused
         if self.transport == "udp":
             out["udp_clients"] = len(self._udp_peers)  # the ones not yet forgotten (UDP_IDLE_S)
             out["udp_evicted"] = self.evicted
@@ -471,16 +476,24 @@ def _number(cmd: dict, key: str) -> float:
     return float(value)
 
 
-def parse_command(line: str) -> tuple[str, dict[str, object]] | None:
+class Unauthorised(ValueError):
+    """A control command without the relay's secret."""
+
+
+def parse_command(line: str, secret: str | None = None) -> tuple[str, dict[str, object]] | None:
     """A control line -> (direction, changes), or None for {"stats": true}; ValueError,
     with the reason, for anything else: types are checked ("false" is not false), values
-    are within CONTROL_RANGES, unknown keys are refused."""
+    are within CONTROL_RANGES, unknown keys are refused. With a secret, a command must
+    carry it as "secret" (Unauthorised otherwise, even for stats: they show the link)."""
     try:
         cmd = json.loads(line)
     except json.JSONDecodeError:
         raise ValueError("not JSON") from None
     if not isinstance(cmd, dict):
         raise ValueError("a command is a JSON object")
+    given = cmd.pop("secret", None)
+    if secret is not None and not (isinstance(given, str) and hmac.compare_digest(given.encode(), secret.encode())):
+        raise Unauthorised('this relay takes commands with its secret only ("secret": the control secret file)')
     if cmd == {"stats": True}:
         return None
     unknown = set(cmd) - {"set", "outage", "burst", *CONTROL_RANGES}
@@ -499,44 +512,74 @@ def parse_command(line: str) -> tuple[str, dict[str, object]] | None:
             raise ValueError(f"outage must be true or false, not {cmd['outage']!r}")
         changes["outage"] = cmd["outage"]
     if "burst" in cmd:  # [P_GB, P_BG] (Gilbert-Elliott), or null for none
-        burst = cmd["burst"]
-        if burst is None:
-            changes["burst"] = None
-        elif (
-            isinstance(burst, list)
-            and len(burst) == 2
-            and all(not isinstance(p, bool) and isinstance(p, (int, float)) and 0 <= p <= 1 for p in burst)
-        ):
-            changes["burst"] = GilbertElliott(float(burst[0]), float(burst[1]))
-        else:
-            raise ValueError(f"burst must be [P_GB, P_BG] in [0, 1], or null, not {burst!r}")
+        changes["burst"] = _burst(cmd["burst"])
     return direction, changes
 
 
-def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> socket.socket:
-    """A line-oriented JSON control port (loopback only), one command per line:
+def _burst(burst: object) -> GilbertElliott | None:
+    if burst is None:
+        return None
+    if (
+        isinstance(burst, list)
+        and len(burst) == 2
+        and all(not isinstance(p, bool) and isinstance(p, (int, float)) and 0 <= p <= 1 for p in burst)
+    ):
+        return GilbertElliott(float(burst[0]), float(burst[1]))
+    raise ValueError(f"burst must be [P_GB, P_BG] in [0, 1], or null, not {burst!r}")
+
+
+def serve_control(
+    relay: Relay, host: str, port: int, stop: threading.Event, secret: str | None = None
+) -> socket.socket:
+    """A line-oriented JSON control port on TCP, one command per line:
     {"set": "m2s"|"s2m"|"both", "delay_ms": 1000, "jitter_ms": 5, "loss": 0.1,
      "outage": true, "rate_bps": 64000, "burst": [0.05, 0.3]}  ->  {"ok": true}
     {"stats": true}                      ->  the counters
     Anything else gets {"ok": false, "error": ...} and the connection stays up; a line
-    longer than MAX_CONTROL_LINE ends the connection (issue 15 finding 11).
+    longer than MAX_CONTROL_LINE, or a command without the secret, ends the connection
+    (issue 15 finding 11: any local user could set the link's delay).
     """
     srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     srv.bind((host, port))
+    return _serve(relay, srv, stop, secret)
+
+
+def serve_control_unix(relay: Relay, path: str, stop: threading.Event) -> socket.socket:
+    """The same commands on a Unix socket only its owner may open (mode 0600, made under a
+    umask, so there is no moment it is open to others): the file's permission is the
+    authentication. A stale socket file is replaced; anything else at `path` is refused."""
+    if os.path.lexists(path):
+        if not stat.S_ISSOCK(os.lstat(path).st_mode):
+            raise FileExistsError(f"{path} exists and is not a socket")
+        os.unlink(path)
+    srv = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    old = os.umask(0o177)
+    try:
+        srv.bind(path)
+    finally:
+        os.umask(old)
+    return _serve(relay, srv, stop, None)
+
+
+def _serve(relay: Relay, srv: socket.socket, stop: threading.Event, secret: str | None) -> socket.socket:
     srv.listen(4)
     srv.settimeout(0.2)
 
-    def reply_to(line: str) -> dict:
+    def reply_to(line: str) -> tuple[dict, bool]:
+        """(the reply, whether the connection ends)"""
         try:
-            parsed = parse_command(line)
+            parsed = parse_command(line, secret)
             if parsed is None:
-                return relay.stats()
+                return relay.stats(), False
             direction, changes = parsed
             relay.update(direction, **changes)
-            return {"ok": True}
+            return {"ok": True}, False
+        except Unauthorised as exc:
+            relay.control_refused += 1
+            return {"ok": False, "error": str(exc)}, True
         except (ValueError, TypeError) as exc:
-            return {"ok": False, "error": str(exc)}
+            return {"ok": False, "error": str(exc)}, False
 
     def handle(conn: socket.socket) -> None:
         with conn, conn.makefile("rw", encoding="utf-8", errors="replace") as fh:
@@ -547,14 +590,16 @@ def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> 
                     return
                 if not line:
                     return
-                too_long = len(line) > MAX_CONTROL_LINE and not line.endswith("\n")
-                reply = {"ok": False, "error": f"line longer than {MAX_CONTROL_LINE}"} if too_long else reply_to(line)
+                if len(line) > MAX_CONTROL_LINE and not line.endswith("\n"):
+                    reply, last = {"ok": False, "error": f"line longer than {MAX_CONTROL_LINE}"}, True
+                else:
+                    reply, last = reply_to(line)
                 try:
                     fh.write(json.dumps(reply) + "\n")
                     fh.flush()
                 except OSError:
                     return
-                if too_long:
+                if last:
                     return
 
     def loop() -> None:
@@ -572,9 +617,24 @@ def serve_control(relay: Relay, host: str, port: int, stop: threading.Event) -> 
     return srv
 
 
-def control(port: int, command: dict, host: str = "127.0.0.1", timeout_s: float = 2.0) -> dict:
-    """Send one command to a running relay's control port."""
-    with socket.create_connection((host, port), timeout=timeout_s) as s, s.makefile("rw") as fh:
+def control(
+    where: int | str, command: dict, host: str = "127.0.0.1", timeout_s: float = 2.0, secret: str | None = None
+) -> dict:
+    """Send one command to a running relay's control port: a TCP port on `host`, or
+    "unix:PATH"; `secret` is added to the command when given."""
+    if secret is not None:
+        command = {**command, "secret": secret}
+    if isinstance(where, str) and where.startswith("unix:"):
+        sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        sock.settimeout(timeout_s)
+        try:
+            sock.connect(where[len("unix:") :])
+        except OSError:
+            sock.close()
+            raise
+    else:
+        sock = socket.create_connection((host, int(where)), timeout=timeout_s)
+    with sock, sock.makefile("rw") as fh:
         fh.write(json.dumps(command) + "\n")
         fh.flush()
         return json.loads(fh.readline())

@@ -129,7 +129,12 @@ def build_parser() -> argparse.ArgumentParser:
     net.add_argument("--duplicate", type=_float, default=0.0, metavar="P", help="UDP only")
     net.add_argument("--rate-bps", type=_float, default=0.0, metavar="BPS", help="rate cap, 0 for none")
     net.add_argument("--seed", type=_int, default=0)
-    net.add_argument("--control", metavar="HOST:PORT", help="JSON control port for run-time changes")
+    net.add_argument(
+        "--control", metavar="unix:PATH|HOST:PORT", help="JSON control port for run-time changes (TCP needs a secret)"
+    )
+    net.add_argument(
+        "--control-secret-file", metavar="FILE", help="the TCP control port's shared secret (made if missing)"
+    )
     net.add_argument("--report", metavar="FILE", help="write the counters (JSON), periodically and at the end")
     net.add_argument("--report-every-s", type=_float, default=5.0, metavar="S")
     exp = sub.add_parser("experiment", help="a grid of simulated sessions")

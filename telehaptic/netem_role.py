@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -17,7 +19,7 @@ from .endpoints import parse_endpoint
 
 def run_netem(args: Any) -> int:
     from telehaptic.netem.model import GilbertElliott, LinkParams
-    from telehaptic.netem.relay import Relay, serve_control
+    from telehaptic.netem.relay import Relay, serve_control, serve_control_unix
 
     if len(args.listen) != 1 or len(args.forward) != 1:
         raise ConfigError("netem needs exactly one --listen EP and one --forward EP")
@@ -25,12 +27,8 @@ def run_netem(args: Any) -> int:
     fproto, fhost, fport = parse_endpoint(args.forward[0])
     if proto != fproto:
         raise ConfigError(f"--listen is {proto} but --forward is {fproto}")
-    control_at = None
-    if args.control:
-        chost, _, cport = args.control.rpartition(":")
-        if not cport.isdigit() or not 1 <= int(cport) <= 65535:
-            raise ConfigError(f"--control {args.control}: expected HOST:PORT with a port in 1-65535")
-        control_at = (chost or "127.0.0.1", int(cport))
+    control_at = _control_address(args.control, args.control_secret_file) if args.control else None
+    secret = load_or_make_secret(args.control_secret_file) if args.control_secret_file else None
     if not (math.isfinite(args.report_every_s) and args.report_every_s > 0):
         raise ConfigError(f"--report-every-s {args.report_every_s}: must be a number > 0")
     burst = None
@@ -58,10 +56,13 @@ def run_netem(args: Any) -> int:
     ctl = None
     if control_at is not None:
         try:
-            ctl = serve_control(relay, *control_at, stop)
+            if isinstance(control_at, str):
+                ctl = serve_control_unix(relay, control_at, stop)
+            else:
+                ctl = serve_control(relay, *control_at, stop, secret=secret)
         except OSError as exc:
             relay.close()
-            raise ConfigError(f"--control {args.control}: cannot listen there ({exc.strerror})") from None
+            raise ConfigError(f"--control {args.control}: cannot listen there ({exc.strerror or exc})") from None
     from telehaptic.files import write_atomically
 
     def report() -> None:
@@ -99,4 +100,81 @@ def run_netem(args: Any) -> int:
     relay.close()
     if ctl is not None:
         ctl.close()
+        if isinstance(control_at, str):
+            with contextlib.suppress(OSError):
+                os.unlink(control_at)
     return 0
+
+
+UNIX_PATH_MAX = 107  # bytes of sun_path (108 with its NUL), Linux
+SECRET_MIN_CHARS = 16
+
+
+def _control_address(text: str, secret_file: str | None) -> str | tuple[str, int]:
+    """--control unix:PATH (the path) or HOST:PORT ((host, port)); a TCP port needs a
+    secret: any local user can open it (issue 15 finding 11)."""
+    if text.startswith("unix:"):
+        path = text[len("unix:") :]
+        if not path or len(os.fsencode(path)) > UNIX_PATH_MAX:
+            raise ConfigError(f"--control {text}: a socket path of 1 to {UNIX_PATH_MAX} bytes")
+        if secret_file:
+            raise ConfigError("--control-secret-file: not with unix:PATH (its file mode guards it)")
+        return path
+    chost, _, cport = text.rpartition(":")
+    if not cport.isdigit() or not 1 <= int(cport) <= 65535:
+        raise ConfigError(f"--control {text}: expected unix:PATH or HOST:PORT with a port in 1-65535")
+    if not secret_file:
+        raise ConfigError(
+            f"--control {text}: a TCP control port takes commands from anyone who can reach it; "
+            "give --control-secret-file FILE (made if missing) or use --control unix:PATH"
+        )
+    return chost or "127.0.0.1", int(cport)
+
+
+def make_secret_file(path: str) -> str:
+    """A new random secret (256 bits) in a new file only its owner may read; FileExistsError
+    if there is one already (never overwritten: a running relay may use it)."""
+    import secrets
+
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    secret = secrets.token_urlsafe(32)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(secret + "\n")
+    return secret
+
+
+def load_or_make_secret(path: str) -> str:
+    """The control port's shared secret: read from `path` (a regular file only its owner
+    may read, as ssh asks of a key), or, when there is none, a new random one written
+    there with mode 0600 and announced."""
+    import stat
+
+    try:
+        secret = make_secret_file(path)
+    except FileExistsError:
+        pass
+    except OSError as exc:
+        raise ConfigError(f"--control-secret-file {path}: cannot make it ({exc.strerror})") from None
+    else:
+        print(f"netem: a new control secret is in {path} (mode 0600)", file=sys.stderr, flush=True)
+        return secret
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise ConfigError(f"--control-secret-file {path}: {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigError(f"--control-secret-file {path}: not a regular file")
+    if st.st_uid != os.getuid():
+        raise ConfigError(f"--control-secret-file {path}: owned by another user")
+    if st.st_mode & 0o077:
+        raise ConfigError(
+            f"--control-secret-file {path}: others may read it (mode {stat.S_IMODE(st.st_mode):04o}); chmod 600 it"
+        )
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            secret = fh.read(4096).strip()
+    except OSError as exc:
+        raise ConfigError(f"--control-secret-file {path}: {exc.strerror}") from None
+    if len(secret) < SECRET_MIN_CHARS or any(c.isspace() for c in secret):
+        raise ConfigError(f"--control-secret-file {path}: one word of at least {SECRET_MIN_CHARS} characters")
+    return secret

@@ -67,6 +67,7 @@ def run_session(args: Any) -> int:
     from telehaptic.files import check_free_space, load_report, write_atomically
     from telehaptic.lifecycle import child_env
     from telehaptic.merge import merge_reports
+    from telehaptic.netem_role import make_secret_file
     from telehaptic.session import session_from_args
 
     cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
@@ -90,6 +91,8 @@ def run_session(args: Any) -> int:
     kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
     slave_port, relay_port, control_port = free_port(kind), free_port(kind), free_port(socket.SOCK_STREAM)
     session_id = f"run-{secrets.token_hex(4)}"
+    secret_file = run_dir / "control.secret"  # the relay's control port takes commands with it only
+    make_secret_file(str(secret_file))
     config_file = run_dir / "config.toml"  # the run repeats from its folder: --config config.toml
     write_atomically(str(config_file), config_toml(cfg))
     common = _session_args(args, config_file) + ["--session", session_id, "--recording-id", session_id]
@@ -121,6 +124,8 @@ def run_session(args: Any) -> int:
             str(args.seed),
             "--control",
             f"127.0.0.1:{control_port}",
+            "--control-secret-file",
+            str(secret_file),
             "--report",
             str(run_dir / "netem.json"),
         ],
@@ -147,9 +152,8 @@ def run_session(args: Any) -> int:
             *live,
         ],
     }
-    (run_dir / "ports.json").write_text(
-        json.dumps({"slave": slave_port, "relay": relay_port, "control": control_port, "session": session_id}) + "\n"
-    )
+    ports = {"slave": slave_port, "relay": relay_port, "control": control_port, "session": session_id}
+    (run_dir / "ports.json").write_text(json.dumps(ports | {"control_secret_file": str(secret_file)}) + "\n")
     procs: dict[str, subprocess.Popen] = {}
     message = None
     # the logs are files: no colour codes (RUST_LOG); the roles end with `run` (lifecycle.py)

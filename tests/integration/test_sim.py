@@ -424,6 +424,7 @@ def _input_cases(tmp):
         (["sim", "--set", "link.rate_bps=1e-300"], "at least 1000 b/s"),
         ([*net, "--control", "127.0.0.1:abc"], "port in 1-65535"),
         ([*net, "--control", "127.0.0.1:99999"], "port in 1-65535"),
+        ([*net, "--control", "127.0.0.1:7449"], "give --control-secret-file FILE"),  # finding 11
         ([*net, "--report-every-s", "nan"], "--report-every-s nan"),
         ([*net, "--delay-ms", "1e308"], "delay_s must be a number in [0, 60]"),
         (["certs", "/proc/x"], "cannot write there"),

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -79,13 +80,14 @@ def test_a_relay_that_delays_2_5_s_stops_the_robot_within_the_bound(tmp_path):
     from telehaptic.netem.relay import control
 
     proc, run_dir, _ = _start_run(tmp_path, "--map", "map2", "--delay-ms", "200", "--deadband", "relative:0.2")
-    port = json.loads((run_dir / "ports.json").read_text())["control"]
+    ports = json.loads((run_dir / "ports.json").read_text())
+    port, secret = ports["control"], Path(ports["control_secret_file"]).read_text().strip()
     time.sleep(7.0)
     changed_ns = time.time_ns()
-    assert control(port, {"set": "both", "delay_ms": 2500}) == {"ok": True}
+    assert control(port, {"set": "both", "delay_ms": 2500}, secret=secret) == {"ok": True}
     time.sleep(6.0)
     restored_ns = time.time_ns()
-    assert control(port, {"set": "both", "delay_ms": 200}) == {"ok": True}
+    assert control(port, {"set": "both", "delay_ms": 200}, secret=secret) == {"ok": True}
     out, err = proc.communicate(timeout=150)
     assert proc.returncode == 0, err
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -113,16 +115,18 @@ def _free_port():
 def test_the_relay_control_port_refuses_bad_lines_and_lives_on(tmp_path):
     """Finding 11 against a running `telehaptic netem`: '"outage": "false"' turned the outage
     on, a JSON line that was not an object killed the handler, lines had no length limit
-    (300 MB: 344 MB RSS), and 1e300 ms delays and 1e-300 b/s caps were taken. Each is refused
-    with its reason now, nothing changes, and the port answers after them all."""
+    (300 MB: 344 MB RSS), 1e300 ms delays and 1e-300 b/s caps were taken, and any local
+    user could set the delay. Each is refused with its reason now, nothing changes, and
+    the port answers the holder of its secret after them all."""
     import socket
 
     from telehaptic.netem.relay import control
 
-    ctl = _free_port()
+    ctl, secret_file = _free_port(), tmp_path / "control.secret"
     proc = subprocess.Popen(
         [sys.executable, "-m", "telehaptic", "netem", "--listen", f"tcp/127.0.0.1:{_free_port()}"]
-        + ["--forward", f"tcp/127.0.0.1:{_free_port()}", "--control", f"127.0.0.1:{ctl}", "--delay-ms", "200"],
+        + ["--forward", f"tcp/127.0.0.1:{_free_port()}", "--control", f"127.0.0.1:{ctl}", "--delay-ms", "200"]
+        + ["--control-secret-file", str(secret_file)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
@@ -131,15 +135,22 @@ def test_the_relay_control_port_refuses_bad_lines_and_lives_on(tmp_path):
         deadline = time.monotonic() + 20
         while True:
             try:
-                control(ctl, {"stats": True})
+                secret = secret_file.read_text().strip()
+                control(ctl, {"stats": True}, secret=secret)
                 break
             except OSError:
                 assert time.monotonic() < deadline and proc.poll() is None
                 time.sleep(0.1)
+        assert secret_file.stat().st_mode & 0o777 == 0o600 and len(secret) >= 40
+        for forged in ({}, {"secret": "x" * len(secret)}, {"secret": 1}):  # none, a wrong one, not text
+            reply = control(ctl, {"set": "both", "delay_ms": 2500} | forged)
+            assert reply["ok"] is False and "secret" in reply["error"], reply
+        assert "delay_ms" not in control(ctl, {"stats": True})  # the counters are not shown either
         bad = ['{"outage": "false"}', "[1]", "5", '{"delay_ms": 1e300}', '{"rate_bps": 1e-300}', '{"set": "x"}']
         with socket.create_connection(("127.0.0.1", ctl), timeout=5) as s, s.makefile("rw") as fh:
             for line in bad:  # one connection: the handler survives each
-                fh.write(line + "\n")
+                cmd = json.loads(line) if line.startswith("{") else None
+                fh.write((json.dumps(cmd | {"secret": secret}) if cmd else line) + "\n")
                 fh.flush()
                 assert json.loads(fh.readline())["ok"] is False, line
         with socket.create_connection(("127.0.0.1", ctl), timeout=5) as s:
@@ -148,13 +159,13 @@ def test_the_relay_control_port_refuses_bad_lines_and_lives_on(tmp_path):
                     s.sendall(b"x" * 100_000)
             except OSError:
                 pass
-        stats = control(ctl, {"stats": True})
+        stats = control(ctl, {"stats": True}, secret=secret)
         assert stats["m2s"]["outage"] is False and stats["s2m"]["outage"] is False
-        assert stats["m2s"]["delay_ms"] == pytest.approx(200.0)
+        assert stats["m2s"]["delay_ms"] == pytest.approx(200.0) and stats["control_refused"] == 4
         rss_kb = int(next(x for x in open(f"/proc/{proc.pid}/status") if x.startswith("VmRSS")).split()[1])
         assert rss_kb < 200_000, rss_kb
-        assert control(ctl, {"set": "m2s", "outage": True}) == {"ok": True}
-        assert control(ctl, {"stats": True})["m2s"]["outage"] is True
+        assert control(ctl, {"set": "m2s", "outage": True}, secret=secret) == {"ok": True}
+        assert control(ctl, {"stats": True}, secret=secret)["m2s"]["outage"] is True
     finally:
         proc.terminate()
         proc.wait(timeout=10)

@@ -73,16 +73,17 @@ def _session(tmp_path: Path, name: str, args: list[str], script: list) -> dict:
     while not glob.glob(f"{d}/*/pids.json") and time.monotonic() < deadline:
         time.sleep(0.1)
     (ports_file,) = glob.glob(f"{d}/*/ports.json")
-    port = json.loads(Path(ports_file).read_text())["control"]
+    ports = json.loads(Path(ports_file).read_text())
+    port, secret = ports["control"], Path(ports["control_secret_file"]).read_text().strip()
     time.sleep(5.0)  # roles up (~2 s), the robot under way
     t0 = time.time_ns()
     applied = []
     for at_s, cmd in script:
         while time.time_ns() < t0 + at_s * 1e9:
             time.sleep(0.01)
-        assert control(port, cmd) == {"ok": True}
+        assert control(port, cmd, secret=secret) == {"ok": True}
         applied.append((time.time_ns(), cmd))
-    stats = control(port, {"stats": True})
+    stats = control(port, {"stats": True}, secret=secret)
     out, err = proc.communicate(timeout=240)
     run_dir = Path(ports_file).parent
     return {

@@ -45,6 +45,8 @@ def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
         "200",
         "--control",
         f"127.0.0.1:{cp}",
+        "--control-secret-file",
+        str(tmp_path / "control.secret"),
         log=log,
     )
     slave_args = [*common, "--listen", f"tcp/127.0.0.1:{sp}"]
