@@ -168,10 +168,15 @@ class AutomatonConfig:
 
 @dataclass(frozen=True)
 class OperatorConfig:
-    """PD autopilot, eq. 4-2 and 4-3."""
+    """PD autopilot, eq. 4-2 and 4-3, and the heading estimate it acts on."""
 
     kp: float = _num(0.0)
     kd: float = _num(0.0)
+    # phi_hat_R of eq. 4-2, "an estimation of the current robot's orientation" (section 4-1-4):
+    # "measured" the heading as the delayed guidance reports it (the thesis's runs); "predicted"
+    # that heading plus the turn the commands already sent will make (master/predictor.py);
+    # "local" the robot's own: the PD runs on the robot, on the operator's heading intent
+    heading: str = _choice("measured", "predicted", "local")
 
 
 @dataclass(frozen=True)

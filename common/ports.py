@@ -326,6 +326,8 @@ class FrameInbox:
         cmd, guide, wave = frame.part(CmdMsg), frame.part(GuideMsg), frame.part(WaveMsg)
         if cmd is not None and abs(cmd.omega_radps) > lim.omega_abs_radps:
             raise WireError(f"omega {cmd.omega_radps:g} rad/s beyond {lim.omega_abs_radps:g}")
+        if cmd is not None and cmd.heading_offset_rad is not None and abs(cmd.heading_offset_rad) > math.pi + 1e-6:
+            raise WireError(f"heading offset {cmd.heading_offset_rad:g} rad beyond pi")
         if guide is not None and not (
             abs(guide.force_s) <= lim.force_abs_n and 0.0 <= guide.speed_cap_mps <= lim.speed_cap_max_mps
         ):

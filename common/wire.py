@@ -27,10 +27,15 @@ with its own, and 32 bits would round it by more than a sample's energy.
 The integers are msgpack's smallest (seq and tick fit 1-5 bytes); time_ns stays
 absolute (9 bytes), because the guards compare it across epochs and with the
 receiver's start.
-  m2s:     cmd nil | omega_radps                  (also the keep-alive)
-  s2m:     guide nil | [gamma_rad, state, speed_cap_mps, x_m, y_m, phi_rad, force_s]
+  m2s:     cmd nil | omega_radps | [heading_offset_rad]   (also the keep-alive; the second with
+           operator.heading "local", protocol 6: the operator's heading relative to the
+           gamma_c it saw, which the robot tracks itself, eq. 4-2 on its own heading)
+  s2m:     guide nil | [gamma_rad, state, speed_cap_mps, x_m, y_m, phi_rad, force_s(, cmd_tick)]
            (force_s: the haptic force F_s the slave generated, for the master's
-           transparency observer and the operator's view)
+           transparency observer and the operator's view; cmd_tick, with
+           operator.heading "predicted" only (protocol 6): the newest master tick
+           whose command the pose has integrated, for the master's heading
+           predictor, master/predictor.py)
 
 The streams' messages (WaveMsg, CmdMsg, GuideMsg) are the frame's parts as
 the steps use them; they carry the frame's epoch, seq, tick and time.
@@ -48,7 +53,7 @@ import msgpack
 
 from .errors import StaleMessage, WireError
 
-VERSION = 5  # 2: guide carries force_s; 3: one frame per direction per tick; 4: 32-bit values; 5: echo
+VERSION = 6  # 2: guide has force_s; 3: one frame a tick; 4: 32-bit values; 5: echo; 6: guide cmd_tick
 MAX_MESSAGE_BYTES = 256
 MAX_VALUES = 8
 _U32 = 2**32
@@ -79,6 +84,7 @@ class CmdMsg:
     tick: int
     time_ns: int
     omega_radps: float
+    heading_offset_rad: float | None = None  # operator.heading "local": the operator's heading from gamma_c
 
 
 @dataclass(frozen=True)
@@ -94,6 +100,7 @@ class GuideMsg:
     y_m: float
     phi_rad: float
     force_s: float
+    cmd_tick: int | None = None  # operator.heading "predicted": the master tick the pose has integrated
 
 
 Message = WaveMsg | CmdMsg | GuideMsg
@@ -149,7 +156,7 @@ def _wave_bytes(msg: WaveMsg) -> bytes:
 
 
 def _guide_body(msg: GuideMsg) -> list:
-    return [
+    body = [
         _f32(msg.gamma_rad),
         int(msg.state),
         _f32(msg.speed_cap_mps),
@@ -158,6 +165,7 @@ def _guide_body(msg: GuideMsg) -> list:
         _f32(msg.phi_rad),
         _f32(msg.force_s),
     ]
+    return body if msg.cmd_tick is None else [*body, int(msg.cmd_tick)]
 
 
 def part_packed(msg: Message) -> bytes:
@@ -165,6 +173,8 @@ def part_packed(msg: Message) -> bytes:
     if isinstance(msg, WaveMsg):
         return _wave_bytes(msg)
     if isinstance(msg, CmdMsg):
+        if msg.heading_offset_rad is not None:
+            return _PACK32.pack([_f32(msg.heading_offset_rad)])
         return _PACK32.pack(_f32(msg.omega_radps))
     return _PACK32.pack(_guide_body(msg))
 
@@ -237,9 +247,17 @@ def _decode_wave(body: object, head: tuple[int, int, int, int]) -> WaveMsg:
     return WaveMsg(*head, values, _float(body[1], "energy_j"))
 
 
+def _decode_cmd(body: object, head: tuple[int, int, int, int]) -> CmdMsg:
+    if isinstance(body, list):  # operator.heading "local": [heading_offset_rad]
+        if len(body) != 1:
+            raise WireError("cmd must be omega_radps or [heading_offset_rad]")
+        return CmdMsg(*head, 0.0, _float(body[0], "heading_offset_rad"))
+    return CmdMsg(*head, _float(body, "omega_radps"))
+
+
 def _decode_guide(body: object, head: tuple[int, int, int, int]) -> GuideMsg:
-    if not isinstance(body, list) or len(body) != 7:
-        raise WireError("guide must have 7 fields")
+    if not isinstance(body, list) or len(body) not in (7, 8):
+        raise WireError("guide must have 7 fields, or 8 with cmd_tick")
     return GuideMsg(
         *head,
         _float(body[0], "gamma_rad"),
@@ -249,6 +267,7 @@ def _decode_guide(body: object, head: tuple[int, int, int, int]) -> GuideMsg:
         _float(body[4], "y_m"),
         _float(body[5], "phi_rad"),
         _float(body[6], "force_s"),
+        _int(body[7], "cmd_tick", _U63) if len(body) == 8 else None,
     )
 
 
@@ -271,7 +290,7 @@ def decode_frame(data: bytes, direction: str) -> Frame:
         parts.append(_decode_wave(obj[5], head))
     if obj[6] is not None:
         if direction == M2S:
-            parts.append(CmdMsg(*head, _float(obj[6], "omega_radps")))
+            parts.append(_decode_cmd(obj[6], head))
         else:
             parts.append(_decode_guide(obj[6], head))
     return Frame(direction, *head, tuple(parts), _decode_echo(obj[7]) if len(obj) == 8 else None)

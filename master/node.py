@@ -121,9 +121,11 @@ class MasterNode:
         if scale < 1.0:
             self.cmd_coder = replace(self.cmd_coder, last_sent=None)
         if due:  # a coded command also rides on a wave frame that leaves anyway: bytes, not a packet
-            send_cmd, self.cmd_coder = code(self.cmd_coder, out.omega_radps, self.cmd_band, self.cmd_heartbeat, send)
+            offset = out.heading_offset_rad
+            value = out.omega_radps if offset is None else offset
+            send_cmd, self.cmd_coder = code(self.cmd_coder, value, self.cmd_band, self.cmd_heartbeat, send)
             if send_cmd:
-                cmd_msg = CmdMsg(self.epoch, 0, self.k, now_ns, out.omega_radps)
+                cmd_msg = CmdMsg(self.epoch, 0, self.k, now_ns, out.omega_radps, offset)
         echo, alone = self.echoes.plan(self.inbox, now_ns) if self.handshake else (None, False)
         parts: dict[str, tuple[Message | None, int, bool]] = {M2S_WAVE: (wave_msg, 1, True), M2S_CMD: (cmd_msg, 1, due)}
         data = self.outbox.offer(self.k, now_ns, parts, echo, alone)

@@ -11,17 +11,20 @@ clock the driver's.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from telehaptic.common import wave
+from telehaptic.common.angles import wrap_angle
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import Deadband
+from telehaptic.common.kinematics import limit_command
 from telehaptic.common.operator import wheel_step
 from telehaptic.common.reconstruction import ReconState, reconstruct
 from telehaptic.common.wire import GuideMsg, WaveMsg, sample32
 
 from .operators import Operator
+from .predictor import TurnLog
 
 
 @dataclass(frozen=True)
@@ -40,6 +43,7 @@ class MasterState:
     wheel_velocity_mps: float = 0.0
     recon: ReconState = ReconState()
     guide: GuideMsg | None = None
+    turns: TurnLog = TurnLog()  # operator.heading "predicted": the commands sent (master.predictor)
 
 
 @dataclass(frozen=True)
@@ -49,6 +53,7 @@ class MasterOutput:
     u_m: float
     v_m: float
     omega_radps: float
+    heading_offset_rad: float | None = None  # operator.heading "local": what the command carries
 
 
 def initial_state(params: MasterParams) -> MasterState:
@@ -69,10 +74,27 @@ def master_step(
     # wave in: v_m(t) = v_s(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
     v_m, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy, params.exact_link)
-    omega, hand, op_state = params.operator.act(state.operator_state, guide_msg, state.wheel_velocity_mps, dt)
+    seen, turns = _estimate(state, guide_msg, cfg, dt)
+    omega, hand, op_state = params.operator.act(state.operator_state, seen, state.wheel_velocity_mps, dt)
     omega, hand = omega * operator_scale, hand * operator_scale
     xdot_m = wheel_step(state.wheel_velocity_mps, hand, v_m, b, dt, cfg.wheel)  # Fig. 4-7
     force_m = wave.master_decode_force(xdot_m, v_m, b)  # eq. 3-7
     u_m = sample32(wave.master_encode(xdot_m, force_m, b))  # eq. 3-7, a 32-bit sample (section 5-1-1)
-    out = MasterOutput(force_m, xdot_m, u_m, v_m, omega)
-    return out, MasterState(op_state, state.tick + 1, xdot_m, recon, guide_msg)
+    offset = None
+    if cfg.operator.heading == "local":
+        # the robot runs eq. 4-2 on its own heading: the autopilot's intent is the guidance
+        # itself (section 4-1-4: it tracks gamma_c), an offset of 0 from it
+        omega, offset = 0.0, 0.0
+    out = MasterOutput(force_m, xdot_m, u_m, v_m, omega, offset)
+    if cfg.operator.heading == "predicted":  # the turn as the robot will make it (its caps)
+        turns = turns.sent(state.tick, limit_command(xdot_m, omega, cfg.robot)[1])
+    return out, MasterState(op_state, state.tick + 1, xdot_m, recon, guide_msg, turns)
+
+
+def _estimate(state: MasterState, guide: GuideMsg | None, cfg: Config, dt_s: float) -> tuple[GuideMsg | None, TurnLog]:
+    """The guidance as the operator acts on it: phi_hat_R of eq. 4-2 is the reported heading
+    ("measured"), or that plus the turn of the commands sent after the pose's (master.predictor)."""
+    if cfg.operator.heading != "predicted" or guide is None or guide.cmd_tick is None:
+        return guide, state.turns
+    turn = state.turns.turn_after(guide.cmd_tick, state.tick, dt_s)
+    return replace(guide, phi_rad=wrap_angle(guide.phi_rad + turn)), state.turns.forget_until(guide.cmd_tick)

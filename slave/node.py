@@ -98,6 +98,8 @@ class SlaveNode:
         self.first_cmd_sent_ns: int | None = None
         self.forward = ArrivalObserver()  # the forward channel, observed where it ends
         self.stops = StopLog()
+        self.heard: tuple[int, int, int] | None = None  # the newest master frame: epoch, its tick, ours
+        self.pose_cmd_tick: int | None = None  # the newest master tick the pose has integrated
         self.k = 0
 
     def command_age_s(self, now_ns: int) -> float | None:
@@ -114,10 +116,16 @@ class SlaveNode:
     ) -> SlaveTick:
         """One tick at `now_ns` (the session clock). `peer_present`: the driver's
         transport still sees the master (a lost master stops the robot at once)."""
+        # the pose integrates the commands of the ticks before this one: the master's tick of the
+        # newest frame heard, plus the ticks its command has been held since (master.predictor)
+        self.pose_cmd_tick = None if self.heard is None else self.heard[1] + (self.k - 1 - self.heard[2])
         got = self.inbox.take(link.drain(M2S_FRAME), now_ns)
         wave_in, cmd_in = got.get(M2S_WAVE), got.get(M2S_CMD)
         assert wave_in is None or isinstance(wave_in, WaveMsg)
         assert cmd_in is None or isinstance(cmd_in, CmdMsg)
+        for msg in (wave_in, cmd_in):
+            if msg is not None and (self.heard is None or msg.epoch != self.heard[0] or msg.tick > self.heard[1]):
+                self.heard = (msg.epoch, msg.tick, self.k)
         t = self.cfg.transport
         if cmd_in is not None:  # its age on the clock, not on when it was drained (Lateness)
             self.last_cmd_ns = self.inbox.lateness.freshest_ns(self.last_cmd_ns, cmd_in.time_ns)
@@ -158,6 +166,7 @@ class SlaveNode:
                 p.y_m,
                 p.phi_rad,
                 out.force_s,
+                self.pose_cmd_tick if self.cfg.operator.heading == "predicted" else None,
             )
         echo, alone = self.echoes.plan(self.inbox, now_ns) if self.handshake else (None, False)
         parts: dict[str, tuple[Message | None, int, bool]] = {

@@ -16,6 +16,7 @@ from telehaptic.common.automaton import Guidance, State, body_distances, guide
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, Deadband, code
 from telehaptic.common.kinematics import Pose, limit_command
+from telehaptic.common.operator import PdState, pd_autopilot
 from telehaptic.common.reconstruction import ReconState, reconstruct
 from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M, sonar_points, to_world
 from telehaptic.common.wire import CmdMsg, WaveMsg, sample32
@@ -49,6 +50,8 @@ class SlaveState:
     speed_mps: float = 0.0  # the last commanded linear speed
     port_force_n: float = 0.0  # the force the port uses: F_s, or F_s held by its deadband
     force_coder: CoderState = CoderState()  # the deadband on F_s (deadband.signal "force")
+    heading_offset_rad: float = 0.0  # operator.heading "local": the operator's latest intent
+    local_pd: PdState = PdState()  # operator.heading "local": eq. 4-2 on the robot's own heading
 
 
 @dataclass(frozen=True)
@@ -168,6 +171,11 @@ def slave_step(
         changed, force_coder = code(state.force_coder, force, params.held_force_band)
         port_force = force if changed else state.port_force_n
     omega_cmd = cmd_in.omega_radps if cmd_in is not None else state.omega_cmd_radps
+    offset, local_pd = state.heading_offset_rad, state.local_pd
+    if cfg.operator.heading == "local":
+        if cmd_in is not None and cmd_in.heading_offset_rad is not None:
+            offset = cmd_in.heading_offset_rad
+        omega_cmd, local_pd = _local_heading(guidance, offset, pose, local_pd, params)
     # wave in: u_s(t) = u_m(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
     u_s, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy, params.exact_link)
@@ -183,6 +191,29 @@ def slave_step(
     v_s = sample32(wave.slave_encode(v, port_force, b))  # eq. 3-7, a 32-bit sample (section 5-1-1)
     out = SlaveOutput(v, omega, u_s, xdot_cmd, v_s, force, guidance, perception, vfh_result, port_force)
     new_state = SlaveState(
-        state.tick + 1, guidance, vfh_state, force, force_vec, recon, omega_cmd, v, port_force, force_coder
+        state.tick + 1,
+        guidance,
+        vfh_state,
+        force,
+        force_vec,
+        recon,
+        omega_cmd,
+        v,
+        port_force,
+        force_coder,
+        offset,
+        local_pd,
     )
     return out, new_state
+
+
+def _local_heading(
+    guidance: Guidance, offset_rad: float, pose: Pose, pd: PdState, params: SlaveParams
+) -> tuple[float, PdState]:
+    """operator.heading "local": eq. 4-2 closed on the robot, on its own heading of this tick,
+    towards the operator's intent: gamma_c (as the automaton has it now) plus the offset
+    the operator chose from the gamma_c it saw. The round trip delays the intent, never
+    the loop. In unsafe the slave drives anyway, at the goal it stops: the PD lets go."""
+    if guidance.state in (State.UNSAFE, State.AT_GOAL):
+        return 0.0, PdState()
+    return pd_autopilot(pd, guidance.gamma_rad + offset_rad, pose.phi_rad, params.dt_s, params.cfg.operator)

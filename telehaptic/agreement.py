@@ -62,6 +62,7 @@ def announcement(cfg: Config, spec: MapSpec, role: str, session: str) -> dict[st
         "deadband_signal": cfg.deadband.signal,
         "delta_min": band.delta_min,
         "wave_dimensions": WAVE_DIMENSIONS,
+        "operator_heading": cfg.operator.heading,
     }
 
 
@@ -98,6 +99,7 @@ def disagreement(ours: dict[str, Any], theirs: dict[str, Any]) -> str | None:
         "deadband_signal",
         "delta_min",
         "wave_dimensions",
+        "operator_heading",
     ):
         if theirs.get(name) != ours[name]:
             what = {
@@ -105,6 +107,7 @@ def disagreement(ours: dict[str, Any], theirs: dict[str, Any]) -> str | None:
                 "b": "wave.b",
                 "rate_hz": "session.rate_hz",
                 "delta_min": "deadband.delta_min",
+                "operator_heading": "operator.heading",
             }.get(name, name)
             if name == "map_digest":
                 return f"{what} differs between here and the {peer} (the same name, another file?)"

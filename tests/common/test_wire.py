@@ -39,10 +39,12 @@ def frames(draw):
     if draw(st.booleans()):
         parts.append(WaveMsg(*head, draw(values), draw(fin)))
     if draw(st.booleans()):
-        if direction == M2S:
-            parts.append(CmdMsg(*head, draw(fin32)))
-        else:
-            parts.append(GuideMsg(*head, draw(fin32), draw(st.integers(0, 4)), *(draw(fin32) for _ in range(5))))
+        if direction == M2S:  # omega_m, or with operator.heading "local" the heading offset
+            offset = draw(st.none() | fin32)
+            parts.append(CmdMsg(*head, 0.0 if offset is not None else draw(fin32), offset))
+        else:  # cmd_tick with operator.heading "predicted"
+            body = (draw(fin32), draw(st.integers(0, 4)), *(draw(fin32) for _ in range(5)))
+            parts.append(GuideMsg(*head, *body, draw(st.none() | u63)))
     return Frame(direction, *head, tuple(parts))
 
 
@@ -58,7 +60,7 @@ def test_known_bytes_and_size():
     cmd = CmdMsg(7, 1, 1, 50_000_000, 0.5)
     data = encode_frame(Frame(M2S, 7, 1, 1, 50_000_000, (wave, cmd)))
     f32, f64 = msgpack.Packer(use_single_float=True), msgpack.Packer()
-    assert data == b"\x97" + f64.pack(5) + b"".join(map(f64.pack, (7, 1, 1, 50_000_000))) + (
+    assert data == b"\x97" + f64.pack(6) + b"".join(map(f64.pack, (7, 1, 1, 50_000_000))) + (
         b"\x92" + f32.pack([2.25]) + f64.pack(0.1265625) + f32.pack(0.5)
     )
     assert len(data) == 31  # header 10 bytes (uint32 time), [[float32], float64] 16, float32 5
@@ -99,7 +101,7 @@ def test_a_frame_carries_only_its_direction_s_parts():
     with pytest.raises(ValueError, match="carries no GuideMsg"):
         encode_frame(Frame(M2S, 1, 2, 3, 4, (guide,)))
     s2m = encode_frame(Frame(S2M, 1, 2, 3, 4, (guide,)))
-    with pytest.raises(WireError, match="number"):
+    with pytest.raises(WireError, match="cmd must be omega_radps or"):
         decode_frame(s2m, M2S)  # a guide where m2s has its cmd
 
 

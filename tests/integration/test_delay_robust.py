@@ -1,0 +1,51 @@
+"""Issue 16: shared control that reaches the goal at any one-way delay up to 1 s.
+
+With the thesis's operator (operator.heading "measured": the PD on the master, on the
+heading the delayed guidance reports) the heading loop closes through the round trip:
+at 500 ms and more the robot circles. "predicted" (a Smith predictor on the master)
+and "local" (eq. 4-2 on the robot, towards the operator's intent) take the delay out
+of the loop. The full grid is BENCHMARKS.md's (config/experiments/delay.toml)."""
+
+import pytest
+
+from telehaptic.maps_io import load_map
+from telehaptic.netem.delayline import Fault
+from telehaptic.session import SessionOptions, replace_section
+from telehaptic.sim import run_sim
+
+
+def _run(cfg, map_name, algorithm, delay_ms, heading, faults=(), time_limit_s=120.0):
+    cfg = replace_section(cfg, "operator", heading=heading)
+    cfg = replace_section(cfg, "session", time_limit_s=time_limit_s)
+    opts = SessionOptions(map=map_name, algorithm=algorithm, delay_ms=delay_ms, deadband="relative:0.2")
+    return run_sim(opts, cfg, load_map(map_name, cfg.robot.body_radius_m), faults=faults)
+
+
+def _passive(s):
+    return s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
+
+
+@pytest.mark.parametrize("map_name", ["map2", "map3"])
+@pytest.mark.parametrize("algorithm", ["prf", "vfh"])
+def test_the_robot_closing_the_heading_loop_reaches_the_goal_at_1_s(cfg, map_name, algorithm):
+    far = _run(cfg, map_name, algorithm, 1000.0, "local")
+    assert far["reached_goal"] and not far["collided"] and _passive(far), far["time_s"]
+    near = _run(cfg, map_name, algorithm, 0.0, "local")
+    assert far["time_s"] <= 1.5 * near["time_s"], (far["time_s"], near["time_s"])
+
+
+def test_the_predicted_heading_steadies_the_thesis_loop_at_500_ms(cfg):
+    """The thesis's structure (the PD on the master, omega raw over the link) with the heading
+    predicted: map 2 with PRF at 500 ms circled to the time limit and now reaches the goal."""
+    measured = _run(cfg, "map2", "prf", 500.0, "measured", time_limit_s=90.0)
+    assert not measured["reached_goal"] and measured["path_length_m"] > 25.0  # it circles
+    predicted = _run(cfg, "map2", "prf", 500.0, "predicted", time_limit_s=90.0)
+    assert predicted["reached_goal"] and not predicted["collided"] and _passive(predicted)
+
+
+def test_a_delay_step_to_1_s_and_back_does_not_destabilise_it(cfg):
+    step = [Fault.of(6.0, "both", delay_s=1.0), Fault.of(16.0, "both", delay_s=0.2)]
+    s = _run(cfg, "map2", "vfh", 200.0, "local", faults=step)
+    assert s["reached_goal"] and not s["collided"] and _passive(s), s["time_s"]
+    steady = _run(cfg, "map2", "vfh", 200.0, "local")
+    assert s["time_s"] <= 1.5 * steady["time_s"], (s["time_s"], steady["time_s"])
