@@ -401,7 +401,7 @@ def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None)
 
 
 def run_role(role: str, args: Any) -> int:
-    from telehaptic.transport import Link  # loads Zenoh: only in a role process
+    from telehaptic.transport import Link, open_timeout_for  # loads Zenoh: only in a role process
 
     from .agreement import announcement, encode_announcement
     from .endpoints import parse_endpoint
@@ -428,7 +428,8 @@ def run_role(role: str, args: Any) -> int:
 
         zenoh.try_init_log_from_env()
     hello = encode_announcement(announcement(cfg, spec, role, session))
-    link = Link(session, role, listen, connect, t, cfg.security, hello=hello)
+    open_ms = open_timeout_for(cfg.link.delay_s, cfg.link.jitter_ms / 1000.0)
+    link = Link(session, role, listen, connect, t, cfg.security, hello=hello, open_timeout_ms=open_ms)
     link.start_timeout_s = 3.0 + 6.0 * cfg.link.delay_s  # the handshakes' round trips, with room
     try:
         if role == "slave":

@@ -165,6 +165,14 @@ def apply_security(c: zenoh.Config, sec, role: str) -> None:
 MAX_ZENOH_MESSAGE_BYTES = 64 * 1024
 
 
+def open_timeout_for(delay_s: float, jitter_s: float) -> int:
+    """Zenoh's handshake timeout (ms) for a link of this one-way delay: the handshake's two
+    round trips (InitSyn/Ack, OpenSyn/Ack) with the jitter's tail and 1 s of room, and never
+    below OPEN_TIMEOUT_MS. At 1 s one way 2.5 s gave up every handshake (issue 16: "no
+    slave appeared within 30 s")."""
+    return max(OPEN_TIMEOUT_MS, int(1000 * (4 * (delay_s + 3 * jitter_s) + 1.0)))
+
+
 def zenoh_config(
     listen: list[str],
     connect: list[str],
@@ -193,7 +201,7 @@ def zenoh_config(
     # waits this long before the next one; Zenoh's 10 s default kept the link down
     # ~7 s after a 10 s outage had ended. 2.5 s covers the handshake's two round
     # trips over the 200 ms links of the thesis (0.8 s) with room. A link slower than
-    # about 600 ms one way needs more (OPEN_TIMEOUT_MS): its handshakes would time out.
+    # about 600 ms one way needs more (open_timeout_for): its handshakes would time out.
     c.insert_json5("transport/unicast/open_timeout", json.dumps(open_timeout_ms))
     # Nothing in the protocol is bigger than 1 kB (a frame: 256 bytes at most, an
     # announcement 1 kB): Zenoh's 1 GiB default let a 900 MB message take the slave to
@@ -226,6 +234,7 @@ class Link:
     oversized: int = 0  # messages on a frame key longer than any frame: dropped at the drain
     reopened: int = 0  # times the Zenoh session was opened again (unstick)
     start_timeout_s: float = 4.0  # unstick: connected this long without a peer's frame
+    open_timeout_ms: int = OPEN_TIMEOUT_MS  # a handshake given up after this (open_timeout_for)
     peer_alive: threading.Event = field(default_factory=threading.Event)
     peer_seen: threading.Event = field(default_factory=threading.Event)
     end_reason: str | None = None  # what the slave said when its session ended
@@ -240,7 +249,7 @@ class Link:
 
     def _open(self) -> None:
         """The Zenoh session and everything declared on it."""
-        cfg = zenoh_config(self.listen, self.connect, self.transport)
+        cfg = zenoh_config(self.listen, self.connect, self.transport, self.open_timeout_ms)
         apply_security(cfg, self.security, self.role)
         try:
             self.z = zenoh.open(cfg)

@@ -390,7 +390,7 @@ def test_a_garbage_flood_keeps_the_slave_loop_on_time(tmp_path):
     [security] a stranger may publish): the robot moves on no garbage, and the session
     either reaches its goal or ends saying why."""
     flood = [sys.executable, str(os.path.join(os.path.dirname(__file__), "..", "..", "bench", "flood.py"))]
-    args = ("--map", "map2", "--deadband", "relative:0.2", "--no-recording", "--time-limit", "35")
+    args = ("--map", "map2", "--deadband", "relative:0.2", "--no-recording", "--time-limit", "22")
     clean_proc, clean_dir, _ = _start_run(tmp_path / "clean", *args)
     assert clean_proc.wait(timeout=120) == 0
     clean = json.loads((clean_dir / "slave.json").read_text())

@@ -1,0 +1,68 @@
+"""Issue 16 on real processes: sessions at 1 s one way, and a delay step to 1 s and back,
+reach the goal with both channels passive when the robot closes the heading loop
+(operator.heading "local"). The virtual-time grid is tests/integration/test_delay_robust.py
+and BENCHMARKS.md's."""
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from telehaptic.netem.relay import control
+
+LOCAL = ["--map", "map2", "--algorithm", "vfh", "--deadband", "relative:0.2", "--no-recording"]
+LOCAL += ["--set", "operator.heading=local"]
+
+
+def _run(tmp_path, name, *args):
+    return subprocess.Popen(
+        [sys.executable, "-m", "telehaptic", "run", *LOCAL, "--time-limit", "100", *args]
+        + ["--runs-dir", str(tmp_path / name), "--json", str(tmp_path / f"{name}.json")],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _reached_passively(tmp_path, name, proc):
+    _, err = proc.communicate(timeout=200)
+    assert proc.returncode == 0, (name, err)
+    s = json.loads((tmp_path / f"{name}.json").read_text())
+    assert s["reached_goal"] and not s["collided"], (name, s["time_s"], s["collision"])
+    assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0, name
+    return s
+
+
+def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_path):
+    """Three sessions at once (each is light: two 20 Hz loops and the relay):
+    - over UDP with 1 % loss, and over TCP with 30 ms of jitter, at 1 s each way: the round
+      trip each side measures from the echoes is the link's 2 s. (UDP with 30 ms of jitter
+      at 1 s does not start: Zenoh drops a reordered declaration, issue 15 finding 12, and
+      the reopen does not win against 2 s round trips; the roles say so, exit 1.)
+    - over TCP at 200 ms, stepped to 1 s 6 s into the run for 8 s, then back through the
+      relay's control port. The frames are then 0.8 s later than the link's fastest: the
+      watchdogs hold the robot while the step lasts (docs/reliability.md, a slowed link),
+      and it drives on once the delay is back."""
+    procs = {
+        "udp": _run(tmp_path, "udp", "--transport", "udp", "--delay-ms", "1000", "--loss", "0.01"),
+        "tcp": _run(tmp_path, "tcp", "--transport", "tcp", "--delay-ms", "1000", "--jitter-ms", "30"),
+        "step": _run(tmp_path, "step", "--transport", "tcp", "--delay-ms", "200"),
+    }
+    deadline = time.monotonic() + 30
+    while not list((tmp_path / "step").glob("*/pids.json")):
+        assert time.monotonic() < deadline and procs["step"].poll() is None
+        time.sleep(0.1)
+    ports = json.loads(next((tmp_path / "step").glob("*/ports.json")).read_text())
+    secret = Path(ports["control_secret_file"]).read_text().strip()
+    time.sleep(6.0)
+    assert control(ports["control"], {"set": "both", "delay_ms": 1000}, secret=secret) == {"ok": True}
+    time.sleep(8.0)
+    assert control(ports["control"], {"set": "both", "delay_ms": 200}, secret=secret) == {"ok": True}
+    for name, proc in procs.items():
+        s = _reached_passively(tmp_path, name, proc)
+        if name != "step":
+            for direction in ("m2s", "s2m"):
+                assert s["clock"][direction]["rtt_s"] == pytest.approx(2.0, abs=0.25), (name, s["clock"])
