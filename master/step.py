@@ -54,6 +54,7 @@ class MasterOutput:
     v_m: float
     omega_radps: float
     heading_offset_rad: float | None = None  # operator.heading "local": what the command carries
+    believed_pose: tuple[float, float, float] | None = None  # x, y, phi_hat_R the operator acted on
 
 
 def initial_state(params: MasterParams) -> MasterState:
@@ -85,7 +86,8 @@ def master_step(
         # the robot runs eq. 4-2 on its own heading: the autopilot's intent is the guidance
         # itself (section 4-1-4: it tracks gamma_c), an offset of 0 from it
         omega, offset = 0.0, 0.0
-    out = MasterOutput(force_m, xdot_m, u_m, v_m, omega, offset)
+    believed = None if seen is None else (seen.x_m, seen.y_m, seen.phi_rad)
+    out = MasterOutput(force_m, xdot_m, u_m, v_m, omega, offset, believed)
     if cfg.operator.heading == "predicted":  # the turn as the robot will make it (its caps)
         turns = turns.sent(state.tick, limit_command(xdot_m, omega, cfg.robot)[1])
     return out, MasterState(op_state, state.tick + 1, xdot_m, recon, guide_msg, turns)

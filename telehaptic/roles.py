@@ -301,6 +301,7 @@ class MasterRole:
                 now_ns,
                 master_values(self.node, out)
                 | {"/loop/master_period_ms": _period_ms(self.loop, self.node.params.dt_s)},
+                believed=out.step.believed_pose,
             )
         ended = self.raw_link.peer_ended()
         if ended is not None:

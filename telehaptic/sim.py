@@ -116,6 +116,7 @@ def run_sim(
                 t_ns,
                 slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out),
                 (new_pose.x_m, new_pose.y_m, new_pose.phi_rad),
+                believed=m_out.step.believed_pose,
             )
         if ended:
             break

@@ -16,6 +16,9 @@ once and the session goes on without telemetry.
 Entities (the README explains the panels):
   /map/walls, /map/obstacles, /map/goal, /map/start      static, from the map
   /map/robot (footprint), /map/robot/heading, /map/trail
+  /map/operator_view, /map/operator_view/heading           where the operator believes the robot is:
+                                                           the guidance's pose, tau old, with the
+                                                           heading it acts on (operator.heading)
   /map/sonar/rays, /map/sonar/hits                         measured ranges, noise and all
   /map/prf/critical, /map/prf/outline                      eq. 2-9, 2-10 at the current speed
   /map/vfh/cells, /map/vfh/direction                       active window c_ij; gamma_c
@@ -269,10 +272,19 @@ class Telemetry:
 
     # --- called from the control loop -------------------------------------------------
 
-    def tick(self, t_ns: int, values: dict[str, float], pose: tuple[float, float, float] | None = None) -> None:
-        """A tick's scalars (entity -> value) and, on the slave, the robot's pose."""
+    def tick(
+        self,
+        t_ns: int,
+        values: dict[str, float],
+        pose: tuple[float, float, float] | None = None,
+        believed: tuple[float, float, float] | None = None,
+    ) -> None:
+        """A tick's scalars (entity -> value), on the slave the robot's pose, and on the master
+        the pose the operator believes (master.step.MasterOutput.believed_pose)."""
         if self.enabled:
             self._queue.append(("tick", t_ns, values, pose))
+            if believed is not None:
+                self._queue.append(("believed", t_ns, believed))
 
     def sent(self, stream: str, t_ns: int, nbytes: int) -> None:
         """One packet of `stream` left this process."""
@@ -378,6 +390,7 @@ class Telemetry:
         if not items:
             return
         poses_t, poses = [], []
+        believed_t, believed = [], []
         events: dict[str, tuple[list, list]] = {}
         closed: dict[str, list] = {}  # stream -> rate bins closed in this batch
         perceptions: list[tuple] = []
@@ -405,9 +418,14 @@ class Telemetry:
                 self._rec.log("/automaton", rr.TextLog(state.name.lower().replace("_", " "), level=level))
             elif kind == "perception":
                 perceptions.append(item[1:])
+            elif kind == "believed":
+                believed_t.append(t_ns)
+                believed.append(item[2])
         self._tick_series(tick_t, tick_values)
         if poses:
             self._log_poses(poses_t, poses)
+        if believed:
+            self._log_footprints("/map/operator_view", believed_t, believed, [230, 150, 40, 110])
         if perceptions:
             self._log_perceptions(perceptions)
         for stream, (ts, bs) in events.items():
@@ -440,25 +458,31 @@ class Telemetry:
         for entity, (ts, vs) in series.items():
             self._scalars(entity, ts, vs)
 
-    def _log_poses(self, times_ns: list[int], poses: list[tuple[float, float, float]]) -> None:
+    def _log_footprints(
+        self, entity: str, times_ns: list[int], poses: list[tuple[float, float, float]], rgba: list[int]
+    ) -> None:
+        """A footprint and a heading arrow per pose, on `entity` and `entity`/heading."""
         xy = np.array([(p[0], p[1]) for p in poses])
         phi = np.array([p[2] for p in poses])
         n = len(poses)
         r = self.cfg.robot.body_radius_m
         idx = [self._column(times_ns)]
         self._rec.send_columns(
-            "/map/robot",
+            entity,
             indexes=idx,
-            columns=rr.Points2D.columns(
-                positions=xy, radii=np.full(n, r), colors=np.tile([60, 130, 230, 160], (n, 1))
-            ).partition([1] * n),
+            columns=rr.Points2D.columns(positions=xy, radii=np.full(n, r), colors=np.tile(rgba, (n, 1))).partition(
+                [1] * n
+            ),
         )
         heading = np.stack([np.cos(phi), np.sin(phi)], axis=1) * r
         self._rec.send_columns(
-            "/map/robot/heading",
+            f"{entity}/heading",
             indexes=idx,
             columns=rr.Arrows2D.columns(origins=xy, vectors=heading).partition([1] * n),
         )
+
+    def _log_poses(self, times_ns: list[int], poses: list[tuple[float, float, float]]) -> None:
+        self._log_footprints("/map/robot", times_ns, poses, [60, 130, 230, 160])
         for t, (x, y, _) in zip(times_ns, poses, strict=True):
             if t >= self._trail_next_ns:
                 self._trail.append((x, y))

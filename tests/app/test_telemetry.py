@@ -132,6 +132,35 @@ def test_sim_recording_prf(tmp_path):
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def _timed_positions(chunks, entity):
+    """sim_time (s) -> (x, y) of every row of a Points2D entity."""
+    out = {}
+    for b in chunks.get(entity, []):
+        if "Points2D:positions" in b.schema.names:
+            times = b.column("sim_time").cast("int64").to_pylist()
+            for t, pos in zip(times, b.column("Points2D:positions").to_pylist(), strict=True):
+                out[round(t / 1e9, 3)] = tuple(pos[0])
+    return out
+
+
+def test_the_operator_s_view_lags_the_robot_by_the_delay(tmp_path):
+    """Issue 16: beside the robot, where the operator believes it is: the guidance's pose,
+    a one-way delay (and a tick) old."""
+    rrd = tmp_path / "s.rrd"
+    args = ("--map", "map2", "--delay-ms", "500", "--set", "operator.heading=predicted", "--rrd", str(rrd))
+    r, summary = _sim(tmp_path, *args)
+    assert r.returncode == 0, r.stderr
+    chunks, _ = read_recording(rrd)
+    robot, view = _timed_positions(chunks, "/map/robot"), _timed_positions(chunks, "/map/operator_view")
+    assert len(view) > 0.8 * len(robot) and _rows(chunks, "/map/operator_view/heading") == len(view)
+    lags = []
+    for t, (x, y) in view.items():
+        if t > 5.0:  # under way: the view is where the robot was 0.55 s (11 ticks) before
+            then, now = robot[round(t - 0.55, 3)], robot[t]
+            lags.append((abs(x - then[0]) + abs(y - then[1]), abs(x - now[0]) + abs(y - now[1])))
+    assert max(a for a, _ in lags) < 1e-6 and sum(b for _, b in lags) / len(lags) > 0.1
+
+
 def test_sim_recording_vfh_histograms(tmp_path):
     rrd = tmp_path / "v.rrd"
     r, summary = _sim(tmp_path, "--map", "map2", "--algorithm", "vfh", "--delay-ms", "200", "--rrd", str(rrd))
