@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -241,6 +242,7 @@ class Link:
     hello: bytes = b""  # this role's announcement (telehaptic.agreement)
     exact: bool = False
     _stuck_since: float | None = None
+    _peer_put_at: float | None = None  # time.monotonic() of the peer's newest liveliness PUT
 
     def __post_init__(self) -> None:
         if self.role not in SENDS:
@@ -300,7 +302,13 @@ class Link:
             return
         if self._stuck_since is None:
             self._stuck_since = now_s
-        elif now_s - self._stuck_since >= self.start_timeout_s:
+        appeared = self._peer_put_at
+        if appeared is not None and appeared > self._stuck_since:
+            # the peer (re)appeared on a transport: give that one its own start_timeout_s
+            # (at 1 s one way a reopen timed from the start cut a transport 2 s after Zenoh
+            # had opened it, after a first handshake lost to reordering)
+            self._stuck_since = appeared
+        if now_s - self._stuck_since >= self.start_timeout_s:
             self._stuck_since = None
             self.reopened += 1
             self.close()
@@ -311,6 +319,7 @@ class Link:
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.PUT:
+            self._peer_put_at = time.monotonic()
             self.peer_seen.set()
             self.peer_alive.set()
         else:

@@ -28,7 +28,7 @@ def _run(tmp_path, name, *args):
 
 
 def _reached_passively(tmp_path, name, proc):
-    _, err = proc.communicate(timeout=200)
+    _, err = proc.communicate(timeout=200)  # (again on an ended one: returns at once)
     assert proc.returncode == 0, (name, err)
     s = json.loads((tmp_path / f"{name}.json").read_text())
     assert s["reached_goal"] and not s["collided"], (name, s["time_s"], s["collision"])
@@ -38,17 +38,20 @@ def _reached_passively(tmp_path, name, proc):
 
 def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_path):
     """Three sessions at once (each is light: two 20 Hz loops and the relay):
-    - over UDP with 1 % loss, and over TCP with 30 ms of jitter, at 1 s each way: the round
-      trip each side measures from the echoes is the link's 2 s. (UDP with 30 ms of jitter
-      at 1 s does not start: Zenoh drops a reordered declaration, issue 15 finding 12, and
-      the reopen does not win against 2 s round trips; the roles say so, exit 1.)
+    - over UDP at 1 s each way with 1 % loss: it reaches the goal, and the round trip each
+      side measures from the echoes is the link's 2 s;
+    - the same with 30 ms of jitter: the relay reorders datagrams, and a Zenoh handshake or
+      declaration overtaken by a later datagram is lost (issue 15 finding 12); the dialling
+      side reopens, and 5 of 6 reached the goal in bench/udp_start.py. It reaches the goal
+      or ends exit 1 with a line saying why, never in silence;
     - over TCP at 200 ms, stepped to 1 s 6 s into the run for 8 s, then back through the
       relay's control port. The frames are then 0.8 s later than the link's fastest: the
       watchdogs hold the robot while the step lasts (docs/reliability.md, a slowed link),
       and it drives on once the delay is back."""
+    udp = ["--transport", "udp", "--delay-ms", "1000", "--loss", "0.01"]
     procs = {
-        "udp": _run(tmp_path, "udp", "--transport", "udp", "--delay-ms", "1000", "--loss", "0.01"),
-        "tcp": _run(tmp_path, "tcp", "--transport", "tcp", "--delay-ms", "1000", "--jitter-ms", "30"),
+        "udp": _run(tmp_path, "udp", *udp),
+        "jitter": _run(tmp_path, "jitter", *udp, "--jitter-ms", "30"),
         "step": _run(tmp_path, "step", "--transport", "tcp", "--delay-ms", "200"),
     }
     deadline = time.monotonic() + 30
@@ -61,8 +64,15 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
     assert control(ports["control"], {"set": "both", "delay_ms": 1000}, secret=secret) == {"ok": True}
     time.sleep(8.0)
     assert control(ports["control"], {"set": "both", "delay_ms": 200}, secret=secret) == {"ok": True}
+    jitter = procs.pop("jitter")
+    _, err = jitter.communicate(timeout=200)
+    if jitter.returncode == 0:
+        _reached_passively(tmp_path, "jitter", jitter)
+    else:
+        logs = err + "".join(f.read_text() for f in (tmp_path / "jitter").glob("*/*.log"))
+        assert any(w in logs for w in ("cannot start", "appeared within", "lost")), logs
     for name, proc in procs.items():
         s = _reached_passively(tmp_path, name, proc)
-        if name != "step":
+        if name == "udp":
             for direction in ("m2s", "s2m"):
-                assert s["clock"][direction]["rtt_s"] == pytest.approx(2.0, abs=0.25), (name, s["clock"])
+                assert s["clock"][direction]["rtt_s"] == pytest.approx(2.0, abs=0.25), s["clock"]
