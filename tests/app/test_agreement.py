@@ -27,7 +27,7 @@ def test_the_same_session_agrees(cfg, spec):
         ("deadband", {"kind": "relative"}, "deadband is 'none' here but 'relative:0.2' on the master"),
         ("deadband", {"kind": "relative", "delta_min": 0.05}, "deadband is 'none' here"),
         # who closes the heading loop decides what the command and the guidance carry (issue 16)
-        ("operator", {"heading": "local"}, "operator.heading is 'measured' here but 'local' on the master"),
+        ("operator", {"heading": "measured"}, "operator.heading is 'local' here but 'measured' on the master"),
     ],
 )
 def test_each_parameter_that_passivity_needs_is_compared(cfg, spec, section, changes, words):

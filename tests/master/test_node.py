@@ -8,6 +8,16 @@ from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import Autopilot
 from tests.nodes import MS, HandLink, guide
 
+
+@pytest.fixture
+def cfg(cfg):
+    """These tests drive the command omega_m itself: the thesis's operator, whose PD runs on
+    the master (operator.heading "measured"; the default "local" sends a heading offset)."""
+    from telehaptic.session import replace_section
+
+    return replace_section(cfg, "operator", heading="measured")
+
+
 DT_NS = 50 * MS
 
 

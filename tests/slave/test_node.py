@@ -11,6 +11,16 @@ from telehaptic.session import replace_section
 from telehaptic.slave.node import SlaveNode
 from tests.nodes import MS, HandLink, cmd, wave
 
+
+@pytest.fixture
+def cfg(cfg):
+    """These tests drive the command omega_m itself: the thesis's operator, whose PD runs on
+    the master (operator.heading "measured"; the default "local" sends a heading offset)."""
+    from telehaptic.session import replace_section
+
+    return replace_section(cfg, "operator", heading="measured")
+
+
 DT_NS = 50 * MS
 POSE = Pose(5.0, 5.0, 0.0)
 FREE = np.full(16, 2.0)  # every sonar at its maximum range: nothing around

@@ -11,6 +11,16 @@ from telehaptic.session import band_of
 from telehaptic.slave.step import SlaveParams, initial_state, slave_step
 from telehaptic.slave.world import World
 
+
+@pytest.fixture
+def cfg(cfg):
+    """These tests drive the command omega_m itself: the thesis's operator, whose PD runs on
+    the master (operator.heading "measured"; the default "local" sends a heading offset)."""
+    from telehaptic.session import replace_section
+
+    return replace_section(cfg, "operator", heading="measured")
+
+
 DT = 0.05
 
 
@@ -86,3 +96,30 @@ def test_the_force_signal_holds_f_s_at_the_port_until_it_leaves_its_band(cfg):
     # 0.5 sent; 0.55 and 0.59 inside 0.2 * 0.5 = 0.1; 0.61 leaves it; 0.3 leaves 0.122; 0.305 does not
     assert held == [0.5, 0.5, 0.5, 0.61, 0.3, 0.3]
     assert (state.force_coder.samples, state.force_coder.sent) == (6, 3)
+
+
+def test_local_heading_runs_eq_4_2_on_the_robot_towards_gamma_c_plus_the_offset(cfg):
+    """operator.heading "local" (issue 16): omega is the PD of eq. 4-2 on the robot's own heading
+    towards gamma_c plus the operator's offset; a command's omega_m is not used, and in unsafe
+    the PD lets go."""
+    from telehaptic.common.automaton import Guidance, State
+    from telehaptic.common.deadband import Deadband
+    from telehaptic.common.wire import CmdMsg
+    from telehaptic.session import replace_section
+    from telehaptic.slave.step import Perception
+
+    local = replace_section(cfg, "operator", heading="local")
+    sp = SlaveParams(local, "prf", (9.0, 9.0, 0.2), (10.0, 10.0), DT, Deadband(), True)
+
+    def omega(gamma, offset, state=State.NO_OBSTACLE, phi=0.0):
+        seen = Perception(Pose(5.0, 5.0, phi), 0.0, (0.0, 0.0), Guidance(state, gamma, 0.5), None)
+        cmd = CmdMsg(7, 1, 0, 0, 2.5, offset)  # omega_m 2.5 rad/s: ignored here
+        wave = WaveMsg(7, 1, 0, 0, (1.0,), 0.5 * DT)
+        out, _ = slave_step(initial_state(sp), sp, Pose(5.0, 5.0, phi), None, wave, cmd, seen)
+        return out.omega_radps
+
+    kp = local.operator.kp
+    assert omega(0.3, 0.0) == pytest.approx(kp * 0.3)  # the first step has no derivative
+    assert omega(0.3, -0.3) == pytest.approx(0.0, abs=1e-12)  # the operator steers 0.3 rad right of it
+    assert omega(0.3, 0.0, phi=0.5) == pytest.approx(kp * -0.2)  # on the robot's heading of this tick
+    assert omega(0.3, 0.0, state=State.UNSAFE) != pytest.approx(kp * 0.3)  # the take-over steers
