@@ -145,6 +145,12 @@ def _print_notes(role: str, notes: list[str]) -> None:
         print(f"telehaptic {role}: {notes.pop(0)}", file=sys.stderr, flush=True)
 
 
+def _round_trip(inbox: Any) -> dict[str, float]:
+    """The link's round trip as the echoes measure it (common/clock.py), once measured."""
+    clock = inbox.clock()
+    return {} if clock is None else {"/link/rtt_s": clock.best.rtt_ns / 1e9}
+
+
 def _period_ms(loop: FixedRateLoop | None, dt_s: float) -> float:
     s = loop.starts_ns if loop is not None else []
     return (s[-1] - s[-2]) / 1e6 if len(s) > 1 else dt_s * 1e3
@@ -300,7 +306,8 @@ class MasterRole:
             self.tel.tick(
                 now_ns,
                 master_values(self.node, out)
-                | {"/loop/master_period_ms": _period_ms(self.loop, self.node.params.dt_s)},
+                | {"/loop/master_period_ms": _period_ms(self.loop, self.node.params.dt_s)}
+                | _round_trip(self.node.inbox),
                 believed=out.step.believed_pose,
             )
         ended = self.raw_link.peer_ended()

@@ -31,6 +31,8 @@ Entities (the README explains the panels):
   /rates/<stream>/packets_per_s, /rates/<stream>/bytes_per_s
   /energy/...                                              eq. 3-18
   /loop/<role>_period_ms                                   distributed sessions
+  /link/rtt_s                                              the round trip the master measures
+                                                           from the echoes (distributed sessions)
   /automaton                                               state changes (text log)
 """
 

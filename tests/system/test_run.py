@@ -57,7 +57,11 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
     assert "zenoh" not in (run_dir / "slave.log").read_text()  # Zenoh's own log only when asked
     from tests.app.test_telemetry import check_recording
 
-    check_recording(run_dir / "session.rrd", s, "prf", distributed=True)
+    chunks = check_recording(run_dir / "session.rrd", s, "prf", distributed=True)
+    from tests.app.test_telemetry import _column, _flat
+
+    rtt = _flat(_column(chunks, "/link/rtt_s", "Scalars:scalars"))  # what the operator's side measures
+    assert len(rtt) > 0.9 * lp["ticks"] and all(0.39 <= x <= 0.5 for x in rtt), (min(rtt), max(rtt))
 
 
 def test_udp_with_one_percent_loss(tmp_path):
