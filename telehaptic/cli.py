@@ -114,6 +114,9 @@ def build_parser() -> argparse.ArgumentParser:
         role.add_argument("--connect", action="append", default=[], metavar="EP", help="e.g. tcp/10.0.0.2:7447")
         role.add_argument("--session", default=None, help="session id in the key expressions (transport.session)")
         role.add_argument("--report", metavar="FILE", help="write this role's report (JSON) at the end")
+        talk = role.add_mutually_exclusive_group()
+        talk.add_argument("-v", "--verbose", action="count", default=0, help="and a line a second of its state")
+        talk.add_argument("-q", "--quiet", action="count", default=0, help="warnings and errors only")
         role.add_argument(
             "--recording-id",
             metavar="ID",

@@ -31,6 +31,7 @@ from telehaptic.slave.plant import Plant, SessionRngs
 from telehaptic.slave.step import Perception, perceive
 
 from .agreement import check_with_peer
+from .chatter import LOG, Chatter, master_status, slave_status
 from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
 from .loop import FixedRateLoop
 from .session import SessionOptions
@@ -194,6 +195,7 @@ class SlaveRole:
         self.loop: FixedRateLoop | None = None
         self.perception: Perception | None = None  # the newest from the perception thread
         self._taken: Perception | None = None
+        self.chat: Chatter | None = None  # what the role says (telehaptic.chatter); None in tests
 
     def tick(self, k: int) -> bool:
         """Tick k; False when the session is over."""
@@ -211,6 +213,9 @@ class SlaveRole:
         self.ticks = k + 1
         _print_notes("slave", node.inbox.notes)
         _unstick(self.raw_link, node.inbox.accepted > 0)
+        if self.chat is not None:
+            status = slave_status(out.step.guidance.state, self.plant.pose, self.spec.goal, out.v_mps, node.inbox)
+            self.chat.tick(k, node.inbox, status)
         if self.tel is not None:
             new = self.plant.pose
             self.tel.state(now_ns, int(out.step.guidance.state))
@@ -295,6 +300,7 @@ class MasterRole:
         self.reason = "time limit"
         self.ticks = 0
         self.loop: FixedRateLoop | None = None
+        self.chat: Chatter | None = None  # what the role says (telehaptic.chatter); None in tests
 
     def tick(self, k: int) -> bool:
         now_ns = self.now_ns = self.t0_ns + tick_ns(k, self.rate)
@@ -302,6 +308,8 @@ class MasterRole:
         self.ticks = k + 1
         _print_notes("master", self.node.inbox.notes)
         _unstick(self.raw_link, self.node.inbox.accepted > 0)
+        if self.chat is not None:
+            self.chat.tick(k, self.node.inbox, master_status(out.step.force_m, self.node.inbox))
         if self.tel is not None:
             self.tel.tick(
                 now_ns,
@@ -372,8 +380,10 @@ def run_slave(
     if not _wait_for_peer(link, stop, "slave", cfg.transport.peer_timeout_s):
         return 1
     check_with_peer(link, "slave", cfg.transport.peer_timeout_s)
+    LOG.info("the master is here and agrees; the robot waits for its first frames")
     role = SlaveRole(cfg, opts, spec, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
     role.loop = FixedRateLoop(cfg.session.rate_hz)
+    role.chat = Chatter("slave", cfg.session.rate_hz)
     done = threading.Event()
     if cfg.session.perception_divider > 1:
         sys.setswitchinterval(0.0002)  # let the wave loop take the GIL back promptly
@@ -384,13 +394,17 @@ def run_slave(
         done.set()
     if not role.aborted:
         link.announce_end(role.reason)
-    _write_report(report_path, role.report())
+    report = role.report()
+    _write_report(report_path, report)
+    said = {"goal": "the robot reached the goal", "collision": "the robot collided", "time limit": "time limit"}
+    ended = f"session ended: {said.get(role.reason, role.reason)} after {role.ticks / role.rate:.1f} s"
+    (LOG.warning if role.aborted else LOG.info)(f"{ended}, {report.get('path_length_m', 0.0):.1f} m driven")
     return 1 if role.aborted else 0
 
 
 def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None) -> int:
-    """The operator side, on `cfg`: runs until the slave ends its session, or is gone for
-    peer_timeout_s, or the time limit."""
+    """The operator side, on `cfg`: runs until the slave ends its session (exit 0), or is gone
+    for peer_timeout_s (exit 1), or the time limit."""
     stop = Stop()
     if tel is not None:
         sys.setswitchinterval(0.0002)  # the telemetry thread gives the GIL back to the loop promptly
@@ -398,11 +412,17 @@ def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None)
     if not _wait_for_peer(link, stop, "master", cfg.transport.peer_timeout_s):
         return 1
     check_with_peer(link, "master", cfg.transport.peer_timeout_s)
+    LOG.info("the slave is here and agrees; the operator takes the wheel")
     role = MasterRole(cfg, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
     role.loop = FixedRateLoop(cfg.session.rate_hz)
+    role.chat = Chatter("master", cfg.session.rate_hz)
     role.loop.run(role.tick)
     _write_report(report_path, role.report())
-    return 1 if role.reason.startswith("refused") or role.reason == "no start" else 0
+    # exit 1 when the session did not end on the slave's word: refused, never started, or the
+    # slave gone (issue 17: a lost slave exited 0 though the README promised 1)
+    failed = role.reason.startswith("refused") or role.reason in ("no start", "slave gone")
+    (LOG.warning if failed else LOG.info)(f"session ended: {role.reason} after {role.ticks / role.rate:.1f} s")
+    return 1 if failed else 0
 
 
 # --- the role processes (`telehaptic slave|master`) ------------------------------------
@@ -411,10 +431,12 @@ def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None)
 def run_role(role: str, args: Any) -> int:
     from telehaptic.transport import Link, open_timeout_for  # loads Zenoh: only in a role process
 
+    from . import chatter
     from .agreement import announcement, encode_announcement
     from .endpoints import parse_endpoint
     from .session import session_from_args
 
+    chatter.setup(role, getattr(args, "verbose", 0) - getattr(args, "quiet", 0))
     cfg, opts, spec = session_from_args(args, distributed=True)
     t = cfg.transport
     listen = list(args.listen) or list(t.listen)
@@ -438,6 +460,8 @@ def run_role(role: str, args: Any) -> int:
     hello = encode_announcement(announcement(cfg, spec, role, session))
     open_ms = open_timeout_for(cfg.link.delay_s, cfg.link.jitter_ms / 1000.0)
     link = Link(session, role, listen, connect, t, cfg.security, hello=hello, open_timeout_ms=open_ms)
+    where = ", ".join([*(f"listening on {ep}" for ep in listen), *(f"dialling {ep}" for ep in connect)])
+    LOG.info(f"{where}: session '{session}', {spec.name}, {opts.algorithm}, waiting for the {PEER_OF[role]}")
     link.start_timeout_s = 3.0 + 6.0 * cfg.link.delay_s  # the handshakes' round trips, with room
     try:
         if role == "slave":

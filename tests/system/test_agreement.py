@@ -44,8 +44,11 @@ def test_a_mismatched_pair_both_exit_2_with_one_line(slave_args, master_args, wo
         for role, proc in (("slave", slave), ("master", master)):
             _, err = proc.communicate(timeout=40)
             assert proc.returncode == 2, (role, err)
+            # what the role said it was doing (telehaptic.chatter), then the one line of the mismatch
             lines = err.strip().splitlines()
-            assert len(lines) == 1 and words in lines[0] and "does not agree" in lines[0], (role, err)
+            said, last = lines[:-1], lines[-1]
+            assert words in last and "does not agree" in last, (role, err)
+            assert all(line.startswith(f"telehaptic {role}: ") for line in said) and len(said) <= 2, (role, err)
             assert "Traceback" not in err
     finally:
         for p in (slave, master):

@@ -1,0 +1,52 @@
+"""Issue 17 finding 1: `telehaptic slave` and `telehaptic master` printed nothing. Started
+by hand, as the README's two-machine commands (here on loopback), they now say what they
+do and end by themselves; -v adds a line a second, -q leaves warnings only."""
+
+import socket
+import subprocess
+import sys
+
+
+def _port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_the_roles_say_what_they_do_and_end_by_themselves(tmp_path):
+    port, exe = _port(), [sys.executable, "-m", "telehaptic"]
+    common = ["--map", "map1", "--session", f"talk-{port}", "--time-limit", "6"]
+    slave = subprocess.Popen(
+        [*exe, "slave", *common, "-v", "--listen", f"tcp/127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True
+    )
+    master = subprocess.Popen(
+        [*exe, "master", *common, "--connect", f"tcp/127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True
+    )
+    quiet = subprocess.run(  # a second master, quiet: no slave for it (its own session)
+        [*exe, "master", "-q", "--map", "map1", "--session", "nobody", "--set", "transport.peer_timeout_s=1"]
+        + ["--connect", f"tcp/127.0.0.1:{_port()}"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    s_err, m_err = slave.communicate(timeout=90)[1], master.communicate(timeout=90)[1]
+    assert slave.returncode == 0 and master.returncode == 0, (s_err, m_err)
+    for line in (
+        f"telehaptic slave: listening on tcp/127.0.0.1:{port}: session 'talk-{port}', map1",
+        "telehaptic slave: the master is here and agrees",
+        "telehaptic slave: the master's frames arrive; the session runs (round trip",
+        "telehaptic slave: t 3 s: ",
+        "telehaptic slave: session ended: time limit after 6.0 s",
+    ):
+        assert line in s_err, (line, s_err)
+    for line in (
+        f"telehaptic master: dialling tcp/127.0.0.1:{port}",
+        "telehaptic master: the slave's frames arrive",
+        "telehaptic master: session ended: slave ended (time limit)",
+    ):
+        assert line in m_err, (line, m_err)
+    assert " t 3 s: " not in m_err  # a line a second only with -v
+    # -q: only what went wrong, in one line
+    assert quiet.returncode == 1 and quiet.stderr.strip().splitlines() == [
+        "telehaptic master: no slave appeared within 1 s on session 'nobody'"
+    ], quiet.stderr
