@@ -140,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     net.add_argument("--report", metavar="FILE", help="write the counters (JSON), periodically and at the end")
     net.add_argument("--report-every-s", type=_float, default=5.0, metavar="S")
+    rep = sub.add_parser("report", help="the summary of roles started by hand, from their --report files")
+    rep.add_argument("reports", nargs="+", metavar="FILE", help="SLAVE.json [MASTER.json [NETEM.json]]")
+    add_session_options(rep, 200.0)
     exp = sub.add_parser("experiment", help="a grid of simulated sessions")
     exp.add_argument("file", metavar="FILE.toml")
     exp.add_argument("--jobs", type=_int, default=1, metavar="N", help="worker processes")
@@ -281,6 +284,10 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "experiment":
             return cmd_experiment(args)
+        if args.command == "report":
+            from telehaptic.report_cmd import cmd_report
+
+            return cmd_report(args)
         if args.command in ("slave", "master"):
             from telehaptic.roles import run_role
 

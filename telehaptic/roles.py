@@ -437,6 +437,8 @@ def run_role(role: str, args: Any) -> int:
     from .session import session_from_args
 
     chatter.setup(role, getattr(args, "verbose", 0) - getattr(args, "quiet", 0))
+    if getattr(args, "loss", None) is not None:  # issue 17: accepted and ignored before
+        raise ConfigError(f"--loss: a {role} drops nothing; the link does (telehaptic netem --loss P, or the network)")
     cfg, opts, spec = session_from_args(args, distributed=True)
     t = cfg.transport
     listen = list(args.listen) or list(t.listen)

@@ -425,6 +425,7 @@ def _input_cases(tmp):
         ([*net, "--control", "127.0.0.1:abc"], "port in 1-65535"),
         ([*net, "--control", "127.0.0.1:99999"], "port in 1-65535"),
         ([*net, "--control", "127.0.0.1:7449"], "give --control-secret-file FILE"),  # finding 11
+        (["slave", "--loss", "0.1", "--listen", "tcp/127.0.0.1:1"], "--loss: a slave drops nothing"),  # issue 17
         ([*net, "--report-every-s", "nan"], "--report-every-s nan"),
         ([*net, "--delay-ms", "1e308"], "delay_s must be a number in [0, 60]"),
         (["certs", "/proc/x"], "cannot write there"),

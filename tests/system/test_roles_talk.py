@@ -2,6 +2,7 @@
 by hand, as the README's two-machine commands (here on loopback), they now say what they
 do and end by themselves; -v adds a line a second, -q leaves warnings only."""
 
+import json
 import socket
 import subprocess
 import sys
@@ -17,10 +18,14 @@ def test_the_roles_say_what_they_do_and_end_by_themselves(tmp_path):
     port, exe = _port(), [sys.executable, "-m", "telehaptic"]
     common = ["--map", "map1", "--session", f"talk-{port}", "--time-limit", "6"]
     slave = subprocess.Popen(
-        [*exe, "slave", *common, "-v", "--listen", f"tcp/127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True
+        [*exe, "slave", *common, "-v", "--listen", f"tcp/127.0.0.1:{port}", "--report", str(tmp_path / "s.json")],
+        stderr=subprocess.PIPE,
+        text=True,
     )
     master = subprocess.Popen(
-        [*exe, "master", *common, "--connect", f"tcp/127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True
+        [*exe, "master", *common, "--connect", f"tcp/127.0.0.1:{port}", "--report", str(tmp_path / "m.json")],
+        stderr=subprocess.PIPE,
+        text=True,
     )
     quiet = subprocess.run(  # a second master, quiet: no slave for it (its own session)
         [*exe, "master", "-q", "--map", "map1", "--session", "nobody", "--set", "transport.peer_timeout_s=1"]
@@ -50,3 +55,19 @@ def test_the_roles_say_what_they_do_and_end_by_themselves(tmp_path):
     assert quiet.returncode == 1 and quiet.stderr.strip().splitlines() == [
         "telehaptic master: no slave appeared within 1 s on session 'nobody'"
     ], quiet.stderr
+
+    # the two reports joined as `run` joins them: its table, and the summary JSON
+    joined = subprocess.run(
+        [*exe, "report", str(tmp_path / "s.json"), str(tmp_path / "m.json"), "--map", "map1", "--time-limit", "6"]
+        + ["--json", str(tmp_path / "summary.json")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert joined.returncode == 0 and "map1 prf seed 0: timed out after 6.00 s" in joined.stdout, joined
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["time_s"] == 6.0 and summary["streams"]["m2s_wave"]["samples"] > 0
+    assert summary["transparency_rmse_n"] is not None  # the master's side is in it
+    # the files in the wrong order: one line, exit 2
+    wrong = subprocess.run([*exe, "report", str(tmp_path / "m.json")], capture_output=True, text=True, timeout=60)
+    assert wrong.returncode == 2 and wrong.stderr.count("\n") == 1 and "not a slave's report" in wrong.stderr
