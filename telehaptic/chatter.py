@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import math
 import sys
+from collections.abc import Callable
 from typing import Any
 
 from telehaptic.common.automaton import State
@@ -33,12 +34,13 @@ class Chatter:
         self.role, self.every = role, max(1, round(rate_hz))
         self.heard = False
 
-    def tick(self, k: int, inbox: Any, status: str) -> None:
+    def tick(self, k: int, inbox: Any, status: Callable[[], str]) -> None:
+        """`status` is called only when its line is due (-v, once a second): not on every tick."""
         if not self.heard and inbox.accepted > 0:
             self.heard = True
             LOG.info(f"the {PEER_OF[self.role]}'s frames arrive; the session runs{_round_trip(inbox)}")
         if k % self.every == 0 and LOG.isEnabledFor(logging.DEBUG):
-            LOG.debug(f"t {k / self.every:.0f} s: {status}, frames {inbox.accepted} in, {inbox.rejected} refused")
+            LOG.debug(f"t {k / self.every:.0f} s: {status()}, frames {inbox.accepted} in, {inbox.rejected} refused")
 
 
 def slave_status(state: int, pose: Any, goal: tuple[float, float, float], v_mps: float, inbox: Any) -> str:
@@ -51,6 +53,12 @@ def master_status(force_n: float, inbox: Any) -> str:
     return f"felt force {force_n:.2f} N{_round_trip(inbox)}"
 
 
-def _round_trip(inbox: Any) -> str:
+def rtt_s(inbox: Any) -> float | None:
+    """The round trip the echoes measured (common/clock.py), or None before the first."""
     clock = inbox.clock()
-    return "" if clock is None else f" (round trip {clock.best.rtt_ns / 1e9:.2f} s)"
+    return None if clock is None else clock.best.rtt_ns / 1e9
+
+
+def _round_trip(inbox: Any) -> str:
+    rtt = rtt_s(inbox)
+    return "" if rtt is None else f" (round trip {rtt:.2f} s)"

@@ -31,7 +31,7 @@ from telehaptic.slave.plant import Plant, SessionRngs
 from telehaptic.slave.step import Perception, perceive
 
 from .agreement import check_with_peer
-from .chatter import LOG, Chatter, master_status, slave_status
+from .chatter import LOG, PEER_OF, Chatter, master_status, rtt_s, slave_status
 from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
 from .loop import FixedRateLoop
 from .session import SessionOptions
@@ -114,9 +114,6 @@ class PeerWait:
         return self.gone_since is not None and now - self.gone_since > self.timeout_s
 
 
-PEER_OF = {"slave": "master", "master": "slave"}
-
-
 def _unstick(link: Any, started: bool = False) -> None:
     """A new Zenoh session when the start is stuck (telehaptic.transport.Link.unstick)."""
     unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
@@ -147,9 +144,9 @@ def _print_notes(role: str, notes: list[str]) -> None:
 
 
 def _round_trip(inbox: Any) -> dict[str, float]:
-    """The link's round trip as the echoes measure it (common/clock.py), once measured."""
-    clock = inbox.clock()
-    return {} if clock is None else {"/link/rtt_s": clock.best.rtt_ns / 1e9}
+    """The link's round trip as the echoes measure it, once measured (telemetry)."""
+    rtt = rtt_s(inbox)
+    return {} if rtt is None else {"/link/rtt_s": rtt}
 
 
 def _period_ms(loop: FixedRateLoop | None, dt_s: float) -> float:
@@ -214,8 +211,8 @@ class SlaveRole:
         _print_notes("slave", node.inbox.notes)
         _unstick(self.raw_link, node.inbox.accepted > 0)
         if self.chat is not None:
-            status = slave_status(out.step.guidance.state, self.plant.pose, self.spec.goal, out.v_mps, node.inbox)
-            self.chat.tick(k, node.inbox, status)
+            g, pose, goal, v = out.step.guidance, self.plant.pose, self.spec.goal, out.v_mps
+            self.chat.tick(k, node.inbox, lambda: slave_status(g.state, pose, goal, v, node.inbox))
         if self.tel is not None:
             new = self.plant.pose
             self.tel.state(now_ns, int(out.step.guidance.state))
@@ -309,7 +306,7 @@ class MasterRole:
         _print_notes("master", self.node.inbox.notes)
         _unstick(self.raw_link, self.node.inbox.accepted > 0)
         if self.chat is not None:
-            self.chat.tick(k, self.node.inbox, master_status(out.step.force_m, self.node.inbox))
+            self.chat.tick(k, self.node.inbox, lambda: master_status(out.step.force_m, self.node.inbox))
         if self.tel is not None:
             self.tel.tick(
                 now_ns,
