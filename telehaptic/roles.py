@@ -211,8 +211,8 @@ class SlaveRole:
         _print_notes("slave", node.inbox.notes)
         _unstick(self.raw_link, node.inbox.accepted > 0)
         if self.chat is not None:
-            g, pose, goal, v = out.step.guidance, self.plant.pose, self.spec.goal, out.v_mps
-            self.chat.tick(k, node.inbox, lambda: slave_status(g.state, pose, goal, v, node.inbox))
+            g, now_pose, goal, v = out.step.guidance, self.plant.pose, self.spec.goal, out.v_mps
+            self.chat.tick(k, node.inbox, lambda: slave_status(g.state, now_pose, goal, v, node.inbox))
         if self.tel is not None:
             new = self.plant.pose
             self.tel.state(now_ns, int(out.step.guidance.state))
