@@ -18,9 +18,71 @@ from telehaptic.common.errors import ConfigError
 from telehaptic.files import UsageError, write_atomically
 
 
+class _Help(argparse.RawDescriptionHelpFormatter):
+    """Each option's default in its help, where it has one worth saying; the examples
+    (the epilog) as written."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (
+            "default" in text
+            or default is None
+            or default is False
+            or default == []
+            or default == argparse.SUPPRESS
+            or not action.option_strings
+            or isinstance(action, argparse._CountAction)
+        ):
+            return text
+        return f"{text} (default: {default})" if text else f"default: {default}"
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _Help)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> NoReturn:  # one line, not usage + error
         raise UsageError(f"{self.prog}: {message}")
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    from telehaptic.common.wire import VERSION
+
+    try:
+        package = version("telehaptic")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        package = "unknown"
+    return f"telehaptic {package} (wire protocol {VERSION})"
+
+
+# what `telehaptic COMMAND --help` ends with: the commands a user types first
+EXAMPLES = {
+    "sim": """examples:
+  telehaptic sim --map map2 --algorithm vfh --delay-ms 200 --deadband relative:0.2
+  telehaptic sim --map map2 --rrd map2.rrd --json map2.json
+  telehaptic sim --map map3 --web              watch it in a browser""",
+    "run": """examples:
+  telehaptic run --map map1 --delay-ms 200 --deadband relative:0.2
+  telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01
+  telehaptic run --web --web-bind 0.0.0.0      watch from another machine""",
+    "slave": """examples (the README's "Two machines"):
+  robot:    telehaptic slave --listen tcp/0.0.0.0:7447 --session lab1 --report slave.json
+  operator: telehaptic master --connect tcp/ROBOT:7447 --session lab1 --report master.json
+  then:     telehaptic report slave.json master.json""",
+    "netem": """examples:
+  telehaptic netem --listen tcp/0.0.0.0:7448 --forward tcp/ROBOT:7447 --delay-ms 200 \\
+                   --control unix:/tmp/netem.sock --report netem.json""",
+    "experiment": """examples:
+  telehaptic experiment config/experiments/thesis.toml --jobs 2 --out thesis-out""",
+    "view": """examples:
+  telehaptic view runs/latest                  the native viewer (needs a display)
+  telehaptic view runs/latest --web --web-bind 0.0.0.0""",
+}
+EXAMPLES["master"] = EXAMPLES["slave"]
 
 
 def _float(text: str) -> float:
@@ -54,7 +116,7 @@ def add_config_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float) -> None:
+def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float, spawns_viewer: bool = True) -> None:
     """The options of docs/contract.md. Those that set a config key (delay, jitter, loss,
     deadband, noise, rate, time limit) default to the config's value: they are
     applied after --config and --set, and one that is not given changes nothing."""
@@ -81,23 +143,44 @@ def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float) -> 
         nargs="?",
         const="spawn",
         metavar="ADDR",
-        help="stream live to a Rerun viewer: spawn one, or send to HOST:PORT / rerun+http://HOST:PORT/proxy",
+        help=(
+            "stream live to a Rerun viewer: spawn one, or send to HOST:PORT / rerun+http://HOST:PORT/proxy"
+            if spawns_viewer
+            else "stream live to the Rerun viewer at HOST:PORT or rerun+http://HOST:PORT/proxy "
+            "(a role spawns none: start `rerun` yourself)"
+        ),
     )
 
 
 def add_web_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--web", action="store_true", help="serve the Rerun web viewer and stream the session to it")
     p.add_argument("--web-port", type=_int, default=9090, metavar="PORT", help="the web viewer's HTTP port")
+    p.add_argument(
+        "--web-bind",
+        default="127.0.0.1",
+        metavar="HOST",
+        help="where the web viewer listens (0.0.0.0: for browsers elsewhere; README, Watching from another machine)",
+    )
+    p.add_argument(
+        "--web-grpc-port",
+        type=_int,
+        default=0,
+        metavar="PORT",
+        help="the port the browser fetches the data from (default: a free one; fix it for an SSH forward)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="telehaptic", description="Shared-control haptic teleoperation over a delayed network.")
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    sim = sub.add_parser("sim", help="a simulated session (one process, virtual time)")
+    sim = sub.add_parser("sim", help="a simulated session (one process, virtual time)", epilog=EXAMPLES["sim"])
     add_session_options(sim, 0.0)
     add_web_options(sim)
-    run = sub.add_parser("run", help="a distributed session on loopback (slave, netem relay, master)")
+    run = sub.add_parser(
+        "run", help="a distributed session on loopback (slave, netem relay, master)", epilog=EXAMPLES["run"]
+    )
     add_session_options(run, 200.0)
     add_web_options(run)
     run.add_argument("--transport", choices=("tcp", "udp"), default="tcp")
@@ -108,8 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="no telemetry at all (no session.rrd; for measuring what telemetry costs)",
     )
     for name, text in (("slave", "the robot-side role alone"), ("master", "the operator-side role alone")):
-        role = sub.add_parser(name, help=text)
-        add_session_options(role, 200.0)
+        role = sub.add_parser(name, help=text, epilog=EXAMPLES[name])
+        add_session_options(role, 200.0, spawns_viewer=False)
         role.add_argument("--listen", action="append", default=[], metavar="EP", help="e.g. tcp/0.0.0.0:7447")
         role.add_argument("--connect", action="append", default=[], metavar="EP", help="e.g. tcp/10.0.0.2:7447")
         role.add_argument("--session", default=None, help="session id in the key expressions (transport.session)")
@@ -122,16 +205,18 @@ def build_parser() -> argparse.ArgumentParser:
             metavar="ID",
             help="Rerun recording id, the same for both roles (default: from the session id)",
         )
-    net = sub.add_parser("netem", help="the delay/jitter/loss relay alone")
+    net = sub.add_parser("netem", help="the delay/jitter/loss relay alone", epilog=EXAMPLES["netem"])
     net.add_argument("--listen", action="append", default=[], metavar="EP", help="where the master connects")
     net.add_argument("--forward", action="append", default=[], metavar="EP", help="the slave's endpoint")
     net.add_argument("--delay-ms", type=_float, default=0.0, metavar="MS", help="one-way delay, each direction")
-    net.add_argument("--jitter-ms", type=_float, default=0.0, metavar="MS")
-    net.add_argument("--loss", type=_float, default=0.0, metavar="P", help="UDP only")
+    net.add_argument(
+        "--jitter-ms", type=_float, default=0.0, metavar="MS", help="delay jitter, std. dev., each direction"
+    )
+    net.add_argument("--loss", type=_float, default=0.0, metavar="P", help="packet loss probability (UDP only)")
     net.add_argument("--burst", metavar="P_GB,P_BG", help="Gilbert-Elliott burst loss (UDP only)")
-    net.add_argument("--duplicate", type=_float, default=0.0, metavar="P", help="UDP only")
+    net.add_argument("--duplicate", type=_float, default=0.0, metavar="P", help="duplication probability (UDP only)")
     net.add_argument("--rate-bps", type=_float, default=0.0, metavar="BPS", help="rate cap, 0 for none")
-    net.add_argument("--seed", type=_int, default=0)
+    net.add_argument("--seed", type=_int, default=0, metavar="N", help="seed of the loss and jitter draws")
     net.add_argument(
         "--control", metavar="unix:PATH|HOST:PORT", help="JSON control port for run-time changes (TCP needs a secret)"
     )
@@ -139,17 +224,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--control-secret-file", metavar="FILE", help="the TCP control port's shared secret (made if missing)"
     )
     net.add_argument("--report", metavar="FILE", help="write the counters (JSON), periodically and at the end")
-    net.add_argument("--report-every-s", type=_float, default=5.0, metavar="S")
+    net.add_argument("--report-every-s", type=_float, default=5.0, metavar="S", help="how often --report is rewritten")
     rep = sub.add_parser("report", help="the summary of roles started by hand, from their --report files")
     rep.add_argument("reports", nargs="+", metavar="FILE", help="SLAVE.json [MASTER.json [NETEM.json]]")
     add_session_options(rep, 200.0)
-    exp = sub.add_parser("experiment", help="a grid of simulated sessions")
+    exp = sub.add_parser("experiment", help="a grid of simulated sessions", epilog=EXAMPLES["experiment"])
     exp.add_argument("file", metavar="FILE.toml")
     exp.add_argument("--jobs", type=_int, default=1, metavar="N", help="worker processes")
     exp.add_argument("--out", default="experiment-out", metavar="DIR", help="where results go")
     exp.add_argument("--resume", action="store_true", help="skip the runs DIR/results.jsonl already holds")
     exp.add_argument("--no-figures", action="store_true", help="skip figures/ (the slowest part of the report)")
-    view = sub.add_parser("view", help="open Rerun recordings (.rrd) in the Rerun viewer")
+    view = sub.add_parser("view", help="open Rerun recordings (.rrd) in the Rerun viewer", epilog=EXAMPLES["view"])
     view.add_argument("paths", nargs="+", metavar="PATH", help="recordings, or run folders holding session.rrd")
     add_web_options(view)
     certs = sub.add_parser("certs", help="make a CA, the roles' certificates and passwords for a secured session")
@@ -175,7 +260,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from telehaptic.viewer import open_viewer, serve_until_interrupted
 
     cfg, opts, spec = session_from_args(args, distributed=False)
-    viewer = open_viewer(args.viewer, args.web, args.web_port)
+    viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
     tel = None
     if args.rrd or viewer is not None:  # only then is Rerun loaded at all
         from telehaptic.telemetry import SIM_TIME, Sinks, Telemetry
@@ -243,7 +328,7 @@ def cmd_view(args: argparse.Namespace) -> int:
             raise UsageError(f"view: {p}: no such recording")
         files.append(str(f))
     if args.web:
-        serve_until_interrupted(serve_web(args.web_port, recordings=files))
+        serve_until_interrupted(serve_web(args.web_port, args.web_grpc_port, args.web_bind, recordings=files))
         return 0
     viewer = rerun_executable()
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):

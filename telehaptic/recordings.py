@@ -11,7 +11,8 @@ from pathlib import Path
 def merge_recordings(run_dir: Path) -> Path | None:
     """session.rrd: the slave's and the master's recordings (each logs the channel its
     node observes: forward on the slave, backward on the master), merged with
-    `rerun rrd merge`."""
+    `rerun rrd merge`. Once merged, the parts are removed (session.rrd holds all of
+    them); when the merge fails they stay, and the message says where."""
     from telehaptic.viewer import rerun_executable
 
     parts = [run_dir / f"{r}.rrd" for r in ("slave", "master") if (run_dir / f"{r}.rrd").is_file()]
@@ -30,6 +31,8 @@ def merge_recordings(run_dir: Path) -> Path | None:
         if done.returncode != 0 or not tmp.is_file():
             raise RuntimeError(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "rrd merge failed")
         os.replace(tmp, target)
+        for part in parts:
+            part.unlink(missing_ok=True)
         return target
     except Exception as exc:  # noqa: BLE001 - a telemetry failure is reported once; the session's data stays
         tmp.unlink(missing_ok=True)

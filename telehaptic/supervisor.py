@@ -78,7 +78,7 @@ def run_session(args: Any) -> int:
     need = 1_000_000 if args.no_recording else 2_000_000 + int(400_000 * cfg.session.time_limit_s)
     hint = "free space, choose another --runs-dir" + ("" if args.no_recording else ", or pass --no-recording")
     check_free_space(Path(args.runs_dir), need, "a session of this time limit", hint)
-    viewer = open_viewer(args.viewer, args.web, args.web_port)
+    viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
     run_dir = new_run_dir(Path(args.runs_dir))
     proto = args.transport
     if cfg.security.tls and proto != "tcp":

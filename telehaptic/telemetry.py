@@ -113,6 +113,15 @@ def blueprint(spec: MapSpec) -> rrb.Blueprint:
     )
 
 
+# Series drawn side by side get colours that tell them apart at a glance (Rerun picks
+# colours from the entity path, which gave F_s and F_m near-identical ones):
+# the force the robot generates in orange, the force the operator feels in blue.
+SERIES_STYLE: dict[str, tuple[str, tuple[int, int, int]]] = {
+    "/force/F_s": ("F_s generated (slave)", (240, 130, 20)),
+    "/force/F_m": ("F_m felt (master)", (40, 110, 230)),
+}
+
+
 def log_map(rec: rr.RecordingStream | _Fanout, spec: MapSpec) -> None:
     w, h = spec.size_m
     strips: list[list[list[float]]] = [[[0.0, 0.0], [w, 0.0], [w, h], [0.0, h], [0.0, 0.0]]]
@@ -268,6 +277,8 @@ class Telemetry:
         if with_map:
             log_map(self._rec, spec)
         self._rec.log(f"/loop/{role}_period_ms", rr.SeriesLines(names=f"{role} loop period"), static=True)
+        for entity, (name, rgb) in SERIES_STYLE.items():
+            self._rec.log(entity, rr.SeriesLines(names=name, colors=[rgb]), static=True)
         self.enabled = self._rec.alive()
         self._thread = threading.Thread(target=self._run, name=f"telemetry-{role}", daemon=True)
         self._thread.start()

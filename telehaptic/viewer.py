@@ -125,9 +125,9 @@ class Viewer:
                 pass
 
 
-def _wait_listening(proc: subprocess.Popen, ports: list[int], what: str) -> None:
+def _wait_listening(proc: subprocess.Popen, ports: list[int], what: str, host: str = "127.0.0.1") -> None:
     deadline = time.monotonic() + START_TIMEOUT_S
-    while not all(listening("127.0.0.1", p, 0.2) for p in ports):
+    while not all(listening(host, p, 0.2) for p in ports):
         if proc.poll() is not None or time.monotonic() > deadline:
             if proc.poll() is None:
                 proc.kill()
@@ -157,10 +157,12 @@ def spawn_native(port: int | None = None) -> Viewer:
 
 
 def serve_web(
-    web_port: int, grpc_port: int | None = None, bind: str = "127.0.0.1", recordings: tuple[str, ...] | list[str] = ()
+    web_port: int, grpc_port: int = 0, bind: str = "127.0.0.1", recordings: tuple[str, ...] | list[str] = ()
 ) -> Viewer:
     """The web viewer over HTTP plus the gRPC proxy the sessions send to; it keeps
-    what it received for browsers that connect later (up to its memory limit)."""
+    what it received for browsers that connect later (up to its memory limit).
+    `bind` is where both listen (0.0.0.0 for a browser on another machine);
+    `grpc_port` 0 takes a free one."""
     grpc_port = grpc_port or _free_port()
     proc = subprocess.Popen(
         [
@@ -183,19 +185,30 @@ def serve_web(
         start_new_session=True,
         preexec_fn=end_with_this_process,  # a killed session takes its viewer with it
     )
-    _wait_listening(proc, [grpc_port, web_port], "the Rerun web viewer")
-    url = grpc_url("127.0.0.1", grpc_port)
-    return Viewer(url, f"http://127.0.0.1:{web_port}/?url={quote(url, safe='')}", proc)
+    local = "127.0.0.1" if bind in ("0.0.0.0", "127.0.0.1") else bind
+    _wait_listening(proc, [grpc_port, web_port], "the Rerun web viewer", local)
+    # the browser loads the page and then dials the gRPC proxy itself: both URLs carry the
+    # name a browser elsewhere reaches this machine by when the viewer listens beyond loopback
+    seen_as = socket.gethostname() if bind in ("0.0.0.0", "::") else bind
+    browser_grpc = grpc_url(seen_as, grpc_port)
+    web_url = f"http://{seen_as}:{web_port}/?url={quote(browser_grpc, safe='')}"
+    return Viewer(grpc_url(local, grpc_port), web_url, proc)
 
 
-def open_viewer(viewer_arg: str | None, web: bool, web_port: int) -> Viewer | None:
-    """What `--viewer [ADDR]` and `--web` ask for; None for neither (no window is opened)."""
+def open_viewer(
+    viewer_arg: str | None, web: bool, web_port: int, web_bind: str = "127.0.0.1", web_grpc_port: int = 0
+) -> Viewer | None:
+    """What `--viewer [ADDR]` and `--web` ask for; None for neither (no window is opened).
+    The web viewer's URL is said at once, so that the session can be watched live."""
     if viewer_arg is not None and web:
         raise ConfigError("--viewer and --web: choose one")
     if web:
-        if listening("127.0.0.1", web_port, 0.2):
-            raise ConfigError(f"--web-port {web_port}: already in use")
-        return serve_web(web_port)
+        for port, option in ((web_port, "--web-port"), (web_grpc_port, "--web-grpc-port")):
+            if port and listening("127.0.0.1" if web_bind in ("0.0.0.0", "::") else web_bind, port, 0.2):
+                raise ConfigError(f"{option} {port}: already in use")
+        viewer = serve_web(web_port, web_grpc_port, web_bind)
+        print(f"web viewer: {viewer.web_url}  (open it now: the session streams to it live)", file=sys.stderr)
+        return viewer
     if viewer_arg is None:
         return None
     if viewer_arg == "spawn":
@@ -219,7 +232,14 @@ def check_reachable(url: str, who: str) -> str | None:
 
 
 def serve_until_interrupted(viewer) -> None:
-    """Keep the web viewer up for the user to look at the session; Ctrl-C ends it."""
+    """Keep the web viewer up for the user to look at the session; Ctrl-C (or SIGTERM,
+    from a service manager or `kill`) ends it and the viewer with it, so that no orphaned
+    viewer keeps holding the port."""
+
+    def _stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _stop)
     print(f"web viewer: {viewer.web_url}  (Ctrl-C to stop)", file=sys.stderr, flush=True)
     try:
         while viewer.process.poll() is None:
@@ -228,3 +248,4 @@ def serve_until_interrupted(viewer) -> None:
         pass
     finally:
         viewer.stop()
+        signal.signal(signal.SIGTERM, previous)

@@ -3,6 +3,7 @@
 and a session's merged configuration is saved with it and reads back the same."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -164,3 +165,25 @@ def test_shipped_map_variants_resolve_by_name_and_nothing_outside_config_maps(tm
     for bad in ("../defaults", "corridor/../../defaults", "nope"):
         with pytest.raises(ConfigError, match="not a shipped map"):
             load_map(bad, 0.267)
+
+
+def test_version_and_help_say_defaults_and_show_examples():
+    """--version names the package and wire protocol; each command's --help gives the
+    defaults of its options and ends with examples that are real commands (issue 17)."""
+    from telehaptic.cli import EXAMPLES, build_parser
+    from telehaptic.common.wire import VERSION
+
+    r = subprocess.run([sys.executable, "-m", "telehaptic", "--version"], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip().startswith("telehaptic ") and f"protocol {VERSION}" in r.stdout
+    r = subprocess.run([sys.executable, "-m", "telehaptic", "netem", "--help"], capture_output=True, text=True)
+    assert "--report-every-s S    how often --report is rewritten (default: 5.0)" in r.stdout
+    assert r.stdout.rstrip().endswith("--report netem.json")
+    r = subprocess.run([sys.executable, "-m", "telehaptic", "master", "--help"], capture_output=True, text=True)
+    assert "spawns none" in r.stdout and "(default: map1)" in r.stdout
+    parser = build_parser()
+    for text in EXAMPLES.values():  # every example parses as the command line it shows
+        for line in text.replace("\\\n", " ").splitlines()[1:]:
+            command = line.split(":", 1)[1] if line.lstrip().startswith(("robot:", "operator:", "then:")) else line
+            words = re.split(r"\s{2,}", command.strip())[0].split()  # a comment follows two spaces
+            assert words[0] == "telehaptic", line
+            parser.parse_args(words[1:])

@@ -130,6 +130,11 @@ def test_sim_recording_prf(tmp_path):
     e_f = _flat(_column(chunks, "/energy/forward_j", "Scalars:scalars"))
     assert min(0.0, min(e_f)) == pytest.approx(summary["energy"]["forward_min_j"], abs=1e-9)
     assert not list(tmp_path.glob(".*.tmp"))
+    # generated and felt force are drawn in colours far apart (issue 17 finding 6)
+    (c_s,) = _flat(_column(chunks, "/force/F_s", "SeriesLines:colors"))
+    (c_m,) = _flat(_column(chunks, "/force/F_m", "SeriesLines:colors"))
+    rgb = [np.array([(c >> 24) & 255, (c >> 16) & 255, (c >> 8) & 255]) for c in (c_s, c_m)]
+    assert np.abs(rgb[0] - rgb[1]).sum() > 200
 
 
 def _timed_positions(chunks, entity):
@@ -279,11 +284,14 @@ def test_web_viewer_serves_the_session_until_ctrl_c(tmp_path):
         env=env,
     )
     try:
+        # the URL is said before the session starts (to watch it live), and again after it
+        first = proc.stderr.readline()
+        assert "web viewer: http://127.0.0.1:" in first and "live" in first, first
         line = ""
         deadline = time.monotonic() + 60
-        while "web viewer:" not in line and time.monotonic() < deadline:
+        while "Ctrl-C to stop" not in line and time.monotonic() < deadline:
             line = proc.stderr.readline()
-        assert "web viewer: http://127.0.0.1:" in line, line
+        assert line.split()[2] == first.split()[2], (first, line)
         import urllib.request
 
         with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as resp:
@@ -312,3 +320,26 @@ def test_view_without_display_says_what_to_do(tmp_path):
         env=env,
     )
     assert r.returncode == 2 and "no such recording" in r.stderr
+
+
+def test_view_web_ends_with_sigterm_and_takes_its_viewer_along(tmp_path):
+    """A service manager's (or `kill`'s) SIGTERM ends `view --web` like Ctrl-C: no orphaned
+    viewer keeps holding the ports (issue 17 finding 6). The gRPC port is the one asked for."""
+    rrd = tmp_path / "s.rrd"
+    _sim(tmp_path, "--map", "map1", "--rrd", str(rrd))
+    web, grpc = _free_port(), _free_port()
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
+    cmd = [sys.executable, "-m", "telehaptic", "view", str(rrd), "--web", "--web-port", str(web)]
+    proc = subprocess.Popen(
+        [*cmd, "--web-grpc-port", str(grpc)], stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env
+    )
+    try:
+        line = proc.stderr.readline()
+        assert f"127.0.0.1%3A{grpc}%2Fproxy" in line, line
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=20)
+    assert proc.returncode == 0
+    for port in (web, grpc):
+        with socket.socket() as s:
+            assert s.connect_ex(("127.0.0.1", port)) != 0, port

@@ -54,6 +54,8 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
     assert "reached the goal" in r.stdout and "saved in" in r.stdout
     for name in ("slave.json", "master.json", "netem.json", "summary.json", "session.rrd"):
         assert (run_dir / name).exists()
+    # the roles' parts are merged into session.rrd and not kept beside it (issue 17 finding 6)
+    assert not (run_dir / "slave.rrd").exists() and not (run_dir / "master.rrd").exists()
     assert "zenoh" not in (run_dir / "slave.log").read_text()  # Zenoh's own log only when asked
     from tests.app.test_telemetry import check_recording
 
