@@ -6,10 +6,13 @@ second of its state; with -q warnings only. Lines go to stderr (the role's log u
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import sys
 from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
 from typing import Any
 
 from telehaptic.common.automaton import State
@@ -27,26 +30,72 @@ def setup(role: str, verbosity: int) -> None:
     LOG.setLevel({-1: logging.WARNING, 0: logging.INFO}.get(verbosity, logging.DEBUG))
 
 
-class Chatter:
-    """The per-tick part: the first accepted frame of the peer, and -v's status line."""
+@dataclass(frozen=True)
+class SlaveProgress:
+    """The robot's state once a second: -v's line, and the progress file `run` shows."""
 
-    def __init__(self, role: str, rate_hz: float) -> None:
+    t_s: float
+    state: str
+    to_goal_m: float
+    v_mps: float
+    rtt_s: float | None
+
+    def __str__(self) -> str:
+        trip = "" if self.rtt_s is None else f" (round trip {self.rtt_s:.2f} s)"
+        return f"{self.state}, {self.to_goal_m:.1f} m to the goal, {self.v_mps:.2f} m/s{trip}"
+
+
+class Chatter:
+    """The per-tick part: the first accepted frame of the peer, -v's status line, and
+    (slave, under `run`) the progress file rewritten once a second."""
+
+    def __init__(self, role: str, rate_hz: float, progress_file: str | None = None) -> None:
         self.role, self.every = role, max(1, round(rate_hz))
         self.heard = False
+        self.progress_file = None if progress_file is None else Path(progress_file)
 
-    def tick(self, k: int, inbox: Any, status: Callable[[], str]) -> None:
-        """`status` is called only when its line is due (-v, once a second): not on every tick."""
+    def tick(self, k: int, inbox: Any, status: Callable[[float], object]) -> None:
+        """`status(t_s)` is called only when its line is due (once a second, and only with -v
+        or a progress file): not on every tick."""
         if not self.heard and inbox.accepted > 0:
             self.heard = True
             LOG.info(f"the {PEER_OF[self.role]}'s frames arrive; the session runs{_round_trip(inbox)}")
-        if k % self.every == 0 and LOG.isEnabledFor(logging.DEBUG):
-            LOG.debug(f"t {k / self.every:.0f} s: {status()}, frames {inbox.accepted} in, {inbox.rejected} refused")
+        if k % self.every != 0:
+            return
+        debug = LOG.isEnabledFor(logging.DEBUG)
+        if not debug and self.progress_file is None:
+            return
+        now = status(k / self.every)
+        if debug:
+            LOG.debug(f"t {k / self.every:.0f} s: {now}, frames {inbox.accepted} in, {inbox.rejected} refused")
+        if self.progress_file is not None and isinstance(now, SlaveProgress):
+            write_progress(self.progress_file, now)
 
 
-def slave_status(state: int, pose: Any, goal: tuple[float, float, float], v_mps: float, inbox: Any) -> str:
+def write_progress(path: Path, now: SlaveProgress) -> None:
+    """One JSON line, replaced whole (a reader never sees half of it); a failure to write
+    it costs the display only, never the session."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(json.dumps(asdict(now)) + "\n")
+        tmp.replace(path)
+    except OSError:
+        pass
+
+
+def read_progress(path: Path) -> SlaveProgress | None:
+    try:
+        return SlaveProgress(**json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError):
+        return None
+
+
+def slave_status(
+    t_s: float, state: int, pose: Any, goal: tuple[float, float, float], v_mps: float, inbox: Any
+) -> SlaveProgress:
     to_goal = math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m)
     name = State(state).name.lower().replace("_", " ")
-    return f"{name}, {to_goal:.1f} m to the goal, {v_mps:.2f} m/s{_round_trip(inbox)}"
+    return SlaveProgress(t_s, name, to_goal, v_mps, rtt_s(inbox))
 
 
 def master_status(force_n: float, inbox: Any) -> str:

@@ -200,6 +200,12 @@ def build_parser() -> argparse.ArgumentParser:
         talk = role.add_mutually_exclusive_group()
         talk.add_argument("-v", "--verbose", action="count", default=0, help="and a line a second of its state")
         talk.add_argument("-q", "--quiet", action="count", default=0, help="warnings and errors only")
+        if name == "slave":
+            role.add_argument(
+                "--progress-file",
+                metavar="FILE",
+                help="rewrite FILE once a second with the robot's state, one JSON line (what `run` shows)",
+            )
         role.add_argument(
             "--recording-id",
             metavar="ID",

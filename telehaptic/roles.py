@@ -212,7 +212,7 @@ class SlaveRole:
         _unstick(self.raw_link, node.inbox.accepted > 0)
         if self.chat is not None:
             g, now_pose, goal, v = out.step.guidance, self.plant.pose, self.spec.goal, out.v_mps
-            self.chat.tick(k, node.inbox, lambda: slave_status(g.state, now_pose, goal, v, node.inbox))
+            self.chat.tick(k, node.inbox, lambda t_s: slave_status(t_s, g.state, now_pose, goal, v, node.inbox))
         if self.tel is not None:
             new = self.plant.pose
             self.tel.state(now_ns, int(out.step.guidance.state))
@@ -306,7 +306,7 @@ class MasterRole:
         _print_notes("master", self.node.inbox.notes)
         _unstick(self.raw_link, self.node.inbox.accepted > 0)
         if self.chat is not None:
-            self.chat.tick(k, self.node.inbox, lambda: master_status(out.step.force_m, self.node.inbox))
+            self.chat.tick(k, self.node.inbox, lambda t_s: master_status(out.step.force_m, self.node.inbox))
         if self.tel is not None:
             self.tel.tick(
                 now_ns,
@@ -367,11 +367,18 @@ class MasterRole:
 
 
 def run_slave(
-    opts: SessionOptions, cfg: Config, spec: MapSpec, link: Any, report_path: str | None, tel: Any = None
+    opts: SessionOptions,
+    cfg: Config,
+    spec: MapSpec,
+    link: Any,
+    report_path: str | None,
+    tel: Any = None,
+    progress_file: str | None = None,
 ) -> int:
     """The robot side, on `cfg` (already layered: telehaptic.session.session_from_args).
     Exit 0 when the session ended (goal, collision or time limit), 1 when the master was
-    lost or never came. `tel` (a telemetry.Telemetry) logs the session."""
+    lost or never came. `tel` (a telemetry.Telemetry) logs the session; `progress_file`
+    gets the robot's state once a second (`run` shows it on a terminal)."""
     stop = Stop()
     started_ns = time.time_ns()  # nothing sent before this process started is acted on
     if not _wait_for_peer(link, stop, "slave", cfg.transport.peer_timeout_s):
@@ -380,7 +387,7 @@ def run_slave(
     LOG.info("the master is here and agrees; the robot waits for its first frames")
     role = SlaveRole(cfg, opts, spec, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
     role.loop = FixedRateLoop(cfg.session.rate_hz)
-    role.chat = Chatter("slave", cfg.session.rate_hz)
+    role.chat = Chatter("slave", cfg.session.rate_hz, progress_file)
     done = threading.Event()
     if cfg.session.perception_divider > 1:
         sys.setswitchinterval(0.0002)  # let the wave loop take the GIL back promptly
@@ -464,7 +471,7 @@ def run_role(role: str, args: Any) -> int:
     link.start_timeout_s = 3.0 + 6.0 * cfg.link.delay_s  # the handshakes' round trips, with room
     try:
         if role == "slave":
-            return run_slave(opts, cfg, spec, link, args.report, tel)
+            return run_slave(opts, cfg, spec, link, args.report, tel, getattr(args, "progress_file", None))
         return run_master(cfg, link, args.report, tel)
     finally:
         link.close()

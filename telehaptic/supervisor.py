@@ -68,6 +68,7 @@ def run_session(args: Any) -> int:
     from telehaptic.lifecycle import child_env
     from telehaptic.merge import merge_reports
     from telehaptic.netem_role import make_secret_file
+    from telehaptic.progress import ProgressLine, wants_progress
     from telehaptic.session import session_from_args
 
     cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
@@ -128,6 +129,8 @@ def run_session(args: Any) -> int:
             str(secret_file),
             "--report",
             str(run_dir / "netem.json"),
+            "--report-every-s",
+            "1",  # the progress line's bytes per second
         ],
         "slave": exe
         + [
@@ -137,6 +140,8 @@ def run_session(args: Any) -> int:
             f"{zproto}/127.0.0.1:{slave_port}",
             "--report",
             str(run_dir / "slave.json"),
+            "--progress-file",
+            str(run_dir / "progress.json"),
             *rrd_arg("slave"),
             *live,
         ],
@@ -161,6 +166,8 @@ def run_session(args: Any) -> int:
     # SIGTERM and SIGHUP end the session as Ctrl-C does: the roles are stopped, what they
     # wrote is merged into the summary (issue 15 finding 9: before, they ran on)
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    shown = ProgressLine(sys.stderr, run_dir / "progress.json", run_dir / "netem.json")
+    show = wants_progress(sys.stderr)  # on a terminal only
     try:
         for role in ROLE_ORDER:
             log = open(run_dir / f"{role}.log", "w")
@@ -172,6 +179,8 @@ def run_session(args: Any) -> int:
         (run_dir / "pids.json").write_text(json.dumps({r: p.pid for r, p in procs.items()}) + "\n")
         deadline = time.monotonic() + cfg.session.time_limit_s + PEER_GRACE_S
         while procs["slave"].poll() is None:
+            if show:
+                shown.poll(time.monotonic())
             for role in ("netem", "master"):
                 code = procs[role].poll()
                 if code is not None and message is None:
@@ -199,6 +208,9 @@ def run_session(args: Any) -> int:
     except KeyboardInterrupt:
         message = "interrupted"
     finally:
+        if show:
+            shown.clear()
+        (run_dir / "progress.json").unlink(missing_ok=True)  # a display's state, not a result
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         for role in ("master", "slave", "netem"):

@@ -52,6 +52,7 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
         lp = s["loops"][role]
         assert abs(lp["period_ms"]["p50"] - 50.0) < 2.0 and lp["ticks"] > 20 * 20
     assert "reached the goal" in r.stdout and "saved in" in r.stdout
+    assert "to the goal" not in r.stderr and "\x1b" not in r.stderr  # no progress line off a terminal
     for name in ("slave.json", "master.json", "netem.json", "summary.json", "session.rrd"):
         assert (run_dir / name).exists()
     # the roles' parts are merged into session.rrd and not kept beside it (issue 17 finding 6)
@@ -165,3 +166,38 @@ def test_ctrl_c_stops_all_three_and_keeps_the_data(tmp_path):
     for pid in pids.values():
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def test_run_on_a_terminal_shows_its_progress_once_a_second(tmp_path):
+    """Issue 17 finding 2: `make run` was silent for the whole session. On a terminal one
+    line is redrawn once a second (time, state, distance to the goal, round trip, wire
+    bytes per second) and erased before the summary."""
+    import pty
+
+    leader, follower = pty.openpty()
+    env = {k: v for k, v in os.environ.items() if k not in ("RUST_LOG", "TERM")}
+    cmd = [sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", "map1"]
+    proc = subprocess.Popen([*cmd, "--time-limit", "5"], stdout=subprocess.PIPE, stderr=follower, env=env)
+    os.close(follower)
+    shown = b""
+    try:
+        while True:
+            try:
+                chunk = os.read(leader, 4096)
+            except OSError:  # the terminal closed: every writer has ended
+                break
+            if not chunk:
+                break
+            shown += chunk
+    finally:
+        out, _ = proc.communicate(timeout=60)
+        os.close(leader)
+    assert proc.returncode == 0
+    lines = [x for x in shown.decode().split("\r\x1b[K") if "m to the goal" in x]
+    assert len(lines) >= 3, shown  # a line a second over the 5 s session (and the meeting first)
+    last = lines[-1].split()
+    assert last[0] == "t" and float(last[1]) >= 3 and "round trip" in lines[-1] and "wire m2s" in lines[-1]
+    assert shown.endswith(b"\r\x1b[K")  # erased: the summary (stdout) starts on a clean line
+    assert b"timed out after 5.00 s" in out
+    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    assert not (run_dir / "progress.json").exists()
