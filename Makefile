@@ -1,4 +1,4 @@
-# The two README commands (CONTRACT.md): `make run` and `make test`.
+# The two README commands (docs/contract.md): `make run` and `make test`.
 # Each creates .venv when missing; the stamp makes a second call skip the
 # install unless pyproject.toml changed.
 PYTHON ?= python3

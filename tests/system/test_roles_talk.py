@@ -68,6 +68,11 @@ def test_the_roles_say_what_they_do_and_end_by_themselves(tmp_path):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["time_s"] == 6.0 and summary["streams"]["m2s_wave"]["samples"] > 0
     assert summary["transparency_rmse_n"] is not None  # the master's side is in it
+    from tests.app.test_contract_keys import documented_keys, summary_keys
+
+    # docs/contract.md "Every key", exactly: no relay report, so no `wire`; nothing of run's own
+    want = {k for k in documented_keys("run", run_only=False) if not k.startswith("wire.")}
+    assert summary_keys(summary) == want, sorted(summary_keys(summary) ^ want)
     # the files in the wrong order: one line, exit 2
     wrong = subprocess.run([*exe, "report", str(tmp_path / "m.json")], capture_output=True, text=True, timeout=60)
     assert wrong.returncode == 2 and wrong.stderr.count("\n") == 1 and "not a slave's report" in wrong.stderr

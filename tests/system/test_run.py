@@ -57,6 +57,10 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
         assert (run_dir / name).exists()
     # the roles' parts are merged into session.rrd and not kept beside it (issue 17 finding 6)
     assert not (run_dir / "slave.rrd").exists() and not (run_dir / "master.rrd").exists()
+    from tests.app.test_contract_keys import documented_keys, summary_keys
+
+    got, want = summary_keys(s), documented_keys("run")  # docs/contract.md "Every key", exactly
+    assert got == want, f"undocumented: {sorted(got - want)}; documented but absent: {sorted(want - got)}"
     assert "zenoh" not in (run_dir / "slave.log").read_text()  # Zenoh's own log only when asked
     from tests.app.test_telemetry import check_recording
 
