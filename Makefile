@@ -1,18 +1,36 @@
 # The two README commands (docs/contract.md): `make run` and `make test`.
 # Each creates .venv when missing; the stamp makes a second call skip the
-# install unless pyproject.toml changed.
+# install unless pyproject.toml or the lock changed.
 PYTHON ?= python3
 VENV   := .venv
 STAMP  := $(VENV)/.installed-stamp
 BIN    := $(VENV)/bin
+LOCK   := config/lock
 
-.PHONY: run test lint typecheck bench clean
+.PHONY: run test lint typecheck bench clean lock
 
-$(STAMP): pyproject.toml
-	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+# The dependencies come from the lock, hash-checked (README "Install"); the package
+# itself is installed editable on top, without touching them. A .venv whose making
+# failed halfway (no pip in it: python3-venv missing) is made again, not used.
+$(STAMP): pyproject.toml $(LOCK)/test.txt
+	@$(BIN)/python -m pip --version >/dev/null 2>&1 || { rm -rf $(VENV); $(PYTHON) -m venv $(VENV) >/dev/null 2>&1 \
+	  && $(BIN)/python -m pip --version >/dev/null 2>&1; } || { rm -rf $(VENV); \
+	  echo "make: '$(PYTHON) -m venv' cannot make a virtual environment with pip; on Debian or Ubuntu: apt install python3-venv" >&2; exit 2; }
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet --require-hashes -r $(LOCK)/test.txt
+	@# setuptools' notice on every editable install of a package whose folder is in the
+	@# working directory (ours is: the fixed layout) is the one warning silenced, by its text
+	PYTHONWARNINGS="ignore:Editable installation" $(BIN)/python -m pip install --quiet --no-deps -e .
 	@touch $(STAMP)
+
+# pip-tools in a throwaway venv: the two locks, made anew from pyproject.toml (runtime
+# constrained to what the test lock picked, so that both name the same versions)
+lock:
+	rm -rf build/locktools && $(PYTHON) -m venv build/locktools && build/locktools/bin/pip install --quiet pip-tools
+	cd $(LOCK) && CUSTOM_COMPILE_COMMAND="make lock" ../../build/locktools/bin/pip-compile -q --generate-hashes --strip-extras --no-emit-index-url \
+	  --no-emit-find-links --extra test -o test.txt ../../pyproject.toml
+	cd $(LOCK) && CUSTOM_COMPILE_COMMAND="make lock" ../../build/locktools/bin/pip-compile -q --generate-hashes --strip-extras --no-emit-index-url \
+	  --no-emit-find-links -c test.txt -o runtime.txt ../../pyproject.toml
 
 run: $(STAMP)
 	$(BIN)/telehaptic run --map map1 --algorithm prf --delay-ms 200 --deadband relative:0.2
