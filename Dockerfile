@@ -1,36 +1,58 @@
-# One image for every role: slave, master, netem (and sim/experiment).
-#   docker build -t telehaptic .
+# One Dockerfile, two images (issue 17 finding 3: one 1.3 GB image for everything):
+#   docker build -t telehaptic .                          everything: sim, run, experiment, view
+#   docker build --target roles -t telehaptic:roles .     slave, master, netem only (compose.yaml):
+#                                                          no Rerun viewer binary, no matplotlib
 #   docker run --rm telehaptic sim --map map2
-# Roles on separate hosts: see compose.yaml and README "Two machines".
-FROM python:3.11-slim-bookworm
-
+# Dependencies come from config/lock/runtime.txt, hash-checked: an image built a month later
+# has the same versions. Roles on separate hosts: see compose.yaml and README "Containers".
+FROM python:3.11-slim-bookworm AS base
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
-    MPLBACKEND=Agg
-
+    MPLBACKEND=Agg \
+    PATH=/opt/venv/bin:$PATH
 # openssl: `telehaptic certs` makes the TLS certificates with it
 RUN apt-get update && apt-get install -y --no-install-recommends openssl \
- && rm -rf /var/lib/apt/lists/*
+ && rm -rf /var/lib/apt/lists/* \
+ && useradd --create-home --uid 10001 teleop
 
-WORKDIR /opt/telehaptic
-# Dependencies first, so that a code change does not reinstall them.
+# The dependencies, in a venv of their own, before the sources: a code change does not
+# reinstall them.
+FROM base AS deps
+COPY config/lock/runtime.txt /tmp/runtime.txt
+RUN python -m venv /opt/venv && /opt/venv/bin/pip install --require-hashes -r /tmp/runtime.txt
+WORKDIR /src
 COPY pyproject.toml README.md ./
-RUN mkdir -p common master slave netem telehaptic config \
- && for d in common master slave netem telehaptic config; do touch $d/__init__.py; done \
- && pip install . \
- && pip uninstall -y telehaptic
 COPY common/ common/
 COPY master/ master/
 COPY slave/ slave/
 COPY netem/ netem/
 COPY telehaptic/ telehaptic/
 COPY config/ config/
-RUN pip install --no-deps . && useradd --create-home --uid 10001 teleop
-USER teleop
+RUN /opt/venv/bin/pip install --no-deps . && rm -rf /src
+
+# What the roles need: the viewer binary that rerun-sdk ships (~280 MB: a role logs
+# through the SDK and spawns no viewer) and the figures' matplotlib are removed.
+FROM deps AS roles-venv
+RUN /opt/venv/bin/pip uninstall -y matplotlib contourpy cycler fonttools kiwisolver packaging pyparsing \
+    python-dateutil tzdata \
+ && rm -f /opt/venv/lib/python3.11/site-packages/rerun_cli/rerun \
+ && /opt/venv/bin/pip uninstall -y setuptools pip
+
+FROM base AS roles
+COPY --from=roles-venv /opt/venv /opt/venv
 WORKDIR /home/teleop
 # 7447: the slave's Zenoh listener; 7448: the relay's listener; 7449: the relay's control port
 EXPOSE 7447 7448 7449
-ENTRYPOINT ["telehaptic"]
+# the command runs as the owner of /runs, the report folder (telehaptic/container.py)
+ENTRYPOINT ["python", "-m", "telehaptic.container"]
+CMD ["--help"]
+
+# The default (last) target: everything, the Rerun viewer included.
+FROM base AS full
+COPY --from=deps /opt/venv /opt/venv
+WORKDIR /home/teleop
+EXPOSE 7447 7448 7449
+ENTRYPOINT ["python", "-m", "telehaptic.container"]
 CMD ["--help"]

@@ -1,36 +1,53 @@
 # slave <- netem <- master, each in its own container on one bridge network.
-#   docker compose up --abort-on-container-exit
-# The master reaches the slave only through the relay (200 ms each way here);
-# reports land in ./runs/compose/ on the host.
+#   mkdir -p runs/compose && docker compose up        (podman-compose up: the same)
+# The master reaches the slave only through the relay (200 ms each way here). The session
+# ends by itself: the slave at the goal (or collision, time limit), the master when the
+# slave says so, the relay 5 s after the last byte it carried; then `compose up` returns.
+# The three reports land in ./runs/compose/ on the host, owned by whoever owns that folder
+# (the roles run as its owner: telehaptic/container.py). The outcome: each container's exit
+# status (`docker compose ps -a`), the roles' last lines, and
+#   telehaptic report runs/compose/slave.json runs/compose/master.json runs/compose/netem.json
+# The relay's control port is published on the host's loopback (127.0.0.1:7449); its secret
+# is runs/compose/control.secret (README "Containers").
 name: telehaptic
+
+x-role: &role
+  image: telehaptic:roles
+  volumes: ["./runs/compose:/runs"]
+  networks: [teleop]
 
 services:
   slave:
-    build: .
-    image: telehaptic:latest
+    <<: *role
+    build: {context: ., target: roles}
     command: ["slave", "--map", "map1", "--algorithm", "prf", "--delay-ms", "200",
               "--deadband", "relative:0.2", "--session", "compose",
               "--listen", "tcp/0.0.0.0:7447", "--report", "/runs/slave.json"]
-    volumes: ["./runs/compose:/runs"]
-    networks: [teleop]
+    healthcheck:
+      test: ["CMD", "python", "-m", "telehaptic.healthcheck", "tcp", "7447"]
+      interval: 2s
+      timeout: 2s
+      retries: 15
 
   netem:
-    image: telehaptic:latest
-    depends_on: [slave]
+    <<: *role
+    depends_on: {slave: {condition: service_healthy}}
     command: ["netem", "--listen", "tcp/0.0.0.0:7448", "--forward", "tcp/slave:7447",
               "--delay-ms", "200", "--control", "0.0.0.0:7449", "--control-secret-file", "/runs/control.secret",
-              "--report", "/runs/netem.json"]
-    volumes: ["./runs/compose:/runs"]
-    networks: [teleop]
+              "--end-when-idle", "5", "--report", "/runs/netem.json"]
+    ports: ["127.0.0.1:7449:7449"]
+    healthcheck:
+      test: ["CMD", "python", "-m", "telehaptic.healthcheck", "tcp", "7448"]
+      interval: 2s
+      timeout: 2s
+      retries: 15
 
   master:
-    image: telehaptic:latest
-    depends_on: [netem]
+    <<: *role
+    depends_on: {netem: {condition: service_healthy}}
     command: ["master", "--map", "map1", "--algorithm", "prf", "--delay-ms", "200",
               "--deadband", "relative:0.2", "--session", "compose",
               "--connect", "tcp/netem:7448", "--report", "/runs/master.json"]
-    volumes: ["./runs/compose:/runs"]
-    networks: [teleop]
 
 networks:
   teleop: {}

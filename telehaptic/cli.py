@@ -230,6 +230,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--control-secret-file", metavar="FILE", help="the TCP control port's shared secret (made if missing)"
     )
     net.add_argument("--report", metavar="FILE", help="write the counters (JSON), periodically and at the end")
+    net.add_argument(
+        "--end-when-idle",
+        dest="end_when_idle_s",
+        type=_float,
+        metavar="S",
+        help="end by itself S seconds after the session's traffic stops (compose; default: run until stopped)",
+    )
     net.add_argument("--report-every-s", type=_float, default=5.0, metavar="S", help="how often --report is rewritten")
     rep = sub.add_parser("report", help="the summary of roles started by hand, from their --report files")
     rep.add_argument("reports", nargs="+", metavar="FILE", help="SLAVE.json [MASTER.json [NETEM.json]]")

@@ -17,6 +17,29 @@ from telehaptic.common.errors import ConfigError
 from .endpoints import parse_endpoint
 
 
+class IdleWatch:
+    """--end-when-idle S: the relay ends by itself once it has carried a session and then
+    nothing (no frame, no keep-alive) for S seconds, so that a compose topology ends when
+    the roles do. None: it runs until stopped."""
+
+    def __init__(self, after_s: float | None) -> None:
+        self.after_s = after_s
+        self._count = 0
+        self._since_s: float | None = None
+
+    def ended(self, packets: int, now_s: float) -> bool:
+        if self.after_s is None:
+            return False
+        if packets != self._count:
+            self._count, self._since_s = packets, now_s
+            return False
+        return self._since_s is not None and now_s - self._since_s >= self.after_s
+
+
+def _packets_out(st: dict[str, Any]) -> int:
+    return int(st["m2s"]["packets_out"]) + int(st["s2m"]["packets_out"])
+
+
 def run_netem(args: Any) -> int:
     from telehaptic.netem.model import GilbertElliott, LinkParams
     from telehaptic.netem.relay import Relay, serve_control, serve_control_unix
@@ -31,6 +54,9 @@ def run_netem(args: Any) -> int:
     secret = load_or_make_secret(args.control_secret_file) if args.control_secret_file else None
     if not (math.isfinite(args.report_every_s) and args.report_every_s > 0):
         raise ConfigError(f"--report-every-s {args.report_every_s}: must be a number > 0")
+    end_idle = getattr(args, "end_when_idle_s", None)
+    if end_idle is not None and not (math.isfinite(end_idle) and end_idle > 0):
+        raise ConfigError(f"--end-when-idle {end_idle}: must be a number of seconds > 0")
     burst = None
     if args.burst:
         try:
@@ -84,7 +110,12 @@ def run_netem(args: Any) -> int:
             )
 
     last = time.monotonic()
+    idle = IdleWatch(getattr(args, "end_when_idle_s", None))
     while not stop.wait(0.5):
+        if idle.ended(_packets_out(relay.stats()), time.monotonic()):
+            said = f"netem: nothing to carry for {idle.after_s:g} s since the session's traffic; ending"
+            print(said, file=sys.stderr)
+            break
         if time.monotonic() - last >= args.report_every_s:
             last = time.monotonic()
             report()

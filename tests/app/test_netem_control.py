@@ -110,3 +110,16 @@ def test_a_control_address_parses():
     assert _control_address("unix:/run/relay.sock", None) == "/run/relay.sock"
     assert _control_address(":7449", "s.secret") == ("127.0.0.1", 7449)
     assert _control_address("0.0.0.0:7449", "s.secret") == ("0.0.0.0", 7449)
+
+
+def test_end_when_idle_waits_for_a_session_and_then_for_quiet():
+    """--end-when-idle S: not before anything was carried, not while keep-alives flow,
+    and S seconds after the last packet (what ends the compose topology)."""
+    from telehaptic.netem_role import IdleWatch
+
+    watch = IdleWatch(5.0)
+    assert not watch.ended(0, 0.0) and not watch.ended(0, 100.0)  # nothing carried yet: waits
+    assert not watch.ended(10, 101.0) and not watch.ended(10, 105.9)
+    assert not watch.ended(11, 106.0)  # a keep-alive: quiet starts again
+    assert not watch.ended(11, 110.9) and watch.ended(11, 111.0)
+    assert not IdleWatch(None).ended(11, 1e9)  # not asked: runs until stopped

@@ -1,0 +1,31 @@
+"""The image's two small helpers, run here on real sockets and folders: the entry point
+becomes the owner of the report folder (telehaptic/container.py), and the healthcheck
+sees a listening or bound port in /proc/net without connecting to it."""
+
+import os
+import socket
+
+from telehaptic.container import IMAGE_USER, run_as
+from telehaptic.healthcheck import bound, main
+
+
+def test_root_becomes_the_report_folders_owner_and_others_stay_who_they_are(tmp_path):
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    os.chown(folder, 1234, 4321)
+    assert run_as(str(folder), uid=0) == (1234, 4321)
+    assert run_as(str(tmp_path / "none"), uid=0) == IMAGE_USER  # no report folder: the image's user
+    assert run_as(str(folder), uid=1000) is None  # given --user: stays so
+
+
+def test_healthcheck_sees_listening_tcp_and_bound_udp_ports_only():
+    with socket.socket() as tcp, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as udp:
+        tcp.bind(("127.0.0.1", 0))
+        port = tcp.getsockname()[1]
+        assert not bound("tcp", port)  # bound, not yet listening
+        tcp.listen()
+        assert bound("tcp", port) and main(["tcp", str(port)]) == 0
+        udp.bind(("127.0.0.1", 0))
+        assert bound("udp", udp.getsockname()[1]) and not bound("tcp", udp.getsockname()[1])
+    assert main(["tcp", str(port)]) == 1  # closed: unhealthy
+    assert main(["sctp", "1"]) == 2

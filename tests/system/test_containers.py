@@ -1,0 +1,116 @@
+"""The container topology, with a real engine (issue 17 finding 3): the roles image is
+built from ./Dockerfile, compose.yaml is brought up as a user would (`compose up`, no
+flags), and it must end by itself with the three reports on the host, owned by the
+folder's owner, and the relay's control port answering on the host's loopback.
+
+Needs podman and podman-compose (`.ci/container-engine setup`, which .ci/run calls; on
+these machines the base image is a local stand-in for python:3.11-slim-bookworm built
+from Debian's packages). Skipped, saying so, where there is no engine."""
+
+import json
+import os
+import re
+import shutil
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.system
+
+ROOT = Path(__file__).resolve().parents[2]
+ENGINE = shutil.which("podman") and shutil.which("podman-compose")
+TAG = f"telehaptic:roles-test-{os.getpid()}"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def image():
+    if not ENGINE:
+        pytest.skip("no container engine (podman, podman-compose): .ci/container-engine setup installs one")
+    if os.geteuid() != 0:
+        pytest.skip("the engine here runs as root (.ci/container-engine)")
+    built = subprocess.run(
+        [str(ROOT / ".ci" / "container-engine"), "build", TAG, "--target", "roles"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
+    assert built.returncode == 0, built.stdout[-3000:] + built.stderr[-3000:]
+    yield TAG
+    subprocess.run(["podman", "rmi", "-f", TAG], capture_output=True)  # the layers stay cached
+
+
+def _in_image(image, *cmd):
+    return subprocess.run(
+        ["podman", "run", "--rm", "--entrypoint", cmd[0], image, *cmd[1:]], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_the_roles_image_has_what_the_roles_need_only(image):
+    r = _in_image(image, "python", "-m", "telehaptic.container", "--version")
+    assert r.returncode == 0 and r.stdout.startswith("telehaptic "), r.stderr
+    assert _in_image(image, "python", "-c", "import rerun, zenoh, pymunk").returncode == 0
+    gone = _in_image(image, "python", "-c", "import matplotlib")
+    assert gone.returncode != 0 and "No module named 'matplotlib'" in gone.stderr
+    viewer = _in_image(image, "sh", "-c", "ls /opt/venv/lib/python3.11/site-packages/rerun_cli/rerun")
+    assert viewer.returncode != 0  # the ~280 MB viewer binary is not in it
+
+
+def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_path):
+    control_port = _free_port()
+    compose = (ROOT / "compose.yaml").read_text()
+    compose = compose.replace("image: telehaptic:roles", f"image: {image}")
+    compose = compose.replace('"127.0.0.1:7449:7449"', f'"127.0.0.1:{control_port}:7449"')
+    (tmp_path / "compose.yaml").write_text(compose)
+    reports = tmp_path / "runs" / "compose"
+    reports.mkdir(parents=True)
+    os.chown(reports, 1234, 1234)  # a host user's folder: the roles must write it as that user
+    project = f"thtest{os.getpid()}"
+    up = subprocess.Popen(
+        ["podman-compose", "-p", project, "up"],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        # mid-session, from the host: the relay's published control port, with its secret
+        from telehaptic.netem.relay import control
+
+        deadline, answer = time.monotonic() + 90, None
+        while answer is None and time.monotonic() < deadline and up.poll() is None:
+            secret_file = reports / "control.secret"
+            try:
+                answer = control(control_port, {"stats": True}, secret=secret_file.read_text().strip())
+            except (OSError, ConnectionError, ValueError):
+                time.sleep(0.5)
+        out, _ = up.communicate(timeout=240)
+    finally:
+        if up.poll() is None:
+            up.kill()
+        states = subprocess.run(
+            ["podman", "ps", "-a", "--filter", f"label=io.podman.compose.project={project}", "--format", "json"],
+            capture_output=True,
+            text=True,
+        )
+        subprocess.run(["podman-compose", "-p", project, "down"], cwd=tmp_path, capture_output=True, timeout=120)
+    assert up.returncode == 0, out[-3000:]
+    assert answer is not None and "packets_out" in answer["m2s"], answer
+    exits = {re.sub(rf"^{project}_|_1$", "", c["Names"][0]): c["ExitCode"] for c in json.loads(states.stdout)}
+    assert exits == {"slave": 0, "netem": 0, "master": 0}, (exits, out[-3000:])
+    for role in ("slave", "master", "netem"):
+        path = reports / f"{role}.json"
+        assert path.stat().st_uid == 1234, role
+        assert json.loads(path.read_text())["role"] == role
+    slave = json.loads((reports / "slave.json").read_text())
+    assert slave["outcome"] == "reached_goal", slave
+    assert "the robot reached the goal" in out and "nothing to carry for 5 s" in out
