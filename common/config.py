@@ -177,6 +177,10 @@ class OperatorConfig:
     # that heading plus the turn the commands already sent will make (master/predictor.py);
     # "local" the robot's own: the PD runs on the robot, on the operator's heading intent
     heading: str = _choice("measured", "predicted", "local")
+    # who drives (issue 18): the PD autopilot, or a person at the keys or a gamepad
+    kind: str = _choice("autopilot", "keyboard", "gamepad")
+    deadman_s: float = _num(0.1, 5.0)  # no key (stick at rest) this long: the hand lets go
+    person_offset_deg: float = _num(0.0, 180.0)  # "local": how far a full turn leans the course
 
 
 @dataclass(frozen=True)

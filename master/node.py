@@ -35,7 +35,7 @@ from telehaptic.common.reconstruction import ArrivalObserver
 from telehaptic.common.watchdog import StopLog, watchdog_scale
 from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, Message, WaveMsg
 
-from .operators import Operator
+from .operators import HandInput, Operator
 from .step import MasterOutput, MasterParams, initial_state, master_step
 
 
@@ -84,7 +84,8 @@ class MasterNode:
         self.blind = StopLog()
         self.k = 0
 
-    def tick(self, now_ns: int, link: Link) -> MasterTick:
+    def tick(self, now_ns: int, link: Link, hand: HandInput | None = None) -> MasterTick:
+        """One tick; `hand`: a person's input this tick (master.operators.Person)."""
         got = self.inbox.take(link.drain(S2M_FRAME), now_ns)
         wave_in, guide_in = got.get(S2M_WAVE), got.get(S2M_GUIDE)
         assert wave_in is None or isinstance(wave_in, WaveMsg)
@@ -95,7 +96,7 @@ class MasterNode:
             self.felt_force_s = guide_in.force_s
         age = None if self.last_guide_ns is None else (now_ns - self.last_guide_ns) / 1e9
         scale = watchdog_scale(age, t.watchdog_s, t.watchdog_ramp_s)  # feedback watchdog: blind -> let go
-        out, self.state = master_step(self.state, self.params, wave_in, guide_in, scale)
+        out, self.state = master_step(self.state, self.params, wave_in, guide_in, scale, hand)
         if wave_in is not None:
             self.backward = self.backward.arrival(self.state.recon.energy_in_j, self.state.recon.energy_out_j)
         self.transparency.add(out.force_m - self.felt_force_s)

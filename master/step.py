@@ -23,7 +23,7 @@ from telehaptic.common.operator import wheel_step
 from telehaptic.common.reconstruction import ReconState, reconstruct
 from telehaptic.common.wire import GuideMsg, WaveMsg, sample32
 
-from .operators import Operator
+from .operators import HandInput, Operator
 from .predictor import TurnLog
 
 
@@ -67,25 +67,27 @@ def master_step(
     wave_in: WaveMsg | None,
     guide_in: GuideMsg | None,
     operator_scale: float = 1.0,
+    hand_in: HandInput | None = None,
 ) -> tuple[MasterOutput, MasterState]:
     """One tick. `operator_scale` (the node's feedback watchdog, 1 = fresh guidance)
-    scales what the operator does: a blind operator lets go of the wheel and the steering."""
+    scales what the operator does: a blind operator lets go of the wheel and the steering.
+    `hand_in`: a person's keys or stick this tick (None for the autopilot)."""
     cfg, dt, b = params.cfg, params.dt_s, params.cfg.wave.b
     guide_msg = guide_in if guide_in is not None else state.guide
     # wave in: v_m(t) = v_s(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
     v_m, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy, params.exact_link)
     seen, turns = _estimate(state, guide_msg, cfg, dt)
-    omega, hand, op_state = params.operator.act(state.operator_state, seen, state.wheel_velocity_mps, dt)
-    omega, hand = omega * operator_scale, hand * operator_scale
+    act, op_state = params.operator.act(state.operator_state, seen, state.wheel_velocity_mps, dt, hand_in)
+    omega, hand = act.omega_radps * operator_scale, act.hand_force_n * operator_scale
     xdot_m = wheel_step(state.wheel_velocity_mps, hand, v_m, b, dt, cfg.wheel)  # Fig. 4-7
     force_m = wave.master_decode_force(xdot_m, v_m, b)  # eq. 3-7
     u_m = sample32(wave.master_encode(xdot_m, force_m, b))  # eq. 3-7, a 32-bit sample (section 5-1-1)
     offset = None
     if cfg.operator.heading == "local":
         # the robot runs eq. 4-2 on its own heading: the autopilot's intent is the guidance
-        # itself (section 4-1-4: it tracks gamma_c), an offset of 0 from it
-        omega, offset = 0.0, 0.0
+        # itself (section 4-1-4: it tracks gamma_c), an offset of 0 from it; a person's, a lean
+        omega, offset = 0.0, act.heading_offset_rad * operator_scale
     believed = None if seen is None else (seen.x_m, seen.y_m, seen.phi_rad)
     out = MasterOutput(force_m, xdot_m, u_m, v_m, omega, offset, believed)
     if cfg.operator.heading == "predicted":  # the turn as the robot will make it (its caps)

@@ -17,13 +17,36 @@ from typing import Any
 
 from telehaptic.common.automaton import State
 
-LOG = logging.getLogger("telehaptic.role")
+LOG = logging.getLogger("telehaptic.role")  # a role's own lines, "telehaptic <role>: ..."
+SAY = logging.getLogger("telehaptic")  # every other command's notices, each line as written
 PEER_OF = {"slave": "master", "master": "slave"}
+
+
+class _Stderr(logging.StreamHandler):
+    """To whatever sys.stderr is when a line is said (a test's capture, a redirected stream)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.stream = sys.stderr
+        super().emit(record)
+
+
+def setup_cli() -> None:
+    """Notices and errors go to stderr through `logging` (issue 17 finding 6), results
+    to stdout; each message carries its own "telehaptic <command>: " prefix."""
+    if not any(isinstance(h, _Stderr) for h in SAY.handlers):
+        handler = _Stderr()
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        SAY.addHandler(handler)
+    SAY.setLevel(logging.INFO)
+    SAY.propagate = False
+
+
+setup_cli()  # whoever imports telehaptic's code (a test, a bench) hears its notices too
 
 
 def setup(role: str, verbosity: int) -> None:
     """-q (verbosity -1): warnings only; none (0): what happens; -v (1): and a line a second."""
-    handler = logging.StreamHandler(sys.stderr)
+    handler = _Stderr()
     handler.setFormatter(logging.Formatter(f"telehaptic {role}: %(message)s"))
     LOG.handlers[:] = [handler]
     LOG.propagate = False

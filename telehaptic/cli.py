@@ -7,6 +7,7 @@ or bad config (one line on stderr naming the problem), 1 for an internal failure
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -14,6 +15,7 @@ import time
 from pathlib import Path
 from typing import NoReturn
 
+from telehaptic.chatter import SAY, setup_cli
 from telehaptic.common.errors import ConfigError
 from telehaptic.files import UsageError, write_atomically
 
@@ -64,7 +66,8 @@ EXAMPLES = {
     "sim": """examples:
   telehaptic sim --map map2 --algorithm vfh --delay-ms 200 --deadband relative:0.2
   telehaptic sim --map map2 --rrd map2.rrd --json map2.json
-  telehaptic sim --map map3 --web              watch it in a browser""",
+  telehaptic sim --map map3 --web              watch it in a browser
+  telehaptic sim --map map2 --operator keyboard --realtime   drive it yourself""",
     "run": """examples:
   telehaptic run --map map1 --delay-ms 200 --deadband relative:0.2
   telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01
@@ -136,6 +139,11 @@ def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float, spa
     p.add_argument("--rate-hz", type=_float, metavar="HZ", help="wave/haptic loop rate (session.rate_hz)")
     p.add_argument("--seed", type=_int, default=0, metavar="N", help="seed of everything random")
     p.add_argument("--time-limit", type=_float, metavar="S", help="seconds before giving up (session.time_limit_s)")
+    p.add_argument(
+        "--operator",
+        choices=("autopilot", "keyboard", "gamepad"),
+        help="who drives: the PD autopilot (operator.kind; autopilot unless configured) or a person",
+    )
     p.add_argument("--json", metavar="FILE", help="write the run summary ('-' for stdout)")
     p.add_argument("--rrd", metavar="FILE", help="write the Rerun recording")
     p.add_argument(
@@ -177,6 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     sim = sub.add_parser("sim", help="a simulated session (one process, virtual time)", epilog=EXAMPLES["sim"])
     add_session_options(sim, 0.0)
+    sim.add_argument(
+        "--realtime", action="store_true", help="on the wall clock, not virtual time (a person driving needs it)"
+    )
     add_web_options(sim)
     run = sub.add_parser(
         "run", help="a distributed session on loopback (slave, netem relay, master)", epilog=EXAMPLES["run"]
@@ -273,6 +284,11 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from telehaptic.viewer import open_viewer, serve_until_interrupted
 
     cfg, opts, spec = session_from_args(args, distributed=False)
+    person = cfg.operator.kind != "autopilot"
+    if cfg.operator.kind == "gamepad":
+        raise UsageError("--operator gamepad: not available yet (no gamepad library in this build); use keyboard")
+    if person and not args.realtime:
+        raise UsageError(f"--operator {cfg.operator.kind}: a person drives on the wall clock: add --realtime")
     viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
     tel = None
     if args.rrd or viewer is not None:  # only then is Rerun loaded at all
@@ -282,7 +298,14 @@ def cmd_sim(args: argparse.Namespace) -> int:
         rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
         tel = Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
     try:
-        summary = run_sim(opts, cfg, spec, telemetry=tel)
+        if args.realtime:
+            from telehaptic.keyboard import Console
+
+            console = Console(cfg.operator.deadman_s) if person else None
+            with console if console is not None else contextlib.nullcontext():
+                summary = run_sim(opts, cfg, spec, telemetry=tel, realtime=True, console=console)
+        else:
+            summary = run_sim(opts, cfg, spec, telemetry=tel)
     finally:
         if tel is not None:
             tel.close()
@@ -303,17 +326,20 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         raise UsageError(f"--jobs {args.jobs}: must be >= 1")
     exp = load_experiment(Path(args.file))
     out = Path(args.out)
-    print(
-        f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {args.jobs} jobs -> {out}",
-        file=sys.stderr,
-    )
+    if not args.no_figures:  # before the grid runs, not after: the roles' image has no matplotlib
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise UsageError(
+                "experiment: matplotlib is not installed (the figures need it): add --no-figures"
+            ) from None
+    SAY.info(f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {args.jobs} jobs -> {out}")
     t0 = time.monotonic()
     try:
         records = run_experiment(exp, out, args.jobs, args.resume)
     except KeyboardInterrupt:
-        print(
-            f"\ntelehaptic: interrupted; finished runs are kept in {out / 'results.jsonl'}: rerun with --resume",
-            file=sys.stderr,
+        SAY.warning(
+            f"\ntelehaptic: interrupted; finished runs are kept in {out / 'results.jsonl'}: rerun with --resume"
         )
         return 130
     wall = time.monotonic() - t0
@@ -363,6 +389,7 @@ def main(argv: list[str] | None = None) -> int:
     from telehaptic.lifecycle import die_with_parent_from_env
 
     die_with_parent_from_env()  # a role under `run` ends with it (telehaptic/lifecycle.py)
+    setup_cli()
     try:
         args = build_parser().parse_args(argv)
         if args.command == "sim":
@@ -398,24 +425,21 @@ def main(argv: list[str] | None = None) -> int:
             from telehaptic.supervisor import run_session
 
             return run_session(args)
-        print(f"telehaptic {args.command}: not yet available", file=sys.stderr)
+        SAY.error(f"telehaptic {args.command}: not yet available")
         return 1
     except UsageError as exc:
-        print(exc if str(exc).startswith("telehaptic") else f"telehaptic: {exc}", file=sys.stderr)
+        SAY.error(str(exc) if str(exc).startswith("telehaptic") else f"telehaptic: {exc}")
         return 2
     except ConfigError as exc:
-        print(f"telehaptic: {exc}", file=sys.stderr)
+        SAY.error(f"telehaptic: {exc}")
         return 2
     except KeyboardInterrupt:
-        print("telehaptic: interrupted", file=sys.stderr)
+        SAY.warning("telehaptic: interrupted")
         return 130
     except Exception as exc:  # an internal failure: one line, status 1 (the traceback with TELEHAPTIC_DEBUG)
         if os.environ.get("TELEHAPTIC_DEBUG"):
             raise
-        print(
-            f"telehaptic: internal error: {type(exc).__name__}: {exc} (set TELEHAPTIC_DEBUG=1 for the traceback)",
-            file=sys.stderr,
-        )
+        SAY.error(f"telehaptic: internal error: {type(exc).__name__}: {exc} (set TELEHAPTIC_DEBUG=1 for the traceback)")
         return 1
 
 

@@ -35,6 +35,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
+from telehaptic.chatter import SAY
 from telehaptic.common.config import suggest
 from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import load_config, read_toml
@@ -289,10 +290,9 @@ def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[
     log = AppendLog(jsonl)
     if log.dropped_bytes:
         done = read_done(jsonl)  # the torn record (whole but for its newline, perhaps) runs again
-        print(
+        SAY.warning(
             f"telehaptic experiment: dropped a torn last line of {jsonl} ({log.dropped_bytes} bytes, a run cut "
             "off mid-write); that run goes again",
-            file=sys.stderr,
         )
     todo = [t for t in exp.tasks if t.key not in done]
     progress = Progress(len(exp.tasks), len(exp.tasks) - len(todo))

@@ -7,11 +7,11 @@ import json
 import math
 import os
 import signal
-import sys
 import threading
 import time
 from typing import Any
 
+from telehaptic.chatter import SAY
 from telehaptic.common.errors import ConfigError
 
 from .endpoints import parse_endpoint
@@ -114,17 +114,15 @@ def run_netem(args: Any) -> int:
     while not stop.wait(0.5):
         if idle.ended(_packets_out(relay.stats()), time.monotonic()):
             said = f"netem: nothing to carry for {idle.after_s:g} s since the session's traffic; ending"
-            print(said, file=sys.stderr)
+            SAY.info(said)
             break
         if time.monotonic() - last >= args.report_every_s:
             last = time.monotonic()
             report()
             st = relay.stats()
-            print(
+            SAY.info(
                 f"netem: m2s {st['m2s']['bytes_out']} B / {st['m2s']['packets_out']} pkts, "
-                f"s2m {st['s2m']['bytes_out']} B / {st['s2m']['packets_out']} pkts",
-                file=sys.stderr,
-                flush=True,
+                f"s2m {st['s2m']['bytes_out']} B / {st['s2m']['packets_out']} pkts"
             )
     time.sleep(max(args.delay_ms / 1000.0, 0.05) + 0.05)  # let what is in flight leave
     report()
@@ -187,7 +185,7 @@ def load_or_make_secret(path: str) -> str:
     except OSError as exc:
         raise ConfigError(f"--control-secret-file {path}: cannot make it ({exc.strerror})") from None
     else:
-        print(f"netem: a new control secret is in {path} (mode 0600)", file=sys.stderr, flush=True)
+        SAY.info(f"netem: a new control secret is in {path} (mode 0600)")
         return secret
     try:
         st = os.stat(path)

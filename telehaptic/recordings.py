@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from pathlib import Path
+
+from telehaptic.chatter import SAY
 
 
 def merge_recordings(run_dir: Path) -> Path | None:
@@ -17,7 +18,7 @@ def merge_recordings(run_dir: Path) -> Path | None:
 
     parts = [run_dir / f"{r}.rrd" for r in ("slave", "master") if (run_dir / f"{r}.rrd").is_file()]
     if not parts:
-        print(f"telehaptic run: no recording was written (see the logs in {run_dir})", file=sys.stderr)
+        SAY.warning(f"telehaptic run: no recording was written (see the logs in {run_dir})")
         return None
     target = run_dir / "session.rrd"
     tmp = run_dir / ".session.rrd.tmp"
@@ -36,8 +37,5 @@ def merge_recordings(run_dir: Path) -> Path | None:
         return target
     except Exception as exc:  # noqa: BLE001 - a telemetry failure is reported once; the session's data stays
         tmp.unlink(missing_ok=True)
-        print(
-            f"telehaptic run: could not merge the recordings ({exc}); the roles' files are in {run_dir}",
-            file=sys.stderr,
-        )
+        SAY.warning(f"telehaptic run: could not merge the recordings ({exc}); the roles' files are in {run_dir}")
         return None

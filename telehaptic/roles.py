@@ -25,7 +25,7 @@ from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
 from telehaptic.master.node import MasterNode
-from telehaptic.master.operators import Autopilot
+from telehaptic.master.operators import make_operator
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
 from telehaptic.slave.step import Perception, perceive
@@ -59,10 +59,9 @@ def _wait_for_peer(link: Any, stop: Stop, role: str, timeout_s: float) -> bool:
     while not link.peer_seen.wait(0.1):
         _unstick(link)
         if stop.event.is_set() or time.monotonic() > deadline:
-            print(
-                f"telehaptic {role}: no {'master' if role == 'slave' else 'slave'} appeared within "
+            LOG.warning(
+                f"no {'master' if role == 'slave' else 'slave'} appeared within "
                 f"{timeout_s:g} s on session '{link.session_id}'",
-                file=sys.stderr,
             )
             return False
     return True
@@ -133,14 +132,14 @@ def cannot_start(role: str, inbox: Any, ticks: int, rate_hz: float, timeout_s: f
         why = f"every frame of the {peer} arrived older than transport.max_age_s ({inbox.old} in {timeout_s:g} s)"
     else:
         why = f"no handshake with the {peer} in {timeout_s:g} s: its frames arrive, ours do not reach it"
-    print(f"telehaptic {role}: cannot start: {why}", file=sys.stderr)
+    LOG.warning(f"cannot start: {why}")
     return True
 
 
 def _print_notes(role: str, notes: list[str]) -> None:
     """The node's lines (a clock skew, stale frames, a second peer) to this role's log."""
     while notes:
-        print(f"telehaptic {role}: {notes.pop(0)}", file=sys.stderr, flush=True)
+        LOG.warning(notes.pop(0))
 
 
 def _round_trip(inbox: Any) -> dict[str, float]:
@@ -286,7 +285,8 @@ class MasterRole:
         self.now_ns = t0_ns
         self.link = TelemetryLink(link, tel, self) if tel is not None else link
         self.raw_link = link
-        self.node = MasterNode(cfg, epoch, Autopilot(cfg.operator, cfg.wheel), link.exact, start_ns, handshake)
+        operator = make_operator(cfg.operator, cfg.wheel, cfg.robot, cfg.automaton.v_max_mps)
+        self.node = MasterNode(cfg, epoch, operator, link.exact, start_ns, handshake)
         self.refused_since: float | None = None
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
@@ -346,7 +346,7 @@ class MasterRole:
             return False
         named = self.node.inbox.heard_accepts
         self.reason = "refused: the slave accepts another master"
-        print(f"telehaptic master: refused: the slave accepts another master (epoch {named:#010x})", file=sys.stderr)
+        LOG.warning(f"refused: the slave accepts another master (epoch {named:#010x})")
         return True
 
     def report(self) -> dict[str, Any]:
@@ -444,6 +444,11 @@ def run_role(role: str, args: Any) -> int:
     if getattr(args, "loss", None) is not None:  # issue 17: accepted and ignored before
         raise ConfigError(f"--loss: a {role} drops nothing; the link does (telehaptic netem --loss P, or the network)")
     cfg, opts, spec = session_from_args(args, distributed=True)
+    if cfg.operator.kind != "autopilot":  # issue 18: a person drives `sim --realtime` so far
+        raise ConfigError(
+            f"--operator {cfg.operator.kind}: a person drives `telehaptic sim --realtime` so far; "
+            "the roles take the autopilot"
+        )
     t = cfg.transport
     listen = list(args.listen) or list(t.listen)
     connect = list(args.connect) or list(t.connect)

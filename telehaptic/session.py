@@ -24,6 +24,7 @@ from telehaptic.common.config import Config
 from telehaptic.common.deadband import Deadband, configured_band, parse_deadband
 from telehaptic.common.errors import ConfigError
 
+OPERATORS = ("autopilot", "keyboard", "gamepad")
 # option field -> (section, key, command-line spelling)
 OPTION_KEYS = {
     "delay_ms": ("link", "delay_ms", "--delay-ms"),
@@ -47,6 +48,7 @@ class SessionOptions:
     noise_m: float | None = None
     rate_hz: float | None = None
     time_limit_s: float | None = None
+    operator: str | None = None  # operator.kind: who drives (--operator)
 
     def __post_init__(self) -> None:
         if self.algorithm not in ("prf", "vfh"):
@@ -57,6 +59,8 @@ class SessionOptions:
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
                 raise ConfigError(f"{OPTION_KEYS[name][2]} {v}: must be a number")
+        if self.operator is not None and self.operator not in OPERATORS:
+            raise ConfigError(f"--operator {self.operator}: must be one of {', '.join(OPERATORS)}")
         if self.deadband is not None:
             try:
                 parse_deadband(self.deadband)
@@ -78,6 +82,8 @@ class SessionOptions:
             elif band.kind == "relative":
                 body["epsilon"] = band.epsilon
             out.append((f"--deadband {self.deadband}", {"deadband": body}))
+        if self.operator is not None:
+            out.append((f"--operator {self.operator}", {"operator": {"kind": self.operator}}))
         return out
 
 
@@ -116,6 +122,7 @@ def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str
         "deadband": band_of(cfg).label(),
         "deadband_directions": cfg.deadband.directions,
         "deadband_signal": cfg.deadband.signal,
+        "operator": cfg.operator.kind,
         "noise_m": cfg.sonar.noise_std_m,
         "rate_hz": cfg.session.rate_hz,
     }
@@ -143,6 +150,7 @@ def session_from_args(args: Any, distributed: bool):
         noise_m=args.noise,
         rate_hz=args.rate_hz,
         time_limit_s=args.time_limit,
+        operator=getattr(args, "operator", None),
     )
     cfg = load_config(args.config, args.set, given.layers(), DISTRIBUTED_PROFILE if distributed else None)
     opts = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed)  # the rest is in cfg now

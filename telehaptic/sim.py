@@ -15,16 +15,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from telehaptic.common.automaton import State
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.ports import Link
 from telehaptic.master.node import MasterNode
-from telehaptic.master.operators import Autopilot
+from telehaptic.master.operators import make_operator
 from telehaptic.netem.delayline import Fault, LinkParams, SimLink, outage_faults
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
 
 from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
+from .keyboard import PanelView, WallPace
 from .session import SessionOptions, apply_options
 from .summary import build_summary, slave_side
 
@@ -71,7 +73,8 @@ class SimSession:
         self.slave = SlaveNode(
             cfg, self.opts.algorithm, self.spec.goal, self.spec.size_m, self.epochs[0], self.link.exact
         )
-        self.master = MasterNode(cfg, self.epochs[1], Autopilot(cfg.operator, cfg.wheel), self.link.exact)
+        operator = make_operator(cfg.operator, cfg.wheel, cfg.robot, cfg.automaton.v_max_mps)
+        self.master = MasterNode(cfg, self.epochs[1], operator, self.link.exact)
 
 
 def run_sim(
@@ -82,11 +85,15 @@ def run_sim(
     telemetry: Any = None,
     faults: Sequence[Fault] = (),
     links: Any = None,
+    realtime: bool = False,
+    console: Any = None,
 ) -> dict[str, Any]:
     """Run one simulated session and return its summary (docs/contract.md); with a
     `telemetry.Telemetry`, log it on the virtual clock as it runs. `faults`: link
     changes on virtual time (an outage, a delay step); `links`, for tests: a
-    function (master end, slave end) -> (master link, slave link) wrapping them."""
+    function (master end, slave end) -> (master link, slave link) wrapping them.
+    `realtime`: tick k at k dt on the wall clock; `console` (telehaptic.keyboard.Console):
+    a person's keys drive the master's operator and its panel shows the session."""
     cfg = apply_options(base_cfg, opts)
     sim = SimSession(cfg, opts, spec, list(faults))
     rate, dt = cfg.session.rate_hz, 1.0 / cfg.session.rate_hz
@@ -100,26 +107,35 @@ def run_sim(
     max_ticks = int(math.ceil(cfg.session.time_limit_s * rate))
     divider = cfg.session.perception_divider
     k = 0
+    pace = WallPace(rate) if realtime else None
+    hand = None
     for k in range(max_ticks):
         t_ns = tick_ns(k, rate)
+        now_s = pace.wait(k) if pace is not None else k * dt
+        if console is not None:
+            hand = console.hand(now_s)
         sim.link.advance(t_ns)
         s_out, pose, ended = robot_tick(
             sim.slave, sim.plant, s_link, k, t_ns, k % divider == 0, sim.rngs.sonar, tel=tel
         )
-        m_out = sim.master.tick(t_ns, m_link)
+        m_out = sim.master.tick(t_ns, m_link, hand)
         new_pose = sim.plant.pose
         if trace is not None:
             _record(trace, (k + 1) * dt, new_pose, s_out, m_out)
         if tel is not None:
             tel.state(t_ns, int(s_out.step.guidance.state))
-            tel.tick(
-                t_ns,
-                slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out),
-                (new_pose.x_m, new_pose.y_m, new_pose.phi_rad),
-                believed=m_out.step.believed_pose,
-            )
+            values = slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out)
+            if hand is not None:  # a person's raw input, to replay and compare with the autopilot
+                values |= {"/operator/input/speed": hand.speed, "/operator/input/turn": hand.turn}
+            pose_now = (new_pose.x_m, new_pose.y_m, new_pose.phi_rad)
+            tel.tick(t_ns, values, pose_now, believed=m_out.step.believed_pose)
         if ended:
             break
+        if console is not None:
+            console.show(panel_view(sim, cfg, (k + 1) * dt, s_out, m_out, hand), now_s)
+            if console.quitting and abs(s_out.v_mps) < STOPPED_MPS:  # q: the robot has stopped first
+                sim.plant.outcome = "aborted"
+                break
     slave = slave_side(sim.slave, sim.plant, spec.name, (k + 1) * dt)
     lines = sim.link.lines
     return build_summary(
@@ -128,6 +144,32 @@ def run_sim(
         slave,
         sim.master.report(),
         link={"m2s_lost": lines["m2s"].counters.lost, "s2m_lost": lines["s2m"].counters.lost},
+        end_reason=END_REASONS[sim.plant.outcome],
+    )
+
+
+STOPPED_MPS = 0.01  # quitting ends the session once the robot is this slow
+END_REASONS = {"reached_goal": "goal", "collided": "collision", "timed_out": "time limit", "aborted": "quit"}
+
+
+def panel_view(sim: SimSession, cfg: Config, t_s: float, s_out, m_out, hand) -> PanelView:
+    """The person's panel (telehaptic.keyboard): the felt force against the full push of
+    the hand (k v_max: the force that holds the wheel still under a full push), the robot, the
+    link (a simulated link's round trip is its configured delay twice) and the frames'
+    bytes per second so far."""
+    pose, goal = sim.plant.pose, sim.spec.goal
+    per_s = 1.0 / t_s if t_s > 0 else 0.0
+    return PanelView(
+        t_s=t_s,
+        force_m_n=m_out.step.force_m,
+        full_scale_n=cfg.wheel.hand_gain_nspm * cfg.automaton.v_max_mps,
+        speed_mps=s_out.v_mps,
+        state=State(s_out.step.guidance.state).name.lower().replace("_", " "),
+        to_goal_m=math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m),
+        rtt_s=2.0 * cfg.link.delay_s,
+        m2s_bps=sim.master.outbox.frame_bytes * per_s,
+        s2m_bps=sim.slave.outbox.frame_bytes * per_s,
+        hand=hand,
     )
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 from telehaptic.common.errors import ConfigError
 
+from .chatter import SAY
 from .endpoints import free_port
 from .recordings import merge_recordings
 
@@ -72,6 +73,8 @@ def run_session(args: Any) -> int:
     from telehaptic.session import session_from_args
 
     cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
+    if cfg.operator.kind != "autopilot":  # issue 18: a person drives `sim --realtime` so far
+        raise ConfigError(f"--operator {cfg.operator.kind}: a person drives `telehaptic sim --realtime` so far")
     from telehaptic.viewer import open_viewer
 
     # a recording takes ~0.35 MB per second of session (BENCHMARKS.md): refuse a disk that
@@ -225,7 +228,7 @@ def run_session(args: Any) -> int:
                 p.wait()
     slave_rep = load_report(run_dir / "slave.json")
     if slave_rep is None:
-        print(f"telehaptic run: the slave left no report; logs in {run_dir}", file=sys.stderr)
+        SAY.error(f"telehaptic run: the slave left no report; logs in {run_dir}")
         return 1
     summary = merge_reports(
         cfg, opts, slave_rep, load_report(run_dir / "master.json"), load_report(run_dir / "netem.json")
@@ -239,7 +242,7 @@ def run_session(args: Any) -> int:
             try:
                 shutil.copyfile(recording, args.rrd)
             except OSError as exc:
-                print(f"telehaptic run: could not copy the recording to {args.rrd}: {exc.strerror}", file=sys.stderr)
+                SAY.warning(f"telehaptic run: could not copy the recording to {args.rrd}: {exc.strerror}")
     from telehaptic.summary import summary_table
 
     unwritten = _write_summary(summary, run_dir, args.json)
@@ -262,13 +265,10 @@ def run_session(args: Any) -> int:
         sys.stdout.write(f"  saved in {run_dir}\n")
     status = 0
     if unwritten:  # the disk filled during the session: the table above is what is kept
-        print(f"telehaptic run: {unwritten}; the summary is the table above", file=sys.stderr)
+        SAY.error(f"telehaptic run: {unwritten}; the summary is the table above")
         status = 1
     if slave_rep["outcome"] == "aborted" or message:
-        print(
-            f"telehaptic run: {message or slave_rep['reason']}; the slave's data up to then is in {run_dir}",
-            file=sys.stderr,
-        )
+        SAY.warning(f"telehaptic run: {message or slave_rep['reason']}; the slave's data up to then is in {run_dir}")
         status = 130 if message == "interrupted" else 1
     if viewer is not None and viewer.web_url and message != "interrupted":
         from telehaptic.viewer import serve_until_interrupted

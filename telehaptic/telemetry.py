@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import threading
 from collections import deque
 from dataclasses import dataclass
@@ -51,6 +50,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from telehaptic.chatter import SAY
 from telehaptic.common import vfh
 from telehaptic.common.automaton import State
 from telehaptic.common.config import Config
@@ -355,11 +355,7 @@ class Telemetry:
 
     def _report(self, sink: str, exc: BaseException) -> None:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(
-            f"telehaptic {self.role}: telemetry stopped for {sink} ({text}); the session goes on",
-            file=sys.stderr,
-            flush=True,
-        )
+        SAY.warning(f"telehaptic {self.role}: telemetry stopped for {sink} ({text}); the session goes on")
 
     def _fail(self, exc: BaseException) -> None:
         """A failure of our own code (not of one sink): all telemetry stops, once."""

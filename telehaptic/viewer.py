@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import quote
 
+from telehaptic.chatter import SAY
 from telehaptic.common.errors import ConfigError
 from telehaptic.lifecycle import end_with_this_process
 
@@ -207,7 +208,7 @@ def open_viewer(
             if port and listening("127.0.0.1" if web_bind in ("0.0.0.0", "::") else web_bind, port, 0.2):
                 raise ConfigError(f"{option} {port}: already in use")
         viewer = serve_web(web_port, web_grpc_port, web_bind)
-        print(f"web viewer: {viewer.web_url}  (open it now: the session streams to it live)", file=sys.stderr)
+        SAY.info(f"web viewer: {viewer.web_url}  (open it now: the session streams to it live)")
         return viewer
     if viewer_arg is None:
         return None
@@ -223,10 +224,9 @@ def check_reachable(url: str, who: str) -> str | None:
     host, port = url_host_port(url)
     if listening(host, port):
         return url
-    print(
+    SAY.warning(
         f"telehaptic{' ' + who if who else ''}: no Rerun viewer at {url}; "
-        "telemetry goes to the recording file only (if any)",
-        file=sys.stderr,
+        "telemetry goes to the recording file only (if any)"
     )
     return None
 
@@ -240,7 +240,7 @@ def serve_until_interrupted(viewer) -> None:
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, _stop)
-    print(f"web viewer: {viewer.web_url}  (Ctrl-C to stop)", file=sys.stderr, flush=True)
+    SAY.info(f"web viewer: {viewer.web_url}  (Ctrl-C to stop)")
     try:
         while viewer.process.poll() is None:
             time.sleep(0.5)

@@ -3,6 +3,8 @@ making failed halfway (no pip in it) is not used, and when no venv can be made, 
 line says which package is missing. Run on a copy of the Makefile in a scratch folder,
 with a Python that cannot make a venv, so that nothing is installed here."""
 
+import os
+import re
 import shutil
 import subprocess
 import sys
@@ -12,8 +14,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _make(folder: Path) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MAKE")}  # not a sub-make of `make test`
     return subprocess.run(
-        ["make", "-s", "PYTHON=false", ".venv/.installed-stamp"], cwd=folder, capture_output=True, text=True
+        ["make", "-s", "PYTHON=false", ".venv/.installed-stamp"], cwd=folder, capture_output=True, text=True, env=env
     )
 
 
@@ -24,7 +27,9 @@ def test_no_venv_module_is_one_line_naming_the_package(tmp_path):
     shutil.copy(ROOT / "config" / "lock" / "test.txt", tmp_path / "config" / "lock")
     r = _make(tmp_path)
     assert r.returncode == 2 and "apt install python3-venv" in r.stderr
-    assert [x for x in r.stderr.splitlines() if not x.startswith("make: ***")] == [r.stderr.splitlines()[0]]
+    assert [x for x in r.stderr.splitlines() if not re.match(r"make(\[\d+\])?: \*\*\*", x)] == [
+        r.stderr.splitlines()[0]
+    ]
     assert not (tmp_path / ".venv").exists()
     # a half-made .venv (what `python3 -m venv` leaves without python3-venv: a python, no pip)
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(tmp_path / ".venv")], check=True)

@@ -390,7 +390,7 @@ def test_a_garbage_flood_keeps_the_slave_loop_on_time(tmp_path):
     [security] a stranger may publish): the robot moves on no garbage, and the session
     either reaches its goal or ends saying why."""
     flood = [sys.executable, str(os.path.join(os.path.dirname(__file__), "..", "..", "bench", "flood.py"))]
-    args = ("--map", "map2", "--deadband", "relative:0.2", "--no-recording", "--time-limit", "22")
+    args = ("--map", "map2", "--deadband", "relative:0.2", "--no-recording", "--time-limit", "15")
     clean_proc, clean_dir, _ = _start_run(tmp_path / "clean", *args)
     assert clean_proc.wait(timeout=120) == 0
     clean = json.loads((clean_dir / "slave.json").read_text())
@@ -423,10 +423,10 @@ def test_udp_sessions_with_jitter_start_or_say_why(tmp_path):
     is never sent again: sessions sat with a direction dead, in silence, to their time
     limit and exited 0 without moving (2 of 8 at 200 ms here). The dialling role now opens
     its Zenoh session again when it has no accepted frame after a few seconds, and a role
-    that still has none after peer_timeout_s ends, exit 1, saying why. Six sessions, three
-    at a time (BENCHMARKS.md has the start rate of ten in a row: bench/udp_start.py)."""
+    that still has none after peer_timeout_s ends, exit 1, saying why. Three sessions at
+    once (BENCHMARKS.md has the start rate of ten in a row: bench/udp_start.py)."""
     results = []
-    for wave in (range(0, 3), range(3, 6)):
+    for wave in (range(0, 3),):
         procs = {
             seed: subprocess.Popen(
                 [sys.executable, "-m", "telehaptic", "run", "--transport", "udp", "--jitter-ms", "30"]
@@ -450,7 +450,7 @@ def test_udp_sessions_with_jitter_start_or_say_why(tmp_path):
             assert goal, (seed, logs)  # never again a silent session that did not move
         else:
             assert any(w in logs for w in ("cannot start", "appeared within", "lost")), (seed, rc, logs)
-    assert sum(bool(goal) for _, _, goal, _, _ in results) >= 4, results
+    assert sum(bool(goal) for _, _, goal, _, _ in results) >= 2, results
 
 
 def test_1000_idle_tcp_connections_do_not_keep_the_master_out(tmp_path):

@@ -70,6 +70,9 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
     compose = (ROOT / "compose.yaml").read_text()
     compose = compose.replace("image: telehaptic:roles", f"image: {image}")
     compose = compose.replace('"127.0.0.1:7449:7449"', f'"127.0.0.1:{control_port}:7449"')
+    # a session of 10 s (the goal takes 26 s: README "In containers"): the slave ends at its
+    # time limit, exit 0, and everything after is what a session that reached its goal does
+    compose = compose.replace('["slave", "--map"', '["slave", "--time-limit", "10", "--map"')
     (tmp_path / "compose.yaml").write_text(compose)
     reports = tmp_path / "runs" / "compose"
     reports.mkdir(parents=True)
@@ -112,5 +115,5 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
         assert path.stat().st_uid == 1234, role
         assert json.loads(path.read_text())["role"] == role
     slave = json.loads((reports / "slave.json").read_text())
-    assert slave["outcome"] == "reached_goal", slave
-    assert "the robot reached the goal" in out and "nothing to carry for 5 s" in out
+    assert slave["outcome"] == "timed_out" and slave["time_s"] == pytest.approx(10.0) and slave["path_length_m"] > 2
+    assert "session ended: time limit after 10.0 s" in out and "nothing to carry for 5 s" in out

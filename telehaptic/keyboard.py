@@ -1,0 +1,142 @@
+"""A person at the keys (issue 18): the terminal as the operator's console.
+
+`Console` puts the terminal in cbreak mode (keys arrive as they are pressed, not
+echoed; Ctrl-C still interrupts), reads what is waiting each tick without
+blocking, and draws a panel a few times a second: the felt force F_m as a bar
+against the full scale, speed, the automaton's state, the distance to the goal,
+the link's round trip and the bytes per second on the wire. It needs a terminal
+and nothing else: no display, so it works over SSH. What the keys mean, and the
+dead-man rule, are master.keys's; the hand they drive is master.operators.Person.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import sys
+import termios
+import time
+import tty
+from dataclasses import dataclass
+from typing import TextIO
+
+from telehaptic.common.errors import ConfigError
+from telehaptic.master.keys import HeldKeys, parse_keys
+from telehaptic.master.operators import HandInput
+
+HELP = "keys: up/w faster  down/s back  left/a right/d turn  space stop  q quit (the robot stops first)"
+
+
+@dataclass(frozen=True)
+class PanelView:
+    """What the panel shows this tick."""
+
+    t_s: float
+    force_m_n: float
+    full_scale_n: float
+    speed_mps: float
+    state: str
+    to_goal_m: float
+    rtt_s: float | None
+    m2s_bps: float
+    s2m_bps: float
+    hand: HandInput
+    note: str = ""
+
+
+def force_bar(force_n: float, full_scale_n: float, width: int = 40) -> str:
+    """|F_m| against the full scale, as a bar of `width` cells (clipped at full scale)."""
+    share = min(abs(force_n) / full_scale_n, 1.0) if full_scale_n > 0 else 0.0
+    cells = round(share * width)
+    return "[" + "#" * cells + "." * (width - cells) + "]"
+
+
+def render_panel(view: PanelView) -> str:
+    trip = "—" if view.rtt_s is None else f"{view.rtt_s:.2f} s"
+    held = f"speed {view.hand.speed:+.0f}  turn {view.hand.turn:+.0f}"
+    lines = [
+        f"telehaptic — a person at the wheel      t {view.t_s:6.1f} s",
+        "",
+        f"felt force F_m {force_bar(view.force_m_n, view.full_scale_n)} {view.force_m_n:+5.2f} N"
+        f" (full {view.full_scale_n:.2f} N)",
+        f"speed          {view.speed_mps:+.2f} m/s      state  {view.state}",
+        f"to the goal    {view.to_goal_m:5.1f} m        round trip {trip}",
+        f"wire           m2s {view.m2s_bps:6.0f} B/s   s2m {view.s2m_bps:6.0f} B/s",
+        f"held           {held}",
+        "",
+        HELP,
+    ]
+    if view.note:
+        lines.append(view.note)
+    return "\n".join(lines)
+
+
+class Console:
+    """The terminal, for the length of a session: `with Console(deadman_s) as console:`."""
+
+    def __init__(
+        self, deadman_s: float, panel_hz: float = 5.0, keys_in: TextIO | None = None, out: TextIO | None = None
+    ):
+        self.keys_in = keys_in or sys.stdin
+        self.out = out or sys.stdout
+        self.keys = HeldKeys(deadman_s)
+        self.quitting = False
+        self.panel_every_s = 1.0 / panel_hz
+        self._drawn_s: float | None = None
+        self._saved: list | None = None
+        self.pressed: list[str] = []  # this tick's keys, for the recording
+
+    def __enter__(self) -> Console:
+        if not (self.keys_in.isatty() and self.out.isatty()):
+            raise ConfigError("--operator keyboard needs a terminal (stdin and stdout); over SSH use ssh -t")
+        fd = self.keys_in.fileno()
+        self._saved = termios.tcgetattr(fd)
+        tty.setcbreak(fd)
+        self.out.write("\x1b[?25l\x1b[2J")  # hide the cursor, clear the screen
+        self.out.flush()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._saved is not None:
+            termios.tcsetattr(self.keys_in.fileno(), termios.TCSADRAIN, self._saved)
+        self.out.write("\x1b[?25h\n")
+        self.out.flush()
+
+    def hand(self, now_s: float) -> HandInput:
+        """The keys waiting now, pressed into what is held; q (or Ctrl-C, raised as
+        KeyboardInterrupt and caught by the driver) starts the quitting."""
+        fd = self.keys_in.fileno()
+        data = b""
+        while select.select([fd], [], [], 0)[0]:
+            chunk = os.read(fd, 1024)
+            if not chunk:
+                break
+            data += chunk
+        self.pressed = parse_keys(data)
+        for key in self.pressed:
+            if key == "quit":
+                self.quitting = True
+            self.keys = self.keys.press(key, now_s)
+        return HandInput() if self.quitting else self.keys.input(now_s)
+
+    def show(self, view: PanelView, now_s: float) -> None:
+        if self._drawn_s is not None and now_s - self._drawn_s < self.panel_every_s:
+            return
+        self._drawn_s = now_s
+        self.out.write("\x1b[H" + render_panel(view).replace("\n", "\x1b[K\n") + "\x1b[K\x1b[J")
+        self.out.flush()
+
+
+class WallPace:
+    """Tick k starts at t0 + k dt on the wall clock (a simulated session a person drives)."""
+
+    def __init__(self, rate_hz: float) -> None:
+        self.dt_s = 1.0 / rate_hz
+        self.t0 = time.monotonic()
+
+    def wait(self, k: int) -> float:
+        due = self.t0 + k * self.dt_s
+        lag = due - time.monotonic()
+        if lag > 0:
+            time.sleep(lag)
+        return time.monotonic() - self.t0

@@ -1,0 +1,95 @@
+"""A person at the wheel, through a real terminal (issue 18): `telehaptic sim --operator
+keyboard --realtime` in tmux, driven by `send-keys` at a held key's repeat rate and
+read back with `capture-pane`, as a user at a terminal would see it."""
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.system
+
+REPEAT_S = 0.05  # a held key arrives again and again at about this pace (a terminal's autorepeat)
+
+
+class Pane:
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def keys(self, *keys: str) -> None:
+        subprocess.run(["tmux", "send-keys", "-t", self.name, *keys], check=True)
+
+    def text(self) -> str:
+        return subprocess.run(["tmux", "capture-pane", "-p", "-t", self.name], capture_output=True, text=True).stdout
+
+    def panel(self) -> tuple[float, float, float] | None:
+        """(felt force in N, speed in m/s, distance to the goal in m) as the panel shows them."""
+        text = self.text()
+        force = re.search(r"felt force F_m \[[#.]+\] ([+-]\d+\.\d+) N", text)
+        speed = re.search(r"speed +([+-]\d+\.\d+) m/s", text)
+        goal = re.search(r"to the goal +(\d+\.\d+) m", text)
+        if force is None or speed is None or goal is None:
+            return None
+        return float(force.group(1)), float(speed.group(1)), float(goal.group(1))
+
+    def hold(self, key: str, seconds: float, until=None) -> list[tuple[float, float, float]]:
+        """Hold `key` for up to `seconds` (until `until(panel)`), reading the panel as it goes."""
+        seen, end, next_read = [], time.monotonic() + seconds, 0.0
+        while time.monotonic() < end:
+            self.keys(key)
+            time.sleep(REPEAT_S)
+            if time.monotonic() >= next_read:
+                next_read = time.monotonic() + 0.25
+                now = self.panel()
+                if now is not None:
+                    seen.append(now)
+                    if until is not None and until(now):
+                        break
+        return seen
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed (apt install tmux)")
+def test_a_person_drives_with_the_arrow_keys_feels_the_sphere_lets_go_and_quits(tmp_path):
+    out = tmp_path / "person.json"
+    name = f"telehaptic-person-{tmp_path.name}"
+    cmd = f"{sys.executable} -m telehaptic sim --map map2 --operator keyboard --realtime --json {out}; sleep 30"
+    subprocess.run(["tmux", "new-session", "-d", "-s", name, "-x", "110", "-y", "32", cmd], check=True)
+    pane = Pane(name)
+    try:
+        deadline = time.monotonic() + 30
+        while pane.panel() is None and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert abs(pane.panel()[1]) < 0.01, pane.text()  # nobody at the keys: the robot stands
+        # the up arrow held: the robot moves, and in the open the felt force stays small
+        seen = pane.hold("Up", 8.0, until=lambda p: p[1] > 0.3 and p[2] < 10.0)
+        assert seen and max(s for _, s, _ in seen) > 0.3, pane.text()
+        assert abs(seen[-1][0]) < 0.2, seen
+        # every key released: within the dead-man time (0.6 s) the hand lets go, the wheel comes
+        # to rest and the robot stops through the wave channel
+        time.sleep(0.6 + 1.0)
+        force, speed, _ = pane.panel()
+        assert abs(speed) < 0.05, pane.text()
+        # held again towards the sphere (map 2: its field begins ~8 m before the goal, 10.7 m
+        # from the start): the felt force rises there, not in the open before it
+        seen = pane.hold("Up", 40.0, until=lambda p: p[0] > 0.3)
+        near = [(f, g) for f, _, g in seen if f > 0.3]
+        assert near and near[0][1] < 8.5, seen
+        assert "at obstacle" in pane.text() or "unsafe" in pane.text(), pane.text()
+        # q: the robot is stopped first, then the session ends with its summary
+        pane.keys("q")
+        deadline = time.monotonic() + 20
+        while not out.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        time.sleep(0.5)
+        text = pane.text()
+        assert "ABORTED (quit)" in text and "stream" in text, text
+        summary = json.loads(out.read_text())
+        assert summary["end_reason"] == "quit" and summary["operator"] == "keyboard"
+        assert not summary["collided"] and summary["energy"]["forward_min_j"] >= 0.0
+        assert summary["energy"]["backward_min_j"] >= 0.0  # passive with a person as with the autopilot
+    finally:
+        subprocess.run(["tmux", "kill-session", "-t", name], capture_output=True)
