@@ -178,7 +178,7 @@ class OperatorConfig:
     # "local" the robot's own: the PD runs on the robot, on the operator's heading intent
     heading: str = _choice("measured", "predicted", "local")
     # who drives (issue 18): the PD autopilot, or a person at the keys or a gamepad
-    kind: str = _choice("autopilot", "keyboard", "gamepad")
+    kind: str = _choice("autopilot", "keyboard", "gamepad", "replay")
     deadman_s: float = _num(0.1, 5.0)  # no key (stick at rest) this long: the hand lets go
     person_offset_deg: float = _num(0.0, 180.0)  # "local": how far a full turn leans the course
 

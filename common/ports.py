@@ -158,6 +158,7 @@ class FrameInbox:
     heard_accepts: int | None = None  # the same, of any frame heard (a peer that refuses us says so)
     last_accepted_ns: int | None = None
     accepted: int = 0
+    accepted_bytes: int = 0  # of the frames accepted (a person's panel: the wire's bytes per second)
     rejected: int = 0
     future: int = 0  # of the rejected: stamped ahead of the present (a forged or skewed clock)
     old: int = 0  # of the rejected: older than the age bound
@@ -206,6 +207,7 @@ class FrameInbox:
             if self.limits is not None:
                 self.lateness = self.lateness.seen(frame.time_ns, now_ns, self.limits.late_ns)
             self.accepted += 1
+            self.accepted_bytes += len(data)
             self.last_accepted_ns, self._noted_old = now_ns, False
             if self.handshake:
                 self.heard_in_control = Heard(frame.time_ns, now_ns)

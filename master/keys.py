@@ -75,3 +75,28 @@ class HeldKeys:
 
     def _held(self, value: float, at_s: float | None, now_s: float) -> float:
         return value if at_s is not None and now_s - at_s < self.deadman_s else 0.0
+
+
+@dataclass(frozen=True)
+class InputTrack:
+    """A person's input, tick by tick, as recorded (--record-input) and replayed
+    (--replay-input): (tick, speed, turn) where it changed, each held until the next.
+    Replayed through the same Person on the same map and seed, a simulated session
+    runs again exactly as the person drove it."""
+
+    changes: tuple[tuple[int, float, float], ...] = ()
+
+    def at(self, tick: int) -> HandInput:
+        held = HandInput()
+        for k, speed, turn in self.changes:  # a session's few hundred changes: a scan is enough
+            if k > tick:
+                break
+            held = HandInput(speed, turn)
+        return held
+
+    def then(self, tick: int, hand: HandInput) -> InputTrack:
+        """This track with tick's input added, when it differs from what is held."""
+        last = HandInput(*self.changes[-1][1:]) if self.changes else HandInput()
+        if last == hand:
+            return self
+        return InputTrack((*self.changes, (tick, hand.speed, hand.turn)))

@@ -141,8 +141,8 @@ def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float, spa
     p.add_argument("--time-limit", type=_float, metavar="S", help="seconds before giving up (session.time_limit_s)")
     p.add_argument(
         "--operator",
-        choices=("autopilot", "keyboard", "gamepad"),
-        help="who drives: the PD autopilot (operator.kind; autopilot unless configured) or a person",
+        choices=("autopilot", "keyboard", "gamepad", "replay"),
+        help="who drives: the PD autopilot (operator.kind; autopilot unless configured), a person, or a recorded one",
     )
     p.add_argument("--json", metavar="FILE", help="write the run summary ('-' for stdout)")
     p.add_argument("--rrd", metavar="FILE", help="write the Rerun recording")
@@ -187,6 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_session_options(sim, 0.0)
     sim.add_argument(
         "--realtime", action="store_true", help="on the wall clock, not virtual time (a person driving needs it)"
+    )
+    sim.add_argument("--record-input", metavar="FILE", help="write a person's input, tick by tick (JSON lines)")
+    sim.add_argument(
+        "--replay-input", metavar="FILE", help="drive with a recorded person's input (--operator replay implied)"
     )
     add_web_options(sim)
     run = sub.add_parser(
@@ -283,12 +287,25 @@ def cmd_sim(args: argparse.Namespace) -> int:
     from telehaptic.summary import summary_table
     from telehaptic.viewer import open_viewer, serve_until_interrupted
 
+    if args.replay_input:
+        if args.operator not in (None, "replay"):
+            raise UsageError(f"--replay-input: the recorded person drives, not --operator {args.operator}")
+        args.operator = "replay"
     cfg, opts, spec = session_from_args(args, distributed=False)
-    person = cfg.operator.kind != "autopilot"
+    person = cfg.operator.kind in ("keyboard", "gamepad")
     if cfg.operator.kind == "gamepad":
         raise UsageError("--operator gamepad: not available yet (no gamepad library in this build); use keyboard")
     if person and not args.realtime:
         raise UsageError(f"--operator {cfg.operator.kind}: a person drives on the wall clock: add --realtime")
+    if cfg.operator.kind == "replay" and not args.replay_input:
+        raise UsageError("--operator replay: give the recording, --replay-input FILE")
+    if args.record_input and cfg.operator.kind == "autopilot":
+        raise UsageError("--record-input: the autopilot has no input to record (--operator keyboard)")
+    replay = None
+    if args.replay_input:
+        from telehaptic.keyboard import read_track
+
+        replay = read_track(args.replay_input)
     viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
     tel = None
     if args.rrd or viewer is not None:  # only then is Rerun loaded at all
@@ -297,18 +314,25 @@ def cmd_sim(args: argparse.Namespace) -> int:
         sinks = Sinks(Path(args.rrd) if args.rrd else None, viewer.grpc_url if viewer else None)
         rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
         tel = Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
+    tracks: list = []
     try:
         if args.realtime:
             from telehaptic.keyboard import Console
 
             console = Console(cfg.operator.deadman_s) if person else None
             with console if console is not None else contextlib.nullcontext():
-                summary = run_sim(opts, cfg, spec, telemetry=tel, realtime=True, console=console)
+                summary = run_sim(
+                    opts, cfg, spec, telemetry=tel, realtime=True, console=console, replay=replay, recorded=tracks
+                )
         else:
-            summary = run_sim(opts, cfg, spec, telemetry=tel)
+            summary = run_sim(opts, cfg, spec, telemetry=tel, replay=replay, recorded=tracks)
     finally:
         if tel is not None:
             tel.close()
+    if args.record_input and tracks:
+        from telehaptic.keyboard import write_track
+
+        write_track(args.record_input, tracks[0])
     if args.json:
         write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
     if args.json != "-":

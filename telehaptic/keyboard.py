@@ -11,17 +11,19 @@ dead-man rule, are master.keys's; the hand they drive is master.operators.Person
 
 from __future__ import annotations
 
+import json
 import os
 import select
+import signal
 import sys
 import termios
 import time
 import tty
 from dataclasses import dataclass
-from typing import TextIO
+from typing import Any, TextIO
 
 from telehaptic.common.errors import ConfigError
-from telehaptic.master.keys import HeldKeys, parse_keys
+from telehaptic.master.keys import HeldKeys, InputTrack, parse_keys
 from telehaptic.master.operators import HandInput
 
 HELP = "keys: up/w faster  down/s back  left/a right/d turn  space stop  q quit (the robot stops first)"
@@ -84,6 +86,7 @@ class Console:
         self.panel_every_s = 1.0 / panel_hz
         self._drawn_s: float | None = None
         self._saved: list | None = None
+        self._sigint: Any = signal.SIG_DFL
         self.pressed: list[str] = []  # this tick's keys, for the recording
 
     def __enter__(self) -> Console:
@@ -92,6 +95,8 @@ class Console:
         fd = self.keys_in.fileno()
         self._saved = termios.tcgetattr(fd)
         tty.setcbreak(fd)
+        # Ctrl-C is a quit like q: the robot is stopped first, not dropped mid-motion
+        self._sigint = signal.signal(signal.SIGINT, lambda *_: setattr(self, "quitting", True))
         self.out.write("\x1b[?25l\x1b[2J")  # hide the cursor, clear the screen
         self.out.flush()
         return self
@@ -99,12 +104,12 @@ class Console:
     def __exit__(self, *exc: object) -> None:
         if self._saved is not None:
             termios.tcsetattr(self.keys_in.fileno(), termios.TCSADRAIN, self._saved)
+            signal.signal(signal.SIGINT, self._sigint)
         self.out.write("\x1b[?25h\n")
         self.out.flush()
 
     def hand(self, now_s: float) -> HandInput:
-        """The keys waiting now, pressed into what is held; q (or Ctrl-C, raised as
-        KeyboardInterrupt and caught by the driver) starts the quitting."""
+        """The keys waiting now, pressed into what is held; q (or Ctrl-C) starts the quitting."""
         fd = self.keys_in.fileno()
         data = b""
         while select.select([fd], [], [], 0)[0]:
@@ -140,3 +145,30 @@ class WallPace:
         if lag > 0:
             time.sleep(lag)
         return time.monotonic() - self.t0
+
+
+def write_track(path: str, track: InputTrack) -> None:
+    """--record-input: one JSON object a line, {"tick", "speed", "turn"}, where the input changed."""
+    from telehaptic.files import write_atomically
+
+    lines = [json.dumps({"tick": k, "speed": s, "turn": t}) for k, s, t in track.changes]
+    write_atomically(path, "".join(line + "\n" for line in lines))
+
+
+def read_track(path: str) -> InputTrack:
+    """--replay-input: what write_track wrote; a file that is not one is one line, exit 2."""
+    try:
+        text = open(path).read()
+    except OSError as exc:
+        raise ConfigError(f"--replay-input {path}: {exc.strerror}") from None
+    changes: list[tuple[int, float, float]] = []
+    for n, line in enumerate(text.splitlines(), 1):
+        try:
+            row = json.loads(line)
+            k, speed, turn = int(row["tick"]), float(row["speed"]), float(row["turn"])
+        except (ValueError, KeyError, TypeError):
+            raise ConfigError(f"--replay-input {path}:{n}: not a recorded input line") from None
+        if changes and k <= changes[-1][0] or not (-1 <= speed <= 1 and -1 <= turn <= 1):
+            raise ConfigError(f"--replay-input {path}:{n}: ticks must rise and values lie in [-1, 1]")
+        changes.append((k, speed, turn))
+    return InputTrack(tuple(changes))

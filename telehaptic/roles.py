@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from telehaptic.common.automaton import State
 from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
@@ -223,6 +224,9 @@ class SlaveRole:
         if ended:
             self.reason = {"collided": "collision", "reached_goal": "goal"}[self.plant.outcome]
             return False
+        if self.raw_link.peer_ended() == "quit" and abs(out.v_mps) < QUIT_STOPPED_MPS:
+            self.plant.outcome, self.reason = "aborted", "quit"  # the person quit: a session that ended
+            return False
         if self.peer_wait.expired(present, time.monotonic()):  # waited, stopped, for it to come back
             return self._abort("master lost")
         if cannot_start("slave", node.inbox, self.ticks, self.rate, self.cfg.transport.peer_timeout_s):
@@ -298,11 +302,17 @@ class MasterRole:
         self.ticks = 0
         self.loop: FixedRateLoop | None = None
         self.chat: Chatter | None = None  # what the role says (telehaptic.chatter); None in tests
+        self.console: Any = None  # a person at the keys (telehaptic.keyboard.Console)
+        self.spec: MapSpec | None = None  # the map, for the person's panel (distance to the goal)
+        self.quit_at_s: float | None = None
 
     def tick(self, k: int) -> bool:
         now_ns = self.now_ns = self.t0_ns + tick_ns(k, self.rate)
-        out = self.node.tick(now_ns, self.link)
+        hand = None if self.console is None else self.console.hand(k / self.rate)
+        out = self.node.tick(now_ns, self.link, hand)
         self.ticks = k + 1
+        if self.console is not None and self._person(k, out, hand):
+            return False
         _print_notes("master", self.node.inbox.notes)
         _unstick(self.raw_link, self.node.inbox.accepted > 0)
         if self.chat is not None:
@@ -334,6 +344,44 @@ class MasterRole:
             self.reason = "no start"
             return False
         return k + 1 < self.max_ticks
+
+    def _person(self, k: int, out: Any, hand: Any) -> bool:
+        """A person at the keys: the panel, and q. Quitting lets go of the wheel; once it is
+        at rest (the robot stops through the wave channel) the slave is told, and it ends
+        the session (a forged quit moves nothing: the slave takes it only while the robot
+        stands). True when the slave did not answer within a few round trips."""
+        from .keyboard import PanelView
+
+        assert self.console is not None
+        guide, t_s = self.node.state.guide, k / self.rate
+        if self.spec is not None and guide is not None:
+            goal = math.hypot(self.spec.goal[0] - guide.x_m, self.spec.goal[1] - guide.y_m)
+        else:
+            goal = float("nan")
+        per_s = 1.0 / t_s if t_s > 0 else 0.0
+        self.console.show(
+            PanelView(
+                t_s=t_s,
+                force_m_n=out.step.force_m,
+                full_scale_n=self.cfg.wheel.hand_gain_nspm * self.cfg.automaton.v_max_mps,
+                speed_mps=out.step.xdot_m,
+                state="—" if guide is None else State(guide.state).name.lower().replace("_", " "),
+                to_goal_m=goal,
+                rtt_s=rtt_s(self.node.inbox),
+                m2s_bps=self.node.outbox.frame_bytes * per_s,
+                s2m_bps=self.node.inbox.accepted_bytes * per_s,
+                hand=hand,
+                note="" if self.quit_at_s is None else "quitting: the robot has stopped; ending the session",
+            ),
+            t_s,
+        )
+        if self.console.quitting and self.quit_at_s is None and abs(out.step.xdot_m) < QUIT_STOPPED_MPS:
+            self.raw_link.announce_end("quit")
+            self.quit_at_s = t_s
+        if self.quit_at_s is not None and t_s - self.quit_at_s > 3.0 + 4.0 * self.cfg.link.delay_s:
+            self.reason = "quit (the slave did not answer)"
+            return True
+        return False
 
     def _refused(self, now: float) -> bool:
         """The slave has said, for a lease, that it accepts another master: this one ends."""
@@ -400,15 +448,21 @@ def run_slave(
         link.announce_end(role.reason)
     report = role.report()
     _write_report(report_path, report)
-    said = {"goal": "the robot reached the goal", "collision": "the robot collided", "time limit": "time limit"}
+    said = {
+        "goal": "the robot reached the goal",
+        "collision": "the robot collided",
+        "time limit": "time limit",
+        "quit": "the operator quit, the robot stopped",
+    }
     ended = f"session ended: {said.get(role.reason, role.reason)} after {role.ticks / role.rate:.1f} s"
     (LOG.warning if role.aborted else LOG.info)(f"{ended}, {report.get('path_length_m', 0.0):.1f} m driven")
     return 1 if role.aborted else 0
 
 
-def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None) -> int:
+def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None, spec: MapSpec | None = None) -> int:
     """The operator side, on `cfg`: runs until the slave ends its session (exit 0), or is gone
-    for peer_timeout_s (exit 1), or the time limit."""
+    for peer_timeout_s (exit 1), or the time limit. With operator.kind "keyboard" a person
+    drives it from this process's terminal."""
     stop = Stop()
     if tel is not None:
         sys.setswitchinterval(0.0002)  # the telemetry thread gives the GIL back to the loop promptly
@@ -420,13 +474,23 @@ def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None)
     role = MasterRole(cfg, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
     role.loop = FixedRateLoop(cfg.session.rate_hz)
     role.chat = Chatter("master", cfg.session.rate_hz)
-    role.loop.run(role.tick)
+    role.spec = spec
+    if cfg.operator.kind == "keyboard":
+        from .keyboard import Console
+
+        with Console(cfg.operator.deadman_s) as role.console:
+            role.loop.run(role.tick)
+    else:
+        role.loop.run(role.tick)
     _write_report(report_path, role.report())
     # exit 1 when the session did not end on the slave's word: refused, never started, or the
     # slave gone (issue 17: a lost slave exited 0 though the README promised 1)
-    failed = role.reason.startswith("refused") or role.reason in ("no start", "slave gone")
+    failed = role.reason.startswith(("refused", "quit (")) or role.reason in ("no start", "slave gone")
     (LOG.warning if failed else LOG.info)(f"session ended: {role.reason} after {role.ticks / role.rate:.1f} s")
     return 1 if failed else 0
+
+
+QUIT_STOPPED_MPS = 0.02  # a person's quit is sent, and taken, only with the robot this slow
 
 
 # --- the role processes (`telehaptic slave|master`) ------------------------------------
@@ -444,11 +508,10 @@ def run_role(role: str, args: Any) -> int:
     if getattr(args, "loss", None) is not None:  # issue 17: accepted and ignored before
         raise ConfigError(f"--loss: a {role} drops nothing; the link does (telehaptic netem --loss P, or the network)")
     cfg, opts, spec = session_from_args(args, distributed=True)
-    if cfg.operator.kind != "autopilot":  # issue 18: a person drives `sim --realtime` so far
-        raise ConfigError(
-            f"--operator {cfg.operator.kind}: a person drives `telehaptic sim --realtime` so far; "
-            "the roles take the autopilot"
-        )
+    if role == "master" and cfg.operator.kind == "gamepad":
+        raise ConfigError("--operator gamepad: not available yet (no gamepad library in this build); use keyboard")
+    if role == "master" and cfg.operator.kind == "keyboard" and not (sys.stdin.isatty() and sys.stdout.isatty()):
+        raise ConfigError("--operator keyboard needs a terminal (stdin and stdout); over SSH use ssh -t")
     t = cfg.transport
     listen = list(args.listen) or list(t.listen)
     connect = list(args.connect) or list(t.connect)
@@ -477,7 +540,7 @@ def run_role(role: str, args: Any) -> int:
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, args.report, tel, getattr(args, "progress_file", None))
-        return run_master(cfg, link, args.report, tel)
+        return run_master(cfg, link, args.report, tel, spec)
     finally:
         link.close()
         if tel is not None:

@@ -24,7 +24,7 @@ from telehaptic.common.config import Config
 from telehaptic.common.deadband import Deadband, configured_band, parse_deadband
 from telehaptic.common.errors import ConfigError
 
-OPERATORS = ("autopilot", "keyboard", "gamepad")
+OPERATORS = ("autopilot", "keyboard", "gamepad", "replay")
 # option field -> (section, key, command-line spelling)
 OPTION_KEYS = {
     "delay_ms": ("link", "delay_ms", "--delay-ms"),

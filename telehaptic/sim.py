@@ -19,6 +19,7 @@ from telehaptic.common.automaton import State
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.ports import Link
+from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
 from telehaptic.netem.delayline import Fault, LinkParams, SimLink, outage_faults
@@ -87,13 +88,17 @@ def run_sim(
     links: Any = None,
     realtime: bool = False,
     console: Any = None,
+    replay: InputTrack | None = None,
+    recorded: list[InputTrack] | None = None,
 ) -> dict[str, Any]:
     """Run one simulated session and return its summary (docs/contract.md); with a
     `telemetry.Telemetry`, log it on the virtual clock as it runs. `faults`: link
     changes on virtual time (an outage, a delay step); `links`, for tests: a
     function (master end, slave end) -> (master link, slave link) wrapping them.
     `realtime`: tick k at k dt on the wall clock; `console` (telehaptic.keyboard.Console):
-    a person's keys drive the master's operator and its panel shows the session."""
+    a person's keys drive the master's operator and its panel shows the session; `replay`:
+    a recorded person's input, tick by tick, drives it instead; `recorded`: a list that
+    gets the input the session ran on (master.keys.InputTrack)."""
     cfg = apply_options(base_cfg, opts)
     sim = SimSession(cfg, opts, spec, list(faults))
     rate, dt = cfg.session.rate_hz, 1.0 / cfg.session.rate_hz
@@ -108,12 +113,16 @@ def run_sim(
     divider = cfg.session.perception_divider
     k = 0
     pace = WallPace(rate) if realtime else None
-    hand = None
+    hand, track = None, InputTrack()
     for k in range(max_ticks):
         t_ns = tick_ns(k, rate)
         now_s = pace.wait(k) if pace is not None else k * dt
         if console is not None:
             hand = console.hand(now_s)
+        elif replay is not None:
+            hand = replay.at(k)
+        if hand is not None:
+            track = track.then(k, hand)
         sim.link.advance(t_ns)
         s_out, pose, ended = robot_tick(
             sim.slave, sim.plant, s_link, k, t_ns, k % divider == 0, sim.rngs.sonar, tel=tel
@@ -136,6 +145,8 @@ def run_sim(
             if console.quitting and abs(s_out.v_mps) < STOPPED_MPS:  # q: the robot has stopped first
                 sim.plant.outcome = "aborted"
                 break
+    if recorded is not None:
+        recorded.append(track)
     slave = slave_side(sim.slave, sim.plant, spec.name, (k + 1) * dt)
     lines = sim.link.lines
     return build_summary(

@@ -73,8 +73,11 @@ def run_session(args: Any) -> int:
     from telehaptic.session import session_from_args
 
     cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
-    if cfg.operator.kind != "autopilot":  # issue 18: a person drives `sim --realtime` so far
-        raise ConfigError(f"--operator {cfg.operator.kind}: a person drives `telehaptic sim --realtime` so far")
+    person = cfg.operator.kind == "keyboard"  # the master takes this terminal (issue 18)
+    if cfg.operator.kind == "gamepad":
+        raise ConfigError("--operator gamepad: not available yet (no gamepad library in this build); use keyboard")
+    if person and not (sys.stdin.isatty() and sys.stdout.isatty()):
+        raise ConfigError("--operator keyboard needs a terminal (stdin and stdout); over SSH use ssh -t")
     from telehaptic.viewer import open_viewer
 
     # a recording takes ~0.35 MB per second of session (BENCHMARKS.md): refuse a disk that
@@ -169,14 +172,24 @@ def run_session(args: Any) -> int:
     # SIGTERM and SIGHUP end the session as Ctrl-C does: the roles are stopped, what they
     # wrote is merged into the summary (issue 15 finding 9: before, they ran on)
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    if person:  # Ctrl-C is the person's quit, the master's to handle: the robot stops first
+        previous[signal.SIGINT] = signal.signal(signal.SIGINT, lambda *_: None)
     shown = ProgressLine(sys.stderr, run_dir / "progress.json", run_dir / "netem.json")
-    show = wants_progress(sys.stderr)  # on a terminal only
+    show = wants_progress(sys.stderr) and not person  # on a terminal only; a person has the panel
     try:
         for role in ROLE_ORDER:
             log = open(run_dir / f"{role}.log", "w")
-            procs[role] = subprocess.Popen(
-                cmds[role], stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=role_env
-            )
+            if person and role == "master":  # the panel on this terminal, the role's lines in its log
+                procs[role] = subprocess.Popen(cmds[role], stderr=log, env=role_env)
+            else:  # with a person at the terminal, out of its Ctrl-C (a process group of their own)
+                procs[role] = subprocess.Popen(
+                    cmds[role],
+                    stdout=log,
+                    stderr=subprocess.STDOUT,
+                    stdin=subprocess.DEVNULL,
+                    env=role_env,
+                    start_new_session=person,
+                )
             if role == "netem":
                 time.sleep(0.2)
         (run_dir / "pids.json").write_text(json.dumps({r: p.pid for r, p in procs.items()}) + "\n")
@@ -267,7 +280,8 @@ def run_session(args: Any) -> int:
     if unwritten:  # the disk filled during the session: the table above is what is kept
         SAY.error(f"telehaptic run: {unwritten}; the summary is the table above")
         status = 1
-    if slave_rep["outcome"] == "aborted" or message:
+    quit_ = slave_rep["reason"] == "quit"  # a person ended it, the robot stopped: a completed session
+    if (slave_rep["outcome"] == "aborted" and not quit_) or message:
         SAY.warning(f"telehaptic run: {message or slave_rep['reason']}; the slave's data up to then is in {run_dir}")
         status = 130 if message == "interrupted" else 1
     if viewer is not None and viewer.web_url and message != "interrupted":

@@ -38,7 +38,8 @@ from telehaptic.common.wire import MAX_MESSAGE_BYTES
 OPEN_TIMEOUT_MS = 2500
 RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
 PEER = {"master": "slave", "slave": "master"}
-END_REASONS = ("goal", "collision", "time limit")  # what the slave's s2m/end may say
+END_REASONS = ("goal", "collision", "time limit", "quit")  # what the slave's s2m/end may say
+QUIT_REASONS = ("quit",)  # what the master's m2s/end may say: a person quit with the robot stopped
 
 
 def key(session: str, stream: str) -> str:
@@ -280,8 +281,9 @@ class Link:
         own_dir = "m2s" if self.role == "master" else "s2m"
         self._hello_q = self.z.declare_queryable(key(self.session_id, f"{own_dir}/hello"), self._answer_hello)
         self._subs = []
-        if self.role == "master":  # the slave says when (and how) the session ended
-            self._subs.append(self.z.declare_subscriber(key(self.session_id, "s2m/end"), self._on_end))
+        # the slave says when (and how) the session ended; the master, that a person quit
+        peer_dir = "s2m" if self.role == "master" else "m2s"
+        self._subs.append(self.z.declare_subscriber(key(self.session_id, f"{peer_dir}/end"), self._on_end))
         self._token = self.z.liveliness().declare_token(key(self.session_id, f"alive/{self.role}"))
         self._live_sub = self.z.liveliness().declare_subscriber(
             key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True
@@ -327,14 +329,15 @@ class Link:
 
     def _on_end(self, sample: zenoh.Sample) -> None:
         text = sample.payload.to_bytes()[:64].decode("utf-8", "replace")
-        if text in END_REASONS:  # anything else is not the slave's (and is ignored)
+        if text in (END_REASONS if self.role == "master" else QUIT_REASONS):  # anything else is ignored
             self.end_reason = text
 
     def peer_present(self) -> bool:
         return self.peer_alive.is_set()
 
     def peer_ended(self) -> str | None:
-        """The slave's end of session (goal, collision, time limit), once it said so."""
+        """On the master, the slave's end of session (goal, collision, time limit, quit), once
+        it said so; on the slave, "quit" once the master's person quit."""
         return self.end_reason
 
     def ask_peer_hello(self, timeout_s: float) -> bytes | None:
@@ -346,8 +349,12 @@ class Link:
         return None
 
     def announce_end(self, reason: str) -> None:
-        """The slave's session is over (goal, collision, time limit): tell the master."""
-        self.z.put(key(self.session_id, "s2m/end"), reason.encode(), congestion_control=zenoh.CongestionControl.BLOCK)
+        """The slave's session is over (goal, collision, time limit, quit): tell the master;
+        the master's person quit: tell the slave."""
+        own_dir = "m2s" if self.role == "master" else "s2m"
+        self.z.put(
+            key(self.session_id, f"{own_dir}/end"), reason.encode(), congestion_control=zenoh.CongestionControl.BLOCK
+        )
 
     def send(self, stream: str, data: bytes) -> None:
         self._pubs[stream].put(data)

@@ -240,8 +240,8 @@ def serve_until_interrupted(viewer) -> None:
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, _stop)
-    SAY.info(f"web viewer: {viewer.web_url}  (Ctrl-C to stop)")
-    try:
+    try:  # the line inside: a SIGTERM right after it is still caught here
+        SAY.info(f"web viewer: {viewer.web_url}  (Ctrl-C to stop)")
         while viewer.process.poll() is None:
             time.sleep(0.5)
     except KeyboardInterrupt:

@@ -40,3 +40,24 @@ def test_a_persons_hand_drives_the_same_wheel_and_lets_go_to_rest(cfg):
     assert act.omega_radps == pytest.approx(-cfg.robot.max_turn_rate_radps) and act.heading_offset_rad == -1.5
     act, _ = person.act(None, None, 0.3, 0.05, None)  # no input: the hand brings the wheel to rest
     assert act.hand_force_n == pytest.approx(-k * 0.3) and act.omega_radps == 0.0 and act.heading_offset_rad == 0.0
+
+
+def test_a_recorded_track_holds_each_input_until_the_next_and_reads_back(tmp_path):
+    from telehaptic.common.errors import ConfigError
+    from telehaptic.keyboard import read_track, write_track
+    from telehaptic.master.keys import InputTrack
+
+    track = InputTrack()
+    for k, hand in enumerate([HandInput(), HandInput(1.0, 0.0), HandInput(1.0, 0.0), HandInput(0.0, -1.0)]):
+        track = track.then(k, hand)
+    assert track.changes == ((1, 1.0, 0.0), (3, 0.0, -1.0))  # only the changes are kept
+    assert [track.at(k) for k in (0, 2, 9)] == [HandInput(), HandInput(1.0, 0.0), HandInput(0.0, -1.0)]
+    path = tmp_path / "keys.jsonl"
+    write_track(str(path), track)
+    assert read_track(str(path)) == track
+    path.write_text('{"tick": 3, "speed": 1, "turn": 0}\n{"tick": 2, "speed": 1, "turn": 0}\n')
+    with pytest.raises(ConfigError, match=":2: ticks must rise"):
+        read_track(str(path))
+    path.write_text("hello\n")
+    with pytest.raises(ConfigError, match=":1: not a recorded input line"):
+        read_track(str(path))

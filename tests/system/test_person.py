@@ -56,7 +56,11 @@ class Pane:
 def test_a_person_drives_with_the_arrow_keys_feels_the_sphere_lets_go_and_quits(tmp_path):
     out = tmp_path / "person.json"
     name = f"telehaptic-person-{tmp_path.name}"
-    cmd = f"{sys.executable} -m telehaptic sim --map map2 --operator keyboard --realtime --json {out}; sleep 30"
+    keys = tmp_path / "keys.jsonl"
+    cmd = (
+        f"{sys.executable} -m telehaptic sim --map map2 --operator keyboard --realtime --json {out}"
+        f" --record-input {keys}; sleep 30"
+    )
     subprocess.run(["tmux", "new-session", "-d", "-s", name, "-x", "110", "-y", "32", cmd], check=True)
     pane = Pane(name)
     try:
@@ -91,5 +95,60 @@ def test_a_person_drives_with_the_arrow_keys_feels_the_sphere_lets_go_and_quits(
         assert summary["end_reason"] == "quit" and summary["operator"] == "keyboard"
         assert not summary["collided"] and summary["energy"]["forward_min_j"] >= 0.0
         assert summary["energy"]["backward_min_j"] >= 0.0  # passive with a person as with the autopilot
+    finally:
+        subprocess.run(["tmux", "kill-session", "-t", name], capture_output=True)
+    # the person's input, replayed on virtual time through the same code, drives the same session
+    ticks_s = str(summary["time_s"])  # as long as the person drove: after q the robot is the slave's
+    again = subprocess.run(
+        [sys.executable, "-m", "telehaptic", "sim", "--map", "map2", "--replay-input", str(keys)]
+        + ["--time-limit", ticks_s, "--json", "-"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert again.returncode == 0, again.stderr
+    replayed = json.loads(again.stdout)
+    assert replayed["operator"] == "replay" and replayed["min_clearance_m"] == summary["min_clearance_m"]
+    assert replayed["path_length_m"] == summary["path_length_m"] and replayed["time_s"] == summary["time_s"]
+
+
+@pytest.mark.skipif(shutil.which("tmux") is None, reason="tmux is not installed (apt install tmux)")
+def test_a_person_drives_a_distributed_session_and_quits_it(tmp_path):
+    """`telehaptic run --operator keyboard`: the master takes the terminal (its panel), the
+    slave and the relay run beside it out of the terminal's Ctrl-C; q lets go, the robot
+    stops, the master tells the slave, and the session ends, exit 0, with run's summary."""
+    out = tmp_path / "run.json"
+    name = f"telehaptic-run-{tmp_path.name}"
+    cmd = (
+        f"{sys.executable} -m telehaptic run --map map1 --operator keyboard --no-recording"
+        f" --runs-dir {tmp_path} --json {out}; echo EXIT $?; sleep 30"
+    )
+    subprocess.run(["tmux", "new-session", "-d", "-s", name, "-x", "110", "-y", "40", cmd], check=True)
+    pane = Pane(name)
+    try:
+        deadline = time.monotonic() + 40
+        while (pane.panel() is None or "state  —" in pane.text()) and time.monotonic() < deadline:
+            time.sleep(0.2)  # the roles meet, then the guidance arrives
+        assert pane.panel() is not None, pane.text()
+        seen = pane.hold("w", 8.0, until=lambda p: p[1] > 0.3)
+        assert max(s for _, s, _ in seen) > 0.3, pane.text()  # the wheel's speed, then the robot's
+        # let go: after the dead-man time the hand brings the wheel to rest, against the
+        # robot's motion coming back a round trip late through the wave (0.4 s here)
+        released, at_rest = time.monotonic(), None
+        while at_rest is None and time.monotonic() - released < 6.0:
+            time.sleep(0.2)
+            if abs(pane.panel()[1]) < 0.05:
+                at_rest = time.monotonic() - released
+        print(f"wheel at rest {at_rest} s after the last key")
+        assert at_rest is not None and at_rest < 0.6 + 3.0, pane.text()
+        pane.keys("q")
+        deadline = time.monotonic() + 30
+        while "EXIT" not in pane.text() and time.monotonic() < deadline:
+            time.sleep(0.3)
+        text = pane.text()
+        assert "EXIT 0" in text and "ABORTED (quit)" in text, text
+        summary = json.loads(out.read_text())
+        assert summary["end_reason"] == "quit" and summary["operator"] == "keyboard" and summary["path_length_m"] > 0.5
+        assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
     finally:
         subprocess.run(["tmux", "kill-session", "-t", name], capture_output=True)
