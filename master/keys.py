@@ -100,3 +100,23 @@ class InputTrack:
         if last == hand:
             return self
         return InputTrack((*self.changes, (tick, hand.speed, hand.turn)))
+
+
+def stick_input(x: float, y: float, deadzone: float) -> HandInput:
+    """A gamepad's left stick -> what the hand does: up is forward (SDL's y grows
+    downwards), left is a left turn; inside the deadzone (a resting stick's drift) it
+    is zero, beyond it rescaled so that the edge of the deadzone is 0 and full tilt 1.
+    A spring-centred stick is its own dead-man: let go, it returns to rest."""
+
+    def axis(v: float) -> float:
+        v = max(-1.0, min(1.0, v))
+        if abs(v) <= deadzone:
+            return 0.0
+        return (abs(v) - deadzone) / (1.0 - deadzone) * (1.0 if v > 0 else -1.0)
+
+    return HandInput(-axis(y), -axis(x))
+
+
+def rumble_strength(force_n: float, full_scale_n: float) -> float:
+    """The felt force F_m as a rumble strength in [0, 1] (against the panel's full scale)."""
+    return min(abs(force_n) / full_scale_n, 1.0) if full_scale_n > 0 else 0.0

@@ -293,10 +293,10 @@ def cmd_sim(args: argparse.Namespace) -> int:
         args.operator = "replay"
     cfg, opts, spec = session_from_args(args, distributed=False)
     person = cfg.operator.kind in ("keyboard", "gamepad")
-    if cfg.operator.kind == "gamepad":
-        raise UsageError("--operator gamepad: not available yet (no gamepad library in this build); use keyboard")
     if person and not args.realtime:
         raise UsageError(f"--operator {cfg.operator.kind}: a person drives on the wall clock: add --realtime")
+    if person and not (sys.stdin.isatty() and sys.stdout.isatty()):
+        raise UsageError(f"--operator {cfg.operator.kind} needs a terminal (stdin and stdout); over SSH use ssh -t")
     if cfg.operator.kind == "replay" and not args.replay_input:
         raise UsageError("--operator replay: give the recording, --replay-input FILE")
     if args.record_input and cfg.operator.kind == "autopilot":
@@ -317,9 +317,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
     tracks: list = []
     try:
         if args.realtime:
-            from telehaptic.keyboard import Console
+            from telehaptic.person import console_for
 
-            console = Console(cfg.operator.deadman_s) if person else None
+            console = console_for(cfg.operator.kind, cfg.operator.deadman_s) if person else None
             with console if console is not None else contextlib.nullcontext():
                 summary = run_sim(
                     opts, cfg, spec, telemetry=tel, realtime=True, console=console, replay=replay, recorded=tracks

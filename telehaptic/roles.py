@@ -475,10 +475,10 @@ def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None,
     role.loop = FixedRateLoop(cfg.session.rate_hz)
     role.chat = Chatter("master", cfg.session.rate_hz)
     role.spec = spec
-    if cfg.operator.kind == "keyboard":
-        from .keyboard import Console
+    if cfg.operator.kind in ("keyboard", "gamepad"):
+        from .person import console_for
 
-        with Console(cfg.operator.deadman_s) as role.console:
+        with console_for(cfg.operator.kind, cfg.operator.deadman_s) as role.console:
             role.loop.run(role.tick)
     else:
         role.loop.run(role.tick)
@@ -508,10 +508,11 @@ def run_role(role: str, args: Any) -> int:
     if getattr(args, "loss", None) is not None:  # issue 17: accepted and ignored before
         raise ConfigError(f"--loss: a {role} drops nothing; the link does (telehaptic netem --loss P, or the network)")
     cfg, opts, spec = session_from_args(args, distributed=True)
-    if role == "master" and cfg.operator.kind == "gamepad":
-        raise ConfigError("--operator gamepad: not available yet (no gamepad library in this build); use keyboard")
-    if role == "master" and cfg.operator.kind == "keyboard" and not (sys.stdin.isatty() and sys.stdout.isatty()):
-        raise ConfigError("--operator keyboard needs a terminal (stdin and stdout); over SSH use ssh -t")
+    person = cfg.operator.kind in ("keyboard", "gamepad")
+    if role == "master" and person and not (sys.stdin.isatty() and sys.stdout.isatty()):
+        raise ConfigError(f"--operator {cfg.operator.kind} needs a terminal (stdin and stdout); over SSH use ssh -t")
+    if role == "master" and cfg.operator.kind == "replay":
+        raise ConfigError("--operator replay: a recorded person replays in `telehaptic sim --replay-input` only")
     t = cfg.transport
     listen = list(args.listen) or list(t.listen)
     connect = list(args.connect) or list(t.connect)

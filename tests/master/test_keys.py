@@ -61,3 +61,14 @@ def test_a_recorded_track_holds_each_input_until_the_next_and_reads_back(tmp_pat
     path.write_text("hello\n")
     with pytest.raises(ConfigError, match=":1: not a recorded input line"):
         read_track(str(path))
+
+
+def test_the_stick_drives_up_forward_left_left_with_a_deadzone_and_the_force_rumbles():
+    from telehaptic.master.keys import rumble_strength, stick_input
+
+    assert stick_input(0.05, -0.08, 0.12) == HandInput()  # a resting stick's drift
+    assert stick_input(0.0, -1.0, 0.12) == HandInput(1.0, 0.0)  # pushed up (SDL's y is down): forward
+    assert stick_input(-1.0, 0.0, 0.12) == HandInput(0.0, 1.0)  # pushed left: a left turn
+    half = stick_input(0.0, -0.56, 0.12).speed
+    assert half == pytest.approx(0.5)  # rescaled from the deadzone's edge to full tilt
+    assert rumble_strength(-1.0, 2.0) == 0.5 and rumble_strength(5.0, 2.0) == 1.0 and rumble_strength(1.0, 0.0) == 0.0
