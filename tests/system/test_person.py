@@ -77,10 +77,16 @@ def test_a_person_drives_with_the_arrow_keys_feels_the_sphere_lets_go_and_quits(
         time.sleep(0.6 + 1.0)
         force, speed, _ = pane.panel()
         assert abs(speed) < 0.05, pane.text()
+
         # held again towards the sphere (map 2: its field begins ~8 m before the goal, 10.7 m
-        # from the start): the felt force rises there, not in the open before it
-        seen = pane.hold("Up", 40.0, until=lambda p: p[0] > 0.3)
-        near = [(f, g) for f, _, g in seen if f > 0.3]
+        # from the start): once the robot is under way (starting from rest, the wheel leads
+        # the robot for a moment and the wave pushes back: ~0.7 N, briefly), the felt force
+        # rises there, not in the open before it
+        def pushed_back(p):
+            return p[0] > 0.3 and p[1] > 0.3
+
+        seen = pane.hold("Up", 40.0, until=pushed_back)
+        near = [(f, g) for f, s, g in seen if pushed_back((f, s, g))]
         assert near and near[0][1] < 8.5, seen
         assert "at obstacle" in pane.text() or "unsafe" in pane.text(), pane.text()
         # q: the robot is stopped first, then the session ends with its summary
