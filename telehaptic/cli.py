@@ -292,11 +292,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
             raise UsageError(f"--replay-input: the recorded person drives, not --operator {args.operator}")
         args.operator = "replay"
     cfg, opts, spec = session_from_args(args, distributed=False)
-    person = cfg.operator.kind in ("keyboard", "gamepad")
+    from telehaptic.person import PEOPLE, check_terminal
+
+    person = cfg.operator.kind in PEOPLE
     if person and not args.realtime:
         raise UsageError(f"--operator {cfg.operator.kind}: a person drives on the wall clock: add --realtime")
-    if person and not (sys.stdin.isatty() and sys.stdout.isatty()):
-        raise UsageError(f"--operator {cfg.operator.kind} needs a terminal (stdin and stdout); over SSH use ssh -t")
+    check_terminal(cfg.operator.kind)
     if cfg.operator.kind == "replay" and not args.replay_input:
         raise UsageError("--operator replay: give the recording, --replay-input FILE")
     if args.record_input and cfg.operator.kind == "autopilot":

@@ -12,6 +12,7 @@ means is master.keys.stick_input; the hand it drives is master.operators.Person.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from typing import Any
 
 from telehaptic.common.errors import ConfigError
@@ -63,15 +64,15 @@ class GamepadConsole(Console):
         stick = stick_input(self.pad.get_axis(0), self.pad.get_axis(1), DEADZONE)
         return stick if stick != HandInput() else keys
 
-    def show(self, view: PanelView, now_s: float) -> None:
-        due = self._drawn_s is None or now_s - self._drawn_s >= self.panel_every_s
-        super().show(view, now_s)
-        if due:
+    def show(self, view_of: Callable[[], PanelView], now_s: float) -> PanelView | None:
+        view = super().show(view_of, now_s)
+        if view is not None:
             strength = rumble_strength(view.force_m_n, view.full_scale_n)
             if strength > 0.02:
                 self.pad.rumble(strength, strength, RUMBLE_MS)  # False on a pad without rumble: fine
             else:
                 self.pad.stop_rumble()
+        return view
 
     def __exit__(self, *exc: object) -> None:
         import pygame

@@ -19,6 +19,7 @@ import sys
 import termios
 import time
 import tty
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TextIO
 
@@ -124,12 +125,16 @@ class Console:
             self.keys = self.keys.press(key, now_s)
         return HandInput() if self.quitting else self.keys.input(now_s)
 
-    def show(self, view: PanelView, now_s: float) -> None:
+    def show(self, view_of: Callable[[], PanelView], now_s: float) -> PanelView | None:
+        """Draw the panel when it is due (a few times a second): `view_of` is called only
+        then, not on every control tick. The view drawn, or None."""
         if self._drawn_s is not None and now_s - self._drawn_s < self.panel_every_s:
-            return
+            return None
         self._drawn_s = now_s
+        view = view_of()
         self.out.write("\x1b[H" + render_panel(view).replace("\n", "\x1b[K\n") + "\x1b[K\x1b[J")
         self.out.flush()
+        return view
 
 
 class WallPace:

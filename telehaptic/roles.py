@@ -350,31 +350,9 @@ class MasterRole:
         at rest (the robot stops through the wave channel) the slave is told, and it ends
         the session (a forged quit moves nothing: the slave takes it only while the robot
         stands). True when the slave did not answer within a few round trips."""
-        from .keyboard import PanelView
-
         assert self.console is not None
-        guide, t_s = self.node.state.guide, k / self.rate
-        if self.spec is not None and guide is not None:
-            goal = math.hypot(self.spec.goal[0] - guide.x_m, self.spec.goal[1] - guide.y_m)
-        else:
-            goal = float("nan")
-        per_s = 1.0 / t_s if t_s > 0 else 0.0
-        self.console.show(
-            PanelView(
-                t_s=t_s,
-                force_m_n=out.step.force_m,
-                full_scale_n=self.cfg.wheel.hand_gain_nspm * self.cfg.automaton.v_max_mps,
-                speed_mps=out.step.xdot_m,
-                state="—" if guide is None else State(guide.state).name.lower().replace("_", " "),
-                to_goal_m=goal,
-                rtt_s=rtt_s(self.node.inbox),
-                m2s_bps=self.node.outbox.frame_bytes * per_s,
-                s2m_bps=self.node.inbox.accepted_bytes * per_s,
-                hand=hand,
-                note="" if self.quit_at_s is None else "quitting: the robot has stopped; ending the session",
-            ),
-            t_s,
-        )
+        t_s = k / self.rate
+        self.console.show(lambda: self._panel_view(t_s, out, hand), t_s)
         if self.console.quitting and self.quit_at_s is None and abs(out.step.xdot_m) < QUIT_STOPPED_MPS:
             self.raw_link.announce_end("quit")
             self.quit_at_s = t_s
@@ -382,6 +360,30 @@ class MasterRole:
             self.reason = "quit (the slave did not answer)"
             return True
         return False
+
+    def _panel_view(self, t_s: float, out: Any, hand: Any) -> Any:
+        """What the person's panel shows (drawn a few times a second, built only then)."""
+        from .keyboard import PanelView
+
+        guide = self.node.state.guide
+        if self.spec is not None and guide is not None:
+            goal = math.hypot(self.spec.goal[0] - guide.x_m, self.spec.goal[1] - guide.y_m)
+        else:
+            goal = float("nan")
+        per_s = 1.0 / t_s if t_s > 0 else 0.0
+        return PanelView(
+            t_s=t_s,
+            force_m_n=out.step.force_m,
+            full_scale_n=self.cfg.wheel.hand_gain_nspm * self.cfg.automaton.v_max_mps,
+            speed_mps=out.step.xdot_m,
+            state="—" if guide is None else State(guide.state).name.lower().replace("_", " "),
+            to_goal_m=goal,
+            rtt_s=rtt_s(self.node.inbox),
+            m2s_bps=self.node.outbox.frame_bytes * per_s,
+            s2m_bps=self.node.inbox.accepted_bytes * per_s,
+            hand=hand,
+            note="" if self.quit_at_s is None else "quitting: the robot has stopped; ending the session",
+        )
 
     def _refused(self, now: float) -> bool:
         """The slave has said, for a lease, that it accepts another master: this one ends."""
@@ -475,9 +477,9 @@ def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None,
     role.loop = FixedRateLoop(cfg.session.rate_hz)
     role.chat = Chatter("master", cfg.session.rate_hz)
     role.spec = spec
-    if cfg.operator.kind in ("keyboard", "gamepad"):
-        from .person import console_for
+    from .person import PEOPLE, console_for
 
+    if cfg.operator.kind in PEOPLE:
         with console_for(cfg.operator.kind, cfg.operator.deadman_s) as role.console:
             role.loop.run(role.tick)
     else:
@@ -508,9 +510,10 @@ def run_role(role: str, args: Any) -> int:
     if getattr(args, "loss", None) is not None:  # issue 17: accepted and ignored before
         raise ConfigError(f"--loss: a {role} drops nothing; the link does (telehaptic netem --loss P, or the network)")
     cfg, opts, spec = session_from_args(args, distributed=True)
-    person = cfg.operator.kind in ("keyboard", "gamepad")
-    if role == "master" and person and not (sys.stdin.isatty() and sys.stdout.isatty()):
-        raise ConfigError(f"--operator {cfg.operator.kind} needs a terminal (stdin and stdout); over SSH use ssh -t")
+    if role == "master":
+        from .person import check_terminal
+
+        check_terminal(cfg.operator.kind)
     if role == "master" and cfg.operator.kind == "replay":
         raise ConfigError("--operator replay: a recorded person replays in `telehaptic sim --replay-input` only")
     t = cfg.transport

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 from telehaptic.common.automaton import State
@@ -141,7 +142,7 @@ def run_sim(
         if ended:
             break
         if console is not None:
-            console.show(panel_view(sim, cfg, (k + 1) * dt, s_out, m_out, hand), now_s)
+            console.show(partial(panel_view, sim, cfg, (k + 1) * dt, s_out, m_out, hand), now_s)
             if console.quitting and abs(s_out.v_mps) < STOPPED_MPS:  # q: the robot has stopped first
                 sim.plant.outcome = "aborted"
                 break

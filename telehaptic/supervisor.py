@@ -73,11 +73,12 @@ def run_session(args: Any) -> int:
     from telehaptic.session import session_from_args
 
     cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
-    person = cfg.operator.kind in ("keyboard", "gamepad")  # the master takes this terminal (issue 18)
+    from telehaptic.person import PEOPLE, check_terminal
+
+    person = cfg.operator.kind in PEOPLE  # the master takes this terminal (issue 18)
     if cfg.operator.kind == "replay":
         raise ConfigError("--operator replay: a recorded person replays in `telehaptic sim --replay-input` only")
-    if person and not (sys.stdin.isatty() and sys.stdout.isatty()):
-        raise ConfigError(f"--operator {cfg.operator.kind} needs a terminal (stdin and stdout); over SSH use ssh -t")
+    check_terminal(cfg.operator.kind)
     from telehaptic.viewer import open_viewer
 
     # a recording takes ~0.35 MB per second of session (BENCHMARKS.md): refuse a disk that

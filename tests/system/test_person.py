@@ -17,8 +17,19 @@ REPEAT_S = 0.05  # a held key arrives again and again at about this pace (a term
 
 
 class Pane:
-    def __init__(self, name: str) -> None:
+    """A tmux session running `cmd` in a terminal of `rows` lines, as a person would see it."""
+
+    def __init__(self, name: str, cmd: str, rows: int) -> None:
         self.name = name
+        subprocess.run(["tmux", "new-session", "-d", "-s", name, "-x", "110", "-y", str(rows), cmd], check=True)
+
+    def close(self) -> None:
+        subprocess.run(["tmux", "kill-session", "-t", self.name], capture_output=True)
+
+    def wait(self, ready, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while not ready() and time.monotonic() < deadline:
+            time.sleep(0.2)
 
     def keys(self, *keys: str) -> None:
         subprocess.run(["tmux", "send-keys", "-t", self.name, *keys], check=True)
@@ -61,12 +72,9 @@ def test_a_person_drives_with_the_arrow_keys_feels_the_sphere_lets_go_and_quits(
         f"{sys.executable} -m telehaptic sim --map map2 --operator keyboard --realtime --json {out}"
         f" --record-input {keys}; sleep 30"
     )
-    subprocess.run(["tmux", "new-session", "-d", "-s", name, "-x", "110", "-y", "32", cmd], check=True)
-    pane = Pane(name)
+    pane = Pane(name, cmd, 32)
     try:
-        deadline = time.monotonic() + 30
-        while pane.panel() is None and time.monotonic() < deadline:
-            time.sleep(0.2)
+        pane.wait(lambda: pane.panel() is not None, 30)
         assert abs(pane.panel()[1]) < 0.01, pane.text()  # nobody at the keys: the robot stands
         # the up arrow held: the robot moves, and in the open the felt force stays small
         seen = pane.hold("Up", 8.0, until=lambda p: p[1] > 0.3 and p[2] < 10.0)
@@ -91,9 +99,7 @@ def test_a_person_drives_with_the_arrow_keys_feels_the_sphere_lets_go_and_quits(
         assert "at obstacle" in pane.text() or "unsafe" in pane.text(), pane.text()
         # q: the robot is stopped first, then the session ends with its summary
         pane.keys("q")
-        deadline = time.monotonic() + 20
-        while not out.exists() and time.monotonic() < deadline:
-            time.sleep(0.2)
+        pane.wait(out.exists, 20)
         time.sleep(0.5)
         text = pane.text()
         assert "ABORTED (quit)" in text and "stream" in text, text
@@ -102,7 +108,7 @@ def test_a_person_drives_with_the_arrow_keys_feels_the_sphere_lets_go_and_quits(
         assert not summary["collided"] and summary["energy"]["forward_min_j"] >= 0.0
         assert summary["energy"]["backward_min_j"] >= 0.0  # passive with a person as with the autopilot
     finally:
-        subprocess.run(["tmux", "kill-session", "-t", name], capture_output=True)
+        pane.close()
     # the person's input, replayed on virtual time through the same code, drives the same session
     ticks_s = str(summary["time_s"])  # as long as the person drove: after q the robot is the slave's
     again = subprocess.run(
@@ -129,12 +135,9 @@ def test_a_person_drives_a_distributed_session_and_quits_it(tmp_path):
         f"{sys.executable} -m telehaptic run --map map1 --operator keyboard --no-recording"
         f" --runs-dir {tmp_path} --json {out}; echo EXIT $?; sleep 30"
     )
-    subprocess.run(["tmux", "new-session", "-d", "-s", name, "-x", "110", "-y", "40", cmd], check=True)
-    pane = Pane(name)
-    try:
-        deadline = time.monotonic() + 40
-        while (pane.panel() is None or "state  —" in pane.text()) and time.monotonic() < deadline:
-            time.sleep(0.2)  # the roles meet, then the guidance arrives
+    pane = Pane(name, cmd, 40)
+    try:  # the roles meet, then the guidance arrives
+        pane.wait(lambda: pane.panel() is not None and "state  —" not in pane.text(), 40)
         assert pane.panel() is not None, pane.text()
         seen = pane.hold("w", 8.0, until=lambda p: p[1] > 0.3)
         assert max(s for _, s, _ in seen) > 0.3, pane.text()  # the wheel's speed, then the robot's
@@ -148,13 +151,11 @@ def test_a_person_drives_a_distributed_session_and_quits_it(tmp_path):
         print(f"wheel at rest {at_rest} s after the last key")
         assert at_rest is not None and at_rest < 0.6 + 3.0, pane.text()
         pane.keys("q")
-        deadline = time.monotonic() + 30
-        while "EXIT" not in pane.text() and time.monotonic() < deadline:
-            time.sleep(0.3)
+        pane.wait(lambda: "EXIT" in pane.text(), 30)
         text = pane.text()
         assert "EXIT 0" in text and "ABORTED (quit)" in text, text
         summary = json.loads(out.read_text())
         assert summary["end_reason"] == "quit" and summary["operator"] == "keyboard" and summary["path_length_m"] > 0.5
         assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
     finally:
-        subprocess.run(["tmux", "kill-session", "-t", name], capture_output=True)
+        pane.close()
