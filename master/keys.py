@@ -12,6 +12,8 @@ channel; the slave's own watchdog stays the second line.
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass
 
 from .operators import HandInput
@@ -87,12 +89,8 @@ class InputTrack:
     changes: tuple[tuple[int, float, float], ...] = ()
 
     def at(self, tick: int) -> HandInput:
-        held = HandInput()
-        for k, speed, turn in self.changes:  # a session's few hundred changes: a scan is enough
-            if k > tick:
-                break
-            held = HandInput(speed, turn)
-        return held
+        i = bisect.bisect_right(self.changes, (tick, math.inf, math.inf))  # the last change at or before tick
+        return HandInput(*self.changes[i - 1][1:]) if i else HandInput()
 
     def then(self, tick: int, hand: HandInput) -> InputTrack:
         """This track with tick's input added, when it differs from what is held."""

@@ -178,6 +178,13 @@ def add_web_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_input_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--record-input", metavar="FILE", help="write a person's input, tick by tick (JSON lines)")
+    p.add_argument(
+        "--replay-input", metavar="FILE", help="drive with a recorded person's input (--operator replay implied)"
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="telehaptic", description="Shared-control haptic teleoperation over a delayed network.")
     parser.add_argument("--version", action="version", version=_version())
@@ -188,16 +195,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--realtime", action="store_true", help="on the wall clock, not virtual time (a person driving needs it)"
     )
-    sim.add_argument("--record-input", metavar="FILE", help="write a person's input, tick by tick (JSON lines)")
-    sim.add_argument(
-        "--replay-input", metavar="FILE", help="drive with a recorded person's input (--operator replay implied)"
-    )
+    add_input_options(sim)
     add_web_options(sim)
     run = sub.add_parser(
         "run", help="a distributed session on loopback (slave, netem relay, master)", epilog=EXAMPLES["run"]
     )
     add_session_options(run, 200.0)
     add_web_options(run)
+    add_input_options(run)
     run.add_argument("--transport", choices=("tcp", "udp"), default="tcp")
     run.add_argument("--runs-dir", default="runs", metavar="DIR", help="where runs/<timestamp>/ go")
     run.add_argument(
@@ -215,6 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
         talk = role.add_mutually_exclusive_group()
         talk.add_argument("-v", "--verbose", action="count", default=0, help="and a line a second of its state")
         talk.add_argument("-q", "--quiet", action="count", default=0, help="warnings and errors only")
+        if name == "master":
+            add_input_options(role)
         if name == "slave":
             role.add_argument(
                 "--progress-file",
@@ -282,31 +289,19 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_sim(args: argparse.Namespace) -> int:
     import secrets
 
+    from telehaptic.person import PEOPLE, check_terminal, input_options, replay_of
     from telehaptic.session import session_from_args
     from telehaptic.sim import run_sim
     from telehaptic.summary import summary_table
     from telehaptic.viewer import open_viewer, serve_until_interrupted
 
-    if args.replay_input:
-        if args.operator not in (None, "replay"):
-            raise UsageError(f"--replay-input: the recorded person drives, not --operator {args.operator}")
-        args.operator = "replay"
+    input_options(args)
     cfg, opts, spec = session_from_args(args, distributed=False)
-    from telehaptic.person import PEOPLE, check_terminal
-
     person = cfg.operator.kind in PEOPLE
     if person and not args.realtime:
         raise UsageError(f"--operator {cfg.operator.kind}: a person drives on the wall clock: add --realtime")
     check_terminal(cfg.operator.kind)
-    if cfg.operator.kind == "replay" and not args.replay_input:
-        raise UsageError("--operator replay: give the recording, --replay-input FILE")
-    if args.record_input and cfg.operator.kind == "autopilot":
-        raise UsageError("--record-input: the autopilot has no input to record (--operator keyboard)")
-    replay = None
-    if args.replay_input:
-        from telehaptic.keyboard import read_track
-
-        replay = read_track(args.replay_input)
+    replay = replay_of(cfg.operator.kind, args)
     viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
     tel = None
     if args.rrd or viewer is not None:  # only then is Rerun loaded at all

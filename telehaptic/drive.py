@@ -15,6 +15,7 @@ from telehaptic.common.kinematics import Pose
 from telehaptic.common.ports import DIRECTION, Link, stream_of
 from telehaptic.common.wire import decode_frame, part_bytes
 from telehaptic.master.node import MasterNode, MasterTick
+from telehaptic.master.operators import HandInput
 from telehaptic.slave.node import SlaveNode, SlaveTick
 from telehaptic.slave.plant import Plant
 from telehaptic.slave.step import Perception
@@ -104,12 +105,17 @@ def slave_values(node: SlaveNode, out: SlaveTick, before: Pose, after: Pose) -> 
     }
 
 
-def master_values(node: MasterNode, out: MasterTick) -> dict[str, float]:
+def master_values(node: MasterNode, out: MasterTick, hand: HandInput | None = None) -> dict[str, float]:
+    """The master's series; with a person (or a replay) at the wheel, their raw input too, so a
+    user study can be replayed and compared with the autopilot (issue 18)."""
     s = out.step
-    return {
+    values = {
         "/force/F_m": s.force_m,
         "/wave/u_m": s.u_m,
         "/wave/v_m": s.v_m,
         "/operator/feedback_scale": out.operator_scale,
         "/energy/backward_j": node.backward.last_j,
     }
+    if hand is not None:
+        values |= {"/operator/input/speed": hand.speed, "/operator/input/turn": hand.turn}
+    return values

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
+from typing import Any
 
 from telehaptic.common.errors import ConfigError
+from telehaptic.master.keys import InputTrack
+from telehaptic.master.operators import HandInput
 
-from .keyboard import Console
+from .files import UsageError
+from .keyboard import Console, read_track
 
 PEOPLE = ("keyboard", "gamepad")  # operator.kind values a person at this terminal drives
 
@@ -26,3 +31,51 @@ def console_for(kind: str, deadman_s: float) -> Console:
 
         return GamepadConsole(deadman_s, open_gamepad())
     return Console(deadman_s)
+
+
+def input_options(args: Any) -> None:
+    """--replay-input implies --operator replay (sim, run, master); any other operator with it
+    is a mistake, said in one line."""
+    if getattr(args, "replay_input", None):
+        if args.operator not in (None, "replay"):
+            raise UsageError(f"--replay-input: the recorded person drives, not --operator {args.operator}")
+        args.operator = "replay"
+
+
+def replay_of(kind: str, args: Any) -> InputTrack | None:
+    """The recorded person to replay (--replay-input), after the checks every command shares."""
+    if kind == "replay" and not getattr(args, "replay_input", None):
+        raise UsageError("--operator replay: give the recording, --replay-input FILE")
+    if getattr(args, "record_input", None) and kind == "autopilot":
+        raise UsageError("--record-input: the autopilot has no input to record (--operator keyboard)")
+    return read_track(args.replay_input) if getattr(args, "replay_input", None) else None
+
+
+class Replayer:
+    """A recorded person at the distributed master (`run`/`master --replay-input FILE`), in a
+    console's place: tick k's input is the recording's. Once past its last change with the
+    hand at rest, the person has let go for good: it quits, as after q (the robot stops
+    first). On the wall clock, so a replay is the person's session again, not to the bit:
+    for that, `sim --replay-input` on virtual time."""
+
+    def __init__(self, track: InputTrack, rate_hz: float) -> None:
+        self.track, self.rate_hz = track, rate_hz
+        self.last_tick = track.changes[-1][0] if track.changes else 0
+        self.quitting = False
+        self.pressed: list[str] = []
+
+    def __enter__(self) -> Replayer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def hand(self, now_s: float) -> HandInput:
+        k = int(round(now_s * self.rate_hz))
+        hand = self.track.at(k)
+        if k >= self.last_tick and hand == HandInput():
+            self.quitting = True
+        return hand
+
+    def show(self, view_of: Callable[[], Any], now_s: float) -> None:
+        return None  # nobody watches a replay's panel: the recording and the summary say it

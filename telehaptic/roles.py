@@ -25,6 +25,7 @@ from telehaptic.common.automaton import State
 from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
+from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
 from telehaptic.slave.node import SlaveNode
@@ -305,10 +306,13 @@ class MasterRole:
         self.console: Any = None  # a person at the keys (telehaptic.keyboard.Console)
         self.spec: MapSpec | None = None  # the map, for the person's panel (distance to the goal)
         self.quit_at_s: float | None = None
+        self.track = InputTrack()  # the person's input as it came (--record-input)
 
     def tick(self, k: int) -> bool:
         now_ns = self.now_ns = self.t0_ns + tick_ns(k, self.rate)
         hand = None if self.console is None else self.console.hand(k / self.rate)
+        if hand is not None:
+            self.track = self.track.then(k, hand)
         out = self.node.tick(now_ns, self.link, hand)
         self.ticks = k + 1
         if self.console is not None and self._person(k, out, hand):
@@ -320,7 +324,7 @@ class MasterRole:
         if self.tel is not None:
             self.tel.tick(
                 now_ns,
-                master_values(self.node, out)
+                master_values(self.node, out, hand)
                 | {"/loop/master_period_ms": _period_ms(self.loop, self.node.params.dt_s)}
                 | _round_trip(self.node.inbox),
                 believed=out.step.believed_pose,
@@ -461,10 +465,19 @@ def run_slave(
     return 1 if role.aborted else 0
 
 
-def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None, spec: MapSpec | None = None) -> int:
+def run_master(
+    cfg: Config,
+    link: Any,
+    report_path: str | None,
+    tel: Any = None,
+    spec: MapSpec | None = None,
+    replay: Any = None,
+    record_input: str | None = None,
+) -> int:
     """The operator side, on `cfg`: runs until the slave ends its session (exit 0), or is gone
-    for peer_timeout_s (exit 1), or the time limit. With operator.kind "keyboard" a person
-    drives it from this process's terminal."""
+    for peer_timeout_s (exit 1), or the time limit. With operator.kind "keyboard" or "gamepad"
+    a person drives it from this process's terminal; with `replay` (master.keys.InputTrack) a
+    recorded person does; `record_input`: where the person's input is written at the end."""
     stop = Stop()
     if tel is not None:
         sys.setswitchinterval(0.0002)  # the telemetry thread gives the GIL back to the loop promptly
@@ -477,13 +490,20 @@ def run_master(cfg: Config, link: Any, report_path: str | None, tel: Any = None,
     role.loop = FixedRateLoop(cfg.session.rate_hz)
     role.chat = Chatter("master", cfg.session.rate_hz)
     role.spec = spec
-    from .person import PEOPLE, console_for
+    from .person import PEOPLE, Replayer, console_for
 
     if cfg.operator.kind in PEOPLE:
         with console_for(cfg.operator.kind, cfg.operator.deadman_s) as role.console:
             role.loop.run(role.tick)
+    elif replay is not None:
+        role.console = Replayer(replay, cfg.session.rate_hz)
+        role.loop.run(role.tick)
     else:
         role.loop.run(role.tick)
+    if record_input is not None:
+        from .keyboard import write_track
+
+        write_track(record_input, role.track)
     _write_report(report_path, role.report())
     # exit 1 when the session did not end on the slave's word: refused, never started, or the
     # slave gone (issue 17: a lost slave exited 0 though the README promised 1)
@@ -509,13 +529,15 @@ def run_role(role: str, args: Any) -> int:
     chatter.setup(role, getattr(args, "verbose", 0) - getattr(args, "quiet", 0))
     if getattr(args, "loss", None) is not None:  # issue 17: accepted and ignored before
         raise ConfigError(f"--loss: a {role} drops nothing; the link does (telehaptic netem --loss P, or the network)")
+    replay = None
+    if role == "master":
+        from .person import check_terminal, input_options, replay_of
+
+        input_options(args)
     cfg, opts, spec = session_from_args(args, distributed=True)
     if role == "master":
-        from .person import check_terminal
-
         check_terminal(cfg.operator.kind)
-    if role == "master" and cfg.operator.kind == "replay":
-        raise ConfigError("--operator replay: a recorded person replays in `telehaptic sim --replay-input` only")
+        replay = replay_of(cfg.operator.kind, args)
     t = cfg.transport
     listen = list(args.listen) or list(t.listen)
     connect = list(args.connect) or list(t.connect)
@@ -544,7 +566,7 @@ def run_role(role: str, args: Any) -> int:
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, args.report, tel, getattr(args, "progress_file", None))
-        return run_master(cfg, link, args.report, tel, spec)
+        return run_master(cfg, link, args.report, tel, spec, replay, getattr(args, "record_input", None))
     finally:
         link.close()
         if tel is not None:

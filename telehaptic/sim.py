@@ -134,9 +134,7 @@ def run_sim(
             _record(trace, (k + 1) * dt, new_pose, s_out, m_out)
         if tel is not None:
             tel.state(t_ns, int(s_out.step.guidance.state))
-            values = slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out)
-            if hand is not None:  # a person's raw input, to replay and compare with the autopilot
-                values |= {"/operator/input/speed": hand.speed, "/operator/input/turn": hand.turn}
+            values = slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out, hand)
             pose_now = (new_pose.x_m, new_pose.y_m, new_pose.phi_rad)
             tel.tick(t_ns, values, pose_now, believed=m_out.step.believed_pose)
         if ended:

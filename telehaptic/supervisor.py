@@ -62,6 +62,15 @@ def _interrupt(signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
+def _input_args(args: Any) -> list[str]:
+    """The person's input files, for the master (absolute: the roles may start elsewhere)."""
+    out = []
+    for flag, path in (("--record-input", args.record_input), ("--replay-input", args.replay_input)):
+        if path:
+            out += [flag, os.path.abspath(path)]
+    return out
+
+
 def run_session(args: Any) -> int:
     """Slave, relay and master as three OS processes on loopback; merge their reports."""
     from telehaptic.configfile import config_toml
@@ -69,16 +78,15 @@ def run_session(args: Any) -> int:
     from telehaptic.lifecycle import child_env
     from telehaptic.merge import merge_reports
     from telehaptic.netem_role import make_secret_file
+    from telehaptic.person import PEOPLE, check_terminal, input_options, replay_of
     from telehaptic.progress import ProgressLine, wants_progress
     from telehaptic.session import session_from_args
 
+    input_options(args)
     cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
-    from telehaptic.person import PEOPLE, check_terminal
-
     person = cfg.operator.kind in PEOPLE  # the master takes this terminal (issue 18)
-    if cfg.operator.kind == "replay":
-        raise ConfigError("--operator replay: a recorded person replays in `telehaptic sim --replay-input` only")
     check_terminal(cfg.operator.kind)
+    replay_of(cfg.operator.kind, args)  # read here too: a bad recording is one line before anything starts
     from telehaptic.viewer import open_viewer
 
     # a recording takes ~0.35 MB per second of session (BENCHMARKS.md): refuse a disk that
@@ -162,6 +170,7 @@ def run_session(args: Any) -> int:
             str(run_dir / "master.json"),
             *rrd_arg("master"),
             *live,
+            *_input_args(args),
         ],
     }
     ports = {"slave": slave_port, "relay": relay_port, "control": control_port, "session": session_id}

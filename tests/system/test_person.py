@@ -159,3 +159,31 @@ def test_a_person_drives_a_distributed_session_and_quits_it(tmp_path):
         assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
     finally:
         pane.close()
+
+
+def test_a_recorded_person_drives_the_distributed_master_and_is_recorded_again(tmp_path):
+    """`run --replay-input`: a recorded person (full push 5 s, a lean left, let go at 10 s)
+    drives the distributed master on the wall clock, without a terminal; past the recording's
+    last change with the hand at rest the person has let go for good: the master quits once
+    the robot stands (exit 0, end_reason quit). `--record-input` on the same run writes the
+    input the master ran on: the recording itself, tick for tick."""
+    track = tmp_path / "person.jsonl"
+    rows = [(0, 1.0, 0.0), (100, 1.0, 0.3), (120, 1.0, 0.0), (200, 0.0, 0.0)]
+    track.write_text("".join(json.dumps({"tick": k, "speed": s, "turn": t}) + "\n" for k, s, t in rows))
+    again, out = tmp_path / "again.jsonl", tmp_path / "run.json"
+    r = subprocess.run(
+        [sys.executable, "-m", "telehaptic", "run", "--map", "map1", "--replay-input", str(track)]
+        + ["--record-input", str(again), "--no-recording", "--runs-dir", str(tmp_path), "--json", str(out)],
+        capture_output=True,
+        text=True,
+        stdin=subprocess.DEVNULL,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = json.loads(out.read_text())
+    assert summary["operator"] == "replay" and summary["end_reason"] == "quit", summary["end_reason"]
+    # 10 s of a full push at up to 0.5 m/s, then the stop: the robot went some metres, and stood
+    # before the quit was taken (the slave takes it only then)
+    assert 3.0 < summary["path_length_m"] < 6.0 and 10.0 < summary["time_s"] < 20.0, summary
+    assert summary["energy"]["forward_min_j"] >= 0.0 and summary["energy"]["backward_min_j"] >= 0.0
+    assert again.read_text() == track.read_text()
