@@ -27,9 +27,12 @@ with its own, and 32 bits would round it by more than a sample's energy.
 The integers are msgpack's smallest (seq and tick fit 1-5 bytes); time_ns stays
 absolute (9 bytes), because the guards compare it across epochs and with the
 receiver's start.
-  m2s:     cmd nil | omega_radps | [heading_offset_rad]   (also the keep-alive; the second with
-           operator.heading "local", protocol 6: the operator's heading relative to the
-           gamma_c it saw, which the robot tracks itself, eq. 4-2 on its own heading)
+  m2s:     cmd nil | omega_radps | [heading_offset_rad] | false   (also the keep-alive; the
+           second with operator.heading "local", protocol 6: the operator's heading relative
+           to the gamma_c it saw, which the robot tracks itself, eq. 4-2 on its own heading;
+           false, protocol 7: a person's hand is off the wheel (the dead-man let go, or a
+           quit), and the robot stops on its own side, as for a stale command, instead of
+           waiting for the wave to bring the wheel's rest a round trip later)
   s2m:     guide nil | [gamma_rad, state, speed_cap_mps, x_m, y_m, phi_rad, force_s(, cmd_tick)]
            (force_s: the haptic force F_s the slave generated, for the master's
            transparency observer and the operator's view; cmd_tick, with
@@ -53,7 +56,7 @@ import msgpack
 
 from .errors import StaleMessage, WireError
 
-VERSION = 6  # 2: guide has force_s; 3: one frame a tick; 4: 32-bit values; 5: echo; 6: guide cmd_tick
+VERSION = 7  # 2: guide has force_s; 3: one frame a tick; 4: 32-bit values; 5: echo; 6: guide cmd_tick; 7: let go
 MAX_MESSAGE_BYTES = 256
 MAX_VALUES = 8
 _U32 = 2**32
@@ -85,6 +88,7 @@ class CmdMsg:
     time_ns: int
     omega_radps: float
     heading_offset_rad: float | None = None  # operator.heading "local": the operator's heading from gamma_c
+    released: bool = False  # a person's hand is off the wheel: the robot stops (protocol 7)
 
 
 @dataclass(frozen=True)
@@ -173,6 +177,8 @@ def part_packed(msg: Message) -> bytes:
     if isinstance(msg, WaveMsg):
         return _wave_bytes(msg)
     if isinstance(msg, CmdMsg):
+        if msg.released:
+            return _PACK32.pack(False)
         if msg.heading_offset_rad is not None:
             return _PACK32.pack([_f32(msg.heading_offset_rad)])
         return _PACK32.pack(_f32(msg.omega_radps))
@@ -248,6 +254,8 @@ def _decode_wave(body: object, head: tuple[int, int, int, int]) -> WaveMsg:
 
 
 def _decode_cmd(body: object, head: tuple[int, int, int, int]) -> CmdMsg:
+    if body is False:  # a person let go (protocol 7)
+        return CmdMsg(*head, 0.0, None, True)
     if isinstance(body, list):  # operator.heading "local": [heading_offset_rad]
         if len(body) != 1:
             raise WireError("cmd must be omega_radps or [heading_offset_rad]")

@@ -74,6 +74,7 @@ class MasterNode:
         self.cmd_band = Deadband("constant", delta=self.cfg.deadband.omega_radps)
         self.cmd_heartbeat = max(1, int(self.cfg.transport.heartbeat_s * rate / self.cmd_divider))
         self.cmd_coder = CoderState()
+        self.released_sent = False  # whether the last command sent said the hand let go
         self.coder = CoderState()
         self.energy_sent_j = 0.0  # sum of u_m^2/2 dt: the forward wave's input energy
         self.last_guide_ns: int | None = None  # when the newest guidance would have arrived on time
@@ -101,13 +102,13 @@ class MasterNode:
             self.backward = self.backward.arrival(self.state.recon.energy_in_j, self.state.recon.energy_out_j)
         self.transparency.add(out.force_m - self.felt_force_s)
         self.within_jnd_ticks += abs(out.force_m - self.felt_force_s) <= FORCE_JND_N
-        sent_wave = self._send(now_ns, link, out, scale)
+        sent_wave = self._send(now_ns, link, out, scale, hand == HandInput())
         if self.last_guide_ns is not None:  # waiting for the first guidance is not blindness
             self.blind.tick(self.k, scale)
         self.k += 1
         return MasterTick(out, scale, sent_wave)
 
-    def _send(self, now_ns: int, link: Link, out: MasterOutput, scale: float) -> bool:
+    def _send(self, now_ns: int, link: Link, out: MasterOutput, scale: float, released: bool) -> bool:
         send, self.coder = code(self.coder, out.u_m, self.band, self.refresh_ticks)
         self.energy_sent_j += 0.5 * out.u_m * out.u_m * self.params.dt_s
         wave_msg = cmd_msg = None
@@ -118,15 +119,19 @@ class MasterNode:
         # watchdog stops the robot: an s2m outage stops it too.
         # With deadband.omega_radps the command goes when omega_m left its band around the last
         # one sent, else as a heartbeat; after a hold the first command goes at once.
+        # A person's hand off the wheel (the dead-man let go, a quit) goes as `released` (protocol
+        # 7): the robot stops on its side at once, not a round trip after the wheel's rest
+        # comes back through the wave (2.9 s at 200 ms before); the change is sent at once.
         due = self.k % self.cmd_divider == 0 and scale == 1.0
-        if scale < 1.0:
+        if scale < 1.0 or released != self.released_sent:
             self.cmd_coder = replace(self.cmd_coder, last_sent=None)
         if due:  # a coded command also rides on a wave frame that leaves anyway: bytes, not a packet
-            offset = out.heading_offset_rad
-            value = out.omega_radps if offset is None else offset
+            offset = None if released else out.heading_offset_rad
+            value = 0.0 if released else out.omega_radps if offset is None else offset
             send_cmd, self.cmd_coder = code(self.cmd_coder, value, self.cmd_band, self.cmd_heartbeat, send)
             if send_cmd:
-                cmd_msg = CmdMsg(self.epoch, 0, self.k, now_ns, out.omega_radps, offset)
+                cmd_msg = CmdMsg(self.epoch, 0, self.k, now_ns, out.omega_radps, offset, released)
+                self.released_sent = released
         echo, alone = self.echoes.plan(self.inbox, now_ns) if self.handshake else (None, False)
         parts: dict[str, tuple[Message | None, int, bool]] = {M2S_WAVE: (wave_msg, 1, True), M2S_CMD: (cmd_msg, 1, due)}
         data = self.outbox.offer(self.k, now_ns, parts, echo, alone)

@@ -96,6 +96,7 @@ class SlaveNode:
         self.energy_sent_j = 0.0  # sum of v_s^2/2 dt: the backward wave's input energy
         self.last_cmd_ns: int | None = None  # when the newest command would have arrived on time
         self.first_cmd_sent_ns: int | None = None
+        self.released_ns: int | None = None  # since when a person's hand is off the wheel (protocol 7)
         self.forward = ArrivalObserver()  # the forward channel, observed where it ends
         self.stops = StopLog()
         self.heard: tuple[int, int, int] | None = None  # the newest master frame: epoch, its tick, ours
@@ -132,7 +133,12 @@ class SlaveNode:
             if self.first_cmd_sent_ns is None:
                 self.first_cmd_sent_ns = cmd_in.time_ns
         scale = watchdog_scale(self.command_age_s(now_ns), t.watchdog_s, t.watchdog_ramp_s) if peer_present else 0.0
-        out, self.state = slave_step(self.state, self.params, pose, ranges, wave_in, cmd_in, perception, scale)
+        if cmd_in is not None:  # a person let go (protocol 7): held until a command with the hand on
+            self.released_ns = (self.released_ns or now_ns) if cmd_in.released else None
+        drive = scale
+        if self.released_ns is not None:  # the robot stops over the watchdog's ramp, as for a stale command
+            drive *= watchdog_scale((now_ns - self.released_ns) / 1e9, 0.0, t.watchdog_ramp_s)
+        out, self.state = slave_step(self.state, self.params, pose, ranges, wave_in, cmd_in, perception, drive)
         if wave_in is not None:
             self.forward = self.forward.arrival(self.state.recon.energy_in_j, self.state.recon.energy_out_j)
         sent_wave = self._send(now_ns, link, out)

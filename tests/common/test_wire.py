@@ -39,9 +39,12 @@ def frames(draw):
     if draw(st.booleans()):
         parts.append(WaveMsg(*head, draw(values), draw(fin)))
     if draw(st.booleans()):
-        if direction == M2S:  # omega_m, or with operator.heading "local" the heading offset
-            offset = draw(st.none() | fin32)
-            parts.append(CmdMsg(*head, 0.0 if offset is not None else draw(fin32), offset))
+        if direction == M2S:  # omega_m, or with operator.heading "local" the heading offset, or let go
+            if draw(st.booleans()):
+                offset = draw(st.none() | fin32)
+                parts.append(CmdMsg(*head, 0.0 if offset is not None else draw(fin32), offset))
+            else:
+                parts.append(CmdMsg(*head, 0.0, None, True))
         else:  # cmd_tick with operator.heading "predicted"
             body = (draw(fin32), draw(st.integers(0, 4)), *(draw(fin32) for _ in range(5)))
             parts.append(GuideMsg(*head, *body, draw(st.none() | u63)))
@@ -60,13 +63,14 @@ def test_known_bytes_and_size():
     cmd = CmdMsg(7, 1, 1, 50_000_000, 0.5)
     data = encode_frame(Frame(M2S, 7, 1, 1, 50_000_000, (wave, cmd)))
     f32, f64 = msgpack.Packer(use_single_float=True), msgpack.Packer()
-    assert data == b"\x97" + f64.pack(6) + b"".join(map(f64.pack, (7, 1, 1, 50_000_000))) + (
+    assert data == b"\x97" + f64.pack(7) + b"".join(map(f64.pack, (7, 1, 1, 50_000_000))) + (
         b"\x92" + f32.pack([2.25]) + f64.pack(0.1265625) + f32.pack(0.5)
     )
     assert len(data) == 31  # header 10 bytes (uint32 time), [[float32], float64] 16, float32 5
     assert part_bytes(wave) == 16 and part_bytes(cmd) == 5
     heartbeat = encode_frame(Frame(M2S, 7, 2, 2, 100_000_000, (CmdMsg(7, 2, 2, 100_000_000, 0.5),)))
     assert len(heartbeat) == 16  # header, nil for the wave, the cmd
+    assert part_bytes(CmdMsg(7, 2, 2, 100_000_000, 0.0, None, True)) == 1  # let go: msgpack false
     guide = GuideMsg(7, 2, 2, 100_000_000, 0.1, 0, 0.5, 1.0, 2.0, 0.3, 0.2)
     assert part_bytes(guide) == 1 + 6 * 5 + 1  # six float32 and the state
 
@@ -128,6 +132,7 @@ _CMD = encode_frame(Frame(M2S, 1, 2, 3, 4, (CmdMsg(1, 2, 3, 4, 0.5),)))
         (_packed(V, 1, 2, 3, 4, None, float("nan")), M2S, "finite"),
         (_packed(V, 1, 2, 3, 4, None, float("inf")), M2S, "finite"),
         (_packed(V, 1, 2, 3, 4, None, "0.5"), M2S, "number"),
+        (_packed(V, 1, 2, 3, 4, None, True), M2S, "number"),  # only false means "let go"
         (_packed(V, -1, 2, 3, 4, None, 0.5), M2S, "epoch"),
         (_packed(V, 1, True, 3, 4, None, 0.5), M2S, "seq"),
         (_packed(V, 2**32, 2, 3, 4, None, 0.5), M2S, "epoch"),

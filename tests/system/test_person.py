@@ -141,15 +141,15 @@ def test_a_person_drives_a_distributed_session_and_quits_it(tmp_path):
         assert pane.panel() is not None, pane.text()
         seen = pane.hold("w", 8.0, until=lambda p: p[1] > 0.3)
         assert max(s for _, s, _ in seen) > 0.3, pane.text()  # the wheel's speed, then the robot's
-        # let go: after the dead-man time the hand brings the wheel to rest, against the
-        # robot's motion coming back a round trip late through the wave (0.4 s here)
+        # let go: after the dead-man time the command says so and the robot stops on its side
+        # (protocol 7); the wheel comes to rest against the stopped robot (2.4 s before)
         released, at_rest = time.monotonic(), None
         while at_rest is None and time.monotonic() - released < 6.0:
             time.sleep(0.2)
             if abs(pane.panel()[1]) < 0.05:
                 at_rest = time.monotonic() - released
         print(f"wheel at rest {at_rest} s after the last key")
-        assert at_rest is not None and at_rest < 0.6 + 3.0, pane.text()
+        assert at_rest is not None and at_rest < 0.6 + 2.0, pane.text()
         pane.keys("q")
         pane.wait(lambda: "EXIT" in pane.text(), 30)
         text = pane.text()
