@@ -22,6 +22,7 @@ guidance), at most MAX_RUNS of them: a round trip of 2 s at 20 Hz is 40.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 MAX_RUNS = 256  # runs of equal omega kept: beyond them the oldest turn is forgotten
@@ -50,6 +51,29 @@ class TurnLog:
             if ticks > 0:
                 total += omega * ticks * dt_s
         return total
+
+    def pose_after(
+        self, cmd_tick: int, now_tick: int, dt_s: float, pose: tuple[float, float, float], speed_mps: float
+    ) -> tuple[float, float, float]:
+        """The reported pose (x, y, phi) carried on by the commands of ticks in (cmd_tick,
+        now_tick) at `speed_mps` (the wheel's, now: what the robot is being asked for):
+        where the operator believes the robot is when its next command takes effect. Each
+        run of equal omega is an arc of the unicycle x' = v cos phi, y' = v sin phi, phi' = omega."""
+        x, y, phi = pose
+        for i, (start, omega) in enumerate(self.runs):
+            end = self.runs[i + 1][0] if i + 1 < len(self.runs) else now_tick
+            ticks = min(end, now_tick) - max(start, cmd_tick + 1)
+            if ticks <= 0:
+                continue
+            t_s = ticks * dt_s
+            if abs(omega) < 1e-9:
+                x, y = x + speed_mps * t_s * math.cos(phi), y + speed_mps * t_s * math.sin(phi)
+            else:
+                turned = phi + omega * t_s
+                x += speed_mps / omega * (math.sin(turned) - math.sin(phi))
+                y -= speed_mps / omega * (math.cos(turned) - math.cos(phi))
+                phi = turned
+        return x, y, phi
 
     def forget_until(self, cmd_tick: int) -> TurnLog:
         """Drop the runs that ended at or before cmd_tick (in the pose already)."""

@@ -100,5 +100,10 @@ def _estimate(state: MasterState, guide: GuideMsg | None, cfg: Config, dt_s: flo
     ("measured"), or that plus the turn of the commands sent after the pose's (master.predictor)."""
     if cfg.operator.heading != "predicted" or guide is None or guide.cmd_tick is None:
         return guide, state.turns
+    # the heading the PD acts on; the position, carried on at the wheel's speed, is what the
+    # operator's view shows (/map/operator_view): the operators act on the heading alone
     turn = state.turns.turn_after(guide.cmd_tick, state.tick, dt_s)
-    return replace(guide, phi_rad=wrap_angle(guide.phi_rad + turn)), state.turns.forget_until(guide.cmd_tick)
+    pose = (guide.x_m, guide.y_m, guide.phi_rad)
+    x, y, _ = state.turns.pose_after(guide.cmd_tick, state.tick, dt_s, pose, state.wheel_velocity_mps)
+    seen = replace(guide, x_m=x, y_m=y, phi_rad=wrap_angle(guide.phi_rad + turn))
+    return seen, state.turns.forget_until(guide.cmd_tick)

@@ -47,6 +47,7 @@ class Trace:
     state: list = field(default_factory=list)
     s2m_sent: list = field(default_factory=list)
     m2s_sent: list = field(default_factory=list)
+    believed: list = field(default_factory=list)  # (x, y, phi) the operator acted on, or None
 
 
 def link_params(cfg: Config) -> LinkParams:
@@ -194,3 +195,4 @@ def _record(trace: Trace, t_s: float, pose, s_out, m_out) -> None:
     trace.state.append(int(s_out.step.guidance.state))
     trace.s2m_sent.append(s_out.sent_wave)
     trace.m2s_sent.append(m_out.sent_wave)
+    trace.believed.append(m_out.step.believed_pose)

@@ -49,3 +49,28 @@ def test_a_delay_step_to_1_s_and_back_does_not_destabilise_it(cfg):
     assert s["reached_goal"] and not s["collided"] and _passive(s), s["time_s"]
     steady = _run(cfg, "map2", "vfh", 200.0, "local")
     assert s["time_s"] <= 1.5 * steady["time_s"], (s["time_s"], steady["time_s"])
+
+
+def test_the_operator_view_predicts_where_the_robot_will_be(cfg):
+    """operator.heading "predicted": the view's pose (/map/operator_view) is the reported one
+    carried on by the commands sent since, so it is where the robot is when this tick's
+    command takes effect, a one-way delay on: at 500 ms on map 2 its mean error is a tenth of
+    the reported position's (0.04 against 0.33 m)."""
+    import math
+
+    from telehaptic.sim import Trace
+
+    cfg = replace_section(cfg, "operator", heading="predicted")
+    trace = Trace()
+    spec = load_map("map2", cfg.robot.body_radius_m)
+    run_sim(SessionOptions(map="map2", algorithm="vfh", delay_ms=500.0), cfg, spec, trace=trace)
+    lag = 10  # ticks of one way at 20 Hz
+    believed, reported = [], []
+    for k in range(lag + 1, len(trace.t_s) - lag):
+        if trace.believed[k] is None:
+            continue
+        at_effect = (trace.x_m[k + lag - 1], trace.y_m[k + lag - 1])
+        believed.append(math.dist(trace.believed[k][:2], at_effect))
+        reported.append(math.dist((trace.x_m[k - lag - 1], trace.y_m[k - lag - 1]), at_effect))
+    assert len(believed) > 200
+    assert sum(believed) / len(believed) < 0.25 * sum(reported) / len(reported)

@@ -44,3 +44,19 @@ def test_the_last_run_lasts_until_now():
     log = _log([1.0, 1.0, 2.0])  # runs (0, 1.0), (2, 2.0)
     assert log.turn_after(0, 10, DT) == pytest.approx((1.0 + 2.0 * 8) * DT)
     assert log.turn_after(-1, 2, DT) == pytest.approx(2 * 1.0 * DT)
+
+
+def test_the_believed_position_follows_the_arcs_of_the_commands_sent():
+    """pose_after: straight on at 0.5 m/s for 1 s, then a quarter turn (pi/2 rad/s for 1 s):
+    the unicycle's arcs, from the reported pose; ticks at or before cmd_tick are in the pose."""
+    import math
+
+    dt, v = 0.05, 0.5
+    log = TurnLog().sent(0, 0.0).sent(20, math.pi / 2)
+    x, y, phi = log.pose_after(-1, 40, dt, (1.0, 2.0, 0.0), v)
+    r = v / (math.pi / 2)  # the arc's radius
+    assert (x, y, phi) == pytest.approx((1.0 + 0.5 + r, 2.0 + r, math.pi / 2))
+    # the first half second is already in the reported pose: only what follows is added
+    x, y, _ = log.pose_after(9, 20, dt, (0.0, 0.0, 0.0), v)
+    assert (x, y) == pytest.approx((0.5 * 10 * dt, 0.0))
+    assert log.pose_after(40, 40, dt, (3.0, 4.0, 1.0), v) == (3.0, 4.0, 1.0)  # nothing sent since
