@@ -115,11 +115,21 @@ class PeerWait:
         return self.gone_since is not None and now - self.gone_since > self.timeout_s
 
 
-def _unstick(link: Any, started: bool = False) -> None:
-    """A new Zenoh session when the start is stuck (telehaptic.transport.Link.unstick)."""
+def _unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
+    """A new Zenoh session when the start, or over UDP a direction, is stuck
+    (telehaptic.transport.Link.unstick); `inbox`: the peer's frames accepted so far."""
     unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
-    if unstick is not None:
-        unstick(time.monotonic(), started)
+    if unstick is None:
+        return
+    before = link.reopened
+    if inbox is None or inbox.last_accepted_ns is None:
+        unstick(time.monotonic(), False)
+    else:
+        unstick(time.monotonic(), True, (now_ns - inbox.last_accepted_ns) / 1e9)
+    if link.reopened > before:
+        peer = PEER_OF[link.role]
+        when = "yet" if inbox is None or inbox.last_accepted_ns is None else "for a while"
+        LOG.info(f"no frame of the {peer} accepted {when}: opening the Zenoh session again (a new transport)")
 
 
 def cannot_start(role: str, inbox: Any, ticks: int, rate_hz: float, timeout_s: float) -> bool:
@@ -210,7 +220,7 @@ class SlaveRole:
         )
         self.ticks = k + 1
         _print_notes("slave", node.inbox.notes)
-        _unstick(self.raw_link, node.inbox.accepted > 0)
+        _unstick(self.raw_link, node.inbox, now_ns)
         if self.chat is not None:
             g, now_pose, goal, v = out.step.guidance, self.plant.pose, self.spec.goal, out.v_mps
             self.chat.tick(k, node.inbox, lambda t_s: slave_status(t_s, g.state, now_pose, goal, v, node.inbox))
@@ -318,7 +328,7 @@ class MasterRole:
         if self.console is not None and self._person(k, out, hand):
             return False
         _print_notes("master", self.node.inbox.notes)
-        _unstick(self.raw_link, self.node.inbox.accepted > 0)
+        _unstick(self.raw_link, self.node.inbox, now_ns)
         if self.chat is not None:
             self.chat.tick(k, self.node.inbox, lambda t_s: master_status(out.step.force_m, self.node.inbox))
         if self.tel is not None:

@@ -250,6 +250,11 @@ class Link:
             raise ValueError(f"role must be master or slave, not {self.role!r}")
         self._open()
 
+    @property
+    def reorders(self) -> bool:
+        """Datagrams may be reordered on the way (UDP): Zenoh may then lose a reliable message."""
+        return any(ep.startswith("udp/") for ep in self.listen + self.connect)
+
     def _open(self) -> None:
         """The Zenoh session and everything declared on it."""
         cfg = zenoh_config(self.listen, self.connect, self.transport, self.open_timeout_ms)
@@ -289,7 +294,7 @@ class Link:
             key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True
         )
 
-    def unstick(self, now_s: float, started: bool) -> None:
+    def unstick(self, now_s: float, started: bool, quiet_s: float | None = None) -> None:
         """Open the Zenoh session again when this side dials (`connect`) and has not
         `started` (no frame of the peer accepted) for start_timeout_s (issue 15 finding 12).
         Over UDP with jitter the relay reorders datagrams, and Zenoh drops a reliable message
@@ -298,12 +303,20 @@ class Link:
         dead for good (at 200 ms and 30 ms of jitter 2 of 8 runs; one at 300 ms heard 1 667
         master frames at the slave and none at the master). A new session is a new
         transport, on which both ends declare everything anew, so only the dialling side
-        does it (a listener that did too would tear down the other's fresh attempt)."""
-        if started or not self.connect:
+        does it (a listener that did too would tear down the other's fresh attempt).
+
+        `quiet_s`: how long ago the peer's newest frame was accepted. Over UDP the same loss
+        can strike a transport after the start: a session at 1 s, 30 ms of jitter and 1 % loss
+        accepted one slave frame, then none for 60 s while the slave sent 1 800 (issue 16;
+        1 run in 6). So over UDP a started session whose peer has been quiet for
+        start_timeout_s is stuck too. Over TCP (ordered: nothing is lost so) a quiet peer is
+        an outage, which the watchdogs handle; the transport is kept."""
+        lost = started and quiet_s is not None and quiet_s >= self.start_timeout_s and self.reorders
+        if (started and not lost) or not self.connect:
             self._stuck_since = None
             return
         if self._stuck_since is None:
-            self._stuck_since = now_s
+            self._stuck_since = now_s - (quiet_s if lost and quiet_s is not None else 0.0)
         appeared = self._peer_put_at
         if appeared is not None and appeared > self._stuck_since:
             # the peer (re)appeared on a transport: give that one its own start_timeout_s
@@ -311,7 +324,7 @@ class Link:
             # had opened it, after a first handshake lost to reordering)
             self._stuck_since = appeared
         if now_s - self._stuck_since >= self.start_timeout_s:
-            self._stuck_since = None
+            self._stuck_since = now_s  # the new transport gets start_timeout_s of its own
             self.reopened += 1
             self.close()
             self._open()

@@ -1,0 +1,54 @@
+"""The dialling role's new Zenoh session (telehaptic.transport.Link.unstick), on loopback:
+at the start when no frame of the peer came, and over UDP also after the start when the
+peer's frames stopped (issue 16: a 1 s UDP session with jitter and loss lost its s2m
+direction for good after one frame); over TCP a quiet peer after the start is an outage
+for the watchdogs, and the transport is kept."""
+
+import socket
+
+import pytest
+
+from telehaptic.configfile import load_config
+from telehaptic.transport import Link
+
+
+def _free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def dialler(request):
+    proto = request.param
+    kind = socket.SOCK_DGRAM if proto == "udp" else socket.SOCK_STREAM
+    cfg = load_config()
+    link = Link("unstick-test", "master", [], [f"{proto}/127.0.0.1:{_free_port(kind)}"], cfg.transport)
+    link.start_timeout_s = 1.0
+    yield link
+    link.close()
+
+
+@pytest.mark.parametrize("dialler", ["udp"], indirect=True)
+def test_over_udp_a_peer_quiet_for_the_start_timeout_gets_a_new_session(dialler):
+    dialler.unstick(100.0, True, 0.5)
+    assert dialler.reopened == 0  # frames came half a second ago: running
+    dialler.unstick(100.0, True, 1.5)
+    assert dialler.reopened == 1  # quiet for longer than the start timeout: at once
+    dialler.unstick(100.5, True, 2.0)
+    assert dialler.reopened == 1  # the new transport gets its own start timeout
+    dialler.unstick(101.0, True, 2.5)
+    assert dialler.reopened == 2
+    dialler.unstick(101.1, True, 0.0)  # a frame again: the clock is reset
+    dialler.unstick(101.2, True, 0.9)
+    assert dialler.reopened == 2
+
+
+@pytest.mark.parametrize("dialler", ["tcp"], indirect=True)
+def test_over_tcp_only_the_start_is_unstuck(dialler):
+    dialler.unstick(100.0, True, 50.0)
+    dialler.unstick(105.0, True, 55.0)
+    assert dialler.reopened == 0  # started, then an outage: the watchdogs', not a new transport
+    dialler.unstick(200.0, False)
+    dialler.unstick(201.5, False)
+    assert dialler.reopened == 1  # no frame since the start: stuck
