@@ -195,13 +195,17 @@ class SlaveNode:
         d, g = self.cfg.deadband, out.guidance
         now = (int(g.state), g.speed_cap_mps, angle_diff(g.gamma_rad, out.perception.pose.phi_rad), out.force_s)
         last = self.guide_last
+        # with operator.heading "local" the robot closes the heading loop itself and the master's
+        # operator acts on no heading error: its changes are no event (issue 14: VFH+'s 5-degree
+        # sectors sent a guidance each), the heartbeat keeps the view's pose fresh
+        steers = self.cfg.operator.heading != "local"
         due = (
             d.guide_heading_deg == 0.0
             or riding
             or last is None
             or self.k - self.guide_sent_k >= self.guide_heartbeat
             or now[:2] != last[:2]
-            or abs(angle_diff(now[2], last[2])) >= math.radians(d.guide_heading_deg)
+            or (steers and abs(angle_diff(now[2], last[2])) >= math.radians(d.guide_heading_deg))
             or abs(now[3] - last[3]) >= d.guide_force_n
         )
         if due:

@@ -152,6 +152,24 @@ def test_the_guidance_rule_sends_changes_and_a_heartbeat(cfg):
     assert (samples, values_sent) == (7 * len(script), 7 * 7)  # 7 values a guidance
 
 
+def test_with_the_robot_steering_itself_a_heading_change_is_no_guidance_event(cfg):
+    """operator.heading "local": the master's operator acts on no heading error, so the
+    heading band sends nothing (issue 14); the state and the heartbeat still do."""
+    from telehaptic.session import replace_section
+
+    coded = replace_section(cfg, "deadband", guide_heading_deg=5.0, guide_force_n=0.1, kind="constant", delta=0.1)
+    node, link = _node(replace_section(coded, "operator", heading="local")), HandLink()
+    turned = math.radians(30.0)
+    script = [_perception(), _perception(gamma=turned), _perception(state=1), _perception(gamma=turned, state=1)]
+    script += [_perception(state=1), _perception(gamma=turned, state=1), _perception(state=1), _perception(state=1)]
+    sent = []
+    for k, p in enumerate(script):
+        before = link.count("s2m_guide")
+        node.tick(k * DT_NS, link, POSE, perception=p)
+        sent.append(link.count("s2m_guide") > before)
+    assert [k for k, s in enumerate(sent) if s] == [0, 2, 6]  # the first, the new state, the heartbeat
+
+
 def test_coded_guidance_rides_on_every_wave_frame(cfg):
     """At a perception, a frame that leaves for the wave carries the guidance too, and the
     guidance's heartbeat counts from it."""
