@@ -134,7 +134,10 @@ class SlaveNode:
                 self.first_cmd_sent_ns = cmd_in.time_ns
         scale = watchdog_scale(self.command_age_s(now_ns), t.watchdog_s, t.watchdog_ramp_s) if peer_present else 0.0
         if cmd_in is not None:  # a person let go (protocol 7): held until a command with the hand on
-            self.released_ns = (self.released_ns or now_ns) if cmd_in.released else None
+            if not cmd_in.released:
+                self.released_ns = None
+            elif self.released_ns is None:
+                self.released_ns = now_ns
         drive = scale
         if self.released_ns is not None:  # the robot stops over the watchdog's ramp, as for a stale command
             drive *= watchdog_scale((now_ns - self.released_ns) / 1e9, 0.0, t.watchdog_ramp_s)

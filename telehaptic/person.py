@@ -62,7 +62,6 @@ class Replayer:
         self.track, self.rate_hz = track, rate_hz
         self.last_tick = track.changes[-1][0] if track.changes else 0
         self.quitting = False
-        self.pressed: list[str] = []
 
     def __enter__(self) -> Replayer:
         return self

@@ -148,22 +148,38 @@ def _timed_positions(chunks, entity):
     return out
 
 
-def test_the_operator_s_view_lags_the_robot_by_the_delay(tmp_path):
-    """Issue 16: beside the robot, where the operator believes it is: the guidance's pose,
-    a one-way delay (and a tick) old."""
-    rrd = tmp_path / "s.rrd"
-    args = ("--map", "map2", "--delay-ms", "500", "--set", "operator.heading=predicted", "--rrd", str(rrd))
+def _views(tmp_path, heading):
+    rrd = tmp_path / f"{heading}.rrd"
+    args = ("--map", "map2", "--delay-ms", "500", "--set", f"operator.heading={heading}", "--rrd", str(rrd))
     r, summary = _sim(tmp_path, *args)
     assert r.returncode == 0, r.stderr
     chunks, _ = read_recording(rrd)
     robot, view = _timed_positions(chunks, "/map/robot"), _timed_positions(chunks, "/map/operator_view")
     assert len(view) > 0.8 * len(robot) and _rows(chunks, "/map/operator_view/heading") == len(view)
+    return robot, view
+
+
+def test_the_operator_s_view_lags_the_robot_by_the_delay_or_predicts_it(tmp_path):
+    """Issue 16: beside the robot, where the operator believes it is. With the robot steering
+    itself ("local"), the guidance's pose: a one-way delay (and a tick) old. With the heading
+    "predicted", that pose carried on by the commands sent since: near where the robot is
+    when this tick's command takes effect, a one-way delay (less a tick) on."""
+    robot, view = _views(tmp_path, "local")
     lags = []
     for t, (x, y) in view.items():
         if t > 5.0:  # under way: the view is where the robot was 0.55 s (11 ticks) before
             then, now = robot[round(t - 0.55, 3)], robot[t]
             lags.append((abs(x - then[0]) + abs(y - then[1]), abs(x - now[0]) + abs(y - now[1])))
     assert max(a for a, _ in lags) < 1e-6 and sum(b for _, b in lags) / len(lags) > 0.1
+    robot, view = _views(tmp_path, "predicted")
+    ahead, reported = [], []
+    for t, (x, y) in view.items():
+        later = robot.get(round(t + 0.45, 3))
+        if t > 5.0 and later is not None:
+            then = robot[round(t - 0.55, 3)]
+            ahead.append(abs(x - later[0]) + abs(y - later[1]))
+            reported.append(abs(then[0] - later[0]) + abs(then[1] - later[1]))
+    assert len(ahead) > 100 and sum(ahead) < 0.25 * sum(reported)
 
 
 def test_sim_recording_vfh_histograms(tmp_path):

@@ -1,0 +1,103 @@
+"""Where the feedback's samples go (issue 13's >= 95 % target): for each cell of set 3
+(200 ms, relative 0.2 and constant 0.1, maps 1-3, PRF and VFH+), why each backward-wave
+sample was sent (the band, a sign flip, the refresh), and what a first-order-hold coder
+(the receiver extrapolating from the last two samples sent; the sender coding against
+that prediction) would have sent on the same run's uncompressed v_s.
+
+    .venv/bin/python bench/feedback_sends.py [--config config/experiments/ours.toml] [--seed N]
+
+The profile is config/experiments/ours.toml's `set` list (our profile); one seed per cell.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import tomllib
+from pathlib import Path
+
+from telehaptic.common import deadband as db
+from telehaptic.configfile import load_config
+from telehaptic.maps_io import load_map
+from telehaptic.session import SessionOptions
+from telehaptic.sim import run_sim
+from telehaptic.slave import node as slave_node
+
+ROOT = Path(__file__).resolve().parent.parent
+BANDS = {"relative:0.2": lambda last: 0.2 * abs(last), "constant:0.1": lambda last: 0.1}
+
+
+def _reason(state: db.CoderState, value: float, band: db.Deadband) -> str:
+    if state.last_sent is None:
+        return "first"
+    if abs(value - state.last_sent) >= band.width(state.last_sent):
+        return "band"
+    return "sign" if value * state.last_sent < 0.0 else "refresh"
+
+
+def _traced_run(cfg, opts, spec) -> tuple[dict, collections.Counter, list[float]]:
+    """The session, with the slave's wave coder watched: why each sample went, and every v_s."""
+    reasons: collections.Counter = collections.Counter()
+    values: list[float] = []
+    real = db.code
+
+    def code(state, value, band, refresh_after=0, riding=False):
+        send, new = real(state, value, band, refresh_after, riding)
+        values.append(value)
+        if send:
+            reasons[_reason(state, value, band)] += 1
+        return send, new
+
+    slave_node.code = code  # the slave node's coder, this process only
+    try:
+        summary = run_sim(opts, cfg, spec)
+    finally:
+        slave_node.code = real
+    return summary, reasons, values
+
+
+def held_cut(values: list[float], width, first_order: bool) -> float:
+    """% of samples a coder would withhold: a hold (zero order) or the two-sample slope."""
+    sent, last, before = 0, None, None
+    for k, x in enumerate(values):
+        if last is None:
+            go = True
+        else:
+            guess = last[1]
+            if first_order and before is not None:
+                guess += (last[1] - before[1]) / (last[0] - before[0]) * (k - last[0])
+            go = abs(x - guess) >= width(guess) or x * guess < 0.0
+        if go:
+            sent, before, last = sent + 1, last, (k, x)
+    return 100.0 * (1.0 - sent / len(values))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default=str(ROOT / "config/experiments/ours.toml"), help="an experiment file")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    sets = tomllib.loads(Path(args.config).read_text())["defaults"]["set"]
+    cfg = load_config(overrides=sets)
+    print("| cell | time s | cut % | sends: band / refresh / sign | zero-order hold on v_s % | first-order % |")
+    print("|---|---|---|---|---|---|")
+    for map_name in ("map1", "map2", "map3"):
+        spec = load_map(map_name, cfg.robot.body_radius_m)
+        for algorithm in ("prf", "vfh"):
+            plain = SessionOptions(map=map_name, algorithm=algorithm, seed=args.seed, delay_ms=200.0, deadband="none")
+            _, _, uncoded = _traced_run(cfg, plain, spec)
+            for band in BANDS:
+                opts = SessionOptions(map=map_name, algorithm=algorithm, seed=args.seed, delay_ms=200.0, deadband=band)
+                summary, why, _ = _traced_run(cfg, opts, spec)
+                fb = summary["feedback"]
+                cut = 100.0 * (1.0 - fb["sent"] / fb["samples"])
+                zoh, foh = held_cut(uncoded, BANDS[band], False), held_cut(uncoded, BANDS[band], True)
+                print(
+                    f"| {map_name} {algorithm.upper()} {band} | {summary['time_s']:.1f} | {cut:.1f} "
+                    f"| {why['band']} / {why['refresh']} / {why['sign']} | {zoh:.1f} | {foh:.1f} |",
+                    flush=True,
+                )
+
+
+if __name__ == "__main__":
+    main()
