@@ -88,7 +88,6 @@ class Console:
         self._drawn_s: float | None = None
         self._saved: list | None = None
         self._sigint: Any = signal.SIG_DFL
-        self.pressed: list[str] = []  # this tick's keys, for the recording
 
     def __enter__(self) -> Console:
         if not (self.keys_in.isatty() and self.out.isatty()):
@@ -118,8 +117,7 @@ class Console:
             if not chunk:
                 break
             data += chunk
-        self.pressed = parse_keys(data)
-        for key in self.pressed:
+        for key in parse_keys(data):
             if key == "quit":
                 self.quitting = True
             self.keys = self.keys.press(key, now_s)
