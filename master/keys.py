@@ -6,8 +6,9 @@ A terminal reports presses, never releases: a held key arrives once, then again
 and again at the terminal's repeat rate (after ~0.25-0.5 s, then every ~30-40 ms).
 So a key counts as held while its presses keep coming, and the dead-man rule is
 that of every teleoperation console: no key for `deadman_s` and the hand lets go
-(all zero), the wheel comes to rest and the robot stops through the normal wave
-channel; the slave's own watchdog stays the second line.
+(all zero): the master's command says so and the slave stops the robot on its side
+(protocol 7, master/node.py), the wheel comes to rest; the slave's own watchdog stays
+the second line.
 """
 
 from __future__ import annotations

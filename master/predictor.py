@@ -23,6 +23,7 @@ guidance), at most MAX_RUNS of them: a round trip of 2 s at 20 Hz is 40.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 MAX_RUNS = 256  # runs of equal omega kept: beyond them the oldest turn is forgotten
@@ -41,15 +42,20 @@ class TurnLog:
             return self
         return TurnLog((*self.runs[-(MAX_RUNS - 1) :], (tick, omega_radps)))
 
-    def turn_after(self, cmd_tick: int, now_tick: int, dt_s: float) -> float:
-        """The turn (rad) of the commands of ticks in (cmd_tick, now_tick): sent, not yet
-        in the reported pose."""
-        total = 0.0
+    def _spans(self, cmd_tick: int, now_tick: int) -> Iterator[tuple[float, int]]:
+        """(omega, ticks) of each run within the ticks (cmd_tick, now_tick), oldest first."""
         for i, (start, omega) in enumerate(self.runs):
             end = self.runs[i + 1][0] if i + 1 < len(self.runs) else now_tick
             ticks = min(end, now_tick) - max(start, cmd_tick + 1)
             if ticks > 0:
-                total += omega * ticks * dt_s
+                yield omega, ticks
+
+    def turn_after(self, cmd_tick: int, now_tick: int, dt_s: float) -> float:
+        """The turn (rad) of the commands of ticks in (cmd_tick, now_tick): sent, not yet
+        in the reported pose."""
+        total = 0.0  # summed in order (not sum(): Python 3.12's compensated sum would change the bits)
+        for omega, ticks in self._spans(cmd_tick, now_tick):
+            total += omega * ticks * dt_s
         return total
 
     def pose_after(
@@ -60,11 +66,7 @@ class TurnLog:
         where the operator believes the robot is when its next command takes effect. Each
         run of equal omega is an arc of the unicycle x' = v cos phi, y' = v sin phi, phi' = omega."""
         x, y, phi = pose
-        for i, (start, omega) in enumerate(self.runs):
-            end = self.runs[i + 1][0] if i + 1 < len(self.runs) else now_tick
-            ticks = min(end, now_tick) - max(start, cmd_tick + 1)
-            if ticks <= 0:
-                continue
+        for omega, ticks in self._spans(cmd_tick, now_tick):
             t_s = ticks * dt_s
             if abs(omega) < 1e-9:
                 x, y = x + speed_mps * t_s * math.cos(phi), y + speed_mps * t_s * math.sin(phi)

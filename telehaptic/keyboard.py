@@ -23,6 +23,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, TextIO
 
+from telehaptic.common.automaton import State
+from telehaptic.common.config import Config
 from telehaptic.common.errors import ConfigError
 from telehaptic.master.keys import HeldKeys, InputTrack, parse_keys
 from telehaptic.master.operators import HandInput
@@ -45,6 +47,16 @@ class PanelView:
     s2m_bps: float
     hand: HandInput
     note: str = ""
+
+
+def full_push_n(cfg: Config) -> float:
+    """The panel's full scale: the force k v_max that holds the wheel still under a full push."""
+    return cfg.wheel.hand_gain_nspm * cfg.automaton.v_max_mps
+
+
+def state_label(state: int | None) -> str:
+    """The automaton's state as the panel names it ("at obstacle"); None: no guidance yet."""
+    return "—" if state is None else State(state).name.lower().replace("_", " ")
 
 
 def force_bar(force_n: float, full_scale_n: float, width: int = 40) -> str:

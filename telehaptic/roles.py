@@ -10,6 +10,7 @@ merges into the run summary.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -21,7 +22,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from telehaptic.common.automaton import State
 from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
@@ -360,10 +360,10 @@ class MasterRole:
         return k + 1 < self.max_ticks
 
     def _person(self, k: int, out: Any, hand: Any) -> bool:
-        """A person at the keys: the panel, and q. Quitting lets go of the wheel; once it is
-        at rest (the robot stops through the wave channel) the slave is told, and it ends
-        the session (a forged quit moves nothing: the slave takes it only while the robot
-        stands). True when the slave did not answer within a few round trips."""
+        """A person at the keys: the panel, and q. Quitting lets go of the wheel (the command
+        says so: the robot stops on its side); once the wheel is at rest the slave is told, and
+        it ends the session (a forged quit moves nothing: the slave takes it only while the
+        robot stands). True when the slave did not answer within a few round trips."""
         assert self.console is not None
         t_s = k / self.rate
         self.console.show(lambda: self._panel_view(t_s, out, hand), t_s)
@@ -377,7 +377,7 @@ class MasterRole:
 
     def _panel_view(self, t_s: float, out: Any, hand: Any) -> Any:
         """What the person's panel shows (drawn a few times a second, built only then)."""
-        from .keyboard import PanelView
+        from .keyboard import PanelView, full_push_n, state_label
 
         guide = self.node.state.guide
         if self.spec is not None and guide is not None:
@@ -388,9 +388,9 @@ class MasterRole:
         return PanelView(
             t_s=t_s,
             force_m_n=out.step.force_m,
-            full_scale_n=self.cfg.wheel.hand_gain_nspm * self.cfg.automaton.v_max_mps,
+            full_scale_n=full_push_n(self.cfg),
             speed_mps=out.step.xdot_m,
-            state="—" if guide is None else State(guide.state).name.lower().replace("_", " "),
+            state=state_label(None if guide is None else guide.state),
             to_goal_m=goal,
             rtt_s=rtt_s(self.node.inbox),
             m2s_bps=self.node.outbox.frame_bytes * per_s,
@@ -503,12 +503,10 @@ def run_master(
     from .person import PEOPLE, Replayer, console_for
 
     if cfg.operator.kind in PEOPLE:
-        with console_for(cfg.operator.kind, cfg.operator.deadman_s) as role.console:
-            role.loop.run(role.tick)
+        role.console = console_for(cfg.operator.kind, cfg.operator.deadman_s)
     elif replay is not None:
         role.console = Replayer(replay, cfg.session.rate_hz)
-        role.loop.run(role.tick)
-    else:
+    with role.console if role.console is not None else contextlib.nullcontext():
         role.loop.run(role.tick)
     if record_input is not None:
         from .keyboard import write_track

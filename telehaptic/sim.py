@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from functools import partial
 from typing import Any
 
-from telehaptic.common.automaton import State
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.ports import Link
@@ -28,7 +27,7 @@ from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
 
 from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
-from .keyboard import PanelView, WallPace
+from .keyboard import PanelView, WallPace, full_push_n, state_label
 from .session import SessionOptions, apply_options
 from .summary import build_summary, slave_side
 
@@ -173,9 +172,9 @@ def panel_view(sim: SimSession, cfg: Config, t_s: float, s_out, m_out, hand) -> 
     return PanelView(
         t_s=t_s,
         force_m_n=m_out.step.force_m,
-        full_scale_n=cfg.wheel.hand_gain_nspm * cfg.automaton.v_max_mps,
+        full_scale_n=full_push_n(cfg),
         speed_mps=s_out.v_mps,
-        state=State(s_out.step.guidance.state).name.lower().replace("_", " "),
+        state=state_label(s_out.step.guidance.state),
         to_goal_m=math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m),
         rtt_s=2.0 * cfg.link.delay_s,
         m2s_bps=sim.master.outbox.frame_bytes * per_s,

@@ -80,8 +80,8 @@ def test_a_person_drives_with_the_arrow_keys_feels_the_sphere_lets_go_and_quits(
         seen = pane.hold("Up", 8.0, until=lambda p: p[1] > 0.3 and p[2] < 10.0)
         assert seen and max(s for _, s, _ in seen) > 0.3, pane.text()
         assert abs(seen[-1][0]) < 0.2, seen
-        # every key released: within the dead-man time (0.6 s) the hand lets go, the wheel comes
-        # to rest and the robot stops through the wave channel
+        # every key released: after the dead-man time (0.6 s) the hand lets go, the command says
+        # so and the robot stops on its side
         time.sleep(0.6 + 1.0)
         force, speed, _ = pane.panel()
         assert abs(speed) < 0.05, pane.text()
