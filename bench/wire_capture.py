@@ -1,7 +1,7 @@
 """What a distributed session puts on the wire, measured from outside (issue 14).
 
     .venv/bin/python bench/wire_capture.py [--runs N] [--quick] [--only TEXT] [--set KEY=VALUE ...]
-    .venv/bin/python bench/wire_capture.py --grid [--runs N]
+    .venv/bin/python bench/wire_capture.py --grid [--runs N] [--only TEXT] [--set KEY=VALUE ...]
 
 `--grid` is issue 14's acceptance grid: maps 2 and 3, PRF and VFH+, TCP and UDP,
 at 20 Hz, each without a deadband and with relative 0.2 and config/sparse.toml
@@ -139,6 +139,7 @@ def run_one(
             ways[way].l2_bytes += length
     t = summary["time_s"]
     st = summary["streams"]
+    plays = list(summary["playout"].values())
     return {
         "time_s": t,
         "reached_goal": summary["reached_goal"],
@@ -152,6 +153,9 @@ def run_one(
         "m2s_wave_msgs_per_s": st["m2s_wave"]["sent"] / t,
         "s2m_wave_msgs_per_s": st["s2m_wave"]["sent"] / t,
         "s2m_wave_reduction_pct": st["s2m_wave"]["reduction_pct"],
+        "felt_rmse_n": summary["transparency_rmse_n"],
+        # samples the wave's playout saw late, both ways (-1: no playout on this link)
+        "playout_late": sum(p["late"] for p in plays) if all(p["used"] for p in plays) else -1,
     }
 
 
@@ -166,20 +170,24 @@ def _cut(after: float, before: float) -> str:
     return f"{100.0 * (1.0 - after / before):.0f}" if before else "-"
 
 
-def grid(runs: int) -> None:
-    """One row per profile and direction: none vs relative 0.2 + config/sparse.toml."""
+def grid(runs: int, only: str = "", sets: tuple[str, ...] = ()) -> None:
+    """One row per profile and direction: none vs relative 0.2 + config/sparse.toml; `only`:
+    the profiles whose label and transport ("map2 VFH+, 20 Hz tcp") contain it."""
     print(
         "| session | transport | dir | wave samples cut % | frames/s none → coded (cut %) "
-        "| packets/s none → coded (cut %; vs issue %) | L2 B/s none → coded (cut %; vs issue %) |"
+        "| packets/s none → coded (cut %; vs issue %) | L2 B/s none → coded (cut %; vs issue %) "
+        "| felt RMSE coded N | playout late |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for map_name, algorithm, rate, transport in GRID:
+        label = f"{map_name} {'PRF' if algorithm == 'prf' else 'VFH+'}, {rate:g} Hz"
+        if only not in f"{label} {transport}":
+            continue
         res = {}
         for deadband, configs in (("none", ()), ("relative:0.2", ("config/sparse.toml",))):
-            rows = [run_one(map_name, algorithm, rate, deadband, transport, (), configs) for _ in range(runs)]
+            rows = [run_one(map_name, algorithm, rate, deadband, transport, sets, configs) for _ in range(runs)]
             res[deadband] = {k: sum(r[k] for r in rows) / len(rows) for k in rows[0] if k != "reached_goal"}
         none, coded = res["none"], res["relative:0.2"]
-        label = f"{map_name} {'PRF' if algorithm == 'prf' else 'VFH+'}, {rate:g} Hz"
         for w in ("m2s", "s2m"):
             base_pkts, base_bytes = (ISSUE_BASELINE_1KHZ if rate > 20 else ISSUE_BASELINE)[w]
             f0, f1 = none[f"{w}_frames_per_s"], coded[f"{w}_frames_per_s"]
@@ -189,7 +197,8 @@ def grid(runs: int) -> None:
             print(
                 f"| {label} | {transport} | {w} | {coded[f'{w}_wave_reduction_pct']:.1f} "
                 f"| {f0:.1f} → {f1:.1f} ({_cut(f1, f0)}) | {p0:.1f} → {p1:.1f} ({_cut(p1, p0)}{vs}) "
-                f"| {b0:,.0f} → {b1:,.0f} ({_cut(b1, b0)}{vsb}) |",
+                f"| {b0:,.0f} → {b1:,.0f} ({_cut(b1, b0)}{vsb}) "
+                f"| {coded['felt_rmse_n']:.2f} | {coded['playout_late']:.0f} |",
                 flush=True,
             )
 
@@ -205,7 +214,7 @@ def main() -> None:
     if shutil.which("tcpdump") is None:
         raise SystemExit("bench/wire_capture.py needs tcpdump (apt-get install tcpdump) and root")
     if args.grid:
-        grid(args.runs)
+        grid(args.runs, args.only, tuple(args.set))
         return
     profiles = [p for p in (PROFILES[:2] if args.quick else PROFILES) if args.only in p[0]]
     print(

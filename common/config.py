@@ -272,6 +272,7 @@ class TransportConfig:
     future_tolerance_s: float = _num(0.0, lo_open=True)
     max_age_s: float = _num(0.0, 3600.0)
     clock_refresh_s: float = _num(0.0, 3600.0, lo_open=True)
+    playout_s: float = _num(0.0, 10.0)
 
     def refresh_ticks(self, rate_hz: float, exact_link: bool) -> int:
         """Ticks between wave refreshes on this link (0: none)."""

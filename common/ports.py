@@ -61,6 +61,12 @@ class Link(Protocol):
         reconstruction may credit it; eq. 3-13)."""
         ...
 
+    @property
+    def ordered(self) -> bool:
+        """Loses and reorders nothing, though its delay may vary (TCP): a playout buffer
+        makes it exact (common/playout.py)."""
+        ...
+
     def send(self, key: str, data: bytes) -> None: ...
 
     def drain(self, key: str) -> list[bytes]: ...
@@ -164,6 +170,8 @@ class FrameInbox:
     old: int = 0  # of the rejected: older than the age bound
     unsynced: int = 0  # frames of an epoch without a handshake (the first ones are not rejected)
     intruders: int = 0  # of the rejected: a second peer's
+    gaps: int = 0  # accepted frames whose sequence skipped one or more of the same sender's
+    waves: list[WaveMsg] = field(default_factory=list)  # the wave parts accepted by the last take, in order
     notes: list[str] = field(default_factory=list)
     _noted_offset_ns: int | None = None
     _noted_old: bool = False
@@ -183,6 +191,7 @@ class FrameInbox:
     def take(self, payloads: list[bytes], now_ns: int = 0) -> dict[str, Message]:
         """The newest part of each stream among the frames accepted (streams with none absent)."""
         newest: dict[str, Message] = {}
+        self.waves = []
         for data in payloads:
             try:
                 frame = decode_frame(data, self.direction)
@@ -195,6 +204,8 @@ class FrameInbox:
                 if self.handshake and frame.epoch != guard.epoch:
                     # the handshake let this epoch take over: its own sequence, its own clock
                     guard, self.lateness = SeqGuard(), Lateness()
+                if guard.epoch == frame.epoch and guard.last_seq is not None and frame.seq > guard.last_seq + 1:
+                    self.gaps += 1  # a frame of this sender lost, or refused here: its sample is missing
                 self.guard = guard.accept(frame)
             except Unsynced:
                 self.unsynced += 1
@@ -215,6 +226,8 @@ class FrameInbox:
                     self.peer_accepts = frame.echo.accepted_epoch
             for msg in frame.parts:
                 newest[stream_of(self.direction, msg)] = msg
+                if isinstance(msg, WaveMsg):
+                    self.waves.append(msg)
         return newest
 
     def echo(self, now_ns: int) -> Echo | None:

@@ -29,7 +29,7 @@ delay variation.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from .deadband import Deadband, lower_bound
 
@@ -45,6 +45,11 @@ class ReconState:
     @property
     def energy_estimate_j(self) -> float:
         return self.energy_in_j + self.energy_unsent_j - self.energy_out_j
+
+    def without_credit(self) -> ReconState:
+        """The estimate without what was credited for ticks since the last sample: they may
+        have been lost, not withheld."""
+        return replace(self, energy_unsent_j=0.0)
 
 
 def modified_hls(last_value: float, band: Deadband) -> float:

@@ -17,6 +17,7 @@ from typing import Any
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, Deadband, band_for, code
 from telehaptic.common.metrics import FORCE_JND_N, RunningRms
+from telehaptic.common.playout import UNUSED, played, playout_for
 from telehaptic.common.ports import (
     M2S_CMD,
     M2S_FRAME,
@@ -54,6 +55,7 @@ class MasterNode:
     exact_link: bool
     start_ns: int = 0
     handshake: bool = False  # two clocks (a distributed session): common.ports.FrameInbox
+    ordered_link: bool = False  # loses and reorders nothing (TCP): a playout makes it exact
     params: MasterParams = field(init=False)
     inbox: FrameInbox = field(init=False)
     outbox: FrameOutbox = field(init=False)
@@ -63,7 +65,9 @@ class MasterNode:
         # the band the slave codes v_s with (for the reconstruction), and ours on u_m
         self.band = band_for(self.cfg.deadband, M2S_WAVE)
         received = band_for(self.cfg.deadband, S2M_WAVE)
-        self.params = MasterParams(self.cfg, 1.0 / rate, received, self.operator, self.exact_link)
+        self.playout = playout_for(self.cfg, received, self.exact_link, self.ordered_link)
+        credit = self.exact_link or self.playout is not None  # eq. 3-13 credits withheld ticks
+        self.params = MasterParams(self.cfg, 1.0 / rate, received, self.operator, credit)
         self.state = initial_state(self.params)
         self.inbox = FrameInbox.since(S2M, self.start_ns, Limits.of(self.cfg), self.handshake)
         self.echoes = EchoSender(self.epoch, int(self.cfg.transport.clock_refresh_s * 1e9))
@@ -88,7 +92,8 @@ class MasterNode:
     def tick(self, now_ns: int, link: Link, hand: HandInput | None = None) -> MasterTick:
         """One tick; `hand`: a person's input this tick (master.operators.Person)."""
         got = self.inbox.take(link.drain(S2M_FRAME), now_ns)
-        wave_in, guide_in = got.get(S2M_WAVE), got.get(S2M_GUIDE)
+        guide_in = got.get(S2M_GUIDE)
+        wave_in = self._play(got.get(S2M_WAVE))
         assert wave_in is None or isinstance(wave_in, WaveMsg)
         assert guide_in is None or isinstance(guide_in, GuideMsg)
         t = self.cfg.transport
@@ -107,6 +112,15 @@ class MasterNode:
             self.blind.tick(self.k, scale)
         self.k += 1
         return MasterTick(out, scale, sent_wave)
+
+    def _play(self, newest: Message | None) -> WaveMsg | None:
+        """This tick's wave sample, through the playout while the link loses nothing."""
+        assert newest is None or isinstance(newest, WaveMsg)
+        wave_in, self.playout, ended = played(self.playout, self.inbox, newest, self.k)
+        if ended:  # a lost frame: the credit taken since the last sample and any later is withdrawn
+            self.params = replace(self.params, exact_link=False)
+            self.state = replace(self.state, recon=self.state.recon.without_credit())
+        return wave_in
 
     def _send(self, now_ns: int, link: Link, out: MasterOutput, scale: float, released: bool) -> bool:
         send, self.coder = code(self.coder, out.u_m, self.band, self.refresh_ticks)
@@ -156,6 +170,7 @@ class MasterNode:
             "frames": {"sent": self.outbox.report(), "rejected": self.inbox.rejected},
             "blind_s": self.blind.held_ticks * dt,
             "late_frames": self.inbox.lateness.late,
+            "playout": UNUSED if self.playout is None else self.playout.report(),
             "future_frames": self.inbox.future,
             "clock": clock_report(self.inbox),
             "backward_min_j": self.backward.min_j,

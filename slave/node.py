@@ -13,7 +13,7 @@ the driver's.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -22,6 +22,7 @@ from telehaptic.common.angles import angle_diff
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, band_for, code, force_band
 from telehaptic.common.kinematics import Pose
+from telehaptic.common.playout import UNUSED, played, playout_for
 from telehaptic.common.ports import (
     M2S_CMD,
     M2S_FRAME,
@@ -64,6 +65,7 @@ class SlaveNode:
     exact_link: bool
     start_ns: int = 0  # nothing sent before this is acted on
     handshake: bool = False  # two clocks (a distributed session): common.ports.FrameInbox
+    ordered_link: bool = False  # loses and reorders nothing (TCP): a playout makes it exact
     params: SlaveParams = field(init=False)
     inbox: FrameInbox = field(init=False)
     outbox: FrameOutbox = field(init=False)
@@ -79,8 +81,10 @@ class SlaveNode:
         on_force = force_band(self.cfg.deadband)
         self.gate_band = on_force if self.signal == "force_gate" else None
         held = on_force if self.signal == "force" else None
+        self.playout = playout_for(self.cfg, received, self.exact_link, self.ordered_link)
+        credit = self.exact_link or self.playout is not None  # eq. 3-13 credits withheld ticks
         self.params = SlaveParams(
-            self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, self.exact_link, held
+            self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, credit, held
         )
         self.state = initial_state(self.params)
         self.inbox = FrameInbox.since(M2S, self.start_ns, Limits.of(self.cfg), self.handshake)
@@ -121,12 +125,12 @@ class SlaveNode:
         # newest frame heard, plus the ticks its command has been held since (master.predictor)
         self.pose_cmd_tick = None if self.heard is None else self.heard[1] + (self.k - 1 - self.heard[2])
         got = self.inbox.take(link.drain(M2S_FRAME), now_ns)
-        wave_in, cmd_in = got.get(M2S_WAVE), got.get(M2S_CMD)
-        assert wave_in is None or isinstance(wave_in, WaveMsg)
+        cmd_in = got.get(M2S_CMD)
         assert cmd_in is None or isinstance(cmd_in, CmdMsg)
-        for msg in (wave_in, cmd_in):
+        for msg in (got.get(M2S_WAVE), cmd_in):
             if msg is not None and (self.heard is None or msg.epoch != self.heard[0] or msg.tick > self.heard[1]):
                 self.heard = (msg.epoch, msg.tick, self.k)
+        wave_in = self._play(got.get(M2S_WAVE))
         t = self.cfg.transport
         if cmd_in is not None:  # its age on the clock, not on when it was drained (Lateness)
             self.last_cmd_ns = self.inbox.lateness.freshest_ns(self.last_cmd_ns, cmd_in.time_ns)
@@ -149,6 +153,15 @@ class SlaveNode:
             self.stops.tick(self.k, scale)
         self.k += 1
         return SlaveTick(out.v_mps, out.omega_radps, scale, out, sent_wave)
+
+    def _play(self, newest: Message | None) -> WaveMsg | None:
+        """This tick's wave sample, through the playout while the link loses nothing."""
+        assert newest is None or isinstance(newest, WaveMsg)
+        wave_in, self.playout, ended = played(self.playout, self.inbox, newest, self.k)
+        if ended:  # a lost frame: the credit taken since the last sample and any later is withdrawn
+            self.params = replace(self.params, exact_link=False)
+            self.state = replace(self.state, recon=self.state.recon.without_credit())
+        return wave_in
 
     def _send(self, now_ns: int, link: Link, out: SlaveOutput) -> bool:
         if self.gate_band is not None:
@@ -227,6 +240,7 @@ class SlaveNode:
             "frames": {"sent": self.outbox.report(), "rejected": self.inbox.rejected},
             "watchdog_stopped_s": self.stops.held_ticks * dt,
             "late_frames": self.inbox.lateness.late,
+            "playout": UNUSED if self.playout is None else self.playout.report(),
             "future_frames": self.inbox.future,
             "clock": clock_report(self.inbox),
             "stops": {

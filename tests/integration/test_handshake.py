@@ -20,6 +20,7 @@ class End:
         self.end = end
 
     exact = property(lambda self: self.end.exact)
+    ordered = property(lambda self: self.end.ordered)
 
     def peer_present(self):
         return True
