@@ -1,25 +1,31 @@
-"""A playout buffer for one received wave stream (issue 14): an ordered, lossless link made exact.
+"""A playout buffer for one received wave stream (issue 14): a link that is not exact played
+as one that is, and a withheld sample credited only once it is proven withheld.
 
 The reconstruction may credit a tick without a sample as a sample the sender's deadband
-withheld (eq. 3-13, `credit_unsent`) only where a missing sample cannot be a late or lost
-one: on an exact link (a constant delay). A real link that loses nothing (TCP) still
-delays unevenly and bunches, so without this the receiver credits nothing, its hold
-decays with its energy budget, and both waves leave their bands about four times as
-often as on the exact link (map 2 VFH+ at 200 ms: 93 and 91 wave samples against 25
-and 9, BENCHMARKS.md "The playout").
+withheld (eq. 3-13): at least lb = max(0, |u*| - Delta) was put in. On an exact link (a
+constant delay, no loss) a tick without a sample is one. On a real link it may be a
+sample late, lost, or a tick the sender never ran (a stalled process), so without this
+the receiver credits nothing, its hold decays with its energy budget, and both waves
+leave their bands about twice as often as on the exact link (map 2 VFH+ at 200 ms:
+91 and 93 wave samples against 36 and 53 with it, BENCHMARKS.md "The playout").
 
 The buffer plays sender tick s at receiver tick s + offset: one receiver tick per sender
 tick, as on a constant delay, whatever the link's jitter within `margin_ticks`. The
 offset is taken from the first sample (its arrival plus the margin) and moved only when
 the link moves: later when a sample arrives after its tick (counted in `late`; the offset
-is taken from it anew, the margin a tick wider, up to MAX_MARGIN_S), earlier when one arrives more than the margin
-early with nothing queued (a delay stepped down). Ticks, not clock times: a sender's
-tick stamps jitter with its loop, its tick numbers do not.
+is taken from it anew, the margin a tick wider, up to MAX_MARGIN_S), earlier when one
+arrives more than the margin early with nothing queued (a delay stepped down). Ticks,
+not clock times: a sender's tick stamps jitter with its loop, its tick numbers do not.
 
-What it costs: `margin_ticks` of delay on the wave (one tick at 20 Hz), and, for each
-late sample, the credit its receiver took for the ticks it was in flight (at most
-lb^2/2 dt a tick, eq. 3-13): the observers of both channels report it (E >= 0 is
-then not guaranteed to the last millijoule; BENCHMARKS.md "The playout" measures it).
+The credit is proof-based. Every frame carries its sender's tick, and a frame of tick h
+with no gap in the frames' sequence before it shows that every sender tick up to h ran
+and that every wave sample up to h has arrived. So a played tick s without a sample is
+credited once s <= h (at once when the frame of s or a later one is already here, else
+when one comes: `pending`), and never when a gap (a lost or refused frame) lies before
+its proof: that credit is forfeited, and counted. Each sender tick is credited at most
+once (`settled_tick`), and a sample settles every tick up to its own (its cumulative
+energy covers them). What the receiver takes on credit is therefore always energy its
+sender put in: E >= 0 holds on any link, lossy, jittered or stalled, as on the exact one.
 """
 
 from __future__ import annotations
@@ -29,63 +35,96 @@ from dataclasses import dataclass, replace
 
 from .config import Config
 from .deadband import Deadband
-from .ports import FrameInbox
-from .wire import WaveMsg
+from .wire import M2S, WaveMsg
 
-MAX_MARGIN_S = 0.25  # lateness widens the margin up to this: beyond it a delay stepped, no jitter
+MAX_MARGIN_S = 0.25  # lateness widens the margin by up to this: beyond it a delay stepped, no jitter
+
+
+@dataclass(frozen=True)
+class Arrival:
+    """One accepted frame of the sender, as the playout needs it."""
+
+    epoch: int
+    tick: int
+    gap: bool  # one or more of the sender's frames before it are missing
+    wave: WaveMsg | None
 
 
 @dataclass(frozen=True)
 class Playout:
     margin_ticks: int  # the jitter the link may have before a sample is late, in receiver ticks
     max_margin_ticks: int  # how far lateness may widen it
-    epoch: int | None = None  # the sender's run the offset belongs to
+    epoch: int | None = None  # the sender's run the ticks belong to
     offset: int | None = None  # receiver tick - sender tick at which a sample is played
     queue: tuple[WaveMsg, ...] = ()  # arrived, not yet played, in sender-tick order
+    seen_tick: int = -1  # the newest sender tick of any frame: the proof's horizon
+    settled_tick: int = -1  # sender ticks up to this are credited, covered by a sample or forfeited
+    pending: tuple[int, ...] = ()  # sender ticks played without a sample, not yet proven withheld
     late: int = 0  # samples that arrived after their tick
     bunched: int = 0  # samples dropped because a newer one was due at the same tick
-    ended: bool = False  # a frame went missing: the link is not lossless, the buffer is not used
+    credited: int = 0  # ticks credited as withheld
+    forfeited: int = 0  # ticks not credited because a gap lay before their proof
 
-    def arrive(self, msg: WaveMsg, k: int) -> Playout:
-        """A sample accepted at receiver tick k."""
-        queue, offset = self.queue, self.offset
-        if msg.epoch != self.epoch:  # a restarted sender counts its ticks from 0 again
-            queue, offset = (), None
+    def arrive(self, got: Arrival, k: int) -> Playout:
+        """A frame accepted at receiver tick k."""
+        buf = self if got.epoch == self.epoch else Playout(self.margin_ticks, self.max_margin_ticks, got.epoch)
+        buf = replace(buf, late=self.late, bunched=self.bunched, credited=self.credited, forfeited=self.forfeited)
+        if got.gap:  # what the missing frames held is unknown: no credit for a tick before this one
+            unproven = max(0, got.tick - 1 - max(buf.settled_tick, buf.seen_tick))
+            buf = replace(
+                buf,
+                pending=tuple(s for s in buf.pending if s >= got.tick),
+                settled_tick=max(buf.settled_tick, got.tick - 1),
+                forfeited=buf.forfeited + unproven,
+            )
+        buf = replace(buf, seen_tick=max(buf.seen_tick, got.tick))
+        return buf if got.wave is None else buf._queue(got.wave, k)
+
+    def _queue(self, msg: WaveMsg, k: int) -> Playout:
+        offset, late, margin, pending = self.offset, self.late, self.margin_ticks, self.pending
         if offset is None:
-            offset = k + self.margin_ticks - msg.tick
-        late, margin = self.late, self.margin_ticks
-        if msg.tick + offset < k:  # late: the offset taken from it anew, with a tick more of margin
+            offset = k + margin - msg.tick
+        elif msg.tick + offset < k:  # late: the offset taken from it anew, with a tick more of margin
             late, margin = late + 1, min(margin + 1, self.max_margin_ticks)
+            offset, pending = k + margin - msg.tick, ()  # ticks played again are credited once (settled)
+        elif msg.tick + offset > k + margin and not self.queue:  # the link got faster (a delay stepped down)
             offset = k + margin - msg.tick
-        elif msg.tick + offset > k + margin and not queue:  # the link got faster (a delay stepped down)
-            offset = k + margin - msg.tick
-        return replace(self, epoch=msg.epoch, offset=offset, queue=(*queue, msg), late=late, margin_ticks=margin)
+        return replace(self, offset=offset, queue=(*self.queue, msg), late=late, margin_ticks=margin, pending=pending)
 
-    def release(self, k: int) -> tuple[WaveMsg | None, Playout]:
-        """The sample to play at receiver tick k (None: none is due: a withheld one)."""
+    def release(self, k: int) -> tuple[WaveMsg | None, int, Playout]:
+        """What receiver tick k plays: the sample due (None: none), and how many withheld
+        ticks are newly proven now (each worth lb^2/2 dt of credit at the held value)."""
         if self.offset is None:
-            return None, self
-        due = [m for m in self.queue if m.tick + self.offset <= k]
-        if not due:
-            return None, self
-        return due[-1], replace(self, queue=self.queue[len(due) :], bunched=self.bunched + len(due) - 1)
-
-    def end(self) -> tuple[WaveMsg | None, Playout]:
-        """Everything queued, now (the newest), and the buffer no longer used."""
-        return (self.queue[-1] if self.queue else None), replace(self, queue=(), ended=True)
+            return None, 0, self
+        s = k - self.offset
+        due = [m for m in self.queue if m.tick <= s]
+        if due:
+            sample = due[-1]
+            settled = max(self.settled_tick, sample.tick)
+            pending = tuple(t for t in self.pending if t > settled)
+            queue, bunched = self.queue[len(due) :], self.bunched + len(due) - 1
+            buf = replace(self, queue=queue, bunched=bunched, settled_tick=settled, pending=pending)
+            return sample, 0, buf
+        pending = self.pending if s <= self.settled_tick or s in self.pending else (*self.pending, s)
+        proven = [t for t in pending if t <= self.seen_tick]
+        rest = tuple(t for t in pending if t > self.seen_tick)
+        settled = max([self.settled_tick, *proven])
+        buf = replace(self, pending=rest, settled_tick=settled, credited=self.credited + len(proven))
+        return None, len(proven), buf
 
     def report(self) -> dict[str, object]:
-        """For the summary: the margin, the late and bunched samples, whether it ended."""
+        """For the summary: the margin, late and bunched samples, credited and forfeited ticks."""
         return {
             "used": True,
             "margin_ticks": self.margin_ticks,
             "late": self.late,
             "bunched": self.bunched,
-            "ended": self.ended,
+            "credited": self.credited,
+            "forfeited": self.forfeited,
         }
 
 
-UNUSED = {"used": False, "margin_ticks": 0, "late": 0, "bunched": 0, "ended": False}  # no playout's report
+UNUSED = {"used": False, "margin_ticks": 0, "late": 0, "bunched": 0, "credited": 0, "forfeited": 0}
 
 
 def margin_ticks(playout_s: float, rate_hz: float) -> int:
@@ -94,39 +133,38 @@ def margin_ticks(playout_s: float, rate_hz: float) -> int:
     return max(1, math.ceil(playout_s * rate_hz - 1e-9))
 
 
-def playout_for(cfg: Config, band: Deadband, exact_link: bool, ordered_link: bool) -> Playout | None:
-    """The buffer a receiver of a wave coded with `band` uses: on an ordered link that is not
-    exact, unless configured off (transport.playout_s = 0) or nothing is withheld (no band:
-    there is nothing to credit, and the margin would only add delay). Its margin: playout_s
-    and three standard deviations of the jitter the link is configured with (a relay's, a
-    simulated link's), in whole ticks."""
+def frame_gap_ticks(cfg: Config, direction: str) -> int:
+    """The most ticks between two frames of `direction`'s sender while it runs and is not
+    blind: its heartbeat where its streams are coded (config/sparse.toml), else its command
+    (m2s) or perception (s2m) period. A withheld tick waits this long for its proof."""
+    s, rate = cfg.session, cfg.session.rate_hz
+    heartbeat = max(1, int(cfg.transport.heartbeat_s * rate))
+    if direction == M2S:
+        every = s.cmd_divider()
+        coded = cfg.deadband.omega_radps > 0.0
+    else:
+        every = s.perception_divider
+        coded = cfg.deadband.guide_heading_deg > 0.0
+    return -(-heartbeat // every) * every if coded else every
+
+
+def playout_for(cfg: Config, direction: str, band: Deadband, exact_link: bool) -> Playout | None:
+    """The buffer the receiver of `direction`'s wave, coded with `band`, uses: on a link that
+    is not exact, unless configured off (transport.playout_s = 0) or nothing is withheld (no
+    band: there is nothing to credit, and the margin would only add delay). Its margin, in
+    whole ticks: the wait for a withheld tick's proof (frame_gap_ticks, less the tick the
+    frame of the tick itself would take), and playout_s plus three standard deviations of
+    the jitter the link is configured with (a relay's, a simulated link's)."""
     playout_s, rate = cfg.transport.playout_s, cfg.session.rate_hz
-    if exact_link or not ordered_link or playout_s <= 0.0 or band.kind == "none":
+    if exact_link or playout_s <= 0.0 or band.kind == "none":
         return None
-    margin = margin_ticks(playout_s + 3.0 * cfg.link.jitter_ms / 1000.0, rate)
-    return Playout(margin, max(margin, margin_ticks(MAX_MARGIN_S, rate)))
+    margin = frame_gap_ticks(cfg, direction) - 1 + margin_ticks(playout_s + 3.0 * cfg.link.jitter_ms / 1000.0, rate)
+    return Playout(margin, margin + margin_ticks(MAX_MARGIN_S, rate))
 
 
-def played(
-    playout: Playout | None, inbox: FrameInbox, newest: WaveMsg | None, k: int
-) -> tuple[WaveMsg | None, Playout | None, bool]:
-    """The sample receiver tick k plays, the buffer after it, and whether the buffer ended
-    now. Without a buffer, or once it ended: the newest arrived (`newest`). Once a frame of
-    the sender went missing (`inbox.gaps`) the link is not lossless: the buffer ends, what
-    it held plays now, and the receiver must credit nothing from then on (one line in
-    `inbox.notes`)."""
-    if playout is None or playout.ended:
-        return newest, playout, False
-    for msg in inbox.waves:
-        playout = playout.arrive(msg, k)
-    if inbox.gaps:
-        inbox.notes.append(NO_CREDIT_NOTE)
-        return (*playout.end(), True)
-    sample, playout = playout.release(k)
-    return sample, playout, False
-
-
-NO_CREDIT_NOTE = (
-    "the link lost a frame: the wave's playout ends and the reconstruction credits no withheld "
-    "sample from now on (transport.playout_s)"
-)
+def played(playout: Playout, arrivals: list[Arrival], k: int) -> tuple[WaveMsg | None, int, Playout]:
+    """Receiver tick k: the frames accepted this tick in, the sample due and the withheld
+    ticks proven now out (Playout.release)."""
+    for got in arrivals:
+        playout = playout.arrive(got, k)
+    return playout.release(k)

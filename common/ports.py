@@ -17,6 +17,7 @@ from typing import Protocol
 from .clock import Heard, PeerClock, measure
 from .config import Config
 from .errors import WireError
+from .playout import Arrival
 from .watchdog import Lateness
 from .wire import (
     M2S,
@@ -59,12 +60,6 @@ class Link(Protocol):
         """A constant delay that loses, reorders and bunches nothing, so that a tick
         without a sample is a sample withheld by the sender's deadband (the
         reconstruction may credit it; eq. 3-13)."""
-        ...
-
-    @property
-    def ordered(self) -> bool:
-        """Loses and reorders nothing, though its delay may vary (TCP): a playout buffer
-        makes it exact (common/playout.py)."""
         ...
 
     def send(self, key: str, data: bytes) -> None: ...
@@ -171,7 +166,7 @@ class FrameInbox:
     unsynced: int = 0  # frames of an epoch without a handshake (the first ones are not rejected)
     intruders: int = 0  # of the rejected: a second peer's
     gaps: int = 0  # accepted frames whose sequence skipped one or more of the same sender's
-    waves: list[WaveMsg] = field(default_factory=list)  # the wave parts accepted by the last take, in order
+    arrivals: list[Arrival] = field(default_factory=list)  # the frames the last take accepted, in order
     notes: list[str] = field(default_factory=list)
     _noted_offset_ns: int | None = None
     _noted_old: bool = False
@@ -191,7 +186,7 @@ class FrameInbox:
     def take(self, payloads: list[bytes], now_ns: int = 0) -> dict[str, Message]:
         """The newest part of each stream among the frames accepted (streams with none absent)."""
         newest: dict[str, Message] = {}
-        self.waves = []
+        self.arrivals = []
         for data in payloads:
             try:
                 frame = decode_frame(data, self.direction)
@@ -204,8 +199,8 @@ class FrameInbox:
                 if self.handshake and frame.epoch != guard.epoch:
                     # the handshake let this epoch take over: its own sequence, its own clock
                     guard, self.lateness = SeqGuard(), Lateness()
-                if guard.epoch == frame.epoch and guard.last_seq is not None and frame.seq > guard.last_seq + 1:
-                    self.gaps += 1  # a frame of this sender lost, or refused here: its sample is missing
+                # a frame of this sender lost, or refused here: what it carried is missing
+                gap = guard.epoch == frame.epoch and guard.last_seq is not None and frame.seq > guard.last_seq + 1
                 self.guard = guard.accept(frame)
             except Unsynced:
                 self.unsynced += 1
@@ -224,10 +219,10 @@ class FrameInbox:
                 self.heard_in_control = Heard(frame.time_ns, now_ns)
                 if frame.echo is not None:
                     self.peer_accepts = frame.echo.accepted_epoch
+            self.gaps += gap
+            self.arrivals.append(Arrival(frame.epoch, frame.tick, gap, frame.part(WaveMsg)))
             for msg in frame.parts:
                 newest[stream_of(self.direction, msg)] = msg
-                if isinstance(msg, WaveMsg):
-                    self.waves.append(msg)
         return newest
 
     def echo(self, now_ns: int) -> Echo | None:

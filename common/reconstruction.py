@@ -46,10 +46,11 @@ class ReconState:
     def energy_estimate_j(self) -> float:
         return self.energy_in_j + self.energy_unsent_j - self.energy_out_j
 
-    def without_credit(self) -> ReconState:
-        """The estimate without what was credited for ticks since the last sample: they may
-        have been lost, not withheld."""
-        return replace(self, energy_unsent_j=0.0)
+    def credited(self, ticks: int, band: Deadband, dt_s: float) -> ReconState:
+        """`ticks` more without a sample proven withheld (common/playout.py): the least
+        energy each carried, lb^2/2 dt at the held value (eq. 3-13)."""
+        lb = lower_bound(self.last_value, band)
+        return replace(self, energy_unsent_j=self.energy_unsent_j + ticks * 0.5 * lb * lb * dt_s)
 
 
 def modified_hls(last_value: float, band: Deadband) -> float:

@@ -55,7 +55,6 @@ class MasterNode:
     exact_link: bool
     start_ns: int = 0
     handshake: bool = False  # two clocks (a distributed session): common.ports.FrameInbox
-    ordered_link: bool = False  # loses and reorders nothing (TCP): a playout makes it exact
     params: MasterParams = field(init=False)
     inbox: FrameInbox = field(init=False)
     outbox: FrameOutbox = field(init=False)
@@ -65,9 +64,9 @@ class MasterNode:
         # the band the slave codes v_s with (for the reconstruction), and ours on u_m
         self.band = band_for(self.cfg.deadband, M2S_WAVE)
         received = band_for(self.cfg.deadband, S2M_WAVE)
-        self.playout = playout_for(self.cfg, received, self.exact_link, self.ordered_link)
-        credit = self.exact_link or self.playout is not None  # eq. 3-13 credits withheld ticks
-        self.params = MasterParams(self.cfg, 1.0 / rate, received, self.operator, credit)
+        # not exact: the playout credits a withheld tick once it is proven (common/playout.py)
+        self.playout = playout_for(self.cfg, S2M, received, self.exact_link)
+        self.params = MasterParams(self.cfg, 1.0 / rate, received, self.operator, self.exact_link)
         self.state = initial_state(self.params)
         self.inbox = FrameInbox.since(S2M, self.start_ns, Limits.of(self.cfg), self.handshake)
         self.echoes = EchoSender(self.epoch, int(self.cfg.transport.clock_refresh_s * 1e9))
@@ -114,12 +113,15 @@ class MasterNode:
         return MasterTick(out, scale, sent_wave)
 
     def _play(self, newest: Message | None) -> WaveMsg | None:
-        """This tick's wave sample, through the playout while the link loses nothing."""
+        """This tick's wave sample: the newest arrived, or through the playout, which also
+        credits the withheld ticks it has proven (eq. 3-13)."""
         assert newest is None or isinstance(newest, WaveMsg)
-        wave_in, self.playout, ended = played(self.playout, self.inbox, newest, self.k)
-        if ended:  # a lost frame: the credit taken since the last sample and any later is withdrawn
-            self.params = replace(self.params, exact_link=False)
-            self.state = replace(self.state, recon=self.state.recon.without_credit())
+        if self.playout is None:
+            return newest
+        wave_in, proven, self.playout = played(self.playout, self.inbox.arrivals, self.k)
+        if proven:
+            recon = self.state.recon.credited(proven, self.params.band, self.params.dt_s)
+            self.state = replace(self.state, recon=recon)
         return wave_in
 
     def _send(self, now_ns: int, link: Link, out: MasterOutput, scale: float, released: bool) -> bool:

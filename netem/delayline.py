@@ -108,10 +108,6 @@ class _End:
     def exact(self) -> bool:
         return self._link.exact
 
-    @property
-    def ordered(self) -> bool:
-        return self._link.ordered
-
     def send(self, stream: str, data: bytes) -> None:
         self._link.lines[self._out].send(self._link.now_ns, data, stream)
 
@@ -134,7 +130,6 @@ class SimLink:
         # With faults the link is not exact even before the first one: the credit the
         # reconstruction takes for withheld samples must hold for the whole session.
         self.exact = params.exact and not self.faults
-        self.ordered = params.ordered and not self.faults
         self.now_ns = 0
         self._next_fault = 0
         self._arrived: dict[str, dict[str, list[bytes]]] = {d: {} for d in DIRECTIONS}

@@ -65,12 +65,6 @@ class LinkParams:
                 raise ValueError(f"link {name} must be in [0, 1], not {v!r}")
 
     @property
-    def ordered(self) -> bool:
-        """Loses and duplicates nothing, though it may delay unevenly (jitter, a rate cap): a
-        playout can make it exact (common/playout.py; a frame it reorders is refused, a gap)."""
-        return self.loss == 0.0 and self.burst is None and self.duplicate == 0.0 and not self.outage
-
-    @property
     def exact(self) -> bool:
         """A constant delay that loses, duplicates, reorders and bunches nothing."""
         return (

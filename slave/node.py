@@ -65,7 +65,6 @@ class SlaveNode:
     exact_link: bool
     start_ns: int = 0  # nothing sent before this is acted on
     handshake: bool = False  # two clocks (a distributed session): common.ports.FrameInbox
-    ordered_link: bool = False  # loses and reorders nothing (TCP): a playout makes it exact
     params: SlaveParams = field(init=False)
     inbox: FrameInbox = field(init=False)
     outbox: FrameOutbox = field(init=False)
@@ -81,10 +80,10 @@ class SlaveNode:
         on_force = force_band(self.cfg.deadband)
         self.gate_band = on_force if self.signal == "force_gate" else None
         held = on_force if self.signal == "force" else None
-        self.playout = playout_for(self.cfg, received, self.exact_link, self.ordered_link)
-        credit = self.exact_link or self.playout is not None  # eq. 3-13 credits withheld ticks
+        # not exact: the playout credits a withheld tick once it is proven (common/playout.py)
+        self.playout = playout_for(self.cfg, M2S, received, self.exact_link)
         self.params = SlaveParams(
-            self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, credit, held
+            self.cfg, self.algorithm, self.goal, self.world_size_m, 1.0 / rate, received, self.exact_link, held
         )
         self.state = initial_state(self.params)
         self.inbox = FrameInbox.since(M2S, self.start_ns, Limits.of(self.cfg), self.handshake)
@@ -155,12 +154,15 @@ class SlaveNode:
         return SlaveTick(out.v_mps, out.omega_radps, scale, out, sent_wave)
 
     def _play(self, newest: Message | None) -> WaveMsg | None:
-        """This tick's wave sample, through the playout while the link loses nothing."""
+        """This tick's wave sample: the newest arrived, or through the playout, which also
+        credits the withheld ticks it has proven (eq. 3-13)."""
         assert newest is None or isinstance(newest, WaveMsg)
-        wave_in, self.playout, ended = played(self.playout, self.inbox, newest, self.k)
-        if ended:  # a lost frame: the credit taken since the last sample and any later is withdrawn
-            self.params = replace(self.params, exact_link=False)
-            self.state = replace(self.state, recon=self.state.recon.without_credit())
+        if self.playout is None:
+            return newest
+        wave_in, proven, self.playout = played(self.playout, self.inbox.arrivals, self.k)
+        if proven:
+            recon = self.state.recon.credited(proven, self.params.band, self.params.dt_s)
+            self.state = replace(self.state, recon=recon)
         return wave_in
 
     def _send(self, now_ns: int, link: Link, out: SlaveOutput) -> bool:

@@ -43,10 +43,6 @@ class TelemetryLink:
     def exact(self) -> bool:
         return self.link.exact
 
-    @property
-    def ordered(self) -> bool:
-        return self.link.ordered
-
     def send(self, key: str, data: bytes) -> None:
         """A frame: each part is logged on its stream with the bytes it takes in the frame."""
         self.link.send(key, data)

@@ -191,9 +191,7 @@ class SlaveRole:
         self.rng_sonar = rngs.sonar
         self.plant = Plant(spec, cfg, rngs.start)
         # A real link may lose or bunch samples: the node credits nothing it cannot prove.
-        self.node = SlaveNode(
-            cfg, opts.algorithm, spec.goal, spec.size_m, epoch, link.exact, start_ns, handshake, link.ordered
-        )
+        self.node = SlaveNode(cfg, opts.algorithm, spec.goal, spec.size_m, epoch, link.exact, start_ns, handshake)
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
         self.max_ticks = int(math.ceil(cfg.session.time_limit_s * self.rate))
@@ -303,7 +301,7 @@ class MasterRole:
         self.link = TelemetryLink(link, tel, self) if tel is not None else link
         self.raw_link = link
         operator = make_operator(cfg.operator, cfg.wheel, cfg.robot, cfg.automaton.v_max_mps)
-        self.node = MasterNode(cfg, epoch, operator, link.exact, start_ns, handshake, link.ordered)
+        self.node = MasterNode(cfg, epoch, operator, link.exact, start_ns, handshake)
         self.refused_since: float | None = None
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns

@@ -72,12 +72,11 @@ class SimSession:
             link_params(cfg), (self.rngs.m2s, self.rngs.s2m), outage_faults(cfg.link.outages_s) + list(self.faults)
         )
         self.plant = Plant(self.spec, cfg, self.rngs.start)
-        exact, ordered = self.link.exact, self.link.ordered
         self.slave = SlaveNode(
-            cfg, self.opts.algorithm, self.spec.goal, self.spec.size_m, self.epochs[0], exact, ordered_link=ordered
+            cfg, self.opts.algorithm, self.spec.goal, self.spec.size_m, self.epochs[0], self.link.exact
         )
         operator = make_operator(cfg.operator, cfg.wheel, cfg.robot, cfg.automaton.v_max_mps)
-        self.master = MasterNode(cfg, self.epochs[1], operator, exact, ordered_link=ordered)
+        self.master = MasterNode(cfg, self.epochs[1], operator, self.link.exact)
 
 
 def run_sim(

@@ -130,8 +130,8 @@ def build_summary(
         "late": {"m2s": slave.get("late_frames", 0), "s2m": master.get("late_frames", 0)},
         # frames refused as stamped ahead of the present (forged, or a clock that stepped)
         "future": {"m2s": slave.get("future_frames", 0), "s2m": master.get("future_frames", 0)},
-        # the wave's playout on an ordered link that is not exact (common/playout.py): whether
-        # it was used, its margin, samples late and bunched, and whether a lost frame ended it
+        # the wave's playout on a link that is not exact (common/playout.py): whether it was
+        # used, its margin, samples late and bunched, ticks credited and forfeited
         "playout": {"m2s": slave.get("playout"), "s2m": master.get("playout")},
         # the peer's clock as each side measured it from the frames' echoes (distributed
         # sessions), and the frames the age bound and the handshake refused (common.ports)

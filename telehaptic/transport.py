@@ -251,13 +251,6 @@ class Link:
         self._open()
 
     @property
-    def ordered(self) -> bool:
-        """TCP (or TLS) delivers every frame Zenoh takes, in order: the wave's playout makes it
-        exact (common/playout.py). Our relay may still drop some (its loss, an outage): the
-        receiver sees the gap in the frames' sequence and stops crediting."""
-        return not self.reorders
-
-    @property
     def reorders(self) -> bool:
         """Datagrams may be reordered on the way (UDP): Zenoh may then lose a reliable message."""
         return any(ep.startswith("udp/") for ep in self.listen + self.connect)

@@ -41,10 +41,6 @@ class HostileEnd:
     def exact(self):
         return self.end.exact
 
-    @property
-    def ordered(self):
-        return self.end.ordered
-
     def send(self, stream, data):
         self.end.send(stream, data)
 

@@ -20,7 +20,6 @@ class End:
         self.end = end
 
     exact = property(lambda self: self.end.exact)
-    ordered = property(lambda self: self.end.ordered)
 
     def peer_present(self):
         return True

@@ -22,10 +22,6 @@ class Recorder:
     def exact(self):
         return self.end.exact
 
-    @property
-    def ordered(self):
-        return self.end.ordered
-
     def peer_present(self):
         return True
 

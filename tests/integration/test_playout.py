@@ -1,10 +1,12 @@
-"""The wave's playout on an ordered link that is not exact (common/playout.py, issue 14):
-a simulated link with jitter and no loss, as a TCP session is, against the same link
-without the playout, and a link that loses a frame."""
+"""The wave's playout on a link that is not exact (common/playout.py, issue 14): simulated
+links with jitter, with and without loss, against the same links without the playout, and
+a node fed by hand whose sender goes quiet."""
+
+from pathlib import Path
 
 import pytest
 
-from telehaptic.common.wire import WaveMsg
+from telehaptic.common.wire import GuideMsg, WaveMsg
 from telehaptic.configfile import load_config
 from telehaptic.maps_io import load_map
 from telehaptic.master.node import MasterNode
@@ -13,67 +15,87 @@ from telehaptic.session import SessionOptions, replace_section
 from telehaptic.sim import run_sim
 from tests.nodes import MS, HandLink
 
-ROOT_SPARSE = "config/sparse.toml"
+SPARSE = Path(__file__).resolve().parents[2] / "config" / "sparse.toml"
 
 
-def _session(cfg, spec, **link):
+def _session(cfg, **link):
     opts = SessionOptions(map="map2", algorithm="vfh", delay_ms=200, deadband="relative:0.2", **link)
-    return run_sim(opts, cfg, spec)
+    return run_sim(opts, cfg, load_map("map2", cfg.robot.body_radius_m))
+
+
+def _off(cfg):
+    return replace_section(cfg, "transport", playout_s=0.0)
 
 
 @pytest.fixture(scope="module")
 def runs():
-    """map 2, VFH+, 200 ms and 0.5 ms of jitter, relative 0.2, the coded streams: with and
-    without the playout."""
-    from pathlib import Path
-
-    cfg = load_config([Path(__file__).resolve().parents[2] / ROOT_SPARSE])
-    spec = load_map("map2", cfg.robot.body_radius_m)
-    off = replace_section(cfg, "transport", playout_s=0.0)
+    """map 2, VFH+, 200 ms, relative 0.2: with and without the playout."""
+    cfg, sparse = load_config(), load_config([SPARSE])
     return {
-        "playout": _session(cfg, spec, jitter_ms=0.5),
-        "none": _session(off, spec, jitter_ms=0.5),
-        "lossy": _session(cfg, spec, jitter_ms=0.5, loss=0.01),
+        "default": _session(cfg, jitter_ms=0.5),
+        "default none": _session(_off(cfg), jitter_ms=0.5),
+        "sparse": _session(sparse, jitter_ms=0.5),
+        "sparse none": _session(_off(sparse), jitter_ms=0.5),
+        "lossy": _session(cfg, jitter_ms=20.0, loss=0.01),
+        "lossy none": _session(_off(cfg), jitter_ms=20.0, loss=0.01),
     }
 
 
-def test_the_playout_credits_withheld_samples_and_the_waves_go_far_less_often(runs):
-    """Without it nothing is credited on a jittered link, the receiver's hold decays with
-    its energy budget and both waves leave their bands about 2.5 times as often."""
-    on, off = runs["playout"], runs["none"]
-    whole = {"used": True, "margin_ticks": 1, "late": 0, "bunched": 0, "ended": False}
-    assert on["playout"]["m2s"] == on["playout"]["s2m"] == whole
-    assert not off["playout"]["m2s"]["used"] and not off["playout"]["s2m"]["used"]
-    for stream in ("m2s_wave", "s2m_wave"):
-        assert on["streams"][stream]["sent"] < 0.65 * off["streams"][stream]["sent"], stream
-    assert on["transparency_rmse_n"] < 0.7 * off["transparency_rmse_n"]  # the felt force is smoother
-    for s in (on, off):
-        assert s["reached_goal"] and not s["collided"]
-        assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
-
-
-def test_a_link_that_may_lose_frames_gets_no_playout(runs):
-    s = runs["lossy"]
-    assert not s["playout"]["m2s"]["used"] and not s["playout"]["s2m"]["used"]
+def _passive(s):
+    assert s["reached_goal"] and not s["collided"]
     assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
 
 
-def test_a_lost_frame_ends_the_playout_and_the_credit():
-    """An ordered link that lost one frame after all (our relay's loss or outage under TCP):
-    the node sees the gap in the sequence, says so once, plays what it held and credits
-    nothing from then on."""
+@pytest.mark.parametrize("name", ["default", "sparse", "lossy"])
+def test_the_playout_credits_proven_withheld_samples_and_the_waves_go_far_less_often(runs, name):
+    """Without it nothing is credited on such a link, the receiver's hold decays with its
+    energy budget and both waves leave their bands about twice as often."""
+    on, off = runs[name], runs[f"{name} none"]
+    for direction in ("m2s", "s2m"):
+        assert on["playout"][direction]["used"] and on["playout"][direction]["credited"] > 300
+        assert not off["playout"][direction]["used"]
+    for stream in ("m2s_wave", "s2m_wave"):
+        assert on["streams"][stream]["sent"] < 0.7 * off["streams"][stream]["sent"], stream
+    assert on["transparency_rmse_n"] < 0.75 * off["transparency_rmse_n"]  # the felt force is smoother
+    _passive(on)
+    _passive(off)
+
+
+def test_the_margin_waits_for_the_proof(runs):
+    """A frame every tick proves a withheld tick at once: one tick of margin at 20 Hz. With
+    the streams coded (config/sparse.toml) a frame may come only as the 0.2 s heartbeat."""
+    assert runs["default"]["playout"]["s2m"]["margin_ticks"] == 1
+    assert runs["sparse"]["playout"]["s2m"]["margin_ticks"] == 4
+    lossy = runs["lossy"]["playout"]
+    assert lossy["m2s"]["forfeited"] + lossy["s2m"]["forfeited"] > 0  # credit lost with the frames
+
+
+def test_a_sender_gone_quiet_is_credited_nothing_until_it_is_heard_again():
+    """A master fed by hand: a sample at the slave's tick 0, guidance frames (no wave) at
+    ticks 1-5, then nothing for 40 ticks (a stalled slave), then its tick 6. The ticks the
+    frames proved are credited as they play; the quiet ones are not (before the playout's
+    proof, a 2 s SIGSTOP of the slave gave the master -0.58 J)."""
     cfg = replace_section(load_config(), "deadband", kind="relative", epsilon=0.2)
-    node = MasterNode(cfg, 2, Autopilot(cfg.operator, cfg.wheel), exact_link=False, ordered_link=True)
-    assert node.playout is not None and node.params.exact_link  # credits while the link is whole
+    cfg = replace_section(cfg, "operator", heading="measured")
+    node = MasterNode(cfg, 2, Autopilot(cfg.operator, cfg.wheel), exact_link=False)
+    assert node.playout is not None and not node.params.exact_link
     link = HandLink(exact=False)
-    credited = []
-    for k, seq in ((0, 1), (3, 2), (6, 4), (9, 5)):  # seq 3 never arrives
-        link.put("s2m_wave", WaveMsg(9, seq, k, k * 50 * MS, (0.5,), 0.01 * (k + 1)))
-        for j in range(3):
-            node.tick((k + j) * 50 * MS, link)
-            credited.append(node.state.recon.energy_unsent_j)
-    assert credited[5] > 0.0  # tick 5: sender tick 3's sample played at 4, tick 5 credited
-    assert node.playout is not None and node.playout.ended and not node.params.exact_link
-    assert credited[6:] == [0.0] * 6  # the gap seen at tick 6: nothing credited since
-    assert sum("credits no withheld sample" in n for n in node.inbox.notes) == 1
-    assert node.report()["playout"]["ended"] is True
+
+    def guide(tick, at=None):  # a stalled sender's next tick is stamped with its present
+        return GuideMsg(9, tick + 1, tick, (tick if at is None else at) * 50 * MS, 0.0, 0, 0.5, 1.0, 1.0, 0.0, 0.0)
+
+    link.put("s2m_wave", WaveMsg(9, 1, 0, 0, (0.8,), 0.02))
+    link.put("s2m_guide", guide(0))
+    credit = []
+    for k in range(60):
+        if 1 <= k <= 5:
+            link.put("s2m_guide", guide(k))
+        if k == 46:
+            link.put("s2m_guide", guide(6, at=k))
+        node.tick(k * 50 * MS, link)
+        credit.append(node.state.recon.energy_unsent_j)
+    step = credit[2]
+    assert step > 0.0  # tick 2 plays the slave's tick 1, proven by its frame
+    assert credit[6] == pytest.approx(5 * step)  # its ticks 1-5, one credit each
+    assert credit[45] == credit[6]  # quiet: nothing more, however long
+    assert credit[46] == credit[59] == pytest.approx(6 * step)  # its tick 6, and no more
