@@ -21,8 +21,8 @@ The credit is proof-based. Every frame carries its sender's tick, and a frame of
 with no gap in the frames' sequence before it shows that every sender tick up to h ran
 and that every wave sample up to h has arrived. So a played tick s without a sample is
 credited once s <= h (at once when the frame of s or a later one is already here, else
-when one comes: `pending`), and never when a gap (a lost or refused frame) lies before
-its proof: that credit is forfeited, and counted. Each sender tick is credited at most
+when one comes), and never when a gap (a lost or refused frame) lies before its proof:
+that credit is forfeited, and counted. Each sender tick is credited at most
 once (`settled_tick`), and a sample settles every tick up to its own (its cumulative
 energy covers them). What the receiver takes on credit is therefore always energy its
 sender put in: E >= 0 holds on any link, lossy, jittered or stalled, as on the exact one.
@@ -59,58 +59,56 @@ class Playout:
     queue: tuple[WaveMsg, ...] = ()  # arrived, not yet played, in sender-tick order
     seen_tick: int = -1  # the newest sender tick of any frame: the proof's horizon
     settled_tick: int = -1  # sender ticks up to this are credited, covered by a sample or forfeited
-    pending: tuple[int, ...] = ()  # sender ticks played without a sample, not yet proven withheld
     late: int = 0  # samples that arrived after their tick
     bunched: int = 0  # samples dropped because a newer one was due at the same tick
     credited: int = 0  # ticks credited as withheld
-    forfeited: int = 0  # ticks not credited because a gap lay before their proof
+    forfeited: int = 0  # ticks left without credit because a gap lay before their proof
 
     def arrive(self, got: Arrival, k: int) -> Playout:
         """A frame accepted at receiver tick k."""
-        buf = self if got.epoch == self.epoch else Playout(self.margin_ticks, self.max_margin_ticks, got.epoch)
-        buf = replace(buf, late=self.late, bunched=self.bunched, credited=self.credited, forfeited=self.forfeited)
+        buf = self
+        if got.epoch != self.epoch:  # a restarted sender counts its ticks from 0 again
+            buf = replace(self, epoch=got.epoch, offset=None, queue=(), seen_tick=-1, settled_tick=-1)
         if got.gap:  # what the missing frames held is unknown: no credit for a tick before this one
             unproven = max(0, got.tick - 1 - max(buf.settled_tick, buf.seen_tick))
-            buf = replace(
-                buf,
-                pending=tuple(s for s in buf.pending if s >= got.tick),
-                settled_tick=max(buf.settled_tick, got.tick - 1),
-                forfeited=buf.forfeited + unproven,
-            )
+            buf = replace(buf, settled_tick=max(buf.settled_tick, got.tick - 1), forfeited=buf.forfeited + unproven)
         buf = replace(buf, seen_tick=max(buf.seen_tick, got.tick))
         return buf if got.wave is None else buf._queue(got.wave, k)
 
     def _queue(self, msg: WaveMsg, k: int) -> Playout:
-        offset, late, margin, pending = self.offset, self.late, self.margin_ticks, self.pending
+        offset, late, margin = self.offset, self.late, self.margin_ticks
         if offset is None:
             offset = k + margin - msg.tick
         elif msg.tick + offset < k:  # late: the offset taken from it anew, with a tick more of margin
             late, margin = late + 1, min(margin + 1, self.max_margin_ticks)
-            offset, pending = k + margin - msg.tick, ()  # ticks played again are credited once (settled)
+            offset = k + margin - msg.tick  # ticks played again are not credited again (settled)
         elif msg.tick + offset > k + margin and not self.queue:  # the link got faster (a delay stepped down)
             offset = k + margin - msg.tick
-        return replace(self, offset=offset, queue=(*self.queue, msg), late=late, margin_ticks=margin, pending=pending)
+        return replace(self, offset=offset, queue=(*self.queue, msg), late=late, margin_ticks=margin)
 
     def release(self, k: int) -> tuple[WaveMsg | None, int, Playout]:
         """What receiver tick k plays: the sample due (None: none), and how many withheld
-        ticks are newly proven now (each worth lb^2/2 dt of credit at the held value)."""
+        ticks are newly proven now (each worth lb^2/2 dt of credit at the held value).
+
+        Every sample up to the horizon has arrived (the frames are in order and without a
+        gap since the settled tick), and those up to the tick played have been played: so
+        a sender tick after the settled one, up to both, had none."""
         if self.offset is None:
             return None, 0, self
         s = k - self.offset
-        due = [m for m in self.queue if m.tick <= s]
+        due = 0
+        while due < len(self.queue) and self.queue[due].tick <= s:
+            due += 1
         if due:
-            sample = due[-1]
-            settled = max(self.settled_tick, sample.tick)
-            pending = tuple(t for t in self.pending if t > settled)
-            queue, bunched = self.queue[len(due) :], self.bunched + len(due) - 1
-            buf = replace(self, queue=queue, bunched=bunched, settled_tick=settled, pending=pending)
+            sample = self.queue[due - 1]
+            settled = max(self.settled_tick, sample.tick)  # its cumulative energy covers them
+            buf = replace(self, queue=self.queue[due:], bunched=self.bunched + due - 1, settled_tick=settled)
             return sample, 0, buf
-        pending = self.pending if s <= self.settled_tick or s in self.pending else (*self.pending, s)
-        proven = [t for t in pending if t <= self.seen_tick]
-        rest = tuple(t for t in pending if t > self.seen_tick)
-        settled = max([self.settled_tick, *proven])
-        buf = replace(self, pending=rest, settled_tick=settled, credited=self.credited + len(proven))
-        return None, len(proven), buf
+        proven = max(0, min(s, self.seen_tick) - self.settled_tick)
+        if not proven:
+            return None, 0, self
+        buf = replace(self, settled_tick=self.settled_tick + proven, credited=self.credited + proven)
+        return None, proven, buf
 
     def report(self) -> dict[str, object]:
         """For the summary: the margin, late and bunched samples, credited and forfeited ticks."""
@@ -162,9 +160,13 @@ def playout_for(cfg: Config, direction: str, band: Deadband, exact_link: bool) -
     return Playout(margin, margin + margin_ticks(MAX_MARGIN_S, rate))
 
 
-def played(playout: Playout, arrivals: list[Arrival], k: int) -> tuple[WaveMsg | None, int, Playout]:
-    """Receiver tick k: the frames accepted this tick in, the sample due and the withheld
-    ticks proven now out (Playout.release)."""
+def played(
+    playout: Playout | None, arrivals: list[Arrival], newest: WaveMsg | None, k: int
+) -> tuple[WaveMsg | None, int, Playout | None]:
+    """Receiver tick k: the frames accepted this tick in, the sample to play and the withheld
+    ticks proven now out (Playout.release). Without a playout: the newest arrived."""
+    if playout is None:
+        return newest, 0, None
     for got in arrivals:
         playout = playout.arrive(got, k)
     return playout.release(k)

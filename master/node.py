@@ -92,7 +92,12 @@ class MasterNode:
         """One tick; `hand`: a person's input this tick (master.operators.Person)."""
         got = self.inbox.take(link.drain(S2M_FRAME), now_ns)
         guide_in = got.get(S2M_GUIDE)
-        wave_in = self._play(got.get(S2M_WAVE))
+        newest = got.get(S2M_WAVE)
+        assert newest is None or isinstance(newest, WaveMsg)
+        wave_in, proven, self.playout = played(self.playout, self.inbox.arrivals, newest, self.k)
+        if proven:  # withheld ticks the playout proved (common/playout.py): eq. 3-13's credit
+            recon = self.state.recon.credited(proven, self.params.band, self.params.dt_s)
+            self.state = replace(self.state, recon=recon)
         assert wave_in is None or isinstance(wave_in, WaveMsg)
         assert guide_in is None or isinstance(guide_in, GuideMsg)
         t = self.cfg.transport
@@ -111,18 +116,6 @@ class MasterNode:
             self.blind.tick(self.k, scale)
         self.k += 1
         return MasterTick(out, scale, sent_wave)
-
-    def _play(self, newest: Message | None) -> WaveMsg | None:
-        """This tick's wave sample: the newest arrived, or through the playout, which also
-        credits the withheld ticks it has proven (eq. 3-13)."""
-        assert newest is None or isinstance(newest, WaveMsg)
-        if self.playout is None:
-            return newest
-        wave_in, proven, self.playout = played(self.playout, self.inbox.arrivals, self.k)
-        if proven:
-            recon = self.state.recon.credited(proven, self.params.band, self.params.dt_s)
-            self.state = replace(self.state, recon=recon)
-        return wave_in
 
     def _send(self, now_ns: int, link: Link, out: MasterOutput, scale: float, released: bool) -> bool:
         send, self.coder = code(self.coder, out.u_m, self.band, self.refresh_ticks)

@@ -129,7 +129,12 @@ class SlaveNode:
         for msg in (got.get(M2S_WAVE), cmd_in):
             if msg is not None and (self.heard is None or msg.epoch != self.heard[0] or msg.tick > self.heard[1]):
                 self.heard = (msg.epoch, msg.tick, self.k)
-        wave_in = self._play(got.get(M2S_WAVE))
+        newest = got.get(M2S_WAVE)
+        assert newest is None or isinstance(newest, WaveMsg)
+        wave_in, proven, self.playout = played(self.playout, self.inbox.arrivals, newest, self.k)
+        if proven:  # withheld ticks the playout proved (common/playout.py): eq. 3-13's credit
+            recon = self.state.recon.credited(proven, self.params.band, self.params.dt_s)
+            self.state = replace(self.state, recon=recon)
         t = self.cfg.transport
         if cmd_in is not None:  # its age on the clock, not on when it was drained (Lateness)
             self.last_cmd_ns = self.inbox.lateness.freshest_ns(self.last_cmd_ns, cmd_in.time_ns)
@@ -152,18 +157,6 @@ class SlaveNode:
             self.stops.tick(self.k, scale)
         self.k += 1
         return SlaveTick(out.v_mps, out.omega_radps, scale, out, sent_wave)
-
-    def _play(self, newest: Message | None) -> WaveMsg | None:
-        """This tick's wave sample: the newest arrived, or through the playout, which also
-        credits the withheld ticks it has proven (eq. 3-13)."""
-        assert newest is None or isinstance(newest, WaveMsg)
-        if self.playout is None:
-            return newest
-        wave_in, proven, self.playout = played(self.playout, self.inbox.arrivals, self.k)
-        if proven:
-            recon = self.state.recon.credited(proven, self.params.band, self.params.dt_s)
-            self.state = replace(self.state, recon=recon)
-        return wave_in
 
     def _send(self, now_ns: int, link: Link, out: SlaveOutput) -> bool:
         if self.gate_band is not None:

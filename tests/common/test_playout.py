@@ -55,7 +55,7 @@ def test_a_withheld_tick_is_credited_once_a_later_frame_proves_it():
     # tick 6 plays sender tick 1 (frame 2 here since 6: proven at once), 7 plays 2 (proven),
     # 8 plays 3 (frame 4 arrived at 8: proven), 9 plays 4 (proven), 10 plays 5 (the sample)
     assert [p for _, p in played_at] == [0] * 6 + [1, 1, 1, 1, 0, 0]
-    assert buf.credited == 4 and buf.settled_tick == 5 and buf.pending == (6,)
+    assert buf.credited == 4 and buf.settled_tick == 5
 
 
 def test_a_tick_with_no_proof_yet_waits_and_a_gap_forfeits_it():
