@@ -37,6 +37,7 @@ from .chatter import LOG, PEER_OF, Chatter, master_status, rtt_s, slave_status
 from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
 from .loop import FixedRateLoop
 from .session import SessionOptions
+from .start import open_timeout_for, start_wait_s
 from .summary import slave_side
 
 
@@ -240,7 +241,7 @@ class SlaveRole:
             return False
         if self.peer_wait.expired(present, time.monotonic()):  # waited, stopped, for it to come back
             return self._abort("master lost")
-        if cannot_start("slave", node.inbox, self.ticks, self.rate, self.cfg.transport.peer_timeout_s):
+        if cannot_start("slave", node.inbox, self.ticks, self.rate, start_wait_s(self.cfg)):
             return self._abort("no start")
         if self.stop is not None and self.stop.event.is_set():
             return self._abort("stopped")
@@ -305,8 +306,8 @@ class MasterRole:
         self.refused_since: float | None = None
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
-        # the slave may start up to peer_timeout_s after us, and its time limit is the session's
-        self.max_ticks = int(math.ceil((cfg.session.time_limit_s + cfg.transport.peer_timeout_s) * self.rate))
+        # the slave may start up to the start's wait after us, and its time limit is the session's
+        self.max_ticks = int(math.ceil((cfg.session.time_limit_s + start_wait_s(cfg)) * self.rate))
         self.peer_wait = PeerWait(cfg.transport.peer_timeout_s)
         self.presence = Presence(cfg.transport.lease_ms / 1000.0, 1.0 + cfg.link.delay_s)
         self.reason = "time limit"
@@ -354,7 +355,7 @@ class MasterRole:
         if self.stop is not None and self.stop.event.is_set():
             self.reason = "stopped"
             return False
-        if cannot_start("master", self.node.inbox, self.ticks, self.rate, self.cfg.transport.peer_timeout_s):
+        if cannot_start("master", self.node.inbox, self.ticks, self.rate, start_wait_s(self.cfg)):
             self.reason = "no start"
             return False
         return k + 1 < self.max_ticks
@@ -445,9 +446,9 @@ def run_slave(
     gets the robot's state once a second (`run` shows it on a terminal)."""
     stop = Stop()
     started_ns = time.time_ns()  # nothing sent before this process started is acted on
-    if not _wait_for_peer(link, stop, "slave", cfg.transport.peer_timeout_s):
+    if not _wait_for_peer(link, stop, "slave", start_wait_s(cfg)):
         return 1
-    check_with_peer(link, "slave", cfg.transport.peer_timeout_s)
+    check_with_peer(link, "slave", start_wait_s(cfg))
     LOG.info("the master is here and agrees; the robot waits for its first frames")
     role = SlaveRole(cfg, opts, spec, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
     role.loop = FixedRateLoop(cfg.session.rate_hz)
@@ -492,9 +493,9 @@ def run_master(
     if tel is not None:
         sys.setswitchinterval(0.0002)  # the telemetry thread gives the GIL back to the loop promptly
     started_ns = time.time_ns()
-    if not _wait_for_peer(link, stop, "master", cfg.transport.peer_timeout_s):
+    if not _wait_for_peer(link, stop, "master", start_wait_s(cfg)):
         return 1
-    check_with_peer(link, "master", cfg.transport.peer_timeout_s)
+    check_with_peer(link, "master", start_wait_s(cfg))
     LOG.info("the slave is here and agrees; the operator takes the wheel")
     role = MasterRole(cfg, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
     role.loop = FixedRateLoop(cfg.session.rate_hz)
@@ -527,7 +528,7 @@ QUIT_STOPPED_MPS = 0.02  # a person's quit is sent, and taken, only with the rob
 
 
 def run_role(role: str, args: Any) -> int:
-    from telehaptic.transport import Link, open_timeout_for  # loads Zenoh: only in a role process
+    from telehaptic.transport import Link  # loads Zenoh: only in a role process
 
     from . import chatter
     from .agreement import announcement, encode_announcement

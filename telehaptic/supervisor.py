@@ -21,6 +21,7 @@ from telehaptic.common.errors import ConfigError
 from .chatter import SAY
 from .endpoints import free_port
 from .recordings import merge_recordings
+from .start import start_wait_s
 
 ROLE_ORDER = ("netem", "slave", "master")
 PEER_GRACE_S = 45.0  # beyond the time limit: waiting for the peers, writing reports
@@ -203,7 +204,13 @@ def run_session(args: Any) -> int:
             if role == "netem":
                 time.sleep(0.2)
         (run_dir / "pids.json").write_text(json.dumps({r: p.pid for r, p in procs.items()}) + "\n")
-        deadline = time.monotonic() + cfg.session.time_limit_s + PEER_GRACE_S
+        deadline = (
+            time.monotonic()
+            + cfg.session.time_limit_s
+            + PEER_GRACE_S
+            + start_wait_s(cfg)
+            - cfg.transport.peer_timeout_s
+        )
         while procs["slave"].poll() is None:
             if show:
                 shown.poll(time.monotonic())

@@ -34,8 +34,8 @@ import zenoh
 from telehaptic.common.config import SecurityConfig, TransportConfig
 from telehaptic.common.ports import FRAMES, SENDS
 from telehaptic.common.wire import MAX_MESSAGE_BYTES
+from telehaptic.start import OPEN_TIMEOUT_MS
 
-OPEN_TIMEOUT_MS = 2500
 RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
 PEER = {"master": "slave", "slave": "master"}
 END_REASONS = ("goal", "collision", "time limit", "quit")  # what the slave's s2m/end may say
@@ -165,14 +165,6 @@ def apply_security(c: zenoh.Config, sec, role: str) -> None:
 
 
 MAX_ZENOH_MESSAGE_BYTES = 64 * 1024
-
-
-def open_timeout_for(delay_s: float, jitter_s: float) -> int:
-    """Zenoh's handshake timeout (ms) for a link of this one-way delay: the handshake's two
-    round trips (InitSyn/Ack, OpenSyn/Ack) with the jitter's tail and 1 s of room, and never
-    below OPEN_TIMEOUT_MS. At 1 s one way 2.5 s gave up every handshake (issue 16: "no
-    slave appeared within 30 s")."""
-    return max(OPEN_TIMEOUT_MS, int(1000 * (4 * (delay_s + 3 * jitter_s) + 1.0)))
 
 
 def zenoh_config(

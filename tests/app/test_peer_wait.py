@@ -26,3 +26,29 @@ def test_presence_needs_the_frames_and_the_token_and_takes_a_peer_back_on_its_fr
     assert not p.present(False, 12, 6.0)  # ... frames still in the link within the grace
     assert p.present(False, 15, 6.5)  # frames going on past it: a new session, its token lost
     assert not p.present(False, 15, 9.6)  # and gone again once they stop for the lease
+
+
+def _alone(tmp_path, delay_ms):
+    """A slave with no master, peer_timeout_s = 1: its line says how long it waited."""
+    import socket
+    import subprocess
+    import sys
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    cmd = [sys.executable, "-m", "telehaptic", "slave", "--listen", f"udp/127.0.0.1:{port}"]
+    cmd += ["--delay-ms", str(delay_ms), "--set", "transport.peer_timeout_s=1", "--session", "alone"]
+    cmd += ["--report", str(tmp_path / f"{delay_ms}.json")]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1, r.stderr
+    return r.stderr
+
+
+def test_the_start_waits_for_as_many_handshakes_on_a_slow_link(tmp_path):
+    """transport.peer_timeout_s at the thesis's 200 ms; at 1 s one way stretched as Zenoh's
+    handshake timeout is (telehaptic.start.start_wait_s: 5.0 s against 2.5 s), so that a link
+    whose handshakes may fail to reordering gets as many of them (issue 16: at 1 s, 30 ms of
+    jitter and 1 % loss one session in eight had not started in 30 s)."""
+    assert "no master appeared within 1 s" in _alone(tmp_path, 200)
+    assert "no master appeared within 2 s" in _alone(tmp_path, 1000)

@@ -42,8 +42,10 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
       side measures from the echoes is the link's 2 s;
     - the same with 30 ms of jitter: the relay reorders datagrams, and a Zenoh handshake or
       declaration overtaken by a later datagram is lost (issue 15 finding 12); the dialling
-      side reopens, and 5 of 6 reached the goal in bench/udp_start.py. It reaches the goal
-      or ends exit 1 with a line saying why, never in silence;
+      side reopens, and the start waits for as many handshakes as at 200 ms
+      (telehaptic.start.start_wait_s): 16 of 16 reached the goal in bench/udp_start.py, one
+      at a time (7 of 8 when the start waited 30 s). Three at once on two cores it is not
+      sure to: it reaches the goal or ends exit 1 with a line saying why, never in silence;
     - over TCP at 200 ms, stepped to 1 s 6 s into the run for 8 s, then back through the
       relay's control port. The frames are then 0.8 s later than the link's fastest: the
       watchdogs hold the robot while the step lasts (docs/reliability.md, a slowed link),
