@@ -197,6 +197,7 @@ class SlaveRole:
         self.t0_ns = t0_ns
         self.max_ticks = int(math.ceil(cfg.session.time_limit_s * self.rate))
         self.peer_wait = PeerWait(cfg.transport.peer_timeout_s)
+        self.start_wait_s = start_wait_s(cfg)  # cannot_start's, once: it is asked every tick
         self.presence = Presence(cfg.transport.lease_ms / 1000.0, 1.0 + cfg.link.delay_s)
         self.reason = "time limit"
         self.aborted = False
@@ -241,7 +242,7 @@ class SlaveRole:
             return False
         if self.peer_wait.expired(present, time.monotonic()):  # waited, stopped, for it to come back
             return self._abort("master lost")
-        if cannot_start("slave", node.inbox, self.ticks, self.rate, start_wait_s(self.cfg)):
+        if cannot_start("slave", node.inbox, self.ticks, self.rate, self.start_wait_s):
             return self._abort("no start")
         if self.stop is not None and self.stop.event.is_set():
             return self._abort("stopped")
@@ -306,8 +307,9 @@ class MasterRole:
         self.refused_since: float | None = None
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
+        self.start_wait_s = start_wait_s(cfg)  # cannot_start's, once: it is asked every tick
         # the slave may start up to the start's wait after us, and its time limit is the session's
-        self.max_ticks = int(math.ceil((cfg.session.time_limit_s + start_wait_s(cfg)) * self.rate))
+        self.max_ticks = int(math.ceil((cfg.session.time_limit_s + self.start_wait_s) * self.rate))
         self.peer_wait = PeerWait(cfg.transport.peer_timeout_s)
         self.presence = Presence(cfg.transport.lease_ms / 1000.0, 1.0 + cfg.link.delay_s)
         self.reason = "time limit"
@@ -355,7 +357,7 @@ class MasterRole:
         if self.stop is not None and self.stop.event.is_set():
             self.reason = "stopped"
             return False
-        if cannot_start("master", self.node.inbox, self.ticks, self.rate, start_wait_s(self.cfg)):
+        if cannot_start("master", self.node.inbox, self.ticks, self.rate, self.start_wait_s):
             self.reason = "no start"
             return False
         return k + 1 < self.max_ticks
@@ -446,9 +448,10 @@ def run_slave(
     gets the robot's state once a second (`run` shows it on a terminal)."""
     stop = Stop()
     started_ns = time.time_ns()  # nothing sent before this process started is acted on
-    if not _wait_for_peer(link, stop, "slave", start_wait_s(cfg)):
+    wait_s = start_wait_s(cfg)
+    if not _wait_for_peer(link, stop, "slave", wait_s):
         return 1
-    check_with_peer(link, "slave", start_wait_s(cfg))
+    check_with_peer(link, "slave", wait_s)
     LOG.info("the master is here and agrees; the robot waits for its first frames")
     role = SlaveRole(cfg, opts, spec, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
     role.loop = FixedRateLoop(cfg.session.rate_hz)
@@ -493,9 +496,10 @@ def run_master(
     if tel is not None:
         sys.setswitchinterval(0.0002)  # the telemetry thread gives the GIL back to the loop promptly
     started_ns = time.time_ns()
-    if not _wait_for_peer(link, stop, "master", start_wait_s(cfg)):
+    wait_s = start_wait_s(cfg)
+    if not _wait_for_peer(link, stop, "master", wait_s):
         return 1
-    check_with_peer(link, "master", start_wait_s(cfg))
+    check_with_peer(link, "master", wait_s)
     LOG.info("the slave is here and agrees; the operator takes the wheel")
     role = MasterRole(cfg, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
     role.loop = FixedRateLoop(cfg.session.rate_hz)

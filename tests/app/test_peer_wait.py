@@ -34,10 +34,9 @@ def _alone(tmp_path, delay_ms):
     import subprocess
     import sys
 
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    cmd = [sys.executable, "-m", "telehaptic", "slave", "--listen", f"udp/127.0.0.1:{port}"]
+    from telehaptic.endpoints import free_port
+
+    cmd = [sys.executable, "-m", "telehaptic", "slave", "--listen", f"udp/127.0.0.1:{free_port(socket.SOCK_DGRAM)}"]
     cmd += ["--delay-ms", str(delay_ms), "--set", "transport.peer_timeout_s=1", "--session", "alone"]
     cmd += ["--report", str(tmp_path / f"{delay_ms}.json")]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
