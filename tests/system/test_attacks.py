@@ -3,6 +3,7 @@ each measured from outside: the session's recording, its summary, its exit statu
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -374,8 +375,11 @@ def test_a_skewed_master_is_measured_and_obeyed(tmp_path):
     assert rep["clock"]["offset_s"] == pytest.approx(-10.0, abs=0.1)
     assert mrep["clock"]["offset_s"] == pytest.approx(10.0, abs=0.1)
     assert rep["frames"]["rejected"] == 0 and rep["clock"]["old_frames"] == 0
-    assert slave_err.count("the master's clock is 9.9") == 1 and "s behind this host's" in slave_err
-    assert master_err.count("the slave's clock is") == 1 and "s ahead of this host's" in master_err
+    # The line gives the first estimate past the tolerance: 9.9x or 10.0x s by its round trip.
+    behind = re.findall(r"the master's clock is (\d+\.\d+) s behind this host's", slave_err)
+    ahead = re.findall(r"the slave's clock is (\d+\.\d+) s ahead of this host's", master_err)
+    assert len(behind) == 1 and float(behind[0]) == pytest.approx(10.0, abs=0.1), slave_err
+    assert len(ahead) == 1 and float(ahead[0]) == pytest.approx(10.0, abs=0.1), master_err
 
 
 def _loop_p99_ms(summary):
