@@ -368,7 +368,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     if not args.no_figures:
         from telehaptic.figures import make_figures
 
-        make_figures(out / "figures", cells, tuple(exp.sets[0]["set"]))
+        make_figures(out / "figures", cells, tuple(exp.sets[0]["set"]), args.jobs)
     failed = sum("error" in r for r in records)
     print(f"{len(records)} runs ({failed} failed) in {wall:.1f} s: {out / 'tables.md'}")
     return 0

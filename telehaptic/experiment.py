@@ -276,6 +276,12 @@ def write_set_configs(exp: Experiment, out: Path) -> None:
         )
 
 
+def worker_pool(jobs: int) -> ProcessPoolExecutor:
+    """`jobs` worker processes that end with this one, killed or not (telehaptic/lifecycle.py)."""
+    ctx = get_context("fork") if sys.platform.startswith("linux") else get_context("spawn")
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=die_with_parent, initargs=(os.getpid(),))
+
+
 def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[dict[str, Any]]:
     """Run what is not done yet; returns every record in grid order."""
     out.mkdir(parents=True, exist_ok=True)
@@ -313,11 +319,7 @@ def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[
             for task in todo:
                 record(_safe_run(task))
         else:
-            ctx = get_context("fork") if sys.platform.startswith("linux") else get_context("spawn")
-            # the workers end with this process, killed or not (telehaptic/lifecycle.py)
-            with ProcessPoolExecutor(
-                max_workers=jobs, mp_context=ctx, initializer=die_with_parent, initargs=(os.getpid(),)
-            ) as pool:
+            with worker_pool(jobs) as pool:
                 pending = set()
                 queue = iter(todo)
                 try:

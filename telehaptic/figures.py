@@ -1,12 +1,16 @@
 """PNG figures of an experiment report (matplotlib, no display needed).
 
 Figures that show a single run re-run it with a trace (runs are
-deterministic for their seed): map 2, seed 0, 200 ms of delay.
+deterministic for their seed): map 2, seed 0, 200 ms of delay. The 22 traced
+runs go first, on the experiment's --jobs workers; the drawing follows.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -14,6 +18,7 @@ matplotlib.use("Agg")  # no display: chosen before pyplot loads
 import matplotlib.pyplot as plt
 
 from telehaptic.common.automaton import State
+from telehaptic.common.maps import MapSpec
 from telehaptic.configfile import load_config
 from telehaptic.maps_io import load_map
 from telehaptic.session import SessionOptions
@@ -23,24 +28,48 @@ COLORS = {"prf": "tab:blue", "vfh": "tab:orange"}
 NAMES = {"prf": "PRF", "vfh": "VFH+"}
 
 
-def _trace(
-    overrides: tuple[str, ...],
-    map_name: str,
-    algorithm: str,
-    seed: int = 0,
-    delay_ms: float = 200.0,
-    deadband: str = "none",
-):
+@dataclass(frozen=True)
+class TracedRun:
+    """One run a figure shows."""
+
+    map_name: str
+    algorithm: str
+    seed: int = 0
+    delay_ms: float = 200.0
+    deadband: str = "none"
+
+
+Traced = dict[TracedRun, tuple[MapSpec, Trace, dict[str, Any]]]
+SEEDS = 3  # the trajectories' seeds per map and algorithm
+FORCE_RUNS = [TracedRun("map2", alg) for alg in ("prf", "vfh")]
+BAND_RUNS = [TracedRun("map2", alg, deadband="relative:0.2") for alg in ("prf", "vfh")]
+PATH_RUNS = [
+    TracedRun(m, alg, seed, delay_ms=0.0)
+    for m in ("map1", "map2", "map3")
+    for alg in ("prf", "vfh")
+    for seed in range(SEEDS)
+]
+
+
+def _trace(overrides: tuple[str, ...], run: TracedRun) -> tuple[MapSpec, Trace, dict[str, Any]]:
     cfg = load_config(overrides=overrides)
-    spec = load_map(map_name, cfg.robot.body_radius_m)
+    spec = load_map(run.map_name, cfg.robot.body_radius_m)
     tr = Trace()
-    summary = run_sim(
-        SessionOptions(map=map_name, algorithm=algorithm, seed=seed, delay_ms=delay_ms, deadband=deadband),
-        cfg,
-        spec,
-        tr,
+    opts = SessionOptions(
+        map=run.map_name, algorithm=run.algorithm, seed=run.seed, delay_ms=run.delay_ms, deadband=run.deadband
     )
-    return spec, tr, summary
+    return spec, tr, run_sim(opts, cfg, spec, tr)
+
+
+def trace_runs(runs: list[TracedRun], overrides: tuple[str, ...] = (), jobs: int = 1) -> Traced:
+    """The runs, traced; on `jobs` worker processes when more than one."""
+    trace = partial(_trace, overrides)
+    if jobs <= 1:
+        return {run: trace(run) for run in runs}
+    from telehaptic.experiment import worker_pool
+
+    with worker_pool(jobs) as pool:
+        return dict(zip(runs, pool.map(trace, runs), strict=True))
 
 
 def _draw_map(ax, spec) -> None:
@@ -65,11 +94,12 @@ def _draw_map(ax, spec) -> None:
     ax.set_ylabel("y (m)")
 
 
-def force_prf_vs_vfh(path: Path, overrides: tuple[str, ...] = ()) -> None:
+def force_prf_vs_vfh(path: Path, traced: Traced) -> None:
     """cf. Fig. 5-1: the repulsive force F_s of PRF and VFH+ on the same run set-up."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), sharey=True)
-    for ax, alg in zip(axes, ("prf", "vfh"), strict=True):
-        _, tr, _ = _trace(overrides, "map2", alg)
+    for ax, run in zip(axes, FORCE_RUNS, strict=True):
+        alg = run.algorithm
+        _, tr, _ = traced[run]
         ax.plot(tr.t_s, tr.force_s, color=COLORS[alg], lw=1.2)
         ax.set_title(f"{NAMES[alg]}: F_s on map 2, 200 ms delay")
         ax.set_xlabel("time (s)")
@@ -80,12 +110,13 @@ def force_prf_vs_vfh(path: Path, overrides: tuple[str, ...] = ()) -> None:
     plt.close(fig)
 
 
-def deadband_sent_vs_felt(path: Path, overrides: tuple[str, ...] = ()) -> None:
+def deadband_sent_vs_felt(path: Path, traced: Traced) -> None:
     """cf. Fig. 5-2: the force generated at the robot and the force felt at the wheel,
     with the backward wave samples the relative deadband let through."""
     fig, axes = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
-    for ax, alg in zip(axes, ("prf", "vfh"), strict=True):
-        _, tr, s = _trace(overrides, "map2", alg, deadband="relative:0.2")
+    for ax, run in zip(axes, BAND_RUNS, strict=True):
+        alg = run.algorithm
+        _, tr, s = traced[run]
         ax.plot(tr.t_s, tr.force_s, color=COLORS[alg], lw=1.2, label="F_s generated at the robot")
         ax.plot(tr.t_s, tr.force_m, color="k", lw=1.0, alpha=0.75, label="F_m felt at the wheel")
         sent = [t for t, flag in zip(tr.t_s, tr.s2m_sent, strict=True) if flag]
@@ -107,22 +138,22 @@ def deadband_sent_vs_felt(path: Path, overrides: tuple[str, ...] = ()) -> None:
     plt.close(fig)
 
 
-def trajectories(path: Path, overrides: tuple[str, ...] = (), seeds: int = 3) -> None:
+def trajectories(path: Path, traced: Traced) -> None:
     """The robot's path on each map, PRF and VFH+, several seeds (no delay)."""
     fig, axes = plt.subplots(1, 3, figsize=(15, 5.2))
     for ax, map_name in zip(axes, ("map1", "map2", "map3"), strict=True):
-        spec = None
-        for alg in ("prf", "vfh"):
-            for seed in range(seeds):
-                spec, tr, s = _trace(overrides, map_name, alg, seed=seed, delay_ms=0.0)
-                ax.plot(tr.x_m, tr.y_m, color=COLORS[alg], lw=0.9, alpha=0.8, label=NAMES[alg] if seed == 0 else None)
-                unsafe = [(x, y) for x, y, q in zip(tr.x_m, tr.y_m, tr.state, strict=True) if q == State.UNSAFE]
-                if unsafe:
-                    ax.plot(*zip(*unsafe, strict=True), ".", color="tab:red", ms=2)
-                if s["collided"]:
-                    ax.plot(tr.x_m[-1], tr.y_m[-1], "x", color="tab:red", ms=8)
-        _draw_map(ax, spec)
-        ax.set_title(f"{map_name}: {seeds} seeds each (red: unsafe take-over)")
+        runs = [r for r in PATH_RUNS if r.map_name == map_name]
+        for run in runs:
+            _, tr, s = traced[run]
+            color, first = COLORS[run.algorithm], run.seed == 0
+            ax.plot(tr.x_m, tr.y_m, color=color, lw=0.9, alpha=0.8, label=NAMES[run.algorithm] if first else None)
+            unsafe = [(x, y) for x, y, q in zip(tr.x_m, tr.y_m, tr.state, strict=True) if q == State.UNSAFE]
+            if unsafe:
+                ax.plot(*zip(*unsafe, strict=True), ".", color="tab:red", ms=2)
+            if s["collided"]:
+                ax.plot(tr.x_m[-1], tr.y_m[-1], "x", color="tab:red", ms=8)
+        _draw_map(ax, traced[runs[0]][0])
+        ax.set_title(f"{map_name}: {SEEDS} seeds each (red: unsafe take-over)")
         ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -170,16 +201,17 @@ def noise_curves(path: Path, cells: dict) -> bool:
     return drawn
 
 
-def make_figures(folder: Path, cells: dict, overrides: tuple[str, ...] = ()) -> list[Path]:
+def make_figures(folder: Path, cells: dict, overrides: tuple[str, ...] = (), jobs: int = 1) -> list[Path]:
     """The figures; the single runs they re-run use the experiment's own `set` overrides."""
     folder.mkdir(parents=True, exist_ok=True)
+    traced = trace_runs(FORCE_RUNS + BAND_RUNS + PATH_RUNS, overrides, jobs)
     made = []
     for name, fn in (
         ("force_prf_vs_vfh.png", force_prf_vs_vfh),
         ("deadband_sent_vs_felt.png", deadband_sent_vs_felt),
         ("trajectories.png", trajectories),
     ):
-        fn(folder / name, overrides)
+        fn(folder / name, traced)
         made.append(folder / name)
     if noise_curves(folder / "noise.png", cells):
         made.append(folder / "noise.png")

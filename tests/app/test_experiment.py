@@ -251,7 +251,7 @@ def test_a_disk_that_fills_mid_experiment_keeps_whole_lines_and_resume_finishes(
     out = small_disk / "out"
     exp = load_experiment(exp_file)
     proc = subprocess.Popen(
-        [sys.executable, "-m", "telehaptic", "experiment", str(exp_file), "--out", str(out)],
+        [sys.executable, "-m", "telehaptic", "experiment", str(exp_file), "--out", str(out), "--no-figures"],
         stderr=subprocess.PIPE,
         text=True,
     )
@@ -267,7 +267,7 @@ def test_a_disk_that_fills_mid_experiment_keeps_whole_lines_and_resume_finishes(
     assert 2 <= len(kept) < len(exp.tasks)
     assert not list(out.glob(".*.tmp"))  # no temporaries left behind
     (small_disk / "filler").unlink()
-    r = _cli("experiment", str(exp_file), "--out", str(out), "--resume")
+    r = _cli("experiment", str(exp_file), "--out", str(out), "--resume", "--no-figures")
     assert r.returncode == 0, r.stderr
     done = _lines(jsonl)
     assert sorted(d["key"] for d in done) == sorted(t.key for t in exp.tasks)  # each run once, none lost
@@ -279,11 +279,11 @@ def test_resume_drops_a_torn_last_line_instead_of_gluing_onto_it(tmp_path):
     exp_file = tmp_path / "tiny.toml"
     exp_file.write_text(TINY.replace("runs = 6", "runs = 2"))
     out = tmp_path / "out"
-    assert _cli("experiment", str(exp_file), "--out", str(out)).returncode == 0
+    assert _cli("experiment", str(exp_file), "--out", str(out), "--no-figures").returncode == 0
     jsonl = out / "results.jsonl"
     lines = jsonl.read_bytes().splitlines(keepends=True)
     jsonl.write_bytes(b"".join(lines[:-1]) + lines[-1][: len(lines[-1]) // 2])  # the last one torn
-    r = _cli("experiment", str(exp_file), "--out", str(out), "--resume")
+    r = _cli("experiment", str(exp_file), "--out", str(out), "--resume", "--no-figures")
     assert r.returncode == 0 and "dropped a torn last line" in r.stderr, r.stderr
     assert sorted(d["key"] for d in _lines(jsonl)) == sorted(t.key for t in load_experiment(exp_file).tasks)
 
