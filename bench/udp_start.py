@@ -1,9 +1,12 @@
-"""How many UDP sessions with jitter start (issue 15 finding 12): N `telehaptic run`s in a
-row over UDP, 200 ms and 30 ms of jitter, each one's outcome and how often its dialling
-role opened its Zenoh session again.
+"""How many UDP sessions with jitter start (issue 15 finding 12): N `telehaptic run`s over
+UDP, 200 ms and 30 ms of jitter, each one's outcome and how often its dialling role opened
+its Zenoh session again; one at a time, or `--at-once K` side by side (a loaded machine,
+as tests/system/test_delay.py runs three).
 
   python bench/udp_start.py --runs 10 [--delay-ms 200] [--jitter-ms 30] [--loss 0.01]
-                            [--set operator.heading=local ...]
+                            [--at-once 3] [--keep DIR] [--set operator.heading=local ...]
+
+`--keep DIR` keeps each run's folder (its roles' and relay's logs) there.
 """
 
 from __future__ import annotations
@@ -16,6 +19,24 @@ import tempfile
 from pathlib import Path
 
 
+def _command(args: argparse.Namespace, seed: int, folder: Path) -> list[str]:
+    cmd = [sys.executable, "-m", "telehaptic", "run", "--transport", "udp", "--no-recording"]
+    cmd += ["--delay-ms", str(args.delay_ms), "--jitter-ms", str(args.jitter_ms), "--seed", str(seed)]
+    cmd += ["--loss", str(args.loss), *(x for kv in args.set for x in ("--set", kv))]
+    return cmd + ["--runs-dir", str(folder / str(seed)), "--json", str(folder / f"{seed}.json")]
+
+
+def _outcome(seed: int, proc: subprocess.Popen, folder: Path) -> bool:
+    _, err = proc.communicate(timeout=300)
+    out = folder / f"{seed}.json"
+    s = json.loads(out.read_text()) if out.exists() else {}
+    goal = bool(s.get("reached_goal"))
+    why = "" if goal else err.strip().splitlines()[-1] if err.strip() else ""
+    head = f"seed {seed}: exit {proc.returncode}, goal {goal}, time {s.get('time_s')} s"
+    print(f"{head}, reopened {s.get('reopened')} {why}", flush=True)
+    return goal
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10)
@@ -24,23 +45,24 @@ def main() -> int:
     ap.add_argument("--loss", type=float, default=0.0)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed to run")
     ap.add_argument("--first-seed", type=int, default=31)
+    ap.add_argument("--at-once", type=int, default=1, metavar="K", help="sessions side by side")
+    ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the runs' folders here")
     args = ap.parse_args()
     started = 0
+    seeds = list(range(args.first_seed, args.first_seed + args.runs))
     with tempfile.TemporaryDirectory() as tmp:
-        for seed in range(args.first_seed, args.first_seed + args.runs):
-            out = Path(tmp) / f"{seed}.json"
-            cmd = [sys.executable, "-m", "telehaptic", "run", "--transport", "udp", "--no-recording"]
-            cmd += ["--delay-ms", str(args.delay_ms), "--jitter-ms", str(args.jitter_ms), "--seed", str(seed)]
-            cmd += ["--loss", str(args.loss), *(x for kv in args.set for x in ("--set", kv))]
-            cmd += ["--runs-dir", str(Path(tmp) / str(seed)), "--json", str(out)]
-            r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-            s = json.loads(out.read_text()) if out.exists() else {}
-            goal = bool(s.get("reached_goal"))
-            started += goal
-            why = "" if goal else r.stderr.strip().splitlines()[-1] if r.stderr.strip() else ""
-            head = f"seed {seed}: exit {r.returncode}, goal {goal}, time {s.get('time_s')} s"
-            print(f"{head}, reopened {s.get('reopened')} {why}")
-    print(f"{started} of {args.runs} reached the goal")
+        folder = args.keep or Path(tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        for i in range(0, len(seeds), args.at_once):
+            batch = seeds[i : i + args.at_once]
+            procs = {
+                s: subprocess.Popen(
+                    _command(args, s, folder), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+                )
+                for s in batch
+            }
+            started += sum(_outcome(s, p, folder) for s, p in procs.items())
+    print(f"{started} of {args.runs} reached the goal ({args.at_once} at once)")
     return 0
 
 

@@ -158,6 +158,7 @@ class FrameInbox:
     peer_accepts: int | None = None  # the epoch the peer's newest accepted echo says it accepts
     heard_accepts: int | None = None  # the same, of any frame heard (a peer that refuses us says so)
     last_accepted_ns: int | None = None
+    echoed_ns: int | None = None  # our newest stamp an accepted frame echoes: what the peer heard of us
     accepted: int = 0
     accepted_bytes: int = 0  # of the frames accepted (a person's panel: the wire's bytes per second)
     rejected: int = 0
@@ -219,6 +220,7 @@ class FrameInbox:
                 self.heard_in_control = Heard(frame.time_ns, now_ns)
                 if frame.echo is not None:
                     self.peer_accepts = frame.echo.accepted_epoch
+                    self.echoed_ns = max(self.echoed_ns or 0, frame.echo.time_ns)
             self.gaps += gap
             self.arrivals.append(Arrival(frame.epoch, frame.tick, gap, frame.part(WaveMsg)))
             for msg in frame.parts:
@@ -385,6 +387,18 @@ class EchoSender:
 
     def sent(self, echo: Echo, now_ns: int) -> None:
         self.sent_ns, self.echoed_ns = now_ns, echo.time_ns
+
+
+def unheard_s(inbox: FrameInbox, now_ns: int) -> float | None:
+    """How long the peer has heard nothing of ours beyond the round trip: the age of our
+    newest stamp its accepted frames echo, less the least round trip measured (None: no
+    echo yet). Its echo rides on a frame every clock_refresh_s at most, so this is about
+    that much while our frames reach it; it grows when they stop reaching it."""
+    if inbox.echoed_ns is None:
+        return None
+    clock = inbox.clock()
+    rtt_ns = 0 if clock is None else clock.best.rtt_ns
+    return (now_ns - inbox.echoed_ns - rtt_ns) / 1e9
 
 
 def clock_report(inbox: FrameInbox) -> dict[str, object]:

@@ -25,6 +25,7 @@ from typing import Any
 from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
+from telehaptic.common.ports import unheard_s
 from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
@@ -126,11 +127,16 @@ def _unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
     if inbox is None or inbox.last_accepted_ns is None:
         unstick(time.monotonic(), False)
     else:
-        unstick(time.monotonic(), True, (now_ns - inbox.last_accepted_ns) / 1e9)
+        unstick(time.monotonic(), True, (now_ns - inbox.last_accepted_ns) / 1e9, unheard_s(inbox, now_ns))
     if link.reopened > before:
         peer = PEER_OF[link.role]
-        when = "yet" if inbox is None or inbox.last_accepted_ns is None else "for a while"
-        LOG.info(f"no frame of the {peer} accepted {when}: opening the Zenoh session again (a new transport)")
+        if inbox is None or inbox.last_accepted_ns is None:
+            why = f"no frame of the {peer} accepted yet"
+        elif (now_ns - inbox.last_accepted_ns) / 1e9 >= link.start_timeout_s:
+            why = f"no frame of the {peer} accepted for a while"
+        else:
+            why = f"the {peer} has not heard this side for a while (its echoes)"
+        LOG.info(f"{why}: opening the Zenoh session again (a new transport)")
 
 
 def cannot_start(role: str, inbox: Any, ticks: int, rate_hz: float, timeout_s: float) -> bool:

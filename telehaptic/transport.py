@@ -286,7 +286,9 @@ class Link:
             key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True
         )
 
-    def unstick(self, now_s: float, started: bool, quiet_s: float | None = None) -> None:
+    def unstick(
+        self, now_s: float, started: bool, quiet_s: float | None = None, unheard_s: float | None = None
+    ) -> None:
         """Open the Zenoh session again when this side dials (`connect`) and has not
         `started` (no frame of the peer accepted) for start_timeout_s (issue 15 finding 12).
         Over UDP with jitter the relay reorders datagrams, and Zenoh drops a reliable message
@@ -302,13 +304,22 @@ class Link:
         accepted one slave frame, then none for 60 s while the slave sent 1 800 (issue 16;
         1 run in 6). So over UDP a started session whose peer has been quiet for
         start_timeout_s is stuck too. Over TCP (ordered: nothing is lost so) a quiet peer is
-        an outage, which the watchdogs handle; the transport is kept."""
-        lost = started and quiet_s is not None and quiet_s >= self.start_timeout_s and self.reorders
+        an outage, which the watchdogs handle; the transport is kept.
+
+        `unheard_s`: how long the peer has heard nothing of ours beyond the round trip (its
+        echoes' newest stamp of ours, common/ports.py). The other direction can die so too:
+        at 1 s, 30 ms of jitter and 1 % loss, three sessions at once, 2 of 12 ended with the
+        master's frames reaching the slave once and then never while the slave's reached the
+        master ("cannot start ... ours do not reach it", "master lost"). The echoes ride on a
+        frame once a second at most, so twice start_timeout_s is asked of them."""
+        unheard = unheard_s is not None and unheard_s >= 2.0 * self.start_timeout_s
+        quiet = quiet_s is not None and quiet_s >= self.start_timeout_s
+        lost = started and (quiet or unheard) and self.reorders
         if (started and not lost) or not self.connect:
             self._stuck_since = None
             return
         if self._stuck_since is None:
-            self._stuck_since = now_s - (quiet_s if lost and quiet_s is not None else 0.0)
+            self._stuck_since = now_s - (self.start_timeout_s if lost else 0.0)
         appeared = self._peer_put_at
         if appeared is not None and appeared > self._stuck_since:
             # the peer (re)appeared on a transport: give that one its own start_timeout_s

@@ -52,3 +52,26 @@ def test_over_tcp_only_the_start_is_unstuck(dialler):
     dialler.unstick(200.0, False)
     dialler.unstick(201.5, False)
     assert dialler.reopened == 1  # no frame since the start: stuck
+
+
+@pytest.mark.parametrize("dialler", ["udp"], indirect=True)
+def test_over_udp_a_peer_that_has_not_heard_us_for_twice_the_start_timeout_gets_a_new_session(dialler):
+    """Its frames arrive (quiet 0.1 s), but its echoes say ours have not reached it."""
+    dialler.unstick(100.0, True, 0.1, 1.5)
+    assert dialler.reopened == 0  # an echo rides once a second: 1.5 s is no sign yet
+    dialler.unstick(100.0, True, 0.1, 2.0)
+    assert dialler.reopened == 1  # twice the start timeout: at once
+    dialler.unstick(100.5, True, 0.1, 2.5)
+    assert dialler.reopened == 1  # the new transport gets its own start timeout
+    dialler.unstick(101.0, True, 0.1, 3.0)
+    assert dialler.reopened == 2
+    dialler.unstick(101.1, True, 0.1, 0.0)  # it hears us again
+    dialler.unstick(103.0, True, 0.1, 0.5)
+    assert dialler.reopened == 2
+
+
+@pytest.mark.parametrize("dialler", ["tcp"], indirect=True)
+def test_over_tcp_an_unheard_direction_is_an_outage_not_a_new_session(dialler):
+    dialler.unstick(100.0, True, 0.1, 50.0)
+    dialler.unstick(105.0, True, 0.1, 55.0)
+    assert dialler.reopened == 0

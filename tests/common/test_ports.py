@@ -7,7 +7,7 @@ from dataclasses import replace
 import msgpack
 import pytest
 
-from telehaptic.common.ports import FrameInbox, Limits
+from telehaptic.common.ports import FrameInbox, Limits, unheard_s
 from telehaptic.common.wire import M2S, S2M, VERSION, CmdMsg, Echo, Frame, GuideMsg, WaveMsg, encode_frame
 from telehaptic.configfile import load_config
 
@@ -173,3 +173,21 @@ def test_a_far_future_stamp_with_a_fresh_epoch_takes_nothing():
     assert not inbox.take([forged], START + 3 * DT_NS)
     assert inbox.future == 1 and 7 not in inbox.clocks
     assert inbox.take([_framed(2, START + 3 * DT_NS)], START + 4 * DT_NS)  # the real one goes on
+
+
+def test_unheard_grows_when_the_peers_echoes_stay_on_an_old_stamp_of_ours():
+    """The peer's frames arrive, but echo our frame of START + 1 tick only: ours no longer
+    reach it (issue 16: three UDP sessions at once, 2 of 12). Beyond the round trip, how
+    long it has not heard us is what the dialling role reopens on (Link.unstick)."""
+    inbox = _shaking()
+    assert unheard_s(inbox, START) is None  # no echo yet: nothing known
+    ours = START + DT_NS
+    inbox.take([_framed(1, START + 2 * DT_NS, Echo(ours, 0, 9))], START + 3 * DT_NS)  # rtt 2 ticks
+    assert unheard_s(inbox, START + 3 * DT_NS) == pytest.approx(0.0)
+    for seq in range(2, 6):  # a frame a second, each echoing the same old stamp, held ever longer
+        hold = seq * S - 2 * DT_NS  # it heard ours a tick after we sent it
+        inbox.take([_framed(seq, START + seq * S, Echo(ours, hold, 9))], START + seq * S + DT_NS)
+    assert inbox.accepted == 5 and unheard_s(inbox, START + 5 * S + DT_NS) == pytest.approx(5.0 - 0.1)
+    fresh = START + 5 * S + 2 * DT_NS  # it hears us again: the stamp moves on
+    inbox.take([_framed(6, START + 6 * S, Echo(fresh, 0, 9))], fresh + 2 * DT_NS)
+    assert unheard_s(inbox, fresh + 2 * DT_NS) == pytest.approx(0.0)
