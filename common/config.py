@@ -247,6 +247,7 @@ class LinkConfig:
     loss: float = _num(0.0, 1.0)
     rate_bps: float = _num(0.0, 1e10)
     outages_s: tuple[tuple[float, float], ...] = _windows()
+    reorder: bool = _bool()  # simulated sessions: jitter reorders the frames, as the relay's UDP
 
     @property
     def delay_s(self) -> float:

@@ -22,7 +22,10 @@ with no gap in the frames' sequence before it shows that every sender tick up to
 and that every wave sample up to h has arrived. So a played tick s without a sample is
 credited once s <= h (at once when the frame of s or a later one is already here, else
 when one comes), and never when a gap (a lost or refused frame) lies before its proof:
-that credit is forfeited, and counted. Each sender tick is credited at most
+that credit is forfeited, and counted. Nor after a gap until a sample from beyond it has
+played: the lost frame may have held a sample, and then the sender's band withheld the
+ticks after it about that sample, not about the value held here, whose lb is then no
+bound (a UDP session at 1 s with 1 % loss ended at -0.008 J so, issue 16). Each sender tick is credited at most
 once (`settled_tick`), and a sample settles every tick up to its own (its cumulative
 energy covers them). What the receiver takes on credit is therefore always energy its
 sender put in: E >= 0 holds on any link, lossy, jittered or stalled, as on the exact one.
@@ -63,15 +66,18 @@ class Playout:
     bunched: int = 0  # samples dropped because a newer one was due at the same tick
     credited: int = 0  # ticks credited as withheld
     forfeited: int = 0  # ticks left without credit because a gap lay before their proof
+    gap_tick: int | None = None  # a gap came before the frame of this tick: no credit till a sample from it on plays
 
     def arrive(self, got: Arrival, k: int) -> Playout:
         """A frame accepted at receiver tick k."""
         buf = self
-        if got.epoch != self.epoch:  # a restarted sender counts its ticks from 0 again
-            buf = replace(self, epoch=got.epoch, offset=None, queue=(), seen_tick=-1, settled_tick=-1)
+        if got.epoch != self.epoch:  # a restarted sender counts its ticks from 0 again, and its
+            # band is about its own samples: nothing credited at the old held value
+            buf = replace(self, epoch=got.epoch, offset=None, queue=(), seen_tick=-1, settled_tick=-1, gap_tick=0)
         if got.gap:  # what the missing frames held is unknown: no credit for a tick before this one
             unproven = max(0, got.tick - 1 - max(buf.settled_tick, buf.seen_tick))
-            buf = replace(buf, settled_tick=max(buf.settled_tick, got.tick - 1), forfeited=buf.forfeited + unproven)
+            settled = max(buf.settled_tick, got.tick - 1)
+            buf = replace(buf, settled_tick=settled, forfeited=buf.forfeited + unproven, gap_tick=got.tick)
         buf = replace(buf, seen_tick=max(buf.seen_tick, got.tick))
         return buf if got.wave is None else buf._queue(got.wave, k)
 
@@ -92,7 +98,8 @@ class Playout:
 
         Every sample up to the horizon has arrived (the frames are in order and without a
         gap since the settled tick), and those up to the tick played have been played: so
-        a sender tick after the settled one, up to both, had none."""
+        a sender tick after the settled one, up to both, had none. After a gap, until a
+        sample from beyond it plays, such ticks are forfeited instead (the module's text)."""
         if self.offset is None:
             return None, 0, self
         s = k - self.offset
@@ -102,11 +109,16 @@ class Playout:
         if due:
             sample = self.queue[due - 1]
             settled = max(self.settled_tick, sample.tick)  # its cumulative energy covers them
-            buf = replace(self, queue=self.queue[due:], bunched=self.bunched + due - 1, settled_tick=settled)
+            gap_tick = None if self.gap_tick is not None and sample.tick >= self.gap_tick else self.gap_tick
+            buf = replace(
+                self, queue=self.queue[due:], bunched=self.bunched + due - 1, settled_tick=settled, gap_tick=gap_tick
+            )
             return sample, 0, buf
         proven = max(0, min(s, self.seen_tick) - self.settled_tick)
         if not proven:
             return None, 0, self
+        if self.gap_tick is not None:  # the held value is no bound: proven withheld, not credited
+            return None, 0, replace(self, settled_tick=self.settled_tick + proven, forfeited=self.forfeited + proven)
         buf = replace(self, settled_tick=self.settled_tick + proven, credited=self.credited + proven)
         return None, proven, buf
 

@@ -51,7 +51,8 @@ class Trace:
 
 def link_params(cfg: Config) -> LinkParams:
     lc = cfg.link
-    return LinkParams(delay_s=lc.delay_s, jitter_s=lc.jitter_ms / 1000.0, loss=lc.loss, rate_bps=lc.rate_bps)
+    jitter_s = lc.jitter_ms / 1000.0
+    return LinkParams(delay_s=lc.delay_s, jitter_s=jitter_s, loss=lc.loss, rate_bps=lc.rate_bps, reorder=lc.reorder)
 
 
 @dataclass

@@ -58,15 +58,33 @@ def test_a_withheld_tick_is_credited_once_a_later_frame_proves_it():
     assert buf.credited == 4 and buf.settled_tick == 5
 
 
-def test_a_tick_with_no_proof_yet_waits_and_a_gap_forfeits_it():
+def test_a_tick_with_no_proof_yet_waits_and_a_gap_forfeits_it_until_a_sample_anchors_again():
     """Nothing after sender tick 0 until a frame of tick 6 that follows a lost frame: ticks
-    1-5 were played uncredited, and are never credited (the lost frame may have had a sample)."""
-    arrivals = {4: [_frame(0)], 12: [_frame(6, wave=False, gap=True)], 13: [_frame(7, wave=False)]}
-    played_at, buf = _run(Playout(1, 8), arrivals, 14)
-    assert sum(p for _, p in played_at[:12]) == 0  # nothing proven while nothing came
-    # sender tick 6 (played at 11) is proven by its own frame at 12, tick 7 by frame 7 at 13
-    assert [p for _, p in played_at[12:]] == [1, 1]
-    assert buf.forfeited == 5 and buf.credited == 2
+    1-5 were played uncredited, and are never credited. Nor is 6, proven withheld by its
+    frame: the lost frame may have held a sample, and the sender's band withheld 6 about
+    it, not about sample 0 held here (a UDP session at 1 % loss went to -0.008 J so). The
+    sample of tick 8 covers 7 and anchors the hold again: 9 and 10 are credited."""
+    arrivals = {
+        4: [_frame(0)],
+        12: [_frame(6, wave=False, gap=True)],
+        13: [_frame(7, wave=False), _frame(8)],
+        14: [_frame(9, wave=False)],
+        15: [_frame(10, wave=False)],
+    }
+    played_at, buf = _run(Playout(1, 8), arrivals, 16)
+    assert sum(p for _, p in played_at[:14]) == 0  # nothing credited before tick 8's sample played
+    assert played_at[13] == (8, 0)  # sender tick 8 plays at receiver tick 13 (offset 5)
+    assert [p for _, p in played_at[14:]] == [1, 1]  # 9 and 10, proven by their frames
+    assert buf.forfeited == 6 and buf.credited == 2 and buf.gap_tick is None
+
+
+def test_a_sample_from_before_the_gap_does_not_anchor_the_hold():
+    """Sample 0 still queued when the frame of tick 4 comes after a lost one: playing 0 does
+    not end the gap's hold on credit (the lost frame may have held a newer sample)."""
+    arrivals = {4: [_frame(0), _frame(4, wave=False, gap=True)], 5: [_frame(5, wave=False)]}
+    played_at, buf = _run(Playout(1, 8), arrivals, 12)
+    assert played_at[5] == (0, 0) and sum(p for _, p in played_at) == 0
+    assert buf.credited == 0 and buf.gap_tick == 4
 
 
 def test_a_stalled_sender_is_credited_nothing_for_the_time_it_did_not_run():

@@ -99,3 +99,23 @@ def test_a_sender_gone_quiet_is_credited_nothing_until_it_is_heard_again():
     assert credit[6] == pytest.approx(5 * step)  # its ticks 1-5, one credit each
     assert credit[45] == credit[6]  # quiet: nothing more, however long
     assert credit[46] == credit[59] == pytest.approx(6 * step)  # its tick 6, and no more
+
+
+@pytest.mark.parametrize(
+    ("seed", "map_name", "algorithm", "loss"),
+    [(3, "map2", "vfh", 0.01), (22, "map3", "vfh", 0.03), (28, "map2", "prf", 0.05)],
+)
+def test_a_reordering_link_credits_nothing_at_a_hold_a_gap_may_have_replaced(seed, map_name, algorithm, loss):
+    """1 s one way, 30 ms of jitter that reorders frames as the relay does over UDP, and
+    loss: a frame overtaken is refused (a gap), and the sample it may have held is the one
+    the sender's band withheld the next ticks about. Crediting them at the value held here
+    took these runs below 0 J (-0.005 / -0.097 / -0.020 J; 9 of 90 such runs, and one
+    `telehaptic run` over UDP at -0.008 J); no credit until a sample from beyond the gap
+    has played keeps every one passive."""
+    cfg = load_config(overrides=("operator.heading=local", "link.reorder=true"))
+    opts = SessionOptions(
+        map=map_name, algorithm=algorithm, seed=seed, delay_ms=1000, jitter_ms=30.0, loss=loss, deadband="relative:0.2"
+    )
+    s = run_sim(opts, cfg, load_map(map_name, cfg.robot.body_radius_m))
+    _passive(s)
+    assert s["playout"]["s2m"]["forfeited"] > 0 and s["playout"]["s2m"]["credited"] > 0  # gaps, and credit still
