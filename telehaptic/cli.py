@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -354,6 +355,9 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                 "experiment: matplotlib is not installed (the figures need it): add --no-figures"
             ) from None
     SAY.info(f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {args.jobs} jobs -> {out}")
+    # Ctrl-C keeps the finished runs, also where a shell without job control started this
+    # in the background with SIGINT ignored (Python would leave it ignored)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     t0 = time.monotonic()
     try:
         records = run_experiment(exp, out, args.jobs, args.resume)

@@ -183,8 +183,10 @@ def run_session(args: Any) -> int:
     # SIGTERM and SIGHUP end the session as Ctrl-C does: the roles are stopped, what they
     # wrote is merged into the summary (issue 15 finding 9: before, they ran on)
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
-    if person:  # Ctrl-C is the person's quit, the master's to handle: the robot stops first
-        previous[signal.SIGINT] = signal.signal(signal.SIGINT, lambda *_: None)
+    # Ctrl-C too, explicitly: a shell without job control starts a background `run` with
+    # SIGINT ignored, and Python then leaves it so (`kill -INT` ran the session to its goal).
+    # With a person, Ctrl-C is the person's quit, the master's to handle: the robot stops first.
+    previous[signal.SIGINT] = signal.signal(signal.SIGINT, (lambda *_: None) if person else _interrupt)
     shown = ProgressLine(sys.stderr, run_dir / "progress.json", run_dir / "netem.json")
     show = wants_progress(sys.stderr) and not person  # on a terminal only; a person has the panel
     try:

@@ -148,12 +148,20 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
             os.kill(pid, 0)
 
 
-def test_ctrl_c_stops_all_three_and_keeps_the_data(tmp_path):
+def _sigint_ignored() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # as a shell without job control starts `cmd &`
+
+
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
+def test_ctrl_c_stops_all_three_and_keeps_the_data(tmp_path, inherited):
+    """Also when `run` was started with SIGINT ignored (a background job of a script): before,
+    `kill -INT` was ignored and the session ran on to its goal, exit 0."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", "map1"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_sigint_ignored if inherited == "ignored" else None,
     )
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline and not list(tmp_path.glob("*/pids.json")):
