@@ -240,6 +240,8 @@ def serve_until_interrupted(viewer) -> None:
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGTERM, _stop)
+    # Ctrl-C explicitly: started with SIGINT ignored (a script's background job), Python leaves it so
+    previous_int = signal.signal(signal.SIGINT, _stop)
     try:  # the line inside: a SIGTERM right after it is still caught here
         SAY.info(f"web viewer: {viewer.web_url}  (Ctrl-C to stop)")
         while viewer.process.poll() is None:
@@ -249,3 +251,4 @@ def serve_until_interrupted(viewer) -> None:
     finally:
         viewer.stop()
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)

@@ -46,7 +46,7 @@ def _passive(s):
     assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
 
 
-@pytest.mark.parametrize("name", ["default", "sparse", "lossy"])
+@pytest.mark.parametrize("name", ["default", "sparse"])
 def test_the_playout_credits_proven_withheld_samples_and_the_waves_go_far_less_often(runs, name):
     """Without it nothing is credited on such a link, the receiver's hold decays with its
     energy budget and both waves leave their bands about twice as often."""
@@ -57,6 +57,21 @@ def test_the_playout_credits_proven_withheld_samples_and_the_waves_go_far_less_o
     for stream in ("m2s_wave", "s2m_wave"):
         assert on["streams"][stream]["sent"] < 0.7 * off["streams"][stream]["sent"], stream
     assert on["transparency_rmse_n"] < 0.75 * off["transparency_rmse_n"]  # the felt force is smoother
+    _passive(on)
+    _passive(off)
+
+
+def test_on_a_lossy_link_each_gap_costs_its_credit_until_the_next_sample(runs):
+    """1 % loss and 20 ms of jitter: after each gap nothing is credited until a sample from
+    beyond it plays (common/playout.py), so the saving is much smaller than on the jittered
+    link (73 / 92 wave samples against 83 / 90 without the playout; 40 / 50 when a gap's
+    credit resumed at once, which was not passive on a reordering link), but the felt
+    force is still the closer (0.56 N against 0.63 N)."""
+    on, off = runs["lossy"], runs["lossy none"]
+    for direction in ("m2s", "s2m"):
+        assert on["playout"][direction]["credited"] > 300 and on["playout"][direction]["forfeited"] > 10
+    assert on["streams"]["m2s_wave"]["sent"] < off["streams"]["m2s_wave"]["sent"]
+    assert on["transparency_rmse_n"] < 0.95 * off["transparency_rmse_n"]
     _passive(on)
     _passive(off)
 
