@@ -25,9 +25,9 @@ when one comes), and never when a gap (a lost or refused frame) lies before its 
 that credit is forfeited, and counted. Nor after a gap until a sample from beyond it has
 played: the lost frame may have held a sample, and then the sender's band withheld the
 ticks after it about that sample, not about the value held here, whose lb is then no
-bound (a UDP session at 1 s with 1 % loss ended at -0.008 J so, issue 16). Each sender tick is credited at most
-once (`settled_tick`), and a sample settles every tick up to its own (its cumulative
-energy covers them). What the receiver takes on credit is therefore always energy its
+bound (a UDP session at 1 s with 1 % loss ended at -0.008 J so, issue 16). Each sender
+tick is credited at most once (`settled_tick`), and a sample settles every tick up to
+its own (its cumulative energy covers them). What the receiver takes on credit is therefore always energy its
 sender put in: E >= 0 holds on any link, lossy, jittered or stalled, as on the exact one.
 """
 

@@ -117,26 +117,27 @@ class PeerWait:
         return self.gone_since is not None and now - self.gone_since > self.timeout_s
 
 
+REOPEN_WHY = {
+    "start": "no frame of the {peer} accepted yet",
+    "quiet": "no frame of the {peer} accepted for a while",
+    "unheard": "the {peer} has not heard this side for a while (its echoes)",
+}
+
+
 def _unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
     """A new Zenoh session when the start, or over UDP a direction, is stuck
-    (telehaptic.transport.Link.unstick); `inbox`: the peer's frames accepted so far."""
+    (telehaptic.transport.Link.unstick); `inbox`: the peer's frames accepted so far.
+    Only the dialling side ever opens one: the listener's inbox is not looked at."""
     unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
-    if unstick is None:
+    if unstick is None or not link.connect:
         return
-    before = link.reopened
     if inbox is None or inbox.last_accepted_ns is None:
-        unstick(time.monotonic(), False)
+        why = unstick(time.monotonic(), False)
     else:
-        unstick(time.monotonic(), True, (now_ns - inbox.last_accepted_ns) / 1e9, unheard_s(inbox, now_ns))
-    if link.reopened > before:
-        peer = PEER_OF[link.role]
-        if inbox is None or inbox.last_accepted_ns is None:
-            why = f"no frame of the {peer} accepted yet"
-        elif (now_ns - inbox.last_accepted_ns) / 1e9 >= link.start_timeout_s:
-            why = f"no frame of the {peer} accepted for a while"
-        else:
-            why = f"the {peer} has not heard this side for a while (its echoes)"
-        LOG.info(f"{why}: opening the Zenoh session again (a new transport)")
+        why = unstick(time.monotonic(), True, (now_ns - inbox.last_accepted_ns) / 1e9, unheard_s(inbox, now_ns))
+    if why is not None:
+        reason = REOPEN_WHY[why].format(peer=PEER_OF[link.role])
+        LOG.info(f"{reason}: opening the Zenoh session again (a new transport)")
 
 
 def cannot_start(role: str, inbox: Any, ticks: int, rate_hz: float, timeout_s: float) -> bool:

@@ -288,7 +288,7 @@ class Link:
 
     def unstick(
         self, now_s: float, started: bool, quiet_s: float | None = None, unheard_s: float | None = None
-    ) -> None:
+    ) -> str | None:
         """Open the Zenoh session again when this side dials (`connect`) and has not
         `started` (no frame of the peer accepted) for start_timeout_s (issue 15 finding 12).
         Over UDP with jitter the relay reorders datagrams, and Zenoh drops a reliable message
@@ -311,13 +311,15 @@ class Link:
         at 1 s, 30 ms of jitter and 1 % loss, three sessions at once, 2 of 12 ended with the
         master's frames reaching the slave once and then never while the slave's reached the
         master ("cannot start ... ours do not reach it", "master lost"). The echoes ride on a
-        frame once a second at most, so twice start_timeout_s is asked of them."""
+        frame once a second at most, so twice start_timeout_s is asked of them.
+
+        Returns why it opened a new session ("start", "quiet" or "unheard"), else None."""
         unheard = unheard_s is not None and unheard_s >= 2.0 * self.start_timeout_s
         quiet = quiet_s is not None and quiet_s >= self.start_timeout_s
         lost = started and (quiet or unheard) and self.reorders
         if (started and not lost) or not self.connect:
             self._stuck_since = None
-            return
+            return None
         if self._stuck_since is None:
             self._stuck_since = now_s - (self.start_timeout_s if lost else 0.0)
         appeared = self._peer_put_at
@@ -331,6 +333,8 @@ class Link:
             self.reopened += 1
             self.close()
             self._open()
+            return "start" if not started else "quiet" if quiet else "unheard"
+        return None
 
     def _answer_hello(self, query: zenoh.Query) -> None:
         query.reply(query.key_expr, self.hello)

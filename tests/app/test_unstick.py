@@ -33,7 +33,7 @@ def dialler(request):
 def test_over_udp_a_peer_quiet_for_the_start_timeout_gets_a_new_session(dialler):
     dialler.unstick(100.0, True, 0.5)
     assert dialler.reopened == 0  # frames came half a second ago: running
-    dialler.unstick(100.0, True, 1.5)
+    assert dialler.unstick(100.0, True, 1.5) == "quiet"
     assert dialler.reopened == 1  # quiet for longer than the start timeout: at once
     dialler.unstick(100.5, True, 2.0)
     assert dialler.reopened == 1  # the new transport gets its own start timeout
@@ -50,7 +50,7 @@ def test_over_tcp_only_the_start_is_unstuck(dialler):
     dialler.unstick(105.0, True, 55.0)
     assert dialler.reopened == 0  # started, then an outage: the watchdogs', not a new transport
     dialler.unstick(200.0, False)
-    dialler.unstick(201.5, False)
+    assert dialler.unstick(201.5, False) == "start"
     assert dialler.reopened == 1  # no frame since the start: stuck
 
 
@@ -59,7 +59,7 @@ def test_over_udp_a_peer_that_has_not_heard_us_for_twice_the_start_timeout_gets_
     """Its frames arrive (quiet 0.1 s), but its echoes say ours have not reached it."""
     dialler.unstick(100.0, True, 0.1, 1.5)
     assert dialler.reopened == 0  # an echo rides once a second: 1.5 s is no sign yet
-    dialler.unstick(100.0, True, 0.1, 2.0)
+    assert dialler.unstick(100.0, True, 0.1, 2.0) == "unheard"
     assert dialler.reopened == 1  # twice the start timeout: at once
     dialler.unstick(100.5, True, 0.1, 2.5)
     assert dialler.reopened == 1  # the new transport gets its own start timeout
