@@ -27,12 +27,13 @@ ROOT = Path(__file__).resolve().parent.parent
 BANDS = {"relative:0.2": lambda last: 0.2 * abs(last), "constant:0.1": lambda last: 0.1}
 
 
-def _reason(state: db.CoderState, value: float, band: db.Deadband) -> str:
+def _reason(state: db.CoderState, value: float, band: db.Deadband, reference: float | None) -> str:
     if state.last_sent is None:
         return "first"
-    if abs(value - state.last_sent) >= band.width(state.last_sent):
+    held = state.last_sent if reference is None else reference
+    if abs(value - held) >= band.width(held):
         return "band"
-    return "sign" if value * state.last_sent < 0.0 else "refresh"
+    return "sign" if value * held < 0.0 else "refresh"
 
 
 def _traced_run(cfg, opts, spec) -> tuple[dict, collections.Counter, list[float]]:
@@ -41,11 +42,11 @@ def _traced_run(cfg, opts, spec) -> tuple[dict, collections.Counter, list[float]
     values: list[float] = []
     real = db.code
 
-    def code(state, value, band, refresh_after=0, riding=False):
-        send, new = real(state, value, band, refresh_after, riding)
+    def code(state, value, band, refresh_after=0, riding=False, reference=None):
+        send, new = real(state, value, band, refresh_after, riding, reference)
         values.append(value)
         if send:
-            reasons[_reason(state, value, band)] += 1
+            reasons[_reason(state, value, band, reference)] += 1
         return send, new
 
     slave_node.code = code  # the slave node's coder, this process only
@@ -76,8 +77,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=str(ROOT / "config/experiments/ours.toml"), help="an experiment file")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="over the profile's keys")
     args = ap.parse_args()
-    sets = tomllib.loads(Path(args.config).read_text())["defaults"]["set"]
+    sets = [*tomllib.loads(Path(args.config).read_text())["defaults"]["set"], *args.set]
     cfg = load_config(overrides=sets)
     print("| cell | time s | cut % | sends: band / refresh / sign | zero-order hold on v_s % | first-order % |")
     print("|---|---|---|---|---|---|")

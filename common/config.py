@@ -130,6 +130,7 @@ class VfhConfig:
     mu: tuple[float, float, float] = _vec(3, 0.0)
     force_half_width_deg: float = _num(0.0, 180.0)
     psi: float = _num(0.0, lo_open=True)
+    force_lowpass_s: float = _num(0.0, 10.0)
 
     @property
     def n_sectors(self) -> int:
@@ -205,6 +206,7 @@ class DeadbandConfig:
     kind: str = _choice("none", "constant", "relative")
     directions: str = _choice("both", "feedback")
     signal: str = _choice("wave", "force", "force_gate")
+    predict: str = _choice("hold", "echo")
     omega_radps: float = _num(0.0)
     guide_heading_deg: float = _num(0.0, 180.0)
     guide_force_n: float = _num(0.0)
@@ -348,6 +350,11 @@ class Config:
                 f"transport.heartbeat_s = {t.heartbeat_s}: must be below transport.watchdog_s = {t.watchdog_s} "
                 "when deadband.omega_radps or guide_heading_deg codes a stream (the watchdog would stop the "
                 "robot between heartbeats)"
+            )
+        if self.deadband.predict == "echo" and self.deadband.signal != "wave":
+            raise ConfigError(
+                f"deadband.predict = echo: predicts the backward wave, so needs deadband.signal = wave, "
+                f"not {self.deadband.signal}"
             )
         if 0.0 < self.link.rate_bps < 1000.0:
             raise ConfigError(f"link.rate_bps = {self.link.rate_bps}: must be 0 (no cap) or at least 1000 b/s")

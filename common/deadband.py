@@ -123,9 +123,18 @@ class CoderState:
 
 
 def code(
-    state: CoderState, value: float, band: Deadband, refresh_after: int = 0, riding: bool = False
+    state: CoderState,
+    value: float,
+    band: Deadband,
+    refresh_after: int = 0,
+    riding: bool = False,
+    reference: float | None = None,
 ) -> tuple[bool, CoderState]:
     """Offer one sample; returns whether it is transmitted.
+
+    `reference`: what the receiver will make of this tick if nothing is sent (its
+    prediction, common/echo.py); the band and the sign rule judge the value against
+    it. Default: the last value sent (the zero-order hold of eq. 3-12).
 
     `riding`: a frame leaves this tick anyway, so the sample goes in it (it costs
     bytes there, not a packet) and becomes the band's new reference. For the
@@ -139,7 +148,8 @@ def code(
     cumulative energy; a sender that stays inside its deadband would never
     bring it (found with a 10 s outage: the robot never moved again).
     """
-    send = riding or must_send(value, state.last_sent, band) or (0 < refresh_after <= state.since_sent + 1)
+    held = state.last_sent if reference is None or state.last_sent is None else reference
+    send = riding or must_send(value, held, band) or (0 < refresh_after <= state.since_sent + 1)
     return send, CoderState(
         value if send else state.last_sent,
         state.samples + 1,

@@ -65,16 +65,19 @@ def reconstruct(
     band: Deadband,
     strategy: str = "supervised",
     credit_unsent: bool = True,
+    predicted: float | None = None,
 ) -> tuple[float, ReconState]:
     """One receiver tick, eq. 3-12: the value that arrived, else zeta(u(t*), t).
 
-    `received` is (value, sender cumulative energy in J) or None.
+    `received` is (value, sender cumulative energy in J) or None. `predicted`: zeta's
+    value for this tick when it is not the hold (deadband.predict "echo", common/echo.py;
+    the sender's band judged against it, so the bounds below hold around it).
     """
     if received is not None:
         value, energy_in = received
         out_energy = state.energy_out_j + 0.5 * value * value * dt_s
         return value, ReconState(value, max(energy_in, state.energy_in_j), 0.0, out_energy, state.passive_ticks)
-    last = state.last_value
+    last = state.last_value if predicted is None else predicted
     credit = credit_unsent and band.kind != "none"  # nothing is withheld without a deadband
     lb = lower_bound(last, band) if credit else 0.0
     unsent = state.energy_unsent_j + 0.5 * lb * lb * dt_s
@@ -88,14 +91,14 @@ def reconstruct(
     else:
         raise ValueError(f"unknown reconstruction strategy {strategy!r}")
     if use_hls:
-        return last, ReconState(last, state.energy_in_j, unsent, hls_out, state.passive_ticks)
+        return last, ReconState(state.last_value, state.energy_in_j, unsent, hls_out, state.passive_ticks)
     if credit:
         value = modified_hls(last, band)
     else:
         budget = max(0.0, state.energy_in_j + unsent - state.energy_out_j)
         value = math.copysign(min(abs(modified_hls(last, band)), math.sqrt(2.0 * budget / dt_s)), last)
     out_energy = state.energy_out_j + 0.5 * value * value * dt_s
-    return value, ReconState(last, state.energy_in_j, unsent, out_energy, state.passive_ticks + 1)
+    return value, ReconState(state.last_value, state.energy_in_j, unsent, out_energy, state.passive_ticks + 1)
 
 
 @dataclass(frozen=True)

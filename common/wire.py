@@ -9,7 +9,9 @@ have something to send (a tick where nothing is due sends nothing):
   seq      per-direction sequence number, +1 per frame
   tick     the sender's control tick the values belong to
   time_ns  the sender's clock at sending (virtual or wall), ns
-  wave     nil | [values (1-8 floats), energy_j]  (energy: cumulative u^2/2 dt sent so far)
+  wave     nil | [values (1-8 floats), energy_j(, ref_tick)]  (energy: cumulative u^2/2 dt sent
+           so far; ref_tick, s2m with deadband.predict "echo" only (protocol 8): the master tick
+           the slave's forward stream had reached at this sample, common/echo.py)
 
 Every value travels as a 32-bit float, as section 5-1-1 counts a sample; the wave
 encoders emit samples that 32 bits hold exactly (`sample32`), so the sender's
@@ -56,7 +58,8 @@ import msgpack
 
 from .errors import StaleMessage, WireError
 
-VERSION = 7  # 2: guide has force_s; 3: one frame a tick; 4: 32-bit values; 5: echo; 6: guide cmd_tick; 7: let go
+VERSION = 8  # 2: guide has force_s; 3: one frame a tick; 4: 32-bit values; 5: echo; 6: guide cmd_tick; 7: let go;
+#             8: wave ref_tick
 MAX_MESSAGE_BYTES = 256
 MAX_VALUES = 8
 _U32 = 2**32
@@ -78,6 +81,7 @@ class WaveMsg:
     time_ns: int
     values: tuple[float, ...]
     energy_j: float
+    ref_tick: int | None = None  # deadband.predict "echo": the master tick the slave had reached (common/echo.py)
 
 
 @dataclass(frozen=True)
@@ -155,8 +159,11 @@ def _f32(value: float) -> float:
 
 
 def _wave_bytes(msg: WaveMsg) -> bytes:
-    # [values as 32 bits, energy_j as 64]: two msgpack objects after a 2-array header
-    return b"\x92" + _PACK32.pack([_f32(v) for v in msg.values]) + _PACK64.pack(float(msg.energy_j))
+    # [values as 32 bits, energy_j as 64(, ref_tick)]: msgpack objects after a 2- or 3-array header
+    body = _PACK32.pack([_f32(v) for v in msg.values]) + _PACK64.pack(float(msg.energy_j))
+    if msg.ref_tick is None:
+        return b"\x92" + body
+    return b"\x93" + body + _PACK64.pack(int(msg.ref_tick))
 
 
 def _guide_body(msg: GuideMsg) -> list:
@@ -245,12 +252,13 @@ def _unpack(data: bytes) -> object:
 
 
 def _decode_wave(body: object, head: tuple[int, int, int, int]) -> WaveMsg:
-    if not isinstance(body, list) or len(body) != 2 or not isinstance(body[0], list):
-        raise WireError("wave must be [values, energy_j]")
+    if not isinstance(body, list) or len(body) not in (2, 3) or not isinstance(body[0], list):
+        raise WireError("wave must be [values, energy_j] or [values, energy_j, ref_tick]")
     if not 1 <= len(body[0]) <= MAX_VALUES:
         raise WireError(f"wave must carry 1 to {MAX_VALUES} values")
     values = tuple(_float(v, "wave value") for v in body[0])
-    return WaveMsg(*head, values, _float(body[1], "energy_j"))
+    ref = _int(body[2], "ref_tick", _U63) if len(body) == 3 else None
+    return WaveMsg(*head, values, _float(body[1], "energy_j"), ref)
 
 
 def _decode_cmd(body: object, head: tuple[int, int, int, int]) -> CmdMsg:

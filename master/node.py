@@ -16,6 +16,7 @@ from typing import Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, Deadband, band_for, code
+from telehaptic.common.echo import Residual, residual
 from telehaptic.common.metrics import FORCE_JND_N, RunningRms
 from telehaptic.common.playout import UNUSED, played, playout_for
 from telehaptic.common.ports import (
@@ -36,6 +37,7 @@ from telehaptic.common.reconstruction import ArrivalObserver
 from telehaptic.common.watchdog import StopLog, watchdog_scale
 from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, Message, WaveMsg
 
+from .echo import ForwardMirror
 from .operators import HandInput, Operator
 from .step import MasterOutput, MasterParams, initial_state, master_step
 
@@ -79,6 +81,11 @@ class MasterNode:
         self.cmd_coder = CoderState()
         self.released_sent = False  # whether the last command sent said the hand let go
         self.coder = CoderState()
+        # deadband.predict "echo": the slave's u_s as our samples make it, and the last backward
+        # sample with the tick it came at: v_s predicted from both (common/echo.py)
+        self.predict = self.cfg.deadband.predict == "echo"
+        self.mirror = ForwardMirror(self.band, 1.0 / rate, self.cfg.reconstruction.strategy, self.exact_link)
+        self.residual: tuple[Residual, int] | None = None
         self.energy_sent_j = 0.0  # sum of u_m^2/2 dt: the forward wave's input energy
         self.last_guide_ns: int | None = None  # when the newest guidance would have arrived on time
         self.felt_force_s = 0.0  # F_s as the latest guidance reported it (tau ago)
@@ -95,7 +102,9 @@ class MasterNode:
         newest = got.get(S2M_WAVE)
         assert newest is None or isinstance(newest, WaveMsg)
         wave_in, proven, self.playout = played(self.playout, self.inbox.arrivals, newest, self.k)
-        if proven:  # withheld ticks the playout proved (common/playout.py): eq. 3-13's credit
+        # withheld ticks the playout proved (common/playout.py): eq. 3-13's credit, at the hold
+        # (the echo's prediction moved over those ticks: nothing credited, the energy left bounds it)
+        if proven and not self.predict:
             recon = self.state.recon.credited(proven, self.params.band, self.params.dt_s)
             self.state = replace(self.state, recon=recon)
         assert wave_in is None or isinstance(wave_in, WaveMsg)
@@ -106,7 +115,8 @@ class MasterNode:
             self.felt_force_s = guide_in.force_s
         age = None if self.last_guide_ns is None else (now_ns - self.last_guide_ns) / 1e9
         scale = watchdog_scale(age, t.watchdog_s, t.watchdog_ramp_s)  # feedback watchdog: blind -> let go
-        out, self.state = master_step(self.state, self.params, wave_in, guide_in, scale, hand)
+        predicted = self._predicted(wave_in)
+        out, self.state = master_step(self.state, self.params, wave_in, guide_in, scale, hand, predicted)
         if wave_in is not None:
             self.backward = self.backward.arrival(self.state.recon.energy_in_j, self.state.recon.energy_out_j)
         self.transparency.add(out.force_m - self.felt_force_s)
@@ -117,12 +127,30 @@ class MasterNode:
         self.k += 1
         return MasterTick(out, scale, sent_wave)
 
+    def _predicted(self, wave_in: WaveMsg | None) -> float | None:
+        """deadband.predict "echo": v_s for a tick without a sample (None: the hold)."""
+        if not self.predict:
+            return None
+        if wave_in is not None:
+            ref = wave_in.ref_tick
+            self.residual = (residual(ref, self.mirror.u_s(ref), wave_in.values[0]), self.k)
+            if ref is not None:
+                self.mirror.forget_before(ref)
+            return None
+        if self.residual is None:
+            return None
+        last, at_k = self.residual
+        ref = None if last.ref_tick is None else last.ref_tick + self.k - at_k
+        return last.predict(self.mirror.u_s(ref))
+
     def _send(self, now_ns: int, link: Link, out: MasterOutput, scale: float, released: bool) -> bool:
         send, self.coder = code(self.coder, out.u_m, self.band, self.refresh_ticks)
         self.energy_sent_j += 0.5 * out.u_m * out.u_m * self.params.dt_s
         wave_msg = cmd_msg = None
         if send:  # the frame's header (epoch, seq, tick, time) is the outbox's
             wave_msg = WaveMsg(self.epoch, 0, self.k, now_ns, (out.u_m,), self.energy_sent_j)
+        if self.predict:
+            self.mirror.offered(self.k, None if wave_msg is None else (out.u_m, self.energy_sent_j))
         # The command is also the slave's keep-alive: once the guidance is stale the master
         # holds it (while its operator lets go over the ramp), so that the slave's own
         # watchdog stops the robot: an s2m outage stops it too.

@@ -68,15 +68,19 @@ def master_step(
     guide_in: GuideMsg | None,
     operator_scale: float = 1.0,
     hand_in: HandInput | None = None,
+    predicted_v: float | None = None,
 ) -> tuple[MasterOutput, MasterState]:
     """One tick. `operator_scale` (the node's feedback watchdog, 1 = fresh guidance)
     scales what the operator does: a blind operator lets go of the wheel and the steering.
-    `hand_in`: a person's keys or stick this tick (None for the autopilot)."""
+    `hand_in`: a person's keys or stick this tick (None for the autopilot). `predicted_v`:
+    deadband.predict "echo", v_s as predicted when no sample came (common/echo.py)."""
     cfg, dt, b = params.cfg, params.dt_s, params.cfg.wave.b
     guide_msg = guide_in if guide_in is not None else state.guide
     # wave in: v_m(t) = v_s(t - tau), reconstructed when nothing arrived (eq. 3-8, 3-12 ... 3-15)
     received = (wave_in.values[0], wave_in.energy_j) if wave_in is not None else None
-    v_m, recon = reconstruct(state.recon, received, dt, params.band, cfg.reconstruction.strategy, params.exact_link)
+    v_m, recon = reconstruct(
+        state.recon, received, dt, params.band, cfg.reconstruction.strategy, params.exact_link, predicted_v
+    )
     seen, turns = _estimate(state, guide_msg, cfg, dt)
     act, op_state = params.operator.act(state.operator_state, seen, state.wheel_velocity_mps, dt, hand_in)
     omega, hand = act.omega_radps * operator_scale, act.hand_force_n * operator_scale

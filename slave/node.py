@@ -21,6 +21,7 @@ import numpy as np
 from telehaptic.common.angles import angle_diff
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, band_for, code, force_band
+from telehaptic.common.echo import Residual, residual
 from telehaptic.common.kinematics import Pose
 from telehaptic.common.playout import UNUSED, played, playout_for
 from telehaptic.common.ports import (
@@ -92,6 +93,10 @@ class SlaveNode:
         # A link that may lose samples: refresh the wave so the receiver gets the energy back.
         self.refresh_ticks = self.cfg.transport.refresh_ticks(rate, self.exact_link)
         self.coder = CoderState()
+        # deadband.predict "echo": our last backward sample and what it took from the echo of
+        # u_s: the band judges v_s against the master's prediction of it (common/echo.py)
+        self.predict = self.cfg.deadband.predict == "echo"
+        self.residual: Residual | None = None
         # the guidance's event rule (deadband.guide_heading_deg; 0: every perception) and heartbeat
         self.guide_heartbeat = max(1, int(self.cfg.transport.heartbeat_s * rate))
         self.guide_last: tuple[int, float, float, float] | None = None  # state, cap, heading error, F_s
@@ -159,14 +164,25 @@ class SlaveNode:
         return SlaveTick(out.v_mps, out.omega_radps, scale, out, sent_wave)
 
     def _send(self, now_ns: int, link: Link, out: SlaveOutput) -> bool:
+        ref_tick = None
         if self.gate_band is not None:
             send, self.coder = code(self.coder, out.force_s, self.gate_band, self.refresh_ticks)
+        elif self.predict:
+            predicted = None if self.residual is None else self.residual.predict(out.u_s)
+            send, self.coder = code(self.coder, out.v_s, self.band, self.refresh_ticks, reference=predicted)
+            # how far the forward stream has got at this tick (the newest master frame, plus the ticks
+            # since): the master predicts by the echo; while a cap holds the speed (unsafe's stop, the
+            # rear guard, the robot's limits) v_s is no echo of u_s, and no tick says "hold" (common/echo.py)
+            capped = out.v_mps != out.xdot_s
+            ref_tick = None if self.heard is None or capped else self.heard[1] + (self.k - self.heard[2])
+            if send:
+                self.residual = residual(ref_tick, out.u_s, out.v_s)
         else:
             send, self.coder = code(self.coder, out.v_s, self.band, self.refresh_ticks)
         self.energy_sent_j += 0.5 * out.v_s * out.v_s * self.params.dt_s
         wave_msg = None
         if send:  # the frame's header (epoch, seq, tick, time) is the outbox's
-            wave_msg = WaveMsg(self.epoch, 0, self.k, now_ns, (out.v_s,), self.energy_sent_j)
+            wave_msg = WaveMsg(self.epoch, 0, self.k, now_ns, (out.v_s,), self.energy_sent_j, ref_tick)
         guide_msg = None
         offered = out.perception is not None  # a fresh perception: the operator may see it
         if out.perception is not None and self._guide_due(out, riding=send):

@@ -52,6 +52,7 @@ class SlaveState:
     force_coder: CoderState = CoderState()  # the deadband on F_s (deadband.signal "force")
     heading_offset_rad: float = 0.0  # operator.heading "local": the operator's latest intent
     local_pd: PdState = PdState()  # operator.heading "local": eq. 4-2 on the robot's own heading
+    smoothed_force_n: float = 0.0  # vfh.force_lowpass_s > 0: F_s through the first-order low-pass
 
 
 @dataclass(frozen=True)
@@ -165,11 +166,16 @@ def slave_step(
     if perception is not None:
         force, force_vec, guidance = perception.force_s, perception.force_vec, perception.guidance
         vfh_state, vfh_result = perception.vfh_state, perception.vfh_result
+    # vfh.force_lowpass_s: the port's force is VFH+'s F_s low-passed (first order), so that its
+    # steps and ramps (Fig. 5-1) leave the band less often
+    smoothed, tau = force, cfg.vfh.force_lowpass_s if params.algorithm == "vfh" else 0.0
+    if tau > 0.0:
+        smoothed = state.smoothed_force_n + dt / (tau + dt) * (force - state.smoothed_force_n)
     # deadband.signal "force" (section 4-2-1): the band codes F_s itself, eq. 3-10/3-11 on the force
-    port_force, force_coder = force, state.force_coder
+    port_force, force_coder = smoothed, state.force_coder
     if params.held_force_band is not None:
-        changed, force_coder = code(state.force_coder, force, params.held_force_band)
-        port_force = force if changed else state.port_force_n
+        changed, force_coder = code(state.force_coder, smoothed, params.held_force_band)
+        port_force = smoothed if changed else state.port_force_n
     omega_cmd = cmd_in.omega_radps if cmd_in is not None else state.omega_cmd_radps
     offset, local_pd = state.heading_offset_rad, state.local_pd
     if cfg.operator.heading == "local":
@@ -203,6 +209,7 @@ def slave_step(
         force_coder,
         offset,
         local_pd,
+        smoothed,
     )
     return out, new_state
 

@@ -60,6 +60,7 @@ def announcement(cfg: Config, spec: MapSpec, role: str, session: str) -> dict[st
         "deadband": band.label(),
         "deadband_directions": cfg.deadband.directions,
         "deadband_signal": cfg.deadband.signal,
+        "deadband_predict": cfg.deadband.predict,
         "delta_min": band.delta_min,
         "wave_dimensions": WAVE_DIMENSIONS,
         "operator_heading": cfg.operator.heading,
@@ -97,6 +98,7 @@ def disagreement(ours: dict[str, Any], theirs: dict[str, Any]) -> str | None:
         "deadband",
         "deadband_directions",
         "deadband_signal",
+        "deadband_predict",
         "delta_min",
         "wave_dimensions",
         "operator_heading",
@@ -108,6 +110,7 @@ def disagreement(ours: dict[str, Any], theirs: dict[str, Any]) -> str | None:
                 "rate_hz": "session.rate_hz",
                 "delta_min": "deadband.delta_min",
                 "operator_heading": "operator.heading",
+                "deadband_predict": "deadband.predict",
             }.get(name, name)
             if name == "map_digest":
                 return f"{what} differs between here and the {peer} (the same name, another file?)"

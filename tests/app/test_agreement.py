@@ -28,6 +28,8 @@ def test_the_same_session_agrees(cfg, spec):
         ("deadband", {"kind": "relative", "delta_min": 0.05}, "deadband is 'none' here"),
         # who closes the heading loop decides what the command and the guidance carry (issue 16)
         ("operator", {"heading": "measured"}, "operator.heading is 'local' here but 'measured' on the master"),
+        # what the master makes of an unsent backward tick decides what the slave's band judges against
+        ("deadband", {"predict": "echo"}, "deadband.predict is 'hold' here but 'echo' on the master"),
     ],
 )
 def test_each_parameter_that_passivity_needs_is_compared(cfg, spec, section, changes, words):

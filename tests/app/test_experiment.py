@@ -195,9 +195,13 @@ def test_the_shipped_profiles_load_and_differ_where_they_say(name):
         elif (name == "ours" or set_name.startswith("ours")) and "-" not in set_name:
             assert (cfg.deadband.signal, cfg.deadband.directions, cfg.automaton.unsafe) == ("wave", "both", "spin")
             assert cfg.transport.wave_refresh_links == "all" and cfg.sonar.median_window == 3
+            assert cfg.deadband.predict == "echo" and cfg.vfh.force_lowpass_s == 0.2
     if name == "ablation":  # each switched set differs from its base in its one choice
         assert cfgs["thesis+unsafe"].automaton.unsafe == "spin" and cfgs["thesis+unsafe"].deadband.signal == "force"
         assert cfgs["ours-signal"].deadband.signal == "force" and cfgs["ours-signal"].sonar.median_window == 3
+        assert cfgs["ours-predict"].deadband.predict == "hold" and cfgs["ours-predict"].vfh.force_lowpass_s == 0.2
+        assert cfgs["ours-lowpass"].vfh.force_lowpass_s == 0.0 and cfgs["ours-lowpass"].deadband.predict == "echo"
+        assert cfgs["thesis+lowpass"].vfh.force_lowpass_s == 0.2 and cfgs["thesis+lowpass"].deadband.signal == "force"
 
 
 # --- a full disk and torn files (issue 15 finding 10) -------------------------------------

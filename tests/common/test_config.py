@@ -79,6 +79,9 @@ def test_cross_field_rules():
         load_config(overrides=["vfh.tau_low=20"])
     with pytest.raises(ConfigError, match="360 must be a multiple"):
         load_config(overrides=["vfh.sector_deg=7"])
+    # the echo predicts the backward wave: with the force coded there is no wave sample to predict
+    with pytest.raises(ConfigError, match="deadband.predict = echo: .* needs deadband.signal = wave, not force"):
+        load_config(overrides=["deadband.predict=echo", "deadband.signal=force"])
 
 
 @pytest.mark.parametrize(

@@ -89,3 +89,14 @@ def test_isotropic_deadzone_eq_b_1_to_b_4():
     # ... and a larger one leaves it, whatever the units of the two DoFs
     send, s = code_vector(s, np.array([math.cos(0.2), math.sin(0.2)]), 0.1)
     assert send and (s.samples, s.sent) == (6, 4)
+
+
+def test_a_reference_replaces_the_last_sample_sent_in_the_band_and_the_sign_rule():
+    """deadband.predict "echo" (common/echo.py): the band judges the value against what the
+    receiver will predict for the tick, not against the last sample."""
+    band = Deadband("constant", delta=0.1)
+    _, state = code(CoderState(), 1.0, band)  # the first sample always goes
+    assert code(state, 0.6, band, reference=0.62)[0] is False  # far from 1.0, near the prediction
+    assert code(state, 1.0, band, reference=0.6)[0] is True  # the last sample, far from the prediction
+    assert code(state, -0.01, band, reference=0.02)[0] is True  # a sign flip against the prediction
+    assert code(CoderState(), 5.0, band, reference=5.0)[0] is True  # nothing sent yet: it goes

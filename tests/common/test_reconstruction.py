@@ -57,6 +57,28 @@ def test_supervisor_keeps_energy_non_negative(xs, band, delay):
         assert e >= recon.energy_estimate_j - 1e-9  # the estimate is a lower bound
 
 
+@settings(max_examples=200)
+@given(xs=signal, band=bands, delay=st.integers(0, 6), data=st.data())
+def test_a_prediction_both_sides_share_keeps_energy_non_negative(xs, band, delay, data):
+    """deadband.predict "echo" (common/echo.py): whatever the prediction, when the sender's band
+    judges against the same value the receiver will use, the credit of eq. 3-13 (the least
+    |u| in the band around the prediction) keeps the true channel energy >= 0."""
+    guesses = data.draw(st.lists(st.floats(-20, 20, allow_nan=False), min_size=len(xs), max_size=len(xs)))
+    coder, recon, energy = CoderState(), ReconState(), ChannelEnergy()
+    line = deque([None] * delay)
+    sent_energy = 0.0
+    for k, x in enumerate(xs):
+        sent_energy += 0.5 * x * x * DT
+        send, coder = code(coder, x, band, reference=guesses[k])
+        line.append((x, sent_energy) if send else None)
+        # the receiver's tick k carries the sender's tick k - delay: the prediction made for it
+        guess = guesses[k - delay] if k >= delay else None
+        out, recon = reconstruct(recon, line.popleft(), DT, band, "supervised", True, guess)
+        energy = energy.step(x, out, DT)
+        assert energy.energy_j >= -1e-9
+        assert energy.energy_j >= recon.energy_estimate_j - 1e-9
+
+
 def test_plain_hls_can_create_energy():
     """Why the supervisor exists: holding a large sample while the input fell creates energy."""
     band = Deadband("constant", delta=1.0)

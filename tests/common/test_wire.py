@@ -36,8 +36,8 @@ def frames(draw):
     direction = draw(st.sampled_from((M2S, S2M)))
     head = (draw(u32), draw(u63), draw(u63), draw(u63))
     parts = []
-    if draw(st.booleans()):
-        parts.append(WaveMsg(*head, draw(values), draw(fin)))
+    if draw(st.booleans()):  # ref_tick with deadband.predict "echo" (protocol 8)
+        parts.append(WaveMsg(*head, draw(values), draw(fin), draw(st.none() | u63)))
     if draw(st.booleans()):
         if direction == M2S:  # omega_m, or with operator.heading "local" the heading offset, or let go
             if draw(st.booleans()):
@@ -63,7 +63,7 @@ def test_known_bytes_and_size():
     cmd = CmdMsg(7, 1, 1, 50_000_000, 0.5)
     data = encode_frame(Frame(M2S, 7, 1, 1, 50_000_000, (wave, cmd)))
     f32, f64 = msgpack.Packer(use_single_float=True), msgpack.Packer()
-    assert data == b"\x97" + f64.pack(7) + b"".join(map(f64.pack, (7, 1, 1, 50_000_000))) + (
+    assert data == b"\x97" + f64.pack(VERSION) + b"".join(map(f64.pack, (7, 1, 1, 50_000_000))) + (
         b"\x92" + f32.pack([2.25]) + f64.pack(0.1265625) + f32.pack(0.5)
     )
     assert len(data) == 31  # header 10 bytes (uint32 time), [[float32], float64] 16, float32 5
@@ -87,6 +87,21 @@ def test_an_echo_makes_an_8_array_and_comes_back():
     for bad in ([5, 0], [5, -1, None], [5, 0, 2**32], "x"):
         with pytest.raises(WireError):
             decode_frame(msgpack.packb([VERSION, 7, 3, 3, 5, None, None, bad]), M2S)
+
+
+def test_a_wave_with_its_reference_tick_makes_a_3_array():
+    """Protocol 8: with deadband.predict "echo" the backward sample names the master tick the
+    slave's forward stream had reached (common/echo.py); without it the part is unchanged."""
+    plain = WaveMsg(7, 1, 1, 5, (0.5,), 0.25)
+    echo = WaveMsg(7, 1, 1, 5, (0.5,), 0.25, 1234)
+    assert part_bytes(echo) == part_bytes(plain) + 3  # uint16 1234
+    data = encode_frame(Frame(S2M, 7, 1, 1, 5, (echo,)))
+    assert decode_frame(data, S2M).part(WaveMsg) == echo
+    for bad in (-1, True, 2**63, 0.5, None):
+        with pytest.raises(WireError, match="ref_tick"):
+            decode_frame(_packed(V, 7, 1, 1, 5, [[0.5], 0.25, bad], None), S2M)
+    with pytest.raises(WireError, match="wave must be"):
+        decode_frame(_packed(V, 7, 1, 1, 5, [[0.5], 0.25, 1, 2], None), S2M)
 
 
 def test_values_travel_as_32_bits_and_the_energy_as_64():

@@ -123,3 +123,27 @@ def test_local_heading_runs_eq_4_2_on_the_robot_towards_gamma_c_plus_the_offset(
     assert omega(0.3, -0.3) == pytest.approx(0.0, abs=1e-12)  # the operator steers 0.3 rad right of it
     assert omega(0.3, 0.0, phi=0.5) == pytest.approx(kp * -0.2)  # on the robot's heading of this tick
     assert omega(0.3, 0.0, state=State.UNSAFE) != pytest.approx(kp * 0.3)  # the take-over steers
+
+
+@pytest.mark.parametrize("algorithm, low_passed", [("vfh", True), ("prf", False)])
+def test_vfh_s_force_reaches_the_port_through_its_low_pass(cfg, algorithm, low_passed):
+    """vfh.force_lowpass_s: a step of VFH+'s F_s reaches the port as a first-order rise of that
+    time constant (the generator's F_s itself is kept for the observers); PRF's is untouched."""
+    from telehaptic.common.deadband import Deadband
+    from telehaptic.session import replace_section
+
+    tau = 0.2
+    cfg = replace_section(cfg, "vfh", force_lowpass_s=tau)
+    sp = SlaveParams(cfg, algorithm, (9.0, 9.0, 0.2), (10.0, 10.0), DT, Deadband(), True)
+    state = initial_state(sp)
+    port = []
+    for k in range(8):
+        wave = WaveMsg(7, k + 1, k, int(k * DT * 1e9), (1.0,), 0.5 * DT * (k + 1))
+        out, state = slave_step(state, sp, Pose(5.0, 5.0, 0.0), None, wave, None, _perceived(0.8))
+        assert out.force_s == 0.8
+        port.append(out.port_force_n)
+    if not low_passed:
+        assert port == [0.8] * 8
+        return
+    a = DT / (tau + DT)
+    assert port == pytest.approx([0.8 * (1.0 - (1.0 - a) ** (k + 1)) for k in range(8)])
