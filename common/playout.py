@@ -65,7 +65,7 @@ class Playout:
     late: int = 0  # samples that arrived after their tick
     bunched: int = 0  # samples dropped because a newer one was due at the same tick
     credited: int = 0  # ticks credited as withheld
-    forfeited: int = 0  # ticks left without credit because a gap lay before their proof
+    forfeited: int = 0  # ticks left without credit: a gap lay before their proof (or the echo's, master/node.py)
     gap_tick: int | None = None  # a gap came before the frame of this tick: no credit till a sample from it on plays
 
     def arrive(self, got: Arrival, k: int) -> Playout:

@@ -84,8 +84,9 @@ class MasterNode:
         # deadband.predict "echo": the slave's u_s as our samples make it, and the last backward
         # sample with the tick it came at: v_s predicted from both (common/echo.py)
         self.predict = self.cfg.deadband.predict == "echo"
-        self.mirror = ForwardMirror(self.band, 1.0 / rate, self.cfg.reconstruction.strategy, self.exact_link)
-        self.residual: tuple[Residual, int] | None = None
+        # (crediting every withheld tick, as the slave's playout does once proven: common/playout.py)
+        self.mirror = ForwardMirror(self.band, 1.0 / rate, self.cfg.reconstruction.strategy, True)
+        self.residual: tuple[Residual, int, int] | None = None  # the sample, its tick, ours then
         self.energy_sent_j = 0.0  # sum of u_m^2/2 dt: the forward wave's input energy
         self.last_guide_ns: int | None = None  # when the newest guidance would have arrived on time
         self.felt_force_s = 0.0  # F_s as the latest guidance reported it (tau ago)
@@ -102,9 +103,15 @@ class MasterNode:
         newest = got.get(S2M_WAVE)
         assert newest is None or isinstance(newest, WaveMsg)
         wave_in, proven, self.playout = played(self.playout, self.inbox.arrivals, newest, self.k)
-        # withheld ticks the playout proved (common/playout.py): eq. 3-13's credit, at the hold
-        # (the echo's prediction moved over those ticks: nothing credited, the energy left bounds it)
-        if proven and not self.predict:
+        # withheld ticks the playout proved (common/playout.py): eq. 3-13's credit, at the hold. Not
+        # with the echo: our copy of the slave's u_s may be wrong on such a link (a lost or late
+        # forward frame), and then its band judged against another prediction than ours; the
+        # energy left bounds what we output (common/echo.py)
+        if proven and self.predict and self.playout is not None:  # proven, not credited: forfeited
+            self.playout = replace(
+                self.playout, credited=self.playout.credited - proven, forfeited=self.playout.forfeited + proven
+            )
+        elif proven:
             recon = self.state.recon.credited(proven, self.params.band, self.params.dt_s)
             self.state = replace(self.state, recon=recon)
         assert wave_in is None or isinstance(wave_in, WaveMsg)
@@ -133,14 +140,20 @@ class MasterNode:
             return None
         if wave_in is not None:
             ref = wave_in.ref_tick
-            self.residual = (residual(ref, self.mirror.u_s(ref), wave_in.values[0]), self.k)
+            self.residual = (residual(ref, self.mirror.u_s(ref), wave_in.values[0]), wave_in.tick, self.k)
             if ref is not None:
                 self.mirror.forget_before(ref)
             return None
         if self.residual is None:
             return None
-        last, at_k = self.residual
-        ref = None if last.ref_tick is None else last.ref_tick + self.k - at_k
+        last, sample_tick, at_k = self.residual
+        # the slave's tick this one plays: the playout's (slave tick s at ours s + offset), else
+        # one a tick on an exact link
+        if self.playout is not None and self.playout.offset is not None:
+            slave_tick = self.k - self.playout.offset
+        else:
+            slave_tick = sample_tick + self.k - at_k
+        ref = None if last.ref_tick is None else last.ref_tick + slave_tick - sample_tick
         return last.predict(self.mirror.u_s(ref))
 
     def _send(self, now_ns: int, link: Link, out: MasterOutput, scale: float, released: bool) -> bool:

@@ -170,11 +170,10 @@ class SlaveNode:
         elif self.predict:
             predicted = None if self.residual is None else self.residual.predict(out.u_s)
             send, self.coder = code(self.coder, out.v_s, self.band, self.refresh_ticks, reference=predicted)
-            # how far the forward stream has got at this tick (the newest master frame, plus the ticks
-            # since): the master predicts by the echo; while a cap holds the speed (unsafe's stop, the
-            # rear guard, the robot's limits) v_s is no echo of u_s, and no tick says "hold" (common/echo.py)
-            capped = out.v_mps != out.xdot_s
-            ref_tick = None if self.heard is None or capped else self.heard[1] + (self.k - self.heard[2])
+            # how far the forward wave has got at this tick: the master predicts by its echo; while a
+            # cap holds the speed (unsafe's stop, the rear guard, the robot's limits) v_s is no echo
+            # of u_s, and no tick says "hold" (common/echo.py)
+            ref_tick = None if out.v_mps != out.xdot_s else self._forward_tick()
             if send:
                 self.residual = residual(ref_tick, out.u_s, out.v_s)
         else:
@@ -212,6 +211,13 @@ class SlaveNode:
             if echo is not None:
                 self.echoes.sent(echo, now_ns)
         return wave_msg is not None
+
+    def _forward_tick(self) -> int | None:
+        """The master tick of the forward wave this tick's u_s is made of: the playout's (it plays
+        master tick s at our tick s + offset), else the newest master frame plus the ticks since."""
+        if self.playout is not None:
+            return None if self.playout.offset is None else self.k - self.playout.offset
+        return None if self.heard is None else self.heard[1] + (self.k - self.heard[2])
 
     def _guide_due(self, out: SlaveOutput, riding: bool) -> bool:
         """The guidance's event rule: a new state or speed cap, the heading error gamma_c - phi
