@@ -127,9 +127,16 @@ REOPEN_WHY = {
 def _unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
     """A new Zenoh session when the start, or over UDP a direction, is stuck
     (telehaptic.transport.Link.unstick); `inbox`: the peer's frames accepted so far.
-    Only the dialling side ever opens one: the listener's inbox is not looked at."""
+    Only the dialling side ever opens one; over UDP both subscribe to the peer's frames
+    again when they have been quiet (Link.resubscribe)."""
     unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
-    if unstick is None or not link.connect:
+    if unstick is None:
+        return
+    if inbox is not None:  # either side, over UDP: a subscription lost (Link.resubscribe)
+        quiet_s = None if inbox.last_accepted_ns is None else (now_ns - inbox.last_accepted_ns) / 1e9
+        if link.resubscribe(time.monotonic(), quiet_s):
+            LOG.info(f"no frame of the {PEER_OF[link.role]} accepted lately: subscribing to its frames again")
+    if not link.connect:
         return
     if inbox is None or inbox.last_accepted_ns is None:
         why = unstick(time.monotonic(), False)
@@ -288,6 +295,7 @@ class SlaveRole:
         rep["full_drains"] = getattr(self.raw_link, "full_drains", 0)
         rep["frames"]["rejected"] += getattr(self.raw_link, "oversized", 0)  # dropped at the drain
         rep["reopened"] = getattr(self.raw_link, "reopened", 0)
+        rep["resubscribed"] = getattr(self.raw_link, "resubscribed", 0)
         return rep
 
 
@@ -436,6 +444,7 @@ class MasterRole:
             "loop": self.loop.stats() if self.loop is not None else {},
             "full_drains": getattr(self.raw_link, "full_drains", 0),
             "reopened": getattr(self.raw_link, "reopened", 0),
+            "resubscribed": getattr(self.raw_link, "resubscribed", 0),
             **self.node.report(),
         }
 

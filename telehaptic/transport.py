@@ -227,6 +227,7 @@ class Link:
     full_drains: int = 0  # drains that found the ring full (a flood, or a loop that stalled)
     oversized: int = 0  # messages on a frame key longer than any frame: dropped at the drain
     reopened: int = 0  # times the Zenoh session was opened again (unstick)
+    resubscribed: int = 0  # times the peer's frames were subscribed to again (resubscribe)
     start_timeout_s: float = 4.0  # unstick: connected this long without a peer's frame
     open_timeout_ms: int = OPEN_TIMEOUT_MS  # a handshake given up after this (open_timeout_for)
     peer_alive: threading.Event = field(default_factory=threading.Event)
@@ -235,6 +236,8 @@ class Link:
     hello: bytes = b""  # this role's announcement (telehaptic.agreement)
     exact: bool = False
     _stuck_since: float | None = None
+    _opened_at: float = 0.0  # time.monotonic() when the Zenoh session was opened
+    _resubscribed_at: float | None = None
     _peer_put_at: float | None = None  # time.monotonic() of the peer's newest liveliness PUT
 
     def __post_init__(self) -> None:
@@ -260,6 +263,7 @@ class Link:
                 f"cannot open the Zenoh session ({self.transport.mode}, listen {self.listen}, "
                 f"connect {self.connect}): {exc}"
             ) from None
+        self._opened_at = time.monotonic()
         self._pubs = {}
         for stream in SENDS[self.role]:  # one frame per tick: the direction's streams together
             self._pubs[stream] = self.z.declare_publisher(
@@ -271,9 +275,7 @@ class Link:
         self._rings: dict[str, zenoh.Subscriber] = {}
         for stream in FRAMES:
             if stream not in SENDS[self.role]:
-                self._rings[stream] = self.z.declare_subscriber(
-                    key(self.session_id, stream), zenoh.handlers.RingChannel(INBOX_FRAMES)
-                )
+                self._rings[stream] = self._subscribe(stream)
         # The announcement is answerable before the liveliness token says we are here.
         own_dir = "m2s" if self.role == "master" else "s2m"
         self._hello_q = self.z.declare_queryable(key(self.session_id, f"{own_dir}/hello"), self._answer_hello)
@@ -335,6 +337,34 @@ class Link:
             self._open()
             return "start" if not started else "quiet" if quiet else "unheard"
         return None
+
+    def _subscribe(self, stream: str) -> zenoh.Subscriber:
+        return self.z.declare_subscriber(key(self.session_id, stream), zenoh.handlers.RingChannel(INBOX_FRAMES))
+
+    def resubscribe(self, now_s: float, quiet_s: float | None) -> bool:
+        """Over UDP, declare the subscription to the peer's frames again when none has been
+        accepted for start_timeout_s (`quiet_s`; None: none yet, timed from the session's
+        opening), at most once per start_timeout_s, on either side.
+
+        Zenoh sends a declaration once, and over UDP nothing is sent again: a subscription
+        lost to loss or reordering leaves the peer's publisher routing nothing to us, on a
+        transport that is otherwise fine (issue 16: under load at 1 s, 30 ms of jitter and 1 %
+        loss, 2 of 12 runs had one direction dead after the start; the dialler's reopen makes
+        a new transport, which may lose a declaration in the same way). A subscription
+        declared again on the same transport goes after everything already sent on it.
+        Over TCP nothing is lost so: a quiet peer is an outage (the watchdogs')."""
+        if not self.reorders:
+            return False
+        quiet = now_s - self._opened_at if quiet_s is None else quiet_s
+        last = self._resubscribed_at
+        if quiet < self.start_timeout_s or (last is not None and now_s - last < self.start_timeout_s):
+            return False
+        for stream, ring in list(self._rings.items()):
+            ring.undeclare()
+            self._rings[stream] = self._subscribe(stream)
+        self._resubscribed_at = now_s
+        self.resubscribed += 1
+        return True
 
     def _answer_hello(self, query: zenoh.Query) -> None:
         query.reply(query.key_expr, self.hello)

@@ -75,3 +75,53 @@ def test_over_tcp_an_unheard_direction_is_an_outage_not_a_new_session(dialler):
     dialler.unstick(100.0, True, 0.1, 50.0)
     dialler.unstick(105.0, True, 0.1, 55.0)
     assert dialler.reopened == 0
+
+
+def _frames_reach(slave, master, tries=40):
+    """Whether a master frame sent now reaches the slave's inbox within a second or so."""
+    import time
+
+    from telehaptic.common.ports import M2S_FRAME
+
+    for _ in range(tries):
+        master.send(M2S_FRAME, b"frame")
+        time.sleep(0.025)
+        if slave.drain(M2S_FRAME):
+            return True
+    return False
+
+
+def test_over_udp_a_lost_subscription_is_declared_again_and_the_frames_come_back():
+    """Link.resubscribe (issue 16): a subscription the peer does not know routes nothing, on
+    a transport that is otherwise fine; declared again, the peer's frames reach us again.
+    The loss is made by hand here: the slave's subscription is withdrawn under it."""
+    import time
+
+    from telehaptic.common.ports import M2S_FRAME
+
+    cfg = load_config()
+    port = _free_port(socket.SOCK_DGRAM)
+    slave = Link("resubscribe-test", "slave", [f"udp/127.0.0.1:{port}"], [], cfg.transport)
+    master = Link("resubscribe-test", "master", [], [f"udp/127.0.0.1:{port}"], cfg.transport)
+    try:
+        slave.start_timeout_s = 1.0
+        assert slave.peer_seen.wait(10.0) and master.peer_seen.wait(10.0)
+        assert _frames_reach(slave, master)
+        slave._rings[M2S_FRAME].undeclare()  # as if its declaration had been lost on the way
+        slave._rings[M2S_FRAME] = slave.z.declare_subscriber("telehaptic/elsewhere/m2s/frame")
+        assert not _frames_reach(slave, master, tries=20)
+        now = time.monotonic()
+        assert not slave.resubscribe(now, 0.5)  # quiet for less than the start timeout: not yet
+        assert slave.resubscribe(now, 1.5) and slave.resubscribed == 1
+        assert _frames_reach(slave, master)
+        assert not slave.resubscribe(now + 0.5, 2.0)  # at most once per start timeout
+        assert slave.resubscribe(now + 1.0, 2.5) and slave.resubscribed == 2
+    finally:
+        master.close()
+        slave.close()
+
+
+@pytest.mark.parametrize("dialler", ["tcp"], indirect=True)
+def test_over_tcp_a_quiet_peer_is_not_resubscribed(dialler):
+    """TCP loses nothing so: a quiet peer is an outage, the watchdogs'."""
+    assert not dialler.resubscribe(100.0, 50.0) and dialler.resubscribed == 0
