@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import random
 import socket
+from pathlib import Path
 
 from telehaptic.common.errors import ConfigError
 
@@ -16,7 +18,32 @@ def parse_endpoint(text: str, protocols: tuple[str, ...] = ("tcp", "udp")) -> tu
     return proto, host.strip("[]"), int(port)
 
 
+LOWEST_PORT = 20000  # free ports are picked from here up to the kernel's ephemeral range
+
+
+def _ephemeral_low() -> int:
+    """The first port the kernel hands out for bind(0) and outgoing sockets (Linux: 32768)."""
+    try:
+        return int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 32768
+
+
 def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
+    """A local port free now, below the ephemeral range: one that bind(0) gave was handed to
+    another process's socket (a Zenoh session dialling, the relay's) between our close and the
+    role's bind, under load ("Address already in use": 1 of 12 runs three at a time, issue 16);
+    below that range only a process that binds a chosen port can take it."""
+    low = _ephemeral_low()
+    picker = random.SystemRandom()
+    for _ in range(200):
+        port = picker.randrange(LOWEST_PORT, low) if low > LOWEST_PORT + 100 else 0
+        with socket.socket(socket.AF_INET, kind) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return s.getsockname()[1]
+    with socket.socket(socket.AF_INET, kind) as s:  # a crowded range: the kernel's choice
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
