@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
+import stat
 import sys
 import tempfile
 from pathlib import Path
@@ -16,11 +18,37 @@ class UsageError(TelehapticError):
     """Bad command-line usage or an unwritable output (exit status 2)."""
 
 
+def is_device(path: str | Path) -> bool:
+    """A path that is a device, a FIFO or a socket (/dev/null, /dev/stdout, a named pipe):
+    written in place. A rename onto it would replace it: as root, `--json /dev/null` made
+    /dev/null a regular file, and tmux, whose daemon opens it, stopped working."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return stat.S_ISCHR(mode) or stat.S_ISBLK(mode) or stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode)
+
+
+def copy_into(source: Path, device: str | Path) -> None:
+    """A finished file's bytes into a device or pipe (is_device), the file then removed."""
+    with open(source, "rb") as src, open(device, "wb") as dst:
+        shutil.copyfileobj(src, dst)
+    source.unlink(missing_ok=True)
+
+
 def write_atomically(path: str, text: str) -> None:
     """Write a whole file or nothing: a temporary beside it, then a rename. The file
-    gets the usual permissions (0666 less the umask), not mkstemp's 0600."""
+    gets the usual permissions (0666 less the umask), not mkstemp's 0600. A device or a
+    pipe is written in place (is_device)."""
     if path == "-":
         sys.stdout.write(text)
+        return
+    if is_device(path):
+        try:
+            with open(path, "w") as fh:
+                fh.write(text)
+        except OSError as exc:
+            raise UsageError(f"cannot write {path}: {exc.strerror}") from None
         return
     target = Path(path)
     tmp = None

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 import threading
 from collections import deque
 from dataclasses import dataclass
@@ -57,6 +58,7 @@ from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.prf import lookahead_distance, stopping_distance
 from telehaptic.common.sonar import SONAR_XY_M, sonar_points, to_world
+from telehaptic.files import copy_into, is_device
 
 APP = "telehaptic"
 SIM_TIME, WALL_TIME = "sim_time", "wall_time"
@@ -264,6 +266,8 @@ class Telemetry:
         # the file is written beside its name and renamed at the end: whole or not at all
         self.path = sinks.rrd_path
         self._tmp = None if self.path is None else self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
+        if self.path is not None and is_device(self.path):  # /dev/null or a pipe: copied into at the end
+            self._tmp = Path(tempfile.gettempdir()) / f".telehaptic-{os.getpid()}.rrd.tmp"
         named: list[tuple[str, Any]] = []
         if self._tmp is not None:
             try:
@@ -340,7 +344,10 @@ class Telemetry:
         file_ok = self._tmp is not None and self.path is not None and self._rec.has(f"the file {self.path}")
         if file_ok and self._tmp is not None and self.path is not None:
             try:
-                os.replace(self._tmp, self.path)
+                if is_device(self.path):  # /dev/null or a pipe: its bytes, not a rename onto it
+                    copy_into(self._tmp, self.path)
+                else:
+                    os.replace(self._tmp, self.path)
             except OSError as exc:
                 self._report(f"the file {self.path}", exc)
                 file_ok = False
