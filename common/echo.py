@@ -14,8 +14,9 @@ from the echo at that sample, and the echo itself costs nothing. The slave
 knows its u_s; the master works the same u_s out by running the slave's
 reconstruction of the forward wave on the samples it sent (master/echo.py). To
 line the two up, each backward sample says how far the slave's forward stream
-had got (`ref_tick`: the newest master frame heard plus the ticks since, as the
-guidance's cmd_tick): tick t_k + i on the slave is ref_tick + i on the master.
+had got (`ref_tick`: the master tick its forward playout plays, or on an exact link
+the newest master frame heard plus the ticks since): tick t_k + i on the slave is
+ref_tick + i on the master.
 
 While a cap holds the speed (unsafe's stop, the rear guard, the robot's limits)
 v_s is no echo of u_s; the slave then sends no ref_tick and both sides hold the

@@ -65,7 +65,7 @@ class Playout:
     late: int = 0  # samples that arrived after their tick
     bunched: int = 0  # samples dropped because a newer one was due at the same tick
     credited: int = 0  # ticks credited as withheld
-    forfeited: int = 0  # ticks left without credit: a gap lay before their proof (or the echo's, master/node.py)
+    forfeited: int = 0  # ticks left without credit: a gap lay before their proof (or `uncredited`)
     gap_tick: int | None = None  # a gap came before the frame of this tick: no credit till a sample from it on plays
 
     def arrive(self, got: Arrival, k: int) -> Playout:
@@ -121,6 +121,11 @@ class Playout:
             return None, 0, replace(self, settled_tick=self.settled_tick + proven, forfeited=self.forfeited + proven)
         buf = replace(self, settled_tick=self.settled_tick + proven, credited=self.credited + proven)
         return None, proven, buf
+
+    def uncredited(self, ticks: int) -> Playout:
+        """`ticks` that release() proved withheld but the receiver did not credit (its
+        prediction may differ from its sender's there, master/node.py): forfeited."""
+        return replace(self, credited=self.credited - ticks, forfeited=self.forfeited + ticks)
 
     def report(self) -> dict[str, object]:
         """For the summary: the margin, late and bunched samples, credited and forfeited ticks."""

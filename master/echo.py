@@ -24,7 +24,6 @@ class ForwardMirror:
     band: Deadband  # the band the master codes u_m with
     dt_s: float
     strategy: str
-    exact_link: bool
     sent: dict[int, tuple[float, float]] = field(default_factory=dict)  # tick -> (u_m, energy_j)
     state: ReconState = ReconState()
     outputs: deque[tuple[int, float]] = field(default_factory=deque)  # (ref tick, u_s)
@@ -51,7 +50,9 @@ class ForwardMirror:
     def _advance(self, to_tick: int) -> None:
         while self.next_tick <= to_tick:
             received = self.sent.pop(self.next_tick, None)
-            value, self.state = reconstruct(self.state, received, self.dt_s, self.band, self.strategy, self.exact_link)
+            # every tick without a sample credited as withheld: as on the slave on an exact link, or
+            # once its playout has proven it (common/playout.py)
+            value, self.state = reconstruct(self.state, received, self.dt_s, self.band, self.strategy, True)
             self.outputs.append((self.next_tick, value))
             if len(self.outputs) > KEEP_TICKS:
                 self.outputs.popleft()

@@ -84,8 +84,7 @@ class MasterNode:
         # deadband.predict "echo": the slave's u_s as our samples make it, and the last backward
         # sample with the tick it came at: v_s predicted from both (common/echo.py)
         self.predict = self.cfg.deadband.predict == "echo"
-        # (crediting every withheld tick, as the slave's playout does once proven: common/playout.py)
-        self.mirror = ForwardMirror(self.band, 1.0 / rate, self.cfg.reconstruction.strategy, True)
+        self.mirror = ForwardMirror(self.band, 1.0 / rate, self.cfg.reconstruction.strategy)
         self.residual: tuple[Residual, int, int] | None = None  # the sample, its tick, ours then
         self.energy_sent_j = 0.0  # sum of u_m^2/2 dt: the forward wave's input energy
         self.last_guide_ns: int | None = None  # when the newest guidance would have arrived on time
@@ -107,10 +106,8 @@ class MasterNode:
         # with the echo: our copy of the slave's u_s may be wrong on such a link (a lost or late
         # forward frame), and then its band judged against another prediction than ours; the
         # energy left bounds what we output (common/echo.py)
-        if proven and self.predict and self.playout is not None:  # proven, not credited: forfeited
-            self.playout = replace(
-                self.playout, credited=self.playout.credited - proven, forfeited=self.playout.forfeited + proven
-            )
+        if proven and self.predict and self.playout is not None:
+            self.playout = self.playout.uncredited(proven)
         elif proven:
             recon = self.state.recon.credited(proven, self.params.band, self.params.dt_s)
             self.state = replace(self.state, recon=recon)

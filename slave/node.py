@@ -170,11 +170,11 @@ class SlaveNode:
         elif self.predict:
             predicted = None if self.residual is None else self.residual.predict(out.u_s)
             send, self.coder = code(self.coder, out.v_s, self.band, self.refresh_ticks, reference=predicted)
-            # how far the forward wave has got at this tick: the master predicts by its echo; while a
-            # cap holds the speed (unsafe's stop, the rear guard, the robot's limits) v_s is no echo
-            # of u_s, and no tick says "hold" (common/echo.py)
-            ref_tick = None if out.v_mps != out.xdot_s else self._forward_tick()
             if send:
+                # how far the forward wave has got at this tick: the master predicts by its echo;
+                # while a cap holds the speed (unsafe's stop, the rear guard, the robot's limits)
+                # v_s is no echo of u_s, and no tick says "hold" (common/echo.py)
+                ref_tick = None if out.v_mps != out.xdot_s else self._forward_tick()
                 self.residual = residual(ref_tick, out.u_s, out.v_s)
         else:
             send, self.coder = code(self.coder, out.v_s, self.band, self.refresh_ticks)

@@ -1,9 +1,11 @@
 """deadband.predict "echo" (common/echo.py, issue 13): the master predicts the backward wave
 as the echo of its own forward wave; simulated sessions on our profile."""
 
+import tomllib
+
 import pytest
 
-from telehaptic.configfile import load_config
+from telehaptic.configfile import data_path, load_config
 from telehaptic.maps_io import load_map
 from telehaptic.master import node as master_node
 from telehaptic.session import SessionOptions
@@ -11,14 +13,8 @@ from telehaptic.sim import run_sim
 from telehaptic.slave import node as slave_node
 
 # config/experiments/ours.toml's profile without the choice under test
-PROFILE = [
-    "operator.heading=measured",
-    "deadband.directions=both",
-    "transport.wave_refresh_links=all",
-    "transport.wave_refresh_s=2.0",
-    "automaton.unsafe=spin",
-    "sonar.median_window=3",
-]
+OURS = tomllib.loads(data_path("experiments", "ours.toml").read_text())["defaults"]["set"]
+PROFILE = [s for s in OURS if not s.startswith(("deadband.predict=", "vfh.force_lowpass_s="))]
 DELAY_TICKS = 4  # 200 ms at 20 Hz
 
 

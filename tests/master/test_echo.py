@@ -14,7 +14,7 @@ def test_the_mirror_reconstructs_what_the_slave_reconstructs():
     """The slave's tick whose forward stream is at master tick r has every sample sent up to r
     (an exact link); the mirror runs the same eq. 3-12 ... 3-15 on the same samples."""
     rng = random.Random(4)
-    mirror = ForwardMirror(BAND, DT, "supervised", True)
+    mirror = ForwardMirror(BAND, DT, "supervised")
     coder, slave, energy = CoderState(), ReconState(), 0.0
     u = 0.0
     for tick in range(400):
@@ -30,7 +30,7 @@ def test_the_mirror_reconstructs_what_the_slave_reconstructs():
 
 
 def test_it_forgets_what_no_prediction_needs_and_says_so():
-    mirror = ForwardMirror(BAND, DT, "supervised", True)
+    mirror = ForwardMirror(BAND, DT, "supervised")
     for tick in range(10):
         mirror.offered(tick, (1.0, 0.025 * (tick + 1)) if tick % 3 == 0 else None)
     assert mirror.u_s(8) == 1.0
