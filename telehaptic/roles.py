@@ -128,7 +128,8 @@ def _unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
     """A new Zenoh session when the start, or over UDP a direction, is stuck
     (telehaptic.transport.Link.unstick); `inbox`: the peer's frames accepted so far.
     Only the dialling side ever opens one; over UDP both subscribe to the peer's frames
-    again when they have been quiet (Link.resubscribe)."""
+    again when they have been quiet (Link.resubscribe), and declare their own again when
+    no subscription of the peer matches them (Link.rematch)."""
     unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
     if unstick is None:
         return
@@ -136,6 +137,8 @@ def _unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
         quiet_s = None if inbox.last_accepted_ns is None else (now_ns - inbox.last_accepted_ns) / 1e9
         if link.resubscribe(time.monotonic(), quiet_s):
             LOG.info(f"no frame of the {PEER_OF[link.role]} accepted lately: subscribing to its frames again")
+    if link.rematch(time.monotonic()):  # either side, over UDP: the peer's subscription unknown
+        LOG.info(f"no subscription of the {PEER_OF[link.role]} matches our frames: declaring them again")
     if not link.connect:
         return
     if inbox is None or inbox.last_accepted_ns is None:
@@ -296,6 +299,7 @@ class SlaveRole:
         rep["frames"]["rejected"] += getattr(self.raw_link, "oversized", 0)  # dropped at the drain
         rep["reopened"] = getattr(self.raw_link, "reopened", 0)
         rep["resubscribed"] = getattr(self.raw_link, "resubscribed", 0)
+        rep["redeclared"] = getattr(self.raw_link, "redeclared", 0)
         return rep
 
 
@@ -445,6 +449,7 @@ class MasterRole:
             "full_drains": getattr(self.raw_link, "full_drains", 0),
             "reopened": getattr(self.raw_link, "reopened", 0),
             "resubscribed": getattr(self.raw_link, "resubscribed", 0),
+            "redeclared": getattr(self.raw_link, "redeclared", 0),
             **self.node.report(),
         }
 

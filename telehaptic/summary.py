@@ -143,6 +143,7 @@ def build_summary(
         # (telehaptic.transport.Link.unstick: a declaration lost on a reordering link)
         "reopened": {"slave": slave.get("reopened", 0), "master": master.get("reopened", 0)},
         "resubscribed": {"slave": slave.get("resubscribed", 0), "master": master.get("resubscribed", 0)},
+        "redeclared": {"slave": slave.get("redeclared", 0), "master": master.get("redeclared", 0)},
         "passive_ticks": {"slave": slave["passive_ticks"], "master": master["passive_ticks"]},
         "frames": frames(master, slave, stream_time_s, time_s),
     }

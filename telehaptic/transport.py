@@ -228,6 +228,7 @@ class Link:
     oversized: int = 0  # messages on a frame key longer than any frame: dropped at the drain
     reopened: int = 0  # times the Zenoh session was opened again (unstick)
     resubscribed: int = 0  # times the peer's frames were subscribed to again (resubscribe)
+    redeclared: int = 0  # times a publisher of ours was declared again (rematch)
     start_timeout_s: float = 4.0  # unstick: connected this long without a peer's frame
     open_timeout_ms: int = OPEN_TIMEOUT_MS  # a handshake given up after this (open_timeout_for)
     peer_alive: threading.Event = field(default_factory=threading.Event)
@@ -238,6 +239,8 @@ class Link:
     _stuck_since: float | None = None
     _opened_at: float = 0.0  # time.monotonic() when the Zenoh session was opened
     _resubscribed_at: float | None = None
+    _unmatched_since: float | None = None  # rematch: since when a publisher of ours matches nothing
+    _rematch_checked_at: float | None = None
     _peer_put_at: float | None = None  # time.monotonic() of the peer's newest liveliness PUT
 
     def __post_init__(self) -> None:
@@ -264,14 +267,9 @@ class Link:
                 f"connect {self.connect}): {exc}"
             ) from None
         self._opened_at = time.monotonic()
-        self._pubs = {}
-        for stream in SENDS[self.role]:  # one frame per tick: the direction's streams together
-            self._pubs[stream] = self.z.declare_publisher(
-                key(self.session_id, stream),
-                congestion_control=zenoh.CongestionControl.DROP,
-                priority=zenoh.Priority.REAL_TIME,
-                express=True,
-            )
+        self._unmatched_since = None
+        # one frame per tick: the direction's streams together
+        self._pubs = {stream: self._publish(stream) for stream in SENDS[self.role]}
         self._rings: dict[str, zenoh.Subscriber] = {}
         for stream in FRAMES:
             if stream not in SENDS[self.role]:
@@ -338,6 +336,14 @@ class Link:
             return "start" if not started else "quiet" if quiet else "unheard"
         return None
 
+    def _publish(self, stream: str) -> zenoh.Publisher:
+        return self.z.declare_publisher(
+            key(self.session_id, stream),
+            congestion_control=zenoh.CongestionControl.DROP,
+            priority=zenoh.Priority.REAL_TIME,
+            express=True,
+        )
+
     def _subscribe(self, stream: str) -> zenoh.Subscriber:
         return self.z.declare_subscriber(key(self.session_id, stream), zenoh.handlers.RingChannel(INBOX_FRAMES))
 
@@ -364,6 +370,41 @@ class Link:
             self._rings[stream] = self._subscribe(stream)
         self._resubscribed_at = now_s
         self.resubscribed += 1
+        return True
+
+    def rematch(self, now_s: float) -> bool:
+        """Over UDP, declare our frame publisher again when, with the peer alive, it has
+        matched no subscriber for half the start timeout; at most that often, on either side.
+
+        A publisher learns the peer's subscribers by an interest it sends when declared, which
+        the peer answers with its subscriptions: both are sent once, at the transport's opening
+        in a burst with everything else, and over UDP a reordered one is dropped (Zenoh drops a
+        reliable message that arrives after a later one). Zenoh's log of a run at 1 s, 30 ms of
+        jitter and 1 % loss (three at once) that never moved: the hello answered, then the
+        master's frames routed to nobody ("compute_data_route ... return=[]") for 9 s until
+        the reopen, whose handshakes failed on the same reordering. The peer's own subscription
+        declared again (resubscribe) cannot help then: it goes only where an interest is known.
+        A publisher declared again sends a new interest, alone, after everything before it."""
+        if not self.reorders or not self.peer_alive.is_set():
+            self._unmatched_since = None
+            return False
+        if self._rematch_checked_at is not None and now_s - self._rematch_checked_at < 0.5:
+            return False  # a look twice a second: matching_status asks Zenoh's router
+        self._rematch_checked_at = now_s
+        # zenoh's stub says bool; it returns a MatchingStatus (api-crib: `.matching`)
+        unmatched = [s for s, pub in self._pubs.items() if not pub.matching_status.matching]  # type: ignore[attr-defined]
+        if not unmatched:
+            self._unmatched_since = None
+            return False
+        if self._unmatched_since is None:
+            self._unmatched_since = now_s
+        if now_s - self._unmatched_since < self.start_timeout_s / 2:
+            return False
+        for stream in unmatched:
+            self._pubs[stream].undeclare()
+            self._pubs[stream] = self._publish(stream)
+        self._unmatched_since = now_s  # the new interest's answer takes a round trip
+        self.redeclared += 1
         return True
 
     def _answer_hello(self, query: zenoh.Query) -> None:

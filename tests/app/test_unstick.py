@@ -125,3 +125,42 @@ def test_over_udp_a_lost_subscription_is_declared_again_and_the_frames_come_back
 def test_over_tcp_a_quiet_peer_is_not_resubscribed(dialler):
     """TCP loses nothing so: a quiet peer is an outage, the watchdogs'."""
     assert not dialler.resubscribe(100.0, 50.0) and dialler.resubscribed == 0
+
+
+def test_over_udp_a_publisher_that_matches_nothing_is_declared_again_and_the_frames_go():
+    """Link.rematch (issue 16): a publisher that never learnt the peer's subscription (its
+    interest or the answer lost on the way) routes nothing; declared again, it asks anew and
+    the frames reach the peer. The loss is made by hand: the master's publisher is swapped
+    for one on a key no one subscribes to, as if it had never heard of the slave's."""
+    import time
+
+    from telehaptic.common.ports import M2S_FRAME
+
+    cfg = load_config()
+    port = _free_port(socket.SOCK_DGRAM)
+    slave = Link("rematch-test", "slave", [f"udp/127.0.0.1:{port}"], [], cfg.transport)
+    master = Link("rematch-test", "master", [], [f"udp/127.0.0.1:{port}"], cfg.transport)
+    try:
+        master.start_timeout_s = 2.0
+        assert slave.peer_alive.wait(10.0) and master.peer_alive.wait(10.0)
+        assert _frames_reach(slave, master)
+        t = time.monotonic()
+        assert not master.rematch(t) and not master.rematch(t + 5.0)  # it matches: nothing to do
+        master._pubs[M2S_FRAME].undeclare()
+        master._pubs[M2S_FRAME] = master.z.declare_publisher("telehaptic/elsewhere/m2s/frame")
+        assert not _frames_reach(slave, master, tries=20)
+        assert not master.rematch(t + 10.0)  # unmatched from now on
+        assert not master.rematch(t + 10.9)  # for less than half the start timeout: not yet
+        assert master.rematch(t + 11.5) and master.redeclared == 1
+        assert _frames_reach(slave, master)
+        assert not master.rematch(t + 20.0) and master.redeclared == 1  # matched again
+    finally:
+        master.close()
+        slave.close()
+
+
+@pytest.mark.parametrize("dialler", ["tcp"], indirect=True)
+def test_over_tcp_a_publisher_is_never_declared_again(dialler):
+    """TCP loses no declaration: an unmatched publisher there is a peer not yet here."""
+    dialler.peer_alive.set()
+    assert not dialler.rematch(100.0) and not dialler.rematch(200.0) and dialler.redeclared == 0
