@@ -266,7 +266,8 @@ class Telemetry:
         # the file is written beside its name and renamed at the end: whole or not at all
         self.path = sinks.rrd_path
         self._tmp = None if self.path is None else self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        if self.path is not None and is_device(self.path):  # /dev/null or a pipe: copied into at the end
+        self._into_device = self.path is not None and is_device(self.path)
+        if self._into_device:  # /dev/null or a pipe: copied into at the end
             self._tmp = Path(tempfile.gettempdir()) / f".telehaptic-{os.getpid()}.rrd.tmp"
         named: list[tuple[str, Any]] = []
         if self._tmp is not None:
@@ -344,7 +345,7 @@ class Telemetry:
         file_ok = self._tmp is not None and self.path is not None and self._rec.has(f"the file {self.path}")
         if file_ok and self._tmp is not None and self.path is not None:
             try:
-                if is_device(self.path):  # /dev/null or a pipe: its bytes, not a rename onto it
+                if self._into_device:  # /dev/null or a pipe: its bytes, not a rename onto it
                     copy_into(self._tmp, self.path)
                 else:
                     os.replace(self._tmp, self.path)

@@ -77,6 +77,22 @@ def test_over_tcp_an_unheard_direction_is_an_outage_not_a_new_session(dialler):
     assert dialler.reopened == 0
 
 
+@pytest.fixture
+def udp_pair(request):
+    """A slave listening and a master dialling it over UDP on loopback, each having seen the
+    other's liveliness."""
+    cfg = load_config()
+    port = _free_port(socket.SOCK_DGRAM)
+    slave = Link(request.node.name, "slave", [f"udp/127.0.0.1:{port}"], [], cfg.transport)
+    master = Link(request.node.name, "master", [], [f"udp/127.0.0.1:{port}"], cfg.transport)
+    try:
+        assert slave.peer_alive.wait(10.0) and master.peer_alive.wait(10.0)
+        yield slave, master
+    finally:
+        master.close()
+        slave.close()
+
+
 def _frames_reach(slave, master, tries=40):
     """Whether a master frame sent now reaches the slave's inbox within a second or so."""
     import time
@@ -91,7 +107,7 @@ def _frames_reach(slave, master, tries=40):
     return False
 
 
-def test_over_udp_a_lost_subscription_is_declared_again_and_the_frames_come_back():
+def test_over_udp_a_lost_subscription_is_declared_again_and_the_frames_come_back(udp_pair):
     """Link.resubscribe (issue 16): a subscription the peer does not know routes nothing, on
     a transport that is otherwise fine; declared again, the peer's frames reach us again.
     The loss is made by hand here: the slave's subscription is withdrawn under it."""
@@ -99,26 +115,18 @@ def test_over_udp_a_lost_subscription_is_declared_again_and_the_frames_come_back
 
     from telehaptic.common.ports import M2S_FRAME
 
-    cfg = load_config()
-    port = _free_port(socket.SOCK_DGRAM)
-    slave = Link("resubscribe-test", "slave", [f"udp/127.0.0.1:{port}"], [], cfg.transport)
-    master = Link("resubscribe-test", "master", [], [f"udp/127.0.0.1:{port}"], cfg.transport)
-    try:
-        slave.start_timeout_s = 1.0
-        assert slave.peer_seen.wait(10.0) and master.peer_seen.wait(10.0)
-        assert _frames_reach(slave, master)
-        slave._rings[M2S_FRAME].undeclare()  # as if its declaration had been lost on the way
-        slave._rings[M2S_FRAME] = slave.z.declare_subscriber("telehaptic/elsewhere/m2s/frame")
-        assert not _frames_reach(slave, master, tries=20)
-        now = time.monotonic()
-        assert not slave.resubscribe(now, 0.5)  # quiet for less than the start timeout: not yet
-        assert slave.resubscribe(now, 1.5) and slave.resubscribed == 1
-        assert _frames_reach(slave, master)
-        assert not slave.resubscribe(now + 0.5, 2.0)  # at most once per start timeout
-        assert slave.resubscribe(now + 1.0, 2.5) and slave.resubscribed == 2
-    finally:
-        master.close()
-        slave.close()
+    slave, master = udp_pair
+    slave.start_timeout_s = 1.0
+    assert _frames_reach(slave, master)
+    slave._rings[M2S_FRAME].undeclare()  # as if its declaration had been lost on the way
+    slave._rings[M2S_FRAME] = slave.z.declare_subscriber("telehaptic/elsewhere/m2s/frame")
+    assert not _frames_reach(slave, master, tries=20)
+    now = time.monotonic()
+    assert not slave.resubscribe(now, 0.5)  # quiet for less than the start timeout: not yet
+    assert slave.resubscribe(now, 1.5) and slave.resubscribed == 1
+    assert _frames_reach(slave, master)
+    assert not slave.resubscribe(now + 0.5, 2.0)  # at most once per start timeout
+    assert slave.resubscribe(now + 1.0, 2.5) and slave.resubscribed == 2
 
 
 @pytest.mark.parametrize("dialler", ["tcp"], indirect=True)
@@ -127,7 +135,7 @@ def test_over_tcp_a_quiet_peer_is_not_resubscribed(dialler):
     assert not dialler.resubscribe(100.0, 50.0) and dialler.resubscribed == 0
 
 
-def test_over_udp_a_publisher_that_matches_nothing_is_declared_again_and_the_frames_go():
+def test_over_udp_a_publisher_that_matches_nothing_is_declared_again_and_the_frames_go(udp_pair):
     """Link.rematch (issue 16): a publisher that never learnt the peer's subscription (its
     interest or the answer lost on the way) routes nothing; declared again, it asks anew and
     the frames reach the peer. The loss is made by hand: the master's publisher is swapped
@@ -136,27 +144,19 @@ def test_over_udp_a_publisher_that_matches_nothing_is_declared_again_and_the_fra
 
     from telehaptic.common.ports import M2S_FRAME
 
-    cfg = load_config()
-    port = _free_port(socket.SOCK_DGRAM)
-    slave = Link("rematch-test", "slave", [f"udp/127.0.0.1:{port}"], [], cfg.transport)
-    master = Link("rematch-test", "master", [], [f"udp/127.0.0.1:{port}"], cfg.transport)
-    try:
-        master.start_timeout_s = 2.0
-        assert slave.peer_alive.wait(10.0) and master.peer_alive.wait(10.0)
-        assert _frames_reach(slave, master)
-        t = time.monotonic()
-        assert not master.rematch(t) and not master.rematch(t + 5.0)  # it matches: nothing to do
-        master._pubs[M2S_FRAME].undeclare()
-        master._pubs[M2S_FRAME] = master.z.declare_publisher("telehaptic/elsewhere/m2s/frame")
-        assert not _frames_reach(slave, master, tries=20)
-        assert not master.rematch(t + 10.0)  # unmatched from now on
-        assert not master.rematch(t + 10.9)  # for less than half the start timeout: not yet
-        assert master.rematch(t + 11.5) and master.redeclared == 1
-        assert _frames_reach(slave, master)
-        assert not master.rematch(t + 20.0) and master.redeclared == 1  # matched again
-    finally:
-        master.close()
-        slave.close()
+    slave, master = udp_pair
+    master.start_timeout_s = 2.0
+    assert _frames_reach(slave, master)
+    t = time.monotonic()
+    assert not master.rematch(t) and not master.rematch(t + 5.0)  # it matches: nothing to do
+    master._pubs[M2S_FRAME].undeclare()
+    master._pubs[M2S_FRAME] = master.z.declare_publisher("telehaptic/elsewhere/m2s/frame")
+    assert not _frames_reach(slave, master, tries=20)
+    assert not master.rematch(t + 10.0)  # unmatched from now on
+    assert not master.rematch(t + 10.9)  # for less than half the start timeout: not yet
+    assert master.rematch(t + 11.5) and master.redeclared == 1
+    assert _frames_reach(slave, master)
+    assert not master.rematch(t + 20.0) and master.redeclared == 1  # matched again
 
 
 @pytest.mark.parametrize("dialler", ["tcp"], indirect=True)
