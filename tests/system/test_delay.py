@@ -7,19 +7,22 @@ import json
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
+from telehaptic.configfile import load_config
 from telehaptic.netem.relay import control
+from telehaptic.start import start_wait_s
 
 LOCAL = ["--map", "map2", "--algorithm", "vfh", "--deadband", "relative:0.2", "--no-recording"]
 LOCAL += ["--set", "operator.heading=local"]
 
 
-def _run(tmp_path, name, *args):
+def _run(tmp_path, name, *args, time_limit_s=100.0):
     return subprocess.Popen(
-        [sys.executable, "-m", "telehaptic", "run", *LOCAL, "--time-limit", "100", *args]
+        [sys.executable, "-m", "telehaptic", "run", *LOCAL, "--time-limit", str(time_limit_s), *args]
         + ["--runs-dir", str(tmp_path / name), "--json", str(tmp_path / f"{name}.json")],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
@@ -27,8 +30,13 @@ def _run(tmp_path, name, *args):
     )
 
 
+def _start_wait_s(delay_ms, jitter_ms):
+    cfg = load_config()
+    return start_wait_s(replace(cfg, link=replace(cfg.link, delay_ms=delay_ms, jitter_ms=jitter_ms)))
+
+
 def _reached_passively(tmp_path, name, proc):
-    _, err = proc.communicate(timeout=200)  # (again on an ended one: returns at once)
+    _, err = proc.communicate(timeout=300)  # (again on an ended one: returns at once)
     assert proc.returncode == 0, (name, err)
     s = json.loads((tmp_path / f"{name}.json").read_text())
     assert s["reached_goal"] and not s["collided"], (name, s["time_s"], s["collision"])
@@ -45,7 +53,10 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
       side reopens, and the start waits for as many handshakes as at 200 ms
       (telehaptic.start.start_wait_s): 16 of 16 reached the goal in bench/udp_start.py, one
       at a time (7 of 8 when the start waited 30 s). Three at once on two cores it is not
-      sure to: it reaches the goal or ends exit 1 with a line saying why, never in silence;
+      sure to: it reaches the goal or ends exit 1 with a line saying why, never in silence.
+      Its robot may first move as late as the start wait allows (64 s here): a CI run's
+      first command arrived 60.8 s after the slave's start and the 100 s limit cut it 8.2 m
+      along, driving. So its time limit is the others' plus the start wait;
     - over TCP at 200 ms, stepped to 1 s 6 s into the run for 8 s, then back through the
       relay's control port. The frames are then 0.8 s later than the link's fastest: the
       watchdogs hold the robot while the step lasts (docs/reliability.md, a slowed link),
@@ -53,7 +64,7 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
     udp = ["--transport", "udp", "--delay-ms", "1000", "--loss", "0.01"]
     procs = {
         "udp": _run(tmp_path, "udp", *udp),
-        "jitter": _run(tmp_path, "jitter", *udp, "--jitter-ms", "30"),
+        "jitter": _run(tmp_path, "jitter", *udp, "--jitter-ms", "30", time_limit_s=100.0 + _start_wait_s(1000, 30)),
         "step": _run(tmp_path, "step", "--transport", "tcp", "--delay-ms", "200"),
     }
     deadline = time.monotonic() + 30
@@ -67,7 +78,7 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
     time.sleep(8.0)
     assert control(ports["control"], {"set": "both", "delay_ms": 200}, secret=secret) == {"ok": True}
     jitter = procs.pop("jitter")
-    _, err = jitter.communicate(timeout=200)
+    _, err = jitter.communicate(timeout=300)
     if jitter.returncode == 0:
         _reached_passively(tmp_path, "jitter", jitter)
     else:
