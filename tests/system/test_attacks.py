@@ -15,6 +15,8 @@ import pytest
 from tests.app.test_telemetry import read_recording
 
 pytestmark = pytest.mark.system
+# map 2 up to just past its first sphere: for the attacks whose subject is not the route
+SHORT_MAP = str(Path(__file__).with_name("short_map.toml"))
 
 
 def _start_run(tmp_path, *args, preexec_fn=None):
@@ -50,7 +52,7 @@ def test_a_stalled_slave_does_not_move_on_its_backlog(tmp_path):
     instead of replaying them, and the commands that queued up meanwhile are judged by when
     they were sent (their lateness), so the robot does not move on them: before, it drove
     0.70 m on commands up to 1.5 s old. It resumes on fresh commands and reaches the goal."""
-    proc, run_dir, pids = _start_run(tmp_path, "--map", "map2", "--delay-ms", "200", "--deadband", "relative:0.2")
+    proc, run_dir, pids = _start_run(tmp_path, "--map", SHORT_MAP, "--delay-ms", "200", "--deadband", "relative:0.2")
     time.sleep(7.0)  # under way
     stopped_ns = time.time_ns()
     os.kill(pids["slave"], signal.SIGSTOP)
@@ -80,7 +82,7 @@ def test_a_relay_that_delays_2_5_s_stops_the_robot_within_the_bound(tmp_path):
     outage, docs/reliability.md) until the delay is back, and then drives on."""
     from telehaptic.netem.relay import control
 
-    proc, run_dir, _ = _start_run(tmp_path, "--map", "map2", "--delay-ms", "200", "--deadband", "relative:0.2")
+    proc, run_dir, _ = _start_run(tmp_path, "--map", SHORT_MAP, "--delay-ms", "200", "--deadband", "relative:0.2")
     ports = json.loads((run_dir / "ports.json").read_text())
     port, secret = ports["control"], Path(ports["control_secret_file"]).read_text().strip()
     time.sleep(7.0)
@@ -279,7 +281,7 @@ def test_3000_udp_sources_leave_the_session_reaching_its_goal(tmp_path):
     proc, run_dir, _ = _start_run(
         tmp_path,
         "--map",
-        "map2",
+        SHORT_MAP,
         "--transport",
         "udp",
         "--deadband",
@@ -315,7 +317,7 @@ def test_a_huge_message_does_not_swell_the_slave(tmp_path):
 
     from telehaptic.transport import key, zenoh_config
 
-    proc, run_dir, pids = _start_run(tmp_path, "--map", "map2", "--no-recording")
+    proc, run_dir, pids = _start_run(tmp_path, "--map", SHORT_MAP, "--no-recording")
     ports = json.loads((run_dir / "ports.json").read_text())
     time.sleep(4.0)
 
