@@ -1,7 +1,7 @@
 """How many UDP sessions with jitter start (issue 15 finding 12): N `telehaptic run`s over
-UDP, 200 ms and 30 ms of jitter, each one's outcome and how often its dialling role opened
-its Zenoh session again; one at a time, or `--at-once K` side by side (a loaded machine,
-as tests/system/test_delay.py runs three).
+UDP, 200 ms and 30 ms of jitter, each one's outcome, how often its dialling role opened its
+Zenoh session again and when the robot had its first command; one at a time, or
+`--at-once K` side by side (a loaded machine, as tests/system/test_delay.py runs three).
 
   python bench/udp_start.py --runs 10 [--delay-ms 200] [--jitter-ms 30] [--loss 0.01]
                             [--at-once 3] [--keep DIR] [--set operator.heading=local ...]
@@ -26,13 +26,25 @@ def _command(args: argparse.Namespace, seed: int, folder: Path) -> list[str]:
     return cmd + ["--runs-dir", str(folder / str(seed)), "--json", str(folder / f"{seed}.json")]
 
 
+def _first_command_s(seed: int, folder: Path) -> str:
+    """Seconds from the slave's loop start to the sending of the first master command it
+    took (the start's length as the robot sees it, less the one-way delay), from the slave's
+    report in the run folder."""
+    for report in (folder / str(seed)).glob("*/slave.json"):
+        rep = json.loads(report.read_text())
+        if rep.get("first_cmd_sent_ns") and rep.get("t0_ns"):
+            return f"{(rep['first_cmd_sent_ns'] - rep['t0_ns']) / 1e9:.1f} s"
+    return "none"
+
+
 def _outcome(seed: int, proc: subprocess.Popen, folder: Path) -> bool:
-    _, err = proc.communicate(timeout=300)
+    _, err = proc.communicate(timeout=400)
     out = folder / f"{seed}.json"
     s = json.loads(out.read_text()) if out.exists() else {}
     goal = bool(s.get("reached_goal"))
     why = "" if goal else err.strip().splitlines()[-1] if err.strip() else ""
     head = f"seed {seed}: exit {proc.returncode}, goal {goal}, time {s.get('time_s')} s"
+    head += f", first command sent at {_first_command_s(seed, folder)}"
     print(f"{head}, reopened {s.get('reopened')} {why}", flush=True)
     return goal
 
