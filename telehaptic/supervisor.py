@@ -59,6 +59,20 @@ def _write_summary(summary: dict[str, Any], run_dir: Path, json_path: str | None
     return None
 
 
+def end_within(proc: subprocess.Popen, timeout_s: float) -> bool:
+    """Wait for a role that was told to end (or ended); kill it when it has not within
+    timeout_s. False: it was killed. A UDP start at 1 s, 30 ms of jitter and 1 % loss (three
+    at once) had a slave that logged nothing after its first line and did not end in the
+    10 s after SIGTERM: the wait's TimeoutExpired ended `run` as an internal error."""
+    try:
+        proc.wait(timeout=timeout_s)
+        return True
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        return False
+
+
 def _interrupt(signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
@@ -233,7 +247,8 @@ def run_session(args: Any) -> int:
                 procs["slave"].terminate()
                 break
             time.sleep(0.1)
-        procs["slave"].wait(timeout=10.0)
+        if not end_within(procs["slave"], 10.0):
+            message = f"{message or 'stopping the session'}; the slave did not end when told to and was killed"
         if procs["master"].poll() is None:  # the session is over: the master ends now
             procs["master"].send_signal(signal.SIGTERM)
         try:
@@ -260,7 +275,8 @@ def run_session(args: Any) -> int:
                 p.wait()
     slave_rep = load_report(run_dir / "slave.json")
     if slave_rep is None:
-        SAY.error(f"telehaptic run: the slave left no report; logs in {run_dir}")
+        why = f"{message}; " if message else ""
+        SAY.error(f"telehaptic run: {why}the slave left no report; logs in {run_dir}")
         return 1
     summary = merge_reports(
         cfg, opts, slave_rep, load_report(run_dir / "master.json"), load_report(run_dir / "netem.json")
