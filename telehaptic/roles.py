@@ -597,6 +597,7 @@ def run_role(role: str, args: Any) -> int:
     where = ", ".join([*(f"listening on {ep}" for ep in listen), *(f"dialling {ep}" for ep in connect)])
     LOG.info(f"{where}: session '{session}', {spec.name}, {opts.algorithm}, waiting for the {PEER_OF[role]}")
     link.start_timeout_s = 3.0 + 6.0 * cfg.link.delay_s  # the handshakes' round trips, with room
+    link.rematch_after_s = 1.0 + 2.0 * cfg.link.delay_s  # an interest's answer: a round trip, with room
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, args.report, tel, getattr(args, "progress_file", None))

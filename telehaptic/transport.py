@@ -230,6 +230,7 @@ class Link:
     resubscribed: int = 0  # times the peer's frames were subscribed to again (resubscribe)
     redeclared: int = 0  # times a publisher of ours was declared again (rematch)
     start_timeout_s: float = 4.0  # unstick: connected this long without a peer's frame
+    rematch_after_s: float | None = None  # rematch: unmatched this long (None: start_timeout_s / 2)
     open_timeout_ms: int = OPEN_TIMEOUT_MS  # a handshake given up after this (open_timeout_for)
     peer_alive: threading.Event = field(default_factory=threading.Event)
     peer_seen: threading.Event = field(default_factory=threading.Event)
@@ -374,7 +375,8 @@ class Link:
 
     def rematch(self, now_s: float) -> bool:
         """Over UDP, declare our frame publisher again when, with the peer alive, it has
-        matched no subscriber for half the start timeout; at most that often, on either side.
+        matched no subscriber for rematch_after_s (the roles: a round trip and 1 s; unset,
+        half the start timeout); at most that often, on either side.
 
         A publisher learns the peer's subscribers by an interest it sends when declared, which
         the peer answers with its subscriptions: both are sent once, at the transport's opening
@@ -384,7 +386,12 @@ class Link:
         master's frames routed to nobody ("compute_data_route ... return=[]") for 9 s until
         the reopen, whose handshakes failed on the same reordering. The peer's own subscription
         declared again (resubscribe) cannot help then: it goes only where an interest is known.
-        A publisher declared again sends a new interest, alone, after everything before it."""
+        A publisher declared again sends a new interest, alone, after everything before it.
+        Its answer is a burst again (the subscriptions, then the end of the answer), which the
+        same reordering can cut, so asking again as soon as an answer could have come helps:
+        at 1 s, 30 ms of jitter and 1 % loss, three at once, seeds 61-72 had their first
+        command within 1.3 s of the slave's start in 10 of 12 runs against 5 of 12 at half
+        the start timeout (BENCHMARKS.md)."""
         if not self.reorders or not self.peer_alive.is_set():
             self._unmatched_since = None
             return False
@@ -398,7 +405,8 @@ class Link:
             return False
         if self._unmatched_since is None:
             self._unmatched_since = now_s
-        if now_s - self._unmatched_since < self.start_timeout_s / 2:
+        after_s = self.start_timeout_s / 2 if self.rematch_after_s is None else self.rematch_after_s
+        if now_s - self._unmatched_since < after_s:
             return False
         for stream in unmatched:
             self._pubs[stream].undeclare()

@@ -157,6 +157,13 @@ def test_over_udp_a_publisher_that_matches_nothing_is_declared_again_and_the_fra
     assert master.rematch(t + 11.5) and master.redeclared == 1
     assert _frames_reach(slave, master)
     assert not master.rematch(t + 20.0) and master.redeclared == 1  # matched again
+    # the roles ask sooner: a round trip and 1 s (rematch_after_s), not half the start timeout
+    master.rematch_after_s = 0.6
+    master._pubs[M2S_FRAME].undeclare()
+    master._pubs[M2S_FRAME] = master.z.declare_publisher("telehaptic/elsewhere/m2s/frame")
+    assert not master.rematch(t + 30.0)  # unmatched from now on
+    assert master.rematch(t + 30.7) and master.redeclared == 2  # 0.7 s: sooner than 1 s
+    assert _frames_reach(slave, master)
 
 
 @pytest.mark.parametrize("dialler", ["tcp"], indirect=True)
