@@ -251,10 +251,7 @@ def run_session(args: Any) -> int:
             message = f"{message or 'stopping the session'}; the slave did not end when told to and was killed"
         if procs["master"].poll() is None:  # the session is over: the master ends now
             procs["master"].send_signal(signal.SIGTERM)
-        try:
-            procs["master"].wait(timeout=10.0)
-        except subprocess.TimeoutExpired:
-            procs["master"].terminate()
+        end_within(procs["master"], 10.0)
     except KeyboardInterrupt:
         message = "interrupted"
     finally:
@@ -268,11 +265,7 @@ def run_session(args: Any) -> int:
             if p is not None and p.poll() is None:
                 p.send_signal(signal.SIGTERM)
         for p in procs.values():
-            try:
-                p.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+            end_within(p, 5.0)
     slave_rep = load_report(run_dir / "slave.json")
     if slave_rep is None:
         why = f"{message}; " if message else ""

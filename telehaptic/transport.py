@@ -230,7 +230,7 @@ class Link:
     resubscribed: int = 0  # times the peer's frames were subscribed to again (resubscribe)
     redeclared: int = 0  # times a publisher of ours was declared again (rematch)
     start_timeout_s: float = 4.0  # unstick: connected this long without a peer's frame
-    rematch_after_s: float | None = None  # rematch: unmatched this long (None: start_timeout_s / 2)
+    rematch_after_s: float = 2.0  # rematch: unmatched this long (the roles: a round trip and 1 s)
     open_timeout_ms: int = OPEN_TIMEOUT_MS  # a handshake given up after this (open_timeout_for)
     peer_alive: threading.Event = field(default_factory=threading.Event)
     peer_seen: threading.Event = field(default_factory=threading.Event)
@@ -375,8 +375,8 @@ class Link:
 
     def rematch(self, now_s: float) -> bool:
         """Over UDP, declare our frame publisher again when, with the peer alive, it has
-        matched no subscriber for rematch_after_s (the roles: a round trip and 1 s; unset,
-        half the start timeout); at most that often, on either side.
+        matched no subscriber for rematch_after_s (the roles: a round trip and 1 s); at most
+        that often, on either side.
 
         A publisher learns the peer's subscribers by an interest it sends when declared, which
         the peer answers with its subscriptions: both are sent once, at the transport's opening
@@ -405,8 +405,7 @@ class Link:
             return False
         if self._unmatched_since is None:
             self._unmatched_since = now_s
-        after_s = self.start_timeout_s / 2 if self.rematch_after_s is None else self.rematch_after_s
-        if now_s - self._unmatched_since < after_s:
+        if now_s - self._unmatched_since < self.rematch_after_s:
             return False
         for stream in unmatched:
             self._pubs[stream].undeclare()

@@ -145,7 +145,7 @@ def test_over_udp_a_publisher_that_matches_nothing_is_declared_again_and_the_fra
     from telehaptic.common.ports import M2S_FRAME
 
     slave, master = udp_pair
-    master.start_timeout_s = 2.0
+    master.rematch_after_s = 1.0
     assert _frames_reach(slave, master)
     t = time.monotonic()
     assert not master.rematch(t) and not master.rematch(t + 5.0)  # it matches: nothing to do
@@ -153,16 +153,16 @@ def test_over_udp_a_publisher_that_matches_nothing_is_declared_again_and_the_fra
     master._pubs[M2S_FRAME] = master.z.declare_publisher("telehaptic/elsewhere/m2s/frame")
     assert not _frames_reach(slave, master, tries=20)
     assert not master.rematch(t + 10.0)  # unmatched from now on
-    assert not master.rematch(t + 10.9)  # for less than half the start timeout: not yet
+    assert not master.rematch(t + 10.9)  # for less than rematch_after_s: not yet
     assert master.rematch(t + 11.5) and master.redeclared == 1
     assert _frames_reach(slave, master)
     assert not master.rematch(t + 20.0) and master.redeclared == 1  # matched again
-    # the roles ask sooner: a round trip and 1 s (rematch_after_s), not half the start timeout
+    # a second loss, with a shorter wait (the roles': a round trip and 1 s)
     master.rematch_after_s = 0.6
     master._pubs[M2S_FRAME].undeclare()
     master._pubs[M2S_FRAME] = master.z.declare_publisher("telehaptic/elsewhere/m2s/frame")
     assert not master.rematch(t + 30.0)  # unmatched from now on
-    assert master.rematch(t + 30.7) and master.redeclared == 2  # 0.7 s: sooner than 1 s
+    assert master.rematch(t + 30.7) and master.redeclared == 2  # 0.7 s: past the 0.6 s
     assert _frames_reach(slave, master)
 
 
