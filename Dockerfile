@@ -1,10 +1,10 @@
-# One Dockerfile, two images (issue 17 finding 3: one 1.3 GB image for everything):
+# One Dockerfile, two images (a robot's computer needs neither the viewer nor the figures):
 #   docker build -t telehaptic .                          everything: sim, run, experiment, view
 #   docker build --target roles -t telehaptic:roles .     slave, master, netem only (compose.yaml):
 #                                                          no Rerun viewer binary, no matplotlib
 #   docker run --rm telehaptic sim --map map2
 # Dependencies come from config/lock/runtime.txt, hash-checked: an image built a month later
-# has the same versions. Roles on separate hosts: see compose.yaml and README "Containers".
+# has the same versions. Roles on separate hosts: see compose.yaml and docs/containers.md.
 FROM python:3.11-slim-bookworm AS base
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \

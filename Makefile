@@ -7,15 +7,16 @@ STAMP  := $(VENV)/.installed-stamp
 BIN    := $(VENV)/bin
 LOCK   := config/lock
 
-.PHONY: run test lint typecheck bench clean lock
+.PHONY: run test lint typecheck figures figures-long clean lock
 
-# The dependencies come from the lock, hash-checked (README "Install"); the package
+# The dependencies come from the lock, hash-checked (docs/install.md); the package
 # itself is installed editable on top, without touching them. A .venv whose making
 # failed halfway (no pip in it: python3-venv missing) is made again, not used.
 $(STAMP): pyproject.toml $(LOCK)/test.txt
 	@$(BIN)/python -m pip --version >/dev/null 2>&1 || { rm -rf $(VENV); $(PYTHON) -m venv $(VENV) >/dev/null 2>&1 \
 	  && $(BIN)/python -m pip --version >/dev/null 2>&1; } || { rm -rf $(VENV); \
 	  echo "make: '$(PYTHON) -m venv' cannot make a virtual environment with pip; on Debian or Ubuntu: apt install python3-venv" >&2; exit 2; }
+	@echo "make: installing telehaptic and its locked dependencies into $(VENV) (about a minute the first time)"
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet --require-hashes -r $(LOCK)/test.txt
 	@# setuptools' notice on every editable install of a package whose folder is in the
@@ -52,10 +53,13 @@ typecheck: $(STAMP)
 	@for d in common master slave netem; do ln -s ../../../$$d $(TC)/$$d; done
 	$(BIN)/mypy $(TC) bench docs/screenshot_web_viewer.py
 
-bench: $(STAMP)
-	$(BIN)/python bench/realtime_factor.py
-	$(BIN)/python bench/acceptance_sim.py
-	$(BIN)/python bench/thesis_grid.py
+# BENCHMARKS.md, README's and docs/' figures made anew (bench/regen.py): the simulated
+# sessions' tables, then the distributed sessions, the thesis's grids and the suite's time
+figures: $(STAMP)
+	$(BIN)/python -m bench.regen --quick
+
+figures-long: $(STAMP)
+	$(BIN)/python -m bench.regen --long
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

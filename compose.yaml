@@ -8,7 +8,7 @@
 # status (`docker compose ps -a`), the roles' last lines, and
 #   telehaptic report runs/compose/slave.json runs/compose/master.json runs/compose/netem.json
 # The relay's control port is published on the host's loopback (127.0.0.1:7449); its secret
-# is runs/compose/control.secret (README "Containers").
+# is runs/compose/control.secret (docs/containers.md).
 name: telehaptic
 
 x-role: &role

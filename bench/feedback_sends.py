@@ -1,20 +1,18 @@
-"""Where the feedback's samples go (issue 13's >= 95 % target): for each cell of set 3
-(200 ms, relative 0.2 and constant 0.1, maps 1-3, PRF and VFH+), why each backward-wave
-sample was sent (the band, a sign flip, the refresh), and what a first-order-hold coder
-(the receiver extrapolating from the last two samples sent; the sender coding against
-that prediction) would have sent on the same run's uncompressed v_s.
+"""Where the feedback's samples go: for each cell of set 3 (200 ms, relative 0.2 and
+constant 0.1, maps 1-3, PRF and VFH+), why each backward-wave sample was sent (the band, a
+sign flip, the refresh), and what a first-order-hold coder (the receiver extrapolating from
+the last two samples sent; the sender coding against that prediction) would have sent on
+the same run's uncompressed v_s.
 
-    .venv/bin/python bench/feedback_sends.py [--config config/experiments/ours.toml] [--seed N]
+    .venv/bin/python -m bench.feedback_sends [--profile NAME] [--seed N] [--set KEY=VALUE ...]
 
-The profile is config/experiments/ours.toml's `set` list (our profile); one seed per cell.
+One seed per cell, on the default profile unless --profile says otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
-import tomllib
-from pathlib import Path
 
 from telehaptic.common import deadband as db
 from telehaptic.configfile import load_config
@@ -23,7 +21,6 @@ from telehaptic.session import SessionOptions
 from telehaptic.sim import run_sim
 from telehaptic.slave import node as slave_node
 
-ROOT = Path(__file__).resolve().parent.parent
 BANDS = {"relative:0.2": lambda last: 0.2 * abs(last), "constant:0.1": lambda last: 0.1}
 
 
@@ -75,12 +72,11 @@ def held_cut(values: list[float], width, first_order: bool) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--config", default=str(ROOT / "config/experiments/ours.toml"), help="an experiment file")
+    ap.add_argument("--profile", default="default", help="the profile (as --profile)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="over the profile's keys")
     args = ap.parse_args()
-    sets = [*tomllib.loads(Path(args.config).read_text())["defaults"]["set"], *args.set]
-    cfg = load_config(overrides=sets)
+    cfg = load_config(overrides=args.set, profile=args.profile)
     print("| cell | time s | cut % | sends: band / refresh / sign | zero-order hold on v_s % | first-order % |")
     print("|---|---|---|---|---|---|")
     for map_name in ("map1", "map2", "map3"):

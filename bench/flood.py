@@ -1,4 +1,4 @@
-"""A stranger's flood of garbage on a session's key (issue 15 finding 6), for the system
+"""A stranger's flood of garbage on a session's key, for the system
 test and by hand: connects its own Zenoh session to an endpoint and puts random bytes on
 a key as fast as it can, until killed or --seconds.
 

@@ -1,7 +1,7 @@
 """Soak: distributed sessions back to back for --minutes, with random link faults
 and a fuzzer on the slave's endpoint; reports what was survived.
 
-    .venv/bin/python bench/soak.py [--minutes 10] [--seed 0]
+    .venv/bin/python -m bench.soak [--minutes 10] [--seed 0]
 
 Each session (`telehaptic run`, map1-3 and PRF/VFH+ in turn, TCP or UDP,
 relative deadband 0.2) gets, through the relay's control port, outages of
@@ -114,14 +114,10 @@ def fuzz(
     z.close()
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--minutes", type=float, default=10.0)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--only", metavar="MAP,ALGORITHM,TRANSPORT", help="e.g. map3,vfh,udp: every session alike")
-    args = ap.parse_args()
-    rng = np.random.default_rng(args.seed)
-    end = time.monotonic() + 60 * args.minutes
+def soak(minutes: float, seed: int, only: str | None = None) -> dict[str, float]:
+    """Sessions back to back for `minutes`; the totals (the module's docstring)."""
+    rng = np.random.default_rng(seed)
+    end = time.monotonic() + 60 * minutes
     totals: dict[str, float] = {
         "sessions": 0,
         "goals": 0,
@@ -139,8 +135,8 @@ def main() -> int:
     while time.monotonic() < end:
         proto = ("tcp", "udp")[n % 2]
         m, alg = f"map{1 + n % 3}", ("prf", "vfh")[(n // 3) % 2]
-        if args.only:
-            m, alg, proto = args.only.split(",")
+        if only:
+            m, alg, proto = only.split(",")
         with tempfile.TemporaryDirectory() as d:
             p = subprocess.Popen(
                 [
@@ -168,12 +164,12 @@ def main() -> int:
                 stderr=subprocess.PIPE,
                 text=True,
             )
-            while not glob.glob(f"{d}/*/pids.json") and p.poll() is None:
+            while not glob.glob(f"{d}/2*/pids.json") and p.poll() is None:
                 time.sleep(0.1)
-            if not glob.glob(f"{d}/*/ports.json"):
+            if not glob.glob(f"{d}/2*/ports.json"):
                 _, err = p.communicate()
                 raise SystemExit(f"session {n} did not start: {err.strip()}")
-            ports = json.loads(Path(glob.glob(f"{d}/*/ports.json")[0]).read_text())
+            ports = json.loads(Path(glob.glob(f"{d}/2*/ports.json")[0]).read_text())
             stop, sent = threading.Event(), {s: 0 for s in M2S}
             log: list[tuple] = []
             rng_faults, rng_fuzz = rng.spawn(2)  # a Generator is not shared between threads
@@ -188,10 +184,10 @@ def main() -> int:
             stop.set()
             for t in threads:
                 t.join()
-            s = json.loads(Path(glob.glob(f"{d}/*/summary.json")[0]).read_text())
+            s = json.loads(Path(glob.glob(f"{d}/2*/summary.json")[0]).read_text())
             if s["collided"] or not s["reached_goal"] or s["min_clearance_m"] < NEAR_MISS_M:  # to look at
                 keep = Path(tempfile.gettempdir()) / f"soak-session-{n}"
-                shutil.copytree(Path(glob.glob(f"{d}/*/summary.json")[0]).parent, keep, dirs_exist_ok=True)
+                shutil.copytree(Path(glob.glob(f"{d}/2*/summary.json")[0]).parent, keep, dirs_exist_ok=True)
                 (keep / "faults.json").write_text(json.dumps(log))
                 print(
                     f"  kept in {keep}: {s.get('collision') or s.get('end_reason')}, "
@@ -215,6 +211,35 @@ def main() -> int:
             flush=True,
         )
         n += 1
+    return totals
+
+
+def soak_table(minutes: float = 10.0, seed: int = 0) -> str:
+    """The totals of a soak as a table row."""
+    t = soak(minutes, seed)
+    head = (
+        "| minutes | sessions | goals | collisions | outages injected / robot stops | other faults "
+        "| hostile sent / rejected | channel energy min J | smallest clearance m |"
+    )
+    row = (
+        f"| {minutes:g} | {t['sessions']:.0f} | {t['goals']:.0f} | {t['collisions']:.0f} "
+        f"| {t['outages']:.0f} / {t['stops']:.0f} | {t['other_faults']:.0f} "
+        f"| {t['hostile_sent']:.0f} / {t['hostile_rejected']:.0f} "
+        f"| {t['forward_min_j']:.3f} / {t['backward_min_j']:.3f} | {t['min_clearance_m']:.3f} |"
+    )
+    return (
+        f"`python -m bench.soak --minutes {minutes:g} --seed {seed}` (maps 1-3, PRF and VFH+, TCP and UDP in turn, "
+        "200 ms, relative 0.2):\n\n" + "\n".join([head, "|" + "---|" * 9, row]) + "\n"
+    )
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--only", metavar="MAP,ALGORITHM,TRANSPORT", help="e.g. map3,vfh,udp: every session alike")
+    args = ap.parse_args()
+    totals = soak(args.minutes, args.seed, args.only)
     print(json.dumps(totals, indent=2))
     return 0 if totals["collisions"] == 0 and totals["forward_min_j"] >= 0 and totals["backward_min_j"] >= 0 else 1
 

@@ -1,10 +1,10 @@
 """The stop bounds of docs/reliability.md, measured on virtual time: map 1, PRF, 200 ms,
 relative 0.2, outages of 0.5 s at 3 s, 2 s at 6 s and 10 s at 11 s in one direction, with
-the command and guidance sent every tick and coded (config/sparse.toml's bands). For each
+the command and guidance sent every tick (--profile dense) and coded (the default). For each
 outage: how long after it began the robot was still for good (until the outage ended),
 against the bound; tests/integration/test_faults_sim.py asserts the same bounds.
 
-  python bench/stop_bounds.py
+  python -m bench.stop_bounds
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from telehaptic.common.config import Config
 from telehaptic.configfile import load_config
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import Fault
-from telehaptic.session import SessionOptions, replace_section
+from telehaptic.session import SessionOptions
 from telehaptic.sim import Trace, run_sim
 
 DELAY_S, TICK_S = 0.2, 0.05
@@ -42,29 +42,37 @@ def bound_s(cfg: Config, direction: str) -> float:
     return 2 * DELAY_S + 2 * t.watchdog_s + t.watchdog_ramp_s + 2 * TICK_S  # through the blind master
 
 
-def main() -> None:
-    base = load_config()
-    print(
-        "| outages | streams | goal s | energy min J | stops (longest s) | still from, s after each began | bound s |"
-    )
-    print("|---|---|---|---|---|---|---|")
+def stop_table() -> str:
+    """For each direction, the command and guidance every tick (--profile dense) and coded (the
+    default): when the robot was still for good after each outage began, against the bound."""
+    lines = [
+        "| outages | streams | goal s | energy min J | stops (longest s) | still from, s after each began | bound s |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for direction in ("m2s", "s2m"):
-        for coded in (False, True):
-            cfg = replace_section(base, "deadband", omega_radps=0.05, guide_heading_deg=5.0) if coded else base
+        for profile in ("dense", "default"):
+            cfg = load_config(profile=profile)
             faults = [f for a, b in WINDOWS_S for f in outage(direction, a, b)]
             trace = Trace()
             s = run_sim(OPTS, cfg, load_map(OPTS.map, cfg.robot.body_radius_m), trace, faults=faults)
             still = [still_from_s(trace, a, b) for a, b in WINDOWS_S]
             e = s["energy"]
-            print(
-                f"| {direction} | {'coded' if coded else 'every tick'} "
+            lines.append(
+                f"| {direction} | {'every tick (dense)' if profile == 'dense' else 'coded (default)'} "
                 f"| {s['time_s']:.2f}{'' if s['reached_goal'] else ' (no goal)'} "
                 f"| {min(e['forward_min_j'], e['backward_min_j']):.3f} "
                 f"| {s['stops']['count']} ({s['stops']['longest_s']:.2f}) "
                 f"| {', '.join('moving' if x is None else f'{x:.2f}' for x in still)} "
-                f"| {bound_s(cfg, direction):.2f} |",
-                flush=True,
+                f"| {bound_s(cfg, direction):.2f} |"
             )
+    return (
+        "`telehaptic sim --map map1 --delay-ms 200 --deadband relative:0.2` with outages of 0.5 s at 3 s, 2 s at "
+        "6 s and 10 s at 11 s in one direction (on virtual time):\n\n" + "\n".join(lines) + "\n"
+    )
+
+
+def main() -> None:
+    print(stop_table(), end="")
 
 
 if __name__ == "__main__":

@@ -1,9 +1,9 @@
-"""How many UDP sessions with jitter start (issue 15 finding 12): N `telehaptic run`s over
+"""How many UDP sessions with jitter start: N `telehaptic run`s over
 UDP, 200 ms and 30 ms of jitter, each one's outcome, how often its dialling role opened its
 Zenoh session again and when the robot had its first command; one at a time, or
 `--at-once K` side by side (a loaded machine, as tests/system/test_delay.py runs three).
 
-  python bench/udp_start.py --runs 10 [--delay-ms 200] [--jitter-ms 30] [--loss 0.01]
+  python -m bench.udp_start --runs 10 [--delay-ms 200] [--jitter-ms 30] [--loss 0.01]
                             [--at-once 3] [--keep DIR] [--set operator.heading=local ...]
 
 `--keep DIR` keeps each run's folder (its roles' and relay's logs) there.
@@ -26,42 +26,38 @@ def _command(args: argparse.Namespace, seed: int, folder: Path) -> list[str]:
     return cmd + ["--runs-dir", str(folder / str(seed)), "--json", str(folder / f"{seed}.json")]
 
 
-def _first_command_s(seed: int, folder: Path) -> str:
+def _first_command_s(seed: int, folder: Path) -> float | None:
     """Seconds from the slave's loop start to the sending of the first master command it
     took (the start's length as the robot sees it, less the one-way delay), from the slave's
     report in the run folder."""
-    for report in (folder / str(seed)).glob("*/slave.json"):
+    for report in (folder / str(seed)).glob("2*/slave.json"):
         rep = json.loads(report.read_text())
         if rep.get("first_cmd_sent_ns") and rep.get("t0_ns"):
-            return f"{(rep['first_cmd_sent_ns'] - rep['t0_ns']) / 1e9:.1f} s"
-    return "none"
+            return (rep["first_cmd_sent_ns"] - rep["t0_ns"]) / 1e9
+    return None
 
 
-def _outcome(seed: int, proc: subprocess.Popen, folder: Path) -> bool:
+def _outcome(seed: int, proc: subprocess.Popen, folder: Path) -> dict:
     _, err = proc.communicate(timeout=400)
     out = folder / f"{seed}.json"
     s = json.loads(out.read_text()) if out.exists() else {}
     goal = bool(s.get("reached_goal"))
     why = "" if goal else err.strip().splitlines()[-1] if err.strip() else ""
-    head = f"seed {seed}: exit {proc.returncode}, goal {goal}, time {s.get('time_s')} s"
-    head += f", first command sent at {_first_command_s(seed, folder)}"
-    print(f"{head}, reopened {s.get('reopened')} {why}", flush=True)
-    return goal
+    first = _first_command_s(seed, folder)
+    return {
+        "seed": seed,
+        "exit": proc.returncode,
+        "goal": goal,
+        "time_s": s.get("time_s"),
+        "first_s": first,
+        "why": why,
+    }
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=10)
-    ap.add_argument("--delay-ms", type=float, default=200.0)
-    ap.add_argument("--jitter-ms", type=float, default=30.0)
-    ap.add_argument("--loss", type=float, default=0.0)
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed to run")
-    ap.add_argument("--first-seed", type=int, default=31)
-    ap.add_argument("--at-once", type=int, default=1, metavar="K", help="sessions side by side")
-    ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the runs' folders here")
-    args = ap.parse_args()
-    started = 0
+def udp_starts(args: argparse.Namespace) -> list[dict]:
+    """Each run's outcome: exit status, goal, time, when the first command was sent, why not."""
     seeds = list(range(args.first_seed, args.first_seed + args.runs))
+    out = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.keep or Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
@@ -73,8 +69,53 @@ def main() -> int:
                 )
                 for s in batch
             }
-            started += sum(_outcome(s, p, folder) for s, p in procs.items())
-    print(f"{started} of {args.runs} reached the goal ({args.at_once} at once)")
+            out += [_outcome(s, p, folder) for s, p in procs.items()]
+    return out
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--delay-ms", type=float, default=200.0)
+    ap.add_argument("--jitter-ms", type=float, default=30.0)
+    ap.add_argument("--loss", type=float, default=0.0)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="passed to run")
+    ap.add_argument("--first-seed", type=int, default=31)
+    ap.add_argument("--at-once", type=int, default=1, metavar="K", help="sessions side by side")
+    ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the runs' folders here")
+    return ap
+
+
+def udp_table() -> str:
+    """12 UDP sessions at 1 s one way, 30 ms of jitter and 1 % loss, three at a time."""
+    args = parser().parse_args(["--runs", "12", "--delay-ms", "1000", "--loss", "0.01", "--at-once", "3"])
+    args.first_seed = 61
+    runs = udp_starts(args)
+    goals = [r for r in runs if r["goal"]]
+    firsts = sorted(r["first_s"] for r in runs if r["first_s"] is not None)
+    rows = [
+        "| sessions | reached the goal | ended exit 1 with a line saying why | first command sent, median / slowest |",
+        "|---|---|---|---|",
+        f"| {len(runs)} | {len(goals)} | {sum(r['exit'] == 1 for r in runs)} "
+        f"| {firsts[len(firsts) // 2]:.1f} s / {firsts[-1]:.1f} s |"
+        if firsts
+        else f"| {len(runs)} | 0 | — | — |",
+    ]
+    return (
+        "`telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01 --seed 61..72`, three at once "
+        "on this machine (the relay reorders datagrams with the jitter):\n\n" + "\n".join(rows) + "\n"
+    )
+
+
+def main() -> int:
+    args = parser().parse_args()
+    runs = udp_starts(args)
+    for r in runs:
+        first = "none" if r["first_s"] is None else f"{r['first_s']:.1f} s"
+        print(f"seed {r['seed']}: exit {r['exit']}, goal {r['goal']}, time {r['time_s']} s, first command {first}")
+        if r["why"]:
+            print(f"  {r['why']}")
+    print(f"{sum(r['goal'] for r in runs)} of {args.runs} reached the goal ({args.at_once} at once)")
     return 0
 
 

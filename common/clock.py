@@ -1,4 +1,4 @@
-"""The peer's clock, measured from the frames themselves (issue 15 finding 8).
+"""The peer's clock, measured from the frames themselves.
 
 A frame may carry an echo (common/wire.py): the time_ns of the newest frame its
 sender heard from us (t1, our clock), and how long it held it (t3 - t2, its

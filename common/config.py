@@ -178,7 +178,7 @@ class OperatorConfig:
     # that heading plus the turn the commands already sent will make (master/predictor.py);
     # "local" the robot's own: the PD runs on the robot, on the operator's heading intent
     heading: str = _choice("measured", "predicted", "local")
-    # who drives (issue 18): the PD autopilot, or a person at the keys or a gamepad
+    # who drives: the PD autopilot, or a person at the keys or a gamepad
     kind: str = _choice("autopilot", "keyboard", "gamepad", "replay")
     deadman_s: float = _num(0.1, 5.0)  # no key (stick at rest) this long: the hand lets go
     person_offset_deg: float = _num(0.0, 180.0)  # "local": how far a full turn leans the course
@@ -250,6 +250,7 @@ class LinkConfig:
     rate_bps: float = _num(0.0, 1e10)
     outages_s: tuple[tuple[float, float], ...] = _windows()
     reorder: bool = _bool()  # simulated sessions: jitter reorders the frames, as the relay's UDP
+    exact: str = _choice("never", "ideal")  # when the nodes may take a simulated link as exact (common.ports.Link)
 
     @property
     def delay_s(self) -> float:
@@ -355,6 +356,14 @@ class Config:
             raise ConfigError(
                 f"deadband.predict = echo: predicts the backward wave, so needs deadband.signal = wave, "
                 f"not {self.deadband.signal}"
+            )
+        if self.deadband.predict == "echo" and coded:
+            # the master's mirror of the slave's u_s credits a withheld forward tick at once; the
+            # slave's playout credits it when a later frame proves it, which with coded streams
+            # comes up to a heartbeat later: the two predictions then part (tests/integration/test_echo.py)
+            raise ConfigError(
+                "deadband.predict = echo: must have a frame every tick (deadband.omega_radps = 0 and "
+                "deadband.guide_heading_deg = 0, e.g. --profile dense)"
             )
         if 0.0 < self.link.rate_bps < 1000.0:
             raise ConfigError(f"link.rate_bps = {self.link.rate_bps}: must be 0 (no cap) or at least 1000 b/s")

@@ -138,7 +138,7 @@ def code(
 
     `riding`: a frame leaves this tick anyway, so the sample goes in it (it costs
     bytes there, not a packet) and becomes the band's new reference. For the
-    streams the thesis does not code (the command, issue 14); the waves' counts
+    streams the thesis does not code (the command and the guidance); the waves' counts
     stay the thesis's.
 
     `refresh_after` > 0 also transmits a sample that many samples after the last

@@ -17,7 +17,7 @@ from .errors import ConfigError
 
 # A map the simulator can tick at 1 kHz: the VFH+ grid of a 500 m side at 0.1 m is 25 M
 # cells (25 MB); 2 000 shapes cost a 16-sonar ray cast ~1 ms (a 1e6 m map wanted 90 TiB,
-# 100 000 circles 8 s a tick; issue 15 finding 13)
+# 100 000 circles 8 s a tick)
 MAX_SIDE_M = 500.0
 MAX_SHAPES = 2000
 

@@ -1,4 +1,4 @@
-"""A playout buffer for one received wave stream (issue 14): a link that is not exact played
+"""A playout buffer for one received wave stream: a link that is not exact played
 as one that is, and a withheld sample credited only once it is proven withheld.
 
 The reconstruction may credit a tick without a sample as a sample the sender's deadband
@@ -25,7 +25,7 @@ when one comes), and never when a gap (a lost or refused frame) lies before its 
 that credit is forfeited, and counted. Nor after a gap until a sample from beyond it has
 played: the lost frame may have held a sample, and then the sender's band withheld the
 ticks after it about that sample, not about the value held here, whose lb is then no
-bound (a UDP session at 1 s with 1 % loss ended at -0.008 J so, issue 16). Each sender
+bound (crediting them took a UDP session at 1 s with 1 % loss below 0 J). Each sender
 tick is credited at most once (`settled_tick`), and a sample settles every tick up to
 its own (its cumulative energy covers them). What the receiver takes on credit is therefore always energy its
 sender put in: E >= 0 holds on any link, lossy, jittered or stalled, as on the exact one.
@@ -150,7 +150,7 @@ def margin_ticks(playout_s: float, rate_hz: float) -> int:
 
 def frame_gap_ticks(cfg: Config, direction: str) -> int:
     """The most ticks between two frames of `direction`'s sender while it runs and is not
-    blind: its heartbeat where its streams are coded (config/sparse.toml), else its command
+    blind: its heartbeat where its streams are coded (the default), else its command
     (m2s) or perception (s2m) period. A withheld tick waits this long for its proof."""
     s, rate = cfg.session, cfg.session.rate_hz
     heartbeat = max(1, int(cfg.transport.heartbeat_s * rate))

@@ -67,9 +67,17 @@ class Link(Protocol):
     def drain(self, key: str) -> list[bytes]: ...
 
 
+def taken_as_exact(cfg: Config, link_exact: bool) -> bool:
+    """Whether the nodes credit a tick without a sample at once, as on an exact link: only a
+    link that is exact (a simulated constant delay; a real link never is) where the profile
+    allows it (link.exact = "ideal", the thesis's simulations). Both drivers ask this, so that
+    `sim` and `run` decide alike: by default the playout and its proof run on every link."""
+    return link_exact and cfg.link.exact == "ideal"
+
+
 @dataclass(frozen=True)
 class Limits:
-    """What no real sender's frame goes beyond (issue 15): a frame past them is refused and
+    """What no real sender's frame goes beyond: a frame past them is refused and
     counted before it can move the sequence guard or the receiver's energy account.
 
     A port's wave is at most (b v_max + psi) / sqrt(2b) (eq. 3-7 with the robot's top speed
@@ -139,9 +147,9 @@ class FrameInbox:
     With `handshake` (distributed sessions: the two clocks are not one) a peer epoch is
     accepted only once one of its frames echoed a stamp of this process (common/clock.py),
     which also measures the peer's clock: ages and the future are judged on it, never on
-    the raw difference of two hosts' clocks (issue 15 finding 8). A second epoch with a
+    the raw difference of two hosts' clocks. A second epoch with a
     handshake while the one in control is still heard is a second peer: refused, counted,
-    one note (finding 3). Without it (a simulated session: one clock, one process) the
+    one note. Without it (a simulated session: one clock, one process) the
     offset is 0 and an epoch is accepted as SeqGuard says. `notes` collects the lines the
     driver should print (the node does no I/O)."""
 
@@ -290,7 +298,7 @@ class FrameInbox:
 
     def _not_too_old(self, frame: Frame, now_ns: int) -> None:
         """A frame older than the age bound on the peer's measured clock is refused and counted:
-        its commands (guidance) are stale however they got here (issue 15 finding 2)."""
+        its commands (guidance) are stale however they got here (a slowed link, a relay told to delay)."""
         lim = self.limits
         if lim is None:
             return
@@ -311,7 +319,7 @@ class FrameInbox:
     def _not_from_the_future(self, frame: Frame, now_ns: int) -> None:
         """A frame stamped ahead of the present by more than the tolerance is forged or from a
         clock that stepped: refused, counted, so that it can neither take the sequence guard's
-        epoch nor make every real frame after it look like a replay (issue 15 finding 3). The
+        epoch nor make every real frame after it look like a replay. The
         present: on the peer epoch's measured clock once it has a handshake, else the
         receiver's clock shifted by the link's fastest arrival - send time."""
         lim = self.limits

@@ -46,7 +46,7 @@ class StopLog:
 
 @dataclass(frozen=True)
 class Lateness:
-    """How late a peer's frames arrive, against the earliest any arrived (issue 15).
+    """How late a peer's frames arrive, against the earliest any arrived.
 
     arrival - send time, at its smallest over the session, is the link's own delay plus
     the offset between the two clocks; neither needs to be known. A frame that arrives

@@ -18,7 +18,7 @@ encoders emit samples that 32 bits hold exactly (`sample32`), so the sender's
 energy account and the receiver's agree to the bit. The energy term stays a
 64-bit float: it is a running sum that the receiver's passivity check compares
 with its own, and 32 bits would round it by more than a sample's energy.
-  echo     (distributed sessions, issue 15) absent | [peer_time_ns, hold_ns, accepted_epoch]:
+  echo     (distributed sessions) absent | [peer_time_ns, hold_ns, accepted_epoch]:
            the time_ns of the newest peer frame this side heard, how long it held it
            before this frame left, and the peer epoch it accepts (nil: none yet). The
            four stamps of NTP's on-wire exchange: the receiver gets the round trip and

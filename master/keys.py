@@ -1,5 +1,5 @@
 """A person's keys, as the operator reads them: bytes from a terminal -> key names ->
-what is held (issue 18). Pure: the terminal itself is read at the edge
+what is held. Pure: the terminal itself is read at the edge
 (telehaptic/keyboard.py), the time is passed in.
 
 A terminal reports presses, never releases: a held key arrives once, then again

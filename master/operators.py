@@ -7,7 +7,7 @@ with operator.heading "local", the heading intent the command carries. It is
 a frozen object with its own opaque state, so that the master step stays pure
 whichever operator is plugged in. A person's hand drives the same 1-kg wheel
 (Fig. 4-7) as the autopilot's, so the force they feel is the thesis's F_m and
-passivity and the deadband hold exactly as with the autopilot (issue 18).
+passivity and the deadband hold exactly as with the autopilot.
 """
 
 from __future__ import annotations

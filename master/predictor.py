@@ -4,7 +4,7 @@ plant phi_dot = omega (eq. 4-2).
 The guidance reports the robot's heading tau late, and the command the PD sends
 now acts tau later: with the measured heading the PD closes its loop through the
 round trip, which at 20 Hz with Kp = 3, Kd = 0.2 is lightly damped at 200 ms one
-way and unstable past ~270 ms (issue 16). The predictor adds to the reported
+way and unstable past ~270 ms. The predictor adds to the reported
 heading the turn that the commands already sent will still make:
 
     phi_hat(k) = phi(j) + sum over master ticks i in (cmd_tick, k) of omega_i dt

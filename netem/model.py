@@ -124,8 +124,8 @@ class LinkModel:
         """Departure times (ns, the caller's clock) of the copies of a packet offered at
         `now_ns`; [] if it is lost. A stream keeps its order per `flow`: one connection's
         bytes never overtake each other, but a new connection does not wait behind an old
-        one's (issue 15 finding 6: 20 s of delay for a moment left the link dead, the
-        connection Zenoh opened again queued behind the old one's held bytes)."""
+        one's (else, after 20 s of delay for a moment, the connection Zenoh opens again would
+        queue behind the old one's held bytes and the link stay dead)."""
         p, c = self.params, self.counters
         c.packets_in += 1
         c.bytes_in += nbytes

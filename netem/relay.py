@@ -52,8 +52,8 @@ UDP_BUFFER_BYTES = 4 << 20
 # every lease/4 = 0.75 s).
 UDP_IDLE_S = 60.0
 # At most this many UDP clients at once; a new one past it evicts the one quiet the longest
-# (issue 15 finding 6: 3 000 source ports in a second took a socket and a thread each, and
-# the relay stopped forwarding). The roles are one client; a redial is a new one.
+# (a socket and a thread for each of 3 000 source ports in a second would stop the relay
+# forwarding). The roles are one client; a redial is a new one.
 MAX_UDP_PEERS = 64
 ETHERNET_BYTES, UDP_HEADER_BYTES, TCP_HEADER_BYTES, TCP_TIMESTAMPS_BYTES = 14, 8, 20, 12
 _TCP_INFO_BYTES = 208  # up to tcpi_bytes_sent (linux/tcp.h, Linux >= 4.19)
@@ -537,7 +537,7 @@ def serve_control(
     {"stats": true}                      ->  the counters
     Anything else gets {"ok": false, "error": ...} and the connection stays up; a line
     longer than MAX_CONTROL_LINE, or a command without the secret, ends the connection
-    (issue 15 finding 11: any local user could set the link's delay).
+    (a local user who is not the owner gets nothing).
     """
     srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

@@ -229,8 +229,8 @@ class SlaveNode:
         now = (int(g.state), g.speed_cap_mps, angle_diff(g.gamma_rad, out.perception.pose.phi_rad), out.force_s)
         last = self.guide_last
         # with operator.heading "local" the robot closes the heading loop itself and the master's
-        # operator acts on no heading error: its changes are no event (issue 14: VFH+'s 5-degree
-        # sectors sent a guidance each), the heartbeat keeps the view's pose fresh
+        # operator acts on no heading error: its changes are no event (VFH+'s 5-degree sectors would
+        # send a guidance each), the heartbeat keeps the view's pose fresh
         steers = self.cfg.operator.heading != "local"
         due = (
             d.guide_heading_deg == 0.0

@@ -25,7 +25,7 @@ from telehaptic.common.wire import VERSION
 from .session import band_of
 
 MAX_HELLO_BYTES = 1024
-WAVE_DIMENSIONS = 1  # the 1-DoF speed channel; the 2-DoF wave (issue 16) will say 2
+WAVE_DIMENSIONS = 1  # the 1-DoF speed channel; a 2-DoF wave would say 2
 
 
 def map_digest(spec: MapSpec) -> str:

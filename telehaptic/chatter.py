@@ -1,5 +1,4 @@
-"""What a role says while it runs (issue 17 finding 1: `telehaptic slave` and `master`
-printed nothing): one line when it listens or dials, when the peer is there, when the
+"""What a role says while it runs: one line when it listens or dials, when the peer is there, when the
 peer's frames are first accepted, and when the session ends and why; with -v a line a
 second of its state; with -q warnings only. Lines go to stderr (the role's log under
 `run`) as `telehaptic <role>: ...`, through the standard `logging` module."""
@@ -31,7 +30,7 @@ class _Stderr(logging.StreamHandler):
 
 
 def setup_cli() -> None:
-    """Notices and errors go to stderr through `logging` (issue 17 finding 6), results
+    """Notices and errors go to stderr through `logging`, results
     to stdout; each message carries its own "telehaptic <command>: " prefix."""
     if not any(isinstance(h, _Stderr) for h in SAY.handlers):
         handler = _Stderr()

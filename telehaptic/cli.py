@@ -66,6 +66,7 @@ def _version() -> str:
 EXAMPLES = {
     "sim": """examples:
   telehaptic sim --map map2 --algorithm vfh --delay-ms 200 --deadband relative:0.2
+  telehaptic sim --profile thesis --delay-ms 200 --deadband relative:0.2   the thesis's protocol
   telehaptic sim --map map2 --rrd map2.rrd --json map2.json
   telehaptic sim --map map3 --web              watch it in a browser
   telehaptic sim --map map2 --operator keyboard --realtime   drive it yourself""",
@@ -73,7 +74,7 @@ EXAMPLES = {
   telehaptic run --map map1 --delay-ms 200 --deadband relative:0.2
   telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01
   telehaptic run --web --web-bind 0.0.0.0      watch from another machine""",
-    "slave": """examples (the README's "Two machines"):
+    "slave": """examples (docs/hosts.md, "Roles on two machines"):
   robot:    telehaptic slave --listen tcp/0.0.0.0:7447 --session lab1 --report slave.json
   operator: telehaptic master --connect tcp/ROBOT:7447 --session lab1 --report master.json
   then:     telehaptic report slave.json master.json""",
@@ -81,7 +82,8 @@ EXAMPLES = {
   telehaptic netem --listen tcp/0.0.0.0:7448 --forward tcp/ROBOT:7447 --delay-ms 200 \\
                    --control unix:/tmp/netem.sock --report netem.json""",
     "experiment": """examples:
-  telehaptic experiment config/experiments/thesis.toml --jobs 2 --out thesis-out""",
+  telehaptic experiment config/experiments/thesis.toml --jobs 2 --out thesis-out
+  telehaptic experiment config/experiments/smoke.toml --profile dense --out smoke-dense""",
     "view": """examples:
   telehaptic view runs/latest                  the native viewer (needs a display)
   telehaptic view runs/latest --web --web-bind 0.0.0.0""",
@@ -104,6 +106,13 @@ def _int(text: str) -> int:
 
 
 def add_config_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--profile",
+        default="default",
+        metavar="NAME",
+        help="a named profile under the config: thesis (the thesis's protocol as written), dense (every stream "
+        "every tick), ... (config/profiles/; docs/configuration.md)",
+    )
     p.add_argument(
         "--config",
         action="append",
@@ -168,7 +177,7 @@ def add_web_options(p: argparse.ArgumentParser) -> None:
         "--web-bind",
         default="127.0.0.1",
         metavar="HOST",
-        help="where the web viewer listens (0.0.0.0: for browsers elsewhere; README, Watching from another machine)",
+        help="where the web viewer listens (0.0.0.0: for browsers elsewhere; docs/viewer.md)",
     )
     p.add_argument(
         "--web-grpc-port",
@@ -264,8 +273,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="the summary of roles started by hand, from their --report files")
     rep.add_argument("reports", nargs="+", metavar="FILE", help="SLAVE.json [MASTER.json [NETEM.json]]")
     add_session_options(rep, 200.0)
+    # an option not given names nothing: the reports name their session (report_cmd.py)
+    rep.set_defaults(map=None, algorithm=None, seed=None, profile=None)
     exp = sub.add_parser("experiment", help="a grid of simulated sessions", epilog=EXAMPLES["experiment"])
     exp.add_argument("file", metavar="FILE.toml")
+    exp.add_argument("--profile", metavar="NAME", help="run every set on this profile instead of the file's")
     exp.add_argument("--jobs", type=_int, default=1, metavar="N", help="worker processes")
     exp.add_argument("--out", default="experiment-out", metavar="DIR", help="where results go")
     exp.add_argument("--resume", action="store_true", help="skip the runs DIR/results.jsonl already holds")
@@ -312,6 +324,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
         rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
         tel = Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
     tracks: list = []
+    if not person:  # Ctrl-C ends the session with its summary, also when SIGINT came ignored
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         if args.realtime:
             from telehaptic.person import console_for
@@ -319,10 +333,18 @@ def cmd_sim(args: argparse.Namespace) -> int:
             console = console_for(cfg.operator.kind, cfg.operator.deadman_s) if person else None
             with console if console is not None else contextlib.nullcontext():
                 summary = run_sim(
-                    opts, cfg, spec, telemetry=tel, realtime=True, console=console, replay=replay, recorded=tracks
+                    opts,
+                    cfg,
+                    spec,
+                    telemetry=tel,
+                    realtime=True,
+                    console=console,
+                    replay=replay,
+                    recorded=tracks,
+                    interruptible=not person,
                 )
         else:
-            summary = run_sim(opts, cfg, spec, telemetry=tel, replay=replay, recorded=tracks)
+            summary = run_sim(opts, cfg, spec, telemetry=tel, replay=replay, recorded=tracks, interruptible=True)
     finally:
         if tel is not None:
             tel.close()
@@ -334,6 +356,9 @@ def cmd_sim(args: argparse.Namespace) -> int:
         write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
     if args.json != "-":
         sys.stdout.write(summary_table(summary))
+    if summary["end_reason"] == "interrupted":
+        SAY.warning("telehaptic sim: interrupted; the summary is of the session up to then")
+        return 130
     if viewer is not None and viewer.web_url:
         serve_until_interrupted(viewer)
     return 0
@@ -345,7 +370,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise UsageError(f"--jobs {args.jobs}: must be >= 1")
-    exp = load_experiment(Path(args.file))
+    exp = load_experiment(Path(args.file), args.profile)
     out = Path(args.out)
     if not args.no_figures:  # before the grid runs, not after: the roles' image has no matplotlib
         try:
@@ -372,7 +397,8 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     if not args.no_figures:
         from telehaptic.figures import make_figures
 
-        make_figures(out / "figures", cells, tuple(exp.sets[0]["set"]), args.jobs)
+        first = exp.sets[0]
+        make_figures(out / "figures", cells, tuple(first["set"]), args.jobs, first["profile"])
     failed = sum("error" in r for r in records)
     print(f"{len(records)} runs ({failed} failed) in {wall:.1f} s: {out / 'tables.md'}")
     return 0
@@ -403,9 +429,10 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    from telehaptic.configfile import config_toml, load_config
+    from telehaptic.configfile import config_hash, config_toml, load_config
 
-    sys.stdout.write(config_toml(load_config(args.config, args.set)))
+    cfg = load_config(args.config, args.set, profile=args.profile)
+    sys.stdout.write(f"# profile {args.profile}, config_hash {config_hash(cfg)}\n{config_toml(cfg)}")
     return 0
 
 

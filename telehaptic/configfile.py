@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import stat
@@ -83,29 +84,81 @@ Layer = tuple[str, dict[str, dict[str, Any]]]  # (where it came from, {section: 
 
 # What `run`, `slave` and `master` start from, below the user's files: the thesis's
 # 200 ms of delay (docs/contract.md: --delay-ms defaults to 200 for run).
-DISTRIBUTED_PROFILE: Layer = ("the run profile (link.delay_ms = 200)", {"link": {"delay_ms": 200.0}})
+DISTRIBUTED_LAYER: Layer = ("the distributed default (link.delay_ms = 200)", {"link": {"delay_ms": 200.0}})
+
+# The defaults are the best profile we know; the others are named files in config/profiles/
+DEFAULT_PROFILE = "default"
+
+
+def profile_names() -> list[str]:
+    """The profiles `--profile` knows: the defaults, then config/profiles/NAME.toml by name."""
+    files = sorted(p.stem for p in data_path("profiles").glob("*.toml"))
+    return [DEFAULT_PROFILE, *files]
+
+
+def read_profile(name: str, what: str = "--profile") -> tuple[str, Layer | None]:
+    """A named profile: its description and its layer over the defaults (None for the
+    defaults themselves). An unknown name is one line that lists the known ones (`what`: where
+    the name came from)."""
+    known = profile_names()
+    if name not in known:
+        raise ConfigError(f"{what} {name}: no such profile{suggest(name, known)}; known: {', '.join(known)}")
+    if name == DEFAULT_PROFILE:
+        return "the defaults: the best configuration we know for a user driving a robot", None
+    path = data_path("profiles", f"{name}.toml")
+    data = read_toml(path)
+    description = data.pop("description", "")
+    for key, value in data.items():
+        if not isinstance(value, dict):
+            raise ConfigError(f"{path}: unknown key '{key}' (a profile holds [sections] and a description)")
+    return str(description), (f"--profile {name}", data)
 
 
 def load_config(
     files: Iterable[Path | str] = (),
     overrides: Iterable[str] = (),
     options: Iterable[Layer] = (),
-    profile: Layer | None = None,
+    base: Layer | None = None,
+    profile: str = DEFAULT_PROFILE,
 ) -> Config:
     """The validated configuration, layered in this order (the last wins): the defaults,
-    the command's profile, each --config file, each --set, each dedicated option
-    (`SessionOptions.layers`: --delay-ms, --rate-hz, ...)."""
+    the named profile, the command's base (`run`'s 200 ms), each --config file, each --set,
+    each dedicated option (`SessionOptions.layers`: --delay-ms, --rate-hz, ...)."""
     origins: dict[str, str] = {}
     data = read_toml(DEFAULTS)
-    if profile is not None:
-        data = layer(data, profile[1], profile[0], origins)
+    named = read_profile(profile)[1]
+    for extra in (named, base):
+        if extra is not None:
+            data = layer(data, extra[1], extra[0], origins)
     for path in files:
-        data = layer(data, read_toml(Path(path)), str(path), origins)
+        data = layer(data, _config_layer(Path(path)), str(path), origins)
     for text in overrides:
         data = layer(data, parse_override(text), f"--set {text}", origins)
     for source, body in options:
         data = layer(data, body, source, origins)
     return config_from_dict(data, str(DEFAULTS), origins)
+
+
+def _config_layer(path: Path) -> dict[str, Any]:
+    """A --config file; an experiment file given there is told apart (it names a profile)."""
+    data = read_toml(path)
+    if "sets" in data:
+        raise ConfigError(
+            f"{path}: an experiment file, not a configuration: run it with `telehaptic experiment {path}`, "
+            "or take the profile it names with --profile"
+        )
+    return data
+
+
+def config_hash(cfg: Config) -> str:
+    """A short hash of the whole merged configuration (the summary's `config_hash`): two
+    runs with the same hash ran on the same configuration, to the last key."""
+    return hashlib.sha256(config_toml(cfg).encode()).hexdigest()[:8]
+
+
+def profile_hash(name: str) -> str:
+    """The hash of a named profile as it is merged over the defaults, without any option."""
+    return config_hash(load_config(profile=name))
 
 
 def config_toml(cfg: Config) -> str:

@@ -3,8 +3,8 @@
 A container writes its reports into a folder of the host (compose bind-mounts
 `./runs/compose` at /runs). Started as root (the image's default), the command runs
 as the user and group that own /runs, so that the files on the host are that user's
-and the folder is writable (issue 17 finding 3: the roles ran as uid 10001 and could
-not write a folder the host user made). Without /runs, or when the engine was told
+and the folder is writable (as uid 10001 the roles could not write a folder the host
+user made). Without /runs, or when the engine was told
 `--user`, it runs as the user it was given (the image's `teleop` when that is root
 and there is no /runs). Nothing here runs outside a container.
 """

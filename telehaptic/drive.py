@@ -107,7 +107,7 @@ def slave_values(node: SlaveNode, out: SlaveTick, before: Pose, after: Pose) -> 
 
 def master_values(node: MasterNode, out: MasterTick, hand: HandInput | None = None) -> dict[str, float]:
     """The master's series; with a person (or a replay) at the wheel, their raw input too, so a
-    user study can be replayed and compared with the autopilot (issue 18)."""
+    user study can be replayed and compared with the autopilot."""
     s = out.step
     values = {
         "/force/F_m": s.force_m,

@@ -32,7 +32,7 @@ def _ephemeral_low() -> int:
 def free_port(kind: int) -> int:
     """A local port free now, below the ephemeral range: one that bind(0) gave was handed to
     another process's socket (a Zenoh session dialling, the relay's) between our close and the
-    role's bind, under load ("Address already in use": 1 of 12 runs three at a time, issue 16);
+    role's bind, under load ("Address already in use": 1 of 12 runs three at a time);
     below that range only a process that binds a chosen port can take it."""
     low = _ephemeral_low()
     picker = random.SystemRandom()

@@ -14,10 +14,11 @@ File format (config/experiments/thesis.toml is the reference):
     deadbands = ["none"]
 
 Sweeps: maps, algorithms, delays_ms, jitters_ms, losses, deadbands,
-noises_m, rates_hz. Scalars: runs, seed_start, time_limit_s, title, and
-`set` (a list of config overrides, as --set); a set's `set` adds to the
-defaults' `set` (applied after it), so that one profile in [defaults] can be
-varied one key per set (config/experiments/ablation.toml).
+noises_m, rates_hz. Scalars: runs, seed_start, time_limit_s, title, `profile`
+(the named profile the runs start from, as --profile: "default" unless given)
+and `set` (a list of config overrides, as --set, applied over the profile); a
+set's `set` adds to the defaults' `set` (applied after it), so that one
+profile can be varied one key per set (config/experiments/ablation.toml).
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from typing import Any
 from telehaptic.chatter import SAY
 from telehaptic.common.config import suggest
 from telehaptic.common.errors import ConfigError
-from telehaptic.configfile import load_config, read_toml
+from telehaptic.configfile import DEFAULT_PROFILE, load_config, read_profile, read_toml
 from telehaptic.files import AppendLog, UsageError, check_free_space
 from telehaptic.lifecycle import die_with_parent
 
@@ -53,7 +54,15 @@ SWEEPS = {  # file key -> (SessionOptions field, element type)
     "rates_hz": ("rate_hz", float),
 }
 MAX_RUNS = 1_000_000  # a week of this machine at 2 runs/s
-SCALARS = {"name": str, "title": str, "runs": int, "seed_start": int, "time_limit_s": float, "set": list}
+SCALARS = {
+    "name": str,
+    "title": str,
+    "runs": int,
+    "seed_start": int,
+    "time_limit_s": float,
+    "profile": str,
+    "set": list,
+}
 SET_DEFAULTS: dict[str, Any] = {
     "algorithms": ["prf"],
     "delays_ms": [0.0],
@@ -66,6 +75,7 @@ SET_DEFAULTS: dict[str, Any] = {
     "time_limit_s": 120.0,
     "set": [],
     "title": "",
+    "profile": DEFAULT_PROFILE,
 }
 
 
@@ -122,9 +132,10 @@ def _check_set(body: Any, where: str, source: str) -> dict[str, Any]:
     return out
 
 
-def load_experiment(path: Path) -> Experiment:
+def load_experiment(path: Path, profile: str | None = None) -> Experiment:
     """Read and validate an experiment file; every run's options are checked here,
-    before any run starts (maps loaded, deadbands parsed, overrides applied)."""
+    before any run starts (maps loaded, deadbands parsed, overrides applied).
+    `profile` (--profile) replaces the profile every set names."""
     from telehaptic.maps_io import load_map
     from telehaptic.session import SessionOptions
 
@@ -148,6 +159,8 @@ def load_experiment(path: Path) -> Experiment:
         body = {**SET_DEFAULTS, **defaults, **own}
         # overrides add up: the defaults' first, the set's after them (the later one wins)
         body["set"] = [*defaults.get("set", []), *own.get("set", [])]
+        if profile is not None:
+            body["profile"] = profile
         set_name = body.get("name")
         if not set_name:
             raise ConfigError(f"{source}: sets[{i}] has no name")
@@ -160,7 +173,11 @@ def load_experiment(path: Path) -> Experiment:
         if runs is None or runs < 1:
             raise ConfigError(f"{source}: sets[{i}].runs must be an integer >= 1")
         overrides = tuple(str(o) for o in body["set"])
-        cfg = load_config(overrides=overrides)
+        try:
+            read_profile(body["profile"], "profile =" if profile is None else "--profile")
+            cfg = load_config(overrides=overrides, profile=body["profile"])
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: sets[{i}] ({set_name}): {exc}") from None
         for m in body["maps"]:
             try:
                 load_map(m, cfg.robot.body_radius_m)
@@ -173,7 +190,7 @@ def load_experiment(path: Path) -> Experiment:
         for combo in itertools.product(*(body[k] for k in sweep_keys)):
             for seed in range(body["seed_start"], body["seed_start"] + runs):
                 opts = {SWEEPS[k][0]: v for k, v in zip(sweep_keys, combo, strict=True)}
-                opts.update(seed=seed, time_limit_s=body["time_limit_s"])
+                opts.update(seed=seed, time_limit_s=body["time_limit_s"], profile=body["profile"])
                 try:
                     SessionOptions(**opts)
                 except ConfigError as exc:
@@ -195,9 +212,11 @@ def run_task(task: Task) -> dict[str, Any]:
     from telehaptic.sim import run_sim
 
     opts = SessionOptions(**dict(task.options))
-    cfg = _CACHE.get(("cfg", task.overrides))
+    cfg = _CACHE.get(("cfg", opts.profile, task.overrides))
     if cfg is None:
-        cfg = _CACHE[("cfg", task.overrides)] = load_config(overrides=task.overrides)
+        cfg = _CACHE[("cfg", opts.profile, task.overrides)] = load_config(
+            overrides=task.overrides, profile=opts.profile
+        )
     spec = _CACHE.get(("map", opts.map))
     if spec is None:
         spec = _CACHE[("map", opts.map)] = load_map(opts.map, cfg.robot.body_radius_m)
@@ -272,7 +291,7 @@ def write_set_configs(exp: Experiment, out: Path) -> None:
     for body in exp.sets:
         write_atomically(
             str(out / "config" / f"{body['name']}.toml"),
-            config_toml(load_config(overrides=tuple(str(o) for o in body["set"]))),
+            config_toml(load_config(overrides=tuple(str(o) for o in body["set"]), profile=body["profile"])),
         )
 
 

@@ -51,19 +51,26 @@ PATH_RUNS = [
 ]
 
 
-def _trace(overrides: tuple[str, ...], run: TracedRun) -> tuple[MapSpec, Trace, dict[str, Any]]:
-    cfg = load_config(overrides=overrides)
+def _trace(profile: str, overrides: tuple[str, ...], run: TracedRun) -> tuple[MapSpec, Trace, dict[str, Any]]:
+    cfg = load_config(overrides=overrides, profile=profile)
     spec = load_map(run.map_name, cfg.robot.body_radius_m)
     tr = Trace()
     opts = SessionOptions(
-        map=run.map_name, algorithm=run.algorithm, seed=run.seed, delay_ms=run.delay_ms, deadband=run.deadband
+        map=run.map_name,
+        algorithm=run.algorithm,
+        seed=run.seed,
+        delay_ms=run.delay_ms,
+        deadband=run.deadband,
+        profile=profile,
     )
     return spec, tr, run_sim(opts, cfg, spec, tr)
 
 
-def trace_runs(runs: list[TracedRun], overrides: tuple[str, ...] = (), jobs: int = 1) -> Traced:
-    """The runs, traced; on `jobs` worker processes when more than one."""
-    trace = partial(_trace, overrides)
+def trace_runs(
+    runs: list[TracedRun], overrides: tuple[str, ...] = (), jobs: int = 1, profile: str = "default"
+) -> Traced:
+    """The runs, traced, on `profile` with `overrides`; on `jobs` worker processes when more than one."""
+    trace = partial(_trace, profile, overrides)
     if jobs <= 1:
         return {run: trace(run) for run in runs}
     from telehaptic.experiment import worker_pool
@@ -201,10 +208,13 @@ def noise_curves(path: Path, cells: dict) -> bool:
     return drawn
 
 
-def make_figures(folder: Path, cells: dict, overrides: tuple[str, ...] = (), jobs: int = 1) -> list[Path]:
-    """The figures; the single runs they re-run use the experiment's own `set` overrides."""
+def make_figures(
+    folder: Path, cells: dict, overrides: tuple[str, ...] = (), jobs: int = 1, profile: str = "default"
+) -> list[Path]:
+    """The figures; the single runs they re-run use the experiment's first set's profile and
+    `set` overrides."""
     folder.mkdir(parents=True, exist_ok=True)
-    traced = trace_runs(FORCE_RUNS + BAND_RUNS + PATH_RUNS, overrides, jobs)
+    traced = trace_runs(FORCE_RUNS + BAND_RUNS + PATH_RUNS, overrides, jobs, profile)
     made = []
     for name, fn in (
         ("force_prf_vs_vfh.png", force_prf_vs_vfh),

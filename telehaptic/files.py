@@ -69,7 +69,7 @@ def write_atomically(path: str, text: str) -> None:
 
 def check_free_space(folder: Path, need_bytes: int, what: str, hint: str) -> None:
     """Refuse, in one line and before anything starts, to begin what would fill the disk
-    that `folder` (or its nearest existing parent) is on (issue 15 finding 10)."""
+    that `folder` (or its nearest existing parent) is on (a full disk mid-session would lose the results)."""
     probe = folder
     while not probe.exists() and probe != probe.parent:
         probe = probe.parent

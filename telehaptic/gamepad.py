@@ -1,4 +1,4 @@
-"""A person with a gamepad (issue 18): the left stick drives, the felt force rumbles.
+"""A person with a gamepad: the left stick drives, the felt force rumbles.
 
 Read through SDL (pygame, the `gamepad` extra: `pip install 'telehaptic[gamepad]'`),
 which sees any gamepad or joystick the OS does, without a display (SDL's dummy video

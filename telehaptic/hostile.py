@@ -6,10 +6,10 @@ a part of the other direction (a guide on m2s, a cmd on s2m), NaN/inf
 values, negative or huge integers, a replay of a real frame already seen,
 an out-of-order copy (same epoch, an older seq), and an extreme one: the real
 epoch, a far-ahead seq, and a value beyond what any port produces (a wave or
-energy of 1e300, a 1e300 rad/s command, a 1e300 N force in the guidance; issue
-15), which must be refused before it moves the sequence guard; and one from the
-future: a fresh epoch stamped 2**63 - 1 ns or an hour ahead (issue 15 finding
-3: once accepted, every real frame after it was refused as a replay). ROLE_KINDS adds one
+energy of 1e300, a 1e300 rad/s command, a 1e300 N force in the guidance),
+which must be refused before it moves the sequence guard; and one from the
+future: a fresh epoch stamped 2**63 - 1 ns or an hour ahead (once
+accepted, every real frame after it would be refused as a replay). ROLE_KINDS adds one
 for the distributed roles only: a fresh epoch stamped with the present and no echo, which
 their handshake refuses (a simulated session has none). Not here, on purpose: such a frame
 with a valid echo of the receiver's frames. It is indistinguishable from a restarted peer

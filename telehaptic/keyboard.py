@@ -1,4 +1,4 @@
-"""A person at the keys (issue 18): the terminal as the operator's console.
+"""A person at the keys: the terminal as the operator's console.
 
 `Console` puts the terminal in cbreak mode (keys arrive as they are pressed, not
 echoed; Ctrl-C still interrupts), reads what is waiting each tick without

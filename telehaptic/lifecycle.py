@@ -1,4 +1,4 @@
-"""Processes that end with the one that started them (issue 15 finding 9).
+"""Processes that end with the one that started them.
 
 `telehaptic run` starts its slave, relay and master, `experiment --jobs N` its
 workers. Were the parent killed (SIGKILL, an OOM kill), the children would run

@@ -5,7 +5,7 @@ after it; a tick that starts more than half a period after its deadline is
 an overrun. A tick that starts more than STALL_S (and 4 periods) late was
 stalled (the process was stopped, swapped out, or its machine slept): the
 ticks it missed are skipped, not replayed back to back, since replaying them
-would act on the backlog of old commands as if it were fresh (issue 15: a
+would act on the backlog of old commands as if it were fresh (a
 2 s SIGSTOP moved the robot 0.70 m on commands up to 1.5 s old). The loop
 goes on from the tick of the present; stalls are counted and reported.
 """

@@ -75,7 +75,10 @@ def run_netem(args: Any) -> int:
         )
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
-    relay = Relay(proto, (lhost, lport), (fhost, fport), {"m2s": base, "s2m": base}, args.seed).start()
+    try:
+        relay = Relay(proto, (lhost, lport), (fhost, fport), {"m2s": base, "s2m": base}, args.seed).start()
+    except OSError as exc:  # a busy port, an address not of this host: the user's to change
+        raise ConfigError(f"netem: cannot listen on {args.listen[0]} ({exc.strerror or exc})") from None
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
@@ -141,7 +144,7 @@ SECRET_MIN_CHARS = 16
 
 def _control_address(text: str, secret_file: str | None) -> str | tuple[str, int]:
     """--control unix:PATH (the path) or HOST:PORT ((host, port)); a TCP port needs a
-    secret: any local user can open it (issue 15 finding 11)."""
+    secret: any local user can open it."""
     if text.startswith("unix:"):
         path = text[len("unix:") :]
         if not path or len(os.fsencode(path)) > UNIX_PATH_MAX:

@@ -1,4 +1,4 @@
-"""The console a person drives from: the keys, or a gamepad's stick beside them (issue 18)."""
+"""The console a person drives from: the keys, or a gamepad's stick beside them."""
 
 from __future__ import annotations
 

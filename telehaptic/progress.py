@@ -1,5 +1,5 @@
-"""`telehaptic run`'s sign of life (issue 17 finding 2: a session was silent until its
-end): on a terminal, one line redrawn once a second with the session's time, the
+"""`telehaptic run`'s sign of life, so that a session is not silent until its end: on a
+terminal, one line redrawn once a second with the session's time, the
 robot's state and distance to the goal, the round trip and the bytes per second the
 relay forwards each way. Nothing when stderr is not a terminal (a log, a pipe, CI)."""
 

@@ -1,7 +1,7 @@
 """`telehaptic report SLAVE.json [MASTER.json [NETEM.json]]`: the summary and table that `run`
-prints, from the reports of roles started by hand (issue 17 finding 1: on two machines
-nothing joined them). The session options are the roles' own (the same --config, --map,
---deadband ...): the summary names the session as they ran it."""
+prints, from the reports of roles started by hand (on two machines, nothing else joins them).
+The slave's report records the session's options and configuration: the summary names the
+session as the roles ran it."""
 
 from __future__ import annotations
 
@@ -37,19 +37,67 @@ def _report(path: str, role: str) -> dict[str, Any]:
     return report
 
 
+def _other_session(args: Any, cfg: Any, opts: Any, slave: dict[str, Any]) -> str | None:
+    """The first option given that names another session than the reports', as the words of
+    one line (None: every option given agrees). Each is compared with what the reports say of
+    it: the map, algorithm, seed and profile, and each config key an option, --set or --config
+    file sets (options left out are not compared: the reports name their session)."""
+    from telehaptic.common.config import config_to_dict
+    from telehaptic.configfile import DISTRIBUTED_LAYER, load_config, parse_override
+    from telehaptic.maps_io import load_map
+    from telehaptic.session import option_layers
+
+    theirs = {"--algorithm": opts.algorithm, "--seed": opts.seed, "--profile": opts.profile, "--map": slave["map"]}
+    given = {"--algorithm": args.algorithm, "--seed": args.seed, "--profile": args.profile, "--map": args.map}
+    if args.map is not None:
+        given["--map"] = load_map(args.map, cfg.robot.body_radius_m).name
+    for flag, value in given.items():
+        if value is not None and value != theirs[flag]:
+            return f"{flag} {value}, but the reports' session ran {theirs[flag]}"
+    options = option_layers(args)
+    layers = options + [(f"--set {t}", parse_override(t)) for t in args.set]
+    layers += [(f"--config {f}", read_config(f)) for f in args.config]
+    asked = config_to_dict(load_config(args.config, args.set, options, DISTRIBUTED_LAYER, args.profile or opts.profile))
+    ran = config_to_dict(cfg)
+    for source, body in layers:
+        for section, keys in body.items():
+            for key in keys:
+                if asked[section][key] != ran[section][key]:
+                    return (
+                        f"{source} sets {section}.{key} = {asked[section][key]!r}, but the reports' session ran "
+                        f"{ran[section][key]!r}"
+                    )
+    return None
+
+
+def read_config(path: str) -> dict[str, Any]:
+    from pathlib import Path
+
+    from telehaptic.configfile import read_toml
+
+    return read_toml(Path(path))
+
+
 def cmd_report(args: Any) -> int:
+    """The summary of the session the reports name (the slave's report records its options and
+    configuration). Session options, when given, must name that same session: a report cannot
+    be mislabelled by them (one line, exit 2, when they differ)."""
     from telehaptic.merge import merge_reports
-    from telehaptic.session import session_from_args
+    from telehaptic.session import session_of_record
     from telehaptic.summary import summary_table
 
     if not 1 <= len(args.reports) <= 3:
         raise ConfigError("report: give SLAVE.json, then MASTER.json and NETEM.json if you have them")
-    cfg, opts, _ = session_from_args(args, distributed=True)
     roles = ("slave", "master", "netem")
     found = [_report(path, role) for path, role in zip(args.reports, roles, strict=False)]
     slave, master, relay = (found + [None, None])[:3]
     assert slave is not None
+    cfg, opts, transport = session_of_record(slave.get("session"), args.reports[0])
+    other = _other_session(args, cfg, opts, slave)
+    if other is not None:
+        raise ConfigError(f"report: {other}: leave it out, the reports name their session")
     summary = merge_reports(cfg, opts, slave, master, relay)
+    summary["transport"] = transport
     if args.json:
         from telehaptic.files import write_atomically
 

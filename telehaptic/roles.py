@@ -25,7 +25,7 @@ from typing import Any
 from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.ports import unheard_s
+from telehaptic.common.ports import taken_as_exact, unheard_s
 from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
@@ -37,7 +37,7 @@ from .agreement import check_with_peer
 from .chatter import LOG, PEER_OF, Chatter, master_status, rtt_s, slave_status
 from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
 from .loop import FixedRateLoop
-from .session import SessionOptions
+from .session import SessionOptions, session_record
 from .start import open_timeout_for, start_wait_s
 from .summary import slave_side
 
@@ -72,15 +72,15 @@ def _wait_for_peer(link: Any, stop: Stop, role: str, timeout_s: float) -> bool:
 
 
 class Presence:
-    """Whether the peer is there: its liveliness token and its own frames together (issue 15
-    finding 7: a stranger holding `alive/master` hid a killed master, and the slave ran to
-    its time limit). Once a frame has been accepted, a peer unheard for `silence_s` (the
+    """Whether the peer is there: its liveliness token and its own frames together (a
+    stranger holding `alive/master` would hide a killed master, and the slave run to its time
+    limit). Once a frame has been accepted, a peer unheard for `silence_s` (the
     Zenoh lease: its frames come every heartbeat, or wave refresh, when it is alive) is
     gone, whatever the liveliness says. A peer whose token went is gone at once (a killed
     process; what the link still held for it arrives within `grace_s`), and back once its
     frames have gone on for longer than that: a Zenoh session opened again
     (telehaptic.transport.Link.unstick) whose new token's declaration was lost on a
-    reordering link (finding 12: two of ten UDP sessions ended "slave gone")."""
+    reordering link (two of ten UDP sessions ended "slave gone" without it)."""
 
     def __init__(self, silence_s: float, grace_s: float = 1.0) -> None:
         self.silence_s, self.grace_s = silence_s, grace_s
@@ -152,7 +152,7 @@ def _unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
 
 def cannot_start(role: str, inbox: Any, ticks: int, rate_hz: float, timeout_s: float) -> bool:
     """A session that has run `ticks` without accepting one frame of its peer for timeout_s
-    cannot start (issue 15 finding 12: it sat silent to its time limit): one line why."""
+    cannot start (rather than sit silent to its time limit): one line why."""
     if inbox.accepted or ticks < timeout_s * rate_hz:
         return False
     peer = PEER_OF[role]
@@ -209,7 +209,8 @@ class SlaveRole:
         self.rng_sonar = rngs.sonar
         self.plant = Plant(spec, cfg, rngs.start)
         # A real link may lose or bunch samples: the node credits nothing it cannot prove.
-        self.node = SlaveNode(cfg, opts.algorithm, spec.goal, spec.size_m, epoch, link.exact, start_ns, handshake)
+        exact = taken_as_exact(cfg, link.exact)
+        self.node = SlaveNode(cfg, opts.algorithm, spec.goal, spec.size_m, epoch, exact, start_ns, handshake)
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
         self.max_ticks = int(math.ceil(cfg.session.time_limit_s * self.rate))
@@ -322,7 +323,7 @@ class MasterRole:
         self.link = TelemetryLink(link, tel, self) if tel is not None else link
         self.raw_link = link
         operator = make_operator(cfg.operator, cfg.wheel, cfg.robot, cfg.automaton.v_max_mps)
-        self.node = MasterNode(cfg, epoch, operator, link.exact, start_ns, handshake)
+        self.node = MasterNode(cfg, epoch, operator, taken_as_exact(cfg, link.exact), start_ns, handshake)
         self.refused_since: float | None = None
         self.rate = cfg.session.rate_hz
         self.t0_ns = t0_ns
@@ -462,6 +463,7 @@ def run_slave(
     report_path: str | None,
     tel: Any = None,
     progress_file: str | None = None,
+    transport: str = "tcp",
 ) -> int:
     """The robot side, on `cfg` (already layered: telehaptic.session.session_from_args).
     Exit 0 when the session ended (goal, collision or time limit), 1 when the master was
@@ -488,6 +490,7 @@ def run_slave(
     if not role.aborted:
         link.announce_end(role.reason)
     report = role.report()
+    report["session"] = session_record(cfg, opts, transport)  # what `telehaptic report` names it by
     _write_report(report_path, report)
     said = {
         "goal": "the robot reached the goal",
@@ -540,7 +543,7 @@ def run_master(
         write_track(record_input, role.track)
     _write_report(report_path, role.report())
     # exit 1 when the session did not end on the slave's word: refused, never started, or the
-    # slave gone (issue 17: a lost slave exited 0 though the README promised 1)
+    # slave gone (docs/contract.md "Exit codes")
     failed = role.reason.startswith(("refused", "quit (")) or role.reason in ("no start", "slave gone")
     (LOG.warning if failed else LOG.info)(f"session ended: {role.reason} after {role.ticks / role.rate:.1f} s")
     return 1 if failed else 0
@@ -561,7 +564,7 @@ def run_role(role: str, args: Any) -> int:
     from .session import session_from_args
 
     chatter.setup(role, getattr(args, "verbose", 0) - getattr(args, "quiet", 0))
-    if getattr(args, "loss", None) is not None:  # issue 17: accepted and ignored before
+    if getattr(args, "loss", None) is not None:  # a role drops nothing: refused, not ignored
         raise ConfigError(f"--loss: a {role} drops nothing; the link does (telehaptic netem --loss P, or the network)")
     replay = None
     if role == "master":
@@ -577,8 +580,9 @@ def run_role(role: str, args: Any) -> int:
     connect = list(args.connect) or list(t.connect)
     if not listen and not connect:
         raise ConfigError(f"{role}: no endpoint: give --listen EP or --connect EP (or transport.listen/connect)")
-    for ep in listen + connect:
-        proto = parse_endpoint(ep, ("tcp", "udp", "tls"))[0]
+    protos = [parse_endpoint(ep, ("tcp", "udp", "tls"))[0] for ep in listen + connect]
+    transport = protos[0]  # what the report names the session's transport
+    for ep, proto in zip(listen + connect, protos, strict=True):
         if (proto == "tls") != cfg.security.tls:
             raise ConfigError(
                 f"endpoint {ep}: security.tls is {'on' if cfg.security.tls else 'off'}, so use "
@@ -600,7 +604,8 @@ def run_role(role: str, args: Any) -> int:
     link.rematch_after_s = 1.0 + 2.0 * cfg.link.delay_s  # an interest's answer: a round trip, with room
     try:
         if role == "slave":
-            return run_slave(opts, cfg, spec, link, args.report, tel, getattr(args, "progress_file", None))
+            progress = getattr(args, "progress_file", None)
+            return run_slave(opts, cfg, spec, link, args.report, tel, progress, transport)
         return run_master(cfg, link, args.report, tel, spec, replay, getattr(args, "record_input", None))
     finally:
         link.close()

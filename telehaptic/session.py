@@ -2,7 +2,7 @@
 
 The configuration is the one source of truth. Each dedicated option is a
 shorthand for config keys, applied after --config and --set (the rule the
-README states): an option left unset (None) leaves the config's value.
+docs/configuration.md states): an option left unset (None) leaves the config's value.
 
     --delay-ms    link.delay_ms          --noise       sonar.noise_std_m
     --jitter-ms   link.jitter_ms         --rate-hz     session.rate_hz
@@ -23,6 +23,7 @@ from typing import Any
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import Deadband, configured_band, parse_deadband
 from telehaptic.common.errors import ConfigError
+from telehaptic.configfile import DEFAULT_PROFILE
 
 OPERATORS = ("autopilot", "keyboard", "gamepad", "replay")
 # option field -> (section, key, command-line spelling)
@@ -49,6 +50,7 @@ class SessionOptions:
     rate_hz: float | None = None
     time_limit_s: float | None = None
     operator: str | None = None  # operator.kind: who drives (--operator)
+    profile: str = DEFAULT_PROFILE  # the named profile under the config (--profile; telehaptic.configfile)
 
     def __post_init__(self) -> None:
         if self.algorithm not in ("prf", "vfh"):
@@ -112,10 +114,14 @@ def apply_options(cfg: Config, opts: SessionOptions) -> Config:
 
 def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str, Any]:
     """The summary's first keys (docs/contract.md), read from the effective config."""
+    from telehaptic.configfile import config_hash
+
     return {
         "map": map_name,
         "algorithm": opts.algorithm,
         "seed": opts.seed,
+        "profile": opts.profile,
+        "config_hash": config_hash(cfg),
         "delay_ms": cfg.link.delay_ms,
         "jitter_ms": cfg.link.jitter_ms,
         "loss": cfg.link.loss,
@@ -128,21 +134,48 @@ def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str
     }
 
 
+def session_record(cfg: Config, opts: SessionOptions, transport: str) -> dict[str, Any]:
+    """A session as a role's report keeps it: its options and whole configuration, so that
+    `telehaptic report` names the session as it ran (session_of_record reads it back)."""
+    from telehaptic.common.config import config_to_dict
+
+    return {
+        "map": opts.map,
+        "algorithm": opts.algorithm,
+        "seed": opts.seed,
+        "profile": opts.profile,
+        "transport": transport,
+        "config": config_to_dict(cfg),
+    }
+
+
+def session_of_record(record: Any, source: str) -> tuple[Config, SessionOptions, str]:
+    """(config, options, transport) of a report's session record; ConfigError when malformed."""
+    from telehaptic.common.config import config_from_dict
+
+    if not isinstance(record, dict) or not isinstance(record.get("config"), dict):
+        raise ConfigError(f"{source}: no session record (a report of an older telehaptic): run the roles again")
+    fields = {"map": str, "algorithm": str, "seed": int, "profile": str, "transport": str}
+    for key, kind in fields.items():
+        value = record.get(key)
+        if isinstance(value, bool) or not isinstance(value, kind):
+            raise ConfigError(f"{source}: a malformed session record ({key} = {value!r})")
+    cfg = config_from_dict(record["config"], f"{source}: its session's configuration", {})
+    opts = SessionOptions(
+        map=record["map"], algorithm=record["algorithm"], seed=record["seed"], profile=record["profile"]
+    )
+    return cfg, opts, record["transport"]
+
+
 def replace_section(cfg: Config, section: str, **changes: Any) -> Config:
     """A config with some keys of one section changed (tests, benches)."""
     return dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **changes)})
 
 
-def session_from_args(args: Any, distributed: bool):
-    """(config, options, map) of a session command: the options given are layered
-    over --config and --set (docs/contract.md), `run`/`slave`/`master` start from 200 ms."""
-    from telehaptic.configfile import DISTRIBUTED_PROFILE, load_config
-    from telehaptic.maps_io import load_map
-
-    given = SessionOptions(
-        map=args.map,
-        algorithm=args.algorithm,
-        seed=args.seed,
+def option_layers(args: Any) -> list[tuple[str, dict[str, dict[str, Any]]]]:
+    """The config layers of the dedicated options given on the command line (--delay-ms,
+    --jitter-ms, --loss, --deadband, --noise, --rate-hz, --time-limit, --operator)."""
+    return SessionOptions(
         delay_ms=args.delay_ms,
         jitter_ms=args.jitter_ms,
         loss=args.loss,
@@ -151,7 +184,16 @@ def session_from_args(args: Any, distributed: bool):
         rate_hz=args.rate_hz,
         time_limit_s=args.time_limit,
         operator=getattr(args, "operator", None),
-    )
-    cfg = load_config(args.config, args.set, given.layers(), DISTRIBUTED_PROFILE if distributed else None)
-    opts = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed)  # the rest is in cfg now
+    ).layers()
+
+
+def session_from_args(args: Any, distributed: bool):
+    """(config, options, map) of a session command: the options given are layered
+    over --config and --set (docs/contract.md), `run`/`slave`/`master` start from 200 ms."""
+    from telehaptic.configfile import DISTRIBUTED_LAYER, load_config
+    from telehaptic.maps_io import load_map
+
+    opts = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed, profile=args.profile)
+    base = DISTRIBUTED_LAYER if distributed else None
+    cfg = load_config(args.config, args.set, option_layers(args), base, args.profile)  # the options are in cfg now
     return cfg, opts, load_map(args.map, cfg.robot.body_radius_m)

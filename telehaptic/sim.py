@@ -18,7 +18,7 @@ from typing import Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.ports import Link
+from telehaptic.common.ports import Link, taken_as_exact
 from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
@@ -73,11 +73,10 @@ class SimSession:
             link_params(cfg), (self.rngs.m2s, self.rngs.s2m), outage_faults(cfg.link.outages_s) + list(self.faults)
         )
         self.plant = Plant(self.spec, cfg, self.rngs.start)
-        self.slave = SlaveNode(
-            cfg, self.opts.algorithm, self.spec.goal, self.spec.size_m, self.epochs[0], self.link.exact
-        )
+        self.exact = taken_as_exact(cfg, self.link.exact)
+        self.slave = SlaveNode(cfg, self.opts.algorithm, self.spec.goal, self.spec.size_m, self.epochs[0], self.exact)
         operator = make_operator(cfg.operator, cfg.wheel, cfg.robot, cfg.automaton.v_max_mps)
-        self.master = MasterNode(cfg, self.epochs[1], operator, self.link.exact)
+        self.master = MasterNode(cfg, self.epochs[1], operator, self.exact)
 
 
 def run_sim(
@@ -92,6 +91,7 @@ def run_sim(
     console: Any = None,
     replay: InputTrack | None = None,
     recorded: list[InputTrack] | None = None,
+    interruptible: bool = False,
 ) -> dict[str, Any]:
     """Run one simulated session and return its summary (docs/contract.md); with a
     `telemetry.Telemetry`, log it on the virtual clock as it runs. `faults`: link
@@ -100,7 +100,9 @@ def run_sim(
     `realtime`: tick k at k dt on the wall clock; `console` (telehaptic.keyboard.Console):
     a person's keys drive the master's operator and its panel shows the session; `replay`:
     a recorded person's input, tick by tick, drives it instead; `recorded`: a list that
-    gets the input the session ran on (master.keys.InputTrack)."""
+    gets the input the session ran on (master.keys.InputTrack); `interruptible` (`telehaptic sim`):
+    Ctrl-C ends the session with its summary so far (`end_reason` "interrupted") instead of
+    raising KeyboardInterrupt."""
     cfg = apply_options(base_cfg, opts)
     sim = SimSession(cfg, opts, spec, list(faults))
     rate, dt = cfg.session.rate_hz, 1.0 / cfg.session.rate_hz
@@ -116,35 +118,41 @@ def run_sim(
     k = 0
     pace = WallPace(rate) if realtime else None
     hand, track = None, InputTrack()
-    for k in range(max_ticks):
-        t_ns = tick_ns(k, rate)
-        now_s = pace.wait(k) if pace is not None else k * dt
-        if console is not None:
-            hand = console.hand(now_s)
-        elif replay is not None:
-            hand = replay.at(k)
-        if hand is not None:
-            track = track.then(k, hand)
-        sim.link.advance(t_ns)
-        s_out, pose, ended = robot_tick(
-            sim.slave, sim.plant, s_link, k, t_ns, k % divider == 0, sim.rngs.sonar, tel=tel
-        )
-        m_out = sim.master.tick(t_ns, m_link, hand)
-        new_pose = sim.plant.pose
-        if trace is not None:
-            _record(trace, (k + 1) * dt, new_pose, s_out, m_out)
-        if tel is not None:
-            tel.state(t_ns, int(s_out.step.guidance.state))
-            values = slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out, hand)
-            pose_now = (new_pose.x_m, new_pose.y_m, new_pose.phi_rad)
-            tel.tick(t_ns, values, pose_now, believed=m_out.step.believed_pose)
-        if ended:
-            break
-        if console is not None:
-            console.show(partial(panel_view, sim, cfg, (k + 1) * dt, s_out, m_out, hand), now_s)
-            if console.quitting and abs(s_out.v_mps) < STOPPED_MPS:  # q: the robot has stopped first
-                sim.plant.outcome = "aborted"
+    interrupted = False
+    try:
+        for k in range(max_ticks):
+            t_ns = tick_ns(k, rate)
+            now_s = pace.wait(k) if pace is not None else k * dt
+            if console is not None:
+                hand = console.hand(now_s)
+            elif replay is not None:
+                hand = replay.at(k)
+            if hand is not None:
+                track = track.then(k, hand)
+            sim.link.advance(t_ns)
+            s_out, pose, ended = robot_tick(
+                sim.slave, sim.plant, s_link, k, t_ns, k % divider == 0, sim.rngs.sonar, tel=tel
+            )
+            m_out = sim.master.tick(t_ns, m_link, hand)
+            new_pose = sim.plant.pose
+            if trace is not None:
+                _record(trace, (k + 1) * dt, new_pose, s_out, m_out)
+            if tel is not None:
+                tel.state(t_ns, int(s_out.step.guidance.state))
+                values = slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out, hand)
+                pose_now = (new_pose.x_m, new_pose.y_m, new_pose.phi_rad)
+                tel.tick(t_ns, values, pose_now, believed=m_out.step.believed_pose)
+            if ended:
                 break
+            if console is not None:
+                console.show(partial(panel_view, sim, cfg, (k + 1) * dt, s_out, m_out, hand), now_s)
+                if console.quitting and abs(s_out.v_mps) < STOPPED_MPS:  # q: the robot has stopped first
+                    sim.plant.outcome = "aborted"
+                    break
+    except KeyboardInterrupt:  # Ctrl-C: the session so far is summarised, as under `run`
+        if not interruptible:
+            raise
+        sim.plant.outcome, interrupted = "aborted", True
     if recorded is not None:
         recorded.append(track)
     slave = slave_side(sim.slave, sim.plant, spec.name, (k + 1) * dt)
@@ -155,7 +163,7 @@ def run_sim(
         slave,
         sim.master.report(),
         link={"m2s_lost": lines["m2s"].counters.lost, "s2m_lost": lines["s2m"].counters.lost},
-        end_reason=END_REASONS[sim.plant.outcome],
+        end_reason="interrupted" if interrupted else END_REASONS[sim.plant.outcome],
     )
 
 

@@ -12,7 +12,7 @@ OPEN_TIMEOUT_MS = 2500
 def open_timeout_for(delay_s: float, jitter_s: float) -> int:
     """Zenoh's handshake timeout (ms) for a link of this one-way delay: the handshake's two
     round trips (InitSyn/Ack, OpenSyn/Ack) with the jitter's tail and 1 s of room, and never
-    below OPEN_TIMEOUT_MS. At 1 s one way 2.5 s gave up every handshake (issue 16: "no
+    below OPEN_TIMEOUT_MS. At 1 s one way 2.5 s gave up every handshake ("no
     slave appeared within 30 s")."""
     return max(OPEN_TIMEOUT_MS, int(1000 * (4 * (delay_s + 3 * jitter_s) + 1.0)))
 
@@ -25,6 +25,6 @@ def start_wait_s(cfg: Config) -> float:
     when the listener's first frame overtakes its OpenAck (Zenoh: "Received an invalid
     message in response to an OpenSyn"), and each takes about the open timeout: at 1 s,
     30 ms of jitter and 1 % loss, seed 40 failed on each of the six 30 s allowed and
-    started on its fifth transport given 90 s (issue 16)."""
+    started on its fifth transport given 90 s."""
     stretch = open_timeout_for(cfg.link.delay_s, cfg.link.jitter_ms / 1000.0) / OPEN_TIMEOUT_MS
     return cfg.transport.peer_timeout_s * max(1.0, stretch)

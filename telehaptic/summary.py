@@ -166,7 +166,8 @@ def summary_table(summary: dict[str, Any]) -> str:
         f"{s['map']} {s['algorithm']} seed {s['seed']}: {outcome} after {s['time_s']:.2f} s "
         f"(path {s['path_length_m']:.2f} m, min clearance {s['min_clearance_m']:.3f} m)",
         f"  delay {s['delay_ms']:g} ms, jitter {s['jitter_ms']:g} ms, loss {s['loss']:g}, "
-        f"deadband {s['deadband']}, noise {s['noise_m']:g} m, {s['rate_hz']:g} Hz",
+        f"deadband {s['deadband']}, noise {s['noise_m']:g} m, {s['rate_hz']:g} Hz; "
+        f"profile {s.get('profile', 'default')} (config {s.get('config_hash', '?')})",
         f"  {'stream':<10} {'samples':>8} {'sent':>8} {'reduction':>10} {'payload b/s':>12} "
         f"{'message b/s':>12} {'rejected':>8}",
     ]
@@ -191,4 +192,29 @@ def summary_table(summary: dict[str, Any]) -> str:
     if s.get("collision"):
         c = s["collision"]
         lines.append(f"  collision at {c['time_s']:.2f} s, ({c['x_m']:.2f}, {c['y_m']:.2f}), hit {c['hit']}")
+    lines += _distributed_lines(s)
     return "\n".join(lines) + "\n"
+
+
+def _distributed_lines(s: dict[str, Any]) -> list[str]:
+    """A distributed session's wire (what the relay carried) and each role's loop period: the
+    lines `run` and `report` print below the streams."""
+    lines = []
+    w = s.get("wire")
+    if w:
+        line = (
+            f"  wire ({s.get('transport', '?')}, through the relay): m2s {w['m2s_bytes']} B "
+            f"({w['m2s_bytes_per_s']:.0f} B/s), s2m {w['s2m_bytes']} B ({w['s2m_bytes_per_s']:.0f} B/s)"
+        )
+        if "m2s_leg_packets_per_s" in w:
+            line += f"; packets/s on the master's leg m2s {w['m2s_leg_packets_per_s']:.1f}, "
+            line += f"s2m {w['s2m_leg_packets_per_s']:.1f}"
+        lines.append(line)
+    for role in ("slave", "master"):
+        lp = (s.get("loops") or {}).get(role) or {}
+        if lp.get("period_ms"):
+            lines.append(
+                f"  {role} loop: p50 {lp['period_ms']['p50']:.3f} ms, p99 {lp['period_ms']['p99']:.3f} ms, "
+                f"max {lp['period_ms']['max']:.3f} ms, {lp['overruns']} overruns"
+            )
+    return lines

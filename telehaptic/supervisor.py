@@ -29,20 +29,49 @@ PEER_GRACE_S = 45.0  # beyond the time limit: waiting for the peers, writing rep
 
 def _session_args(args: Any, config_file: Path) -> list[str]:
     """What both roles are started with: the session's merged configuration (one
-    file, so that they cannot differ) and the run's name."""
-    return ["--config", str(config_file), "--map", args.map, "--algorithm", args.algorithm, "--seed", str(args.seed)]
+    file, so that they cannot differ), the profile it was merged from, and the run's name."""
+    named = ["--profile", args.profile, "--map", args.map, "--algorithm", args.algorithm, "--seed", str(args.seed)]
+    return ["--config", str(config_file), *named]
 
 
 def new_run_dir(root: Path) -> Path:
+    """root/<timestamp>/, new; root/latest then points at it (point_latest)."""
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     for n in range(100):
         d = root / (stamp if n == 0 else f"{stamp}-{n}")
         try:
             d.mkdir(parents=True)
-            return d
         except FileExistsError:
             continue
+        point_latest(root, d)
+        return d
     raise ConfigError(f"{root}: cannot make a run folder")
+
+
+LATEST = "latest"
+
+
+def point_latest(root: Path, run_dir: Path) -> None:
+    """root/latest, a relative symbolic link, now points at run_dir (swapped in one rename, so a
+    reader sees the old run or the new, never none). A `latest` that is not a link is the
+    user's own and is left alone."""
+    link = root / LATEST
+    if link.exists() and not link.is_symlink():
+        return
+    tmp = root / f".{LATEST}-{os.getpid()}"
+    tmp.unlink(missing_ok=True)
+    try:
+        tmp.symlink_to(run_dir.name)
+        os.replace(tmp, link)
+    except OSError:  # a file system without links: the run folder is named in the output anyway
+        tmp.unlink(missing_ok=True)
+
+
+def saved_in(root: Path, run_dir: Path) -> str:
+    """The run's last line: where its files are, and `latest` when it points there."""
+    link = root / LATEST
+    also = f" (also {link})" if link.is_symlink() and link.resolve() == run_dir.resolve() else ""
+    return f"  saved in {run_dir}{also}\n"
 
 
 def _write_summary(summary: dict[str, Any], run_dir: Path, json_path: str | None) -> str | None:
@@ -99,18 +128,16 @@ def run_session(args: Any) -> int:
 
     input_options(args)
     cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
-    person = cfg.operator.kind in PEOPLE  # the master takes this terminal (issue 18)
+    person = cfg.operator.kind in PEOPLE  # the master takes this terminal
     check_terminal(cfg.operator.kind)
     replay_of(cfg.operator.kind, args)  # read here too: a bad recording is one line before anything starts
     from telehaptic.viewer import open_viewer
 
     # a recording takes ~0.35 MB per second of session (BENCHMARKS.md): refuse a disk that
-    # cannot hold it before anything starts (issue 15 finding 10: a full disk lost everything)
+    # cannot hold it before anything starts (a disk that fills mid-session loses the results)
     need = 1_000_000 if args.no_recording else 2_000_000 + int(400_000 * cfg.session.time_limit_s)
     hint = "free space, choose another --runs-dir" + ("" if args.no_recording else ", or pass --no-recording")
     check_free_space(Path(args.runs_dir), need, "a session of this time limit", hint)
-    viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
-    run_dir = new_run_dir(Path(args.runs_dir))
     proto = args.transport
     if cfg.security.tls and proto != "tcp":
         raise ConfigError("security.tls: TLS runs over TCP; use --transport tcp")
@@ -118,6 +145,10 @@ def run_session(args: Any) -> int:
 
     for role in ("slave", "master"):
         check_security(cfg.security, role)
+    if args.no_recording and (args.viewer is not None or args.web or args.rrd):
+        raise ConfigError("--no-recording: not with --rrd, --viewer or --web")
+    viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
+    run_dir = new_run_dir(Path(args.runs_dir))  # refused input has stopped above: no empty run folder
     zproto = "tls" if cfg.security.tls else proto  # what the roles speak; the relay carries its bytes
     kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
     slave_port, relay_port, control_port = free_port(kind), free_port(kind), free_port(socket.SOCK_STREAM)
@@ -128,8 +159,6 @@ def run_session(args: Any) -> int:
     write_atomically(str(config_file), config_toml(cfg))
     common = _session_args(args, config_file) + ["--session", session_id, "--recording-id", session_id]
     live = ["--viewer", viewer.grpc_url] if viewer is not None else []
-    if args.no_recording and (viewer is not None or args.rrd):
-        raise ConfigError("--no-recording: not with --rrd, --viewer or --web")
     exe = [sys.executable, "-m", "telehaptic"]
 
     def rrd_arg(role: str) -> list[str]:
@@ -195,7 +224,7 @@ def run_session(args: Any) -> int:
     # the logs are files: no colour codes (RUST_LOG); the roles end with `run` (lifecycle.py)
     role_env = child_env({"NO_COLOR": "1", **os.environ})
     # SIGTERM and SIGHUP end the session as Ctrl-C does: the roles are stopped, what they
-    # wrote is merged into the summary (issue 15 finding 9: before, they ran on)
+    # wrote is merged into the summary
     previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
     # Ctrl-C too, explicitly: a shell without job control starts a background `run` with
     # SIGINT ignored, and Python then leaves it so (`kill -INT` ran the session to its goal).
@@ -274,7 +303,7 @@ def run_session(args: Any) -> int:
     summary = merge_reports(
         cfg, opts, slave_rep, load_report(run_dir / "master.json"), load_report(run_dir / "netem.json")
     )
-    summary["transport"] = proto
+    summary["transport"] = zproto  # what the roles spoke: tls over the relay's tcp
     summary["run_dir"] = str(run_dir)
     recording = None if args.no_recording else merge_recordings(run_dir)
     if recording is not None:
@@ -289,21 +318,7 @@ def run_session(args: Any) -> int:
     unwritten = _write_summary(summary, run_dir, args.json)
     if args.json != "-":
         sys.stdout.write(summary_table(summary))
-        w = summary.get("wire")
-        if w:
-            sys.stdout.write(
-                f"  wire ({proto}, through the relay): m2s {w['m2s_bytes']} B ({w['m2s_bytes_per_s']:.0f} B/s), "
-                f"s2m {w['s2m_bytes']} B ({w['s2m_bytes_per_s']:.0f} B/s)\n"
-            )
-        loops = summary["loops"]
-        for role in ("slave", "master"):
-            lp = loops.get(role) or {}
-            if lp.get("period_ms"):
-                sys.stdout.write(
-                    f"  {role} loop: p50 {lp['period_ms']['p50']:.3f} ms, p99 {lp['period_ms']['p99']:.3f} ms, "
-                    f"max {lp['period_ms']['max']:.3f} ms, {lp['overruns']} overruns\n"
-                )
-        sys.stdout.write(f"  saved in {run_dir}\n")
+        sys.stdout.write(saved_in(Path(args.runs_dir), run_dir))
     status = 0
     if unwritten:  # the disk filled during the session: the table above is what is kept
         SAY.error(f"telehaptic run: {unwritten}; the summary is the table above")

@@ -13,7 +13,7 @@ wall clock (`wall_time`), so the viewer shows them as one recording and the
 its virtual clock (`sim_time`). A failure (no viewer, disk full) is reported
 once and the session goes on without telemetry.
 
-Entities (the README explains the panels):
+Entities (docs/viewer.md explains the panels):
   /map/walls, /map/obstacles, /map/goal, /map/start      static, from the map
   /map/robot (footprint), /map/robot/heading, /map/trail
   /map/operator_view, /map/operator_view/heading           where the operator believes the robot is:

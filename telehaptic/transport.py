@@ -24,6 +24,7 @@ Settings, and why:
 from __future__ import annotations
 
 import json
+import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -167,6 +168,17 @@ def apply_security(c: zenoh.Config, sec, role: str) -> None:
 MAX_ZENOH_MESSAGE_BYTES = 64 * 1024
 
 
+RUST_PLACE = re.compile(r"\s+at /\S+?\.rs:\d+\.?")  # " at /root/.cargo/.../tcp.rs:61." in Zenoh's errors
+
+
+def zenoh_reason(exc: BaseException) -> str:
+    """Zenoh's error in one short line: the innermost reason, without its Rust source places
+    ("Address already in use (os error 98)", not three nested messages with file paths)."""
+    text = RUST_PLACE.sub("", str(exc))
+    inner = text.rsplit("[", 1)[-1].rstrip("]. ")
+    return inner.split(": ", 1)[-1] if "os error" in inner else text
+
+
 def zenoh_config(
     listen: list[str],
     connect: list[str],
@@ -199,14 +211,14 @@ def zenoh_config(
     c.insert_json5("transport/unicast/open_timeout", json.dumps(open_timeout_ms))
     # Nothing in the protocol is bigger than 1 kB (a frame: 256 bytes at most, an
     # announcement 1 kB): Zenoh's 1 GiB default let a 900 MB message take the slave to
-    # 2.3 GB (issue 15 finding 6). Past this Zenoh drops the message and closes that link.
+    # 2.3 GB. Past this Zenoh drops the message and closes that link.
     c.insert_json5("transport/link/rx/max_message_size", json.dumps(MAX_ZENOH_MESSAGE_BYTES))
     return c
 
 
 # The peer's frames wait in a Zenoh ring of this many (the newest kept), drained whole each
-# tick: no Python call on Zenoh's threads per message (issue 15 finding 6: ~265 k garbage
-# messages a second through a Python callback each stretched the slave's loop to 1 s), and
+# tick: no Python call on Zenoh's threads per message (~265 k garbage messages a second
+# through a Python callback each stretched the slave's loop to 1 s), and
 # room for a tick of a stranger's flood (~90 k a second arrive from one Python flooder here)
 # so that the peer's own frame is seldom pushed out. Waiting: at most 4 096 of Zenoh's
 # largest message (64 kB), 256 MB; a message longer than a frame is counted, not copied.
@@ -265,7 +277,7 @@ class Link:
 
             raise ConfigError(
                 f"cannot open the Zenoh session ({self.transport.mode}, listen {self.listen}, "
-                f"connect {self.connect}): {exc}"
+                f"connect {self.connect}): {zenoh_reason(exc)}"
             ) from None
         self._opened_at = time.monotonic()
         self._unmatched_since = None
@@ -291,7 +303,7 @@ class Link:
         self, now_s: float, started: bool, quiet_s: float | None = None, unheard_s: float | None = None
     ) -> str | None:
         """Open the Zenoh session again when this side dials (`connect`) and has not
-        `started` (no frame of the peer accepted) for start_timeout_s (issue 15 finding 12).
+        `started` (no frame of the peer accepted) for start_timeout_s.
         Over UDP with jitter the relay reorders datagrams, and Zenoh drops a reliable message
         that arrives after a later one; a declaration or interest lost at the start is never
         sent again, so a session sat with a direction, the liveliness or the announcement
@@ -302,9 +314,9 @@ class Link:
 
         `quiet_s`: how long ago the peer's newest frame was accepted. Over UDP the same loss
         can strike a transport after the start: a session at 1 s, 30 ms of jitter and 1 % loss
-        accepted one slave frame, then none for 60 s while the slave sent 1 800 (issue 16;
-        1 run in 6). So over UDP a started session whose peer has been quiet for
-        start_timeout_s is stuck too. Over TCP (ordered: nothing is lost so) a quiet peer is
+        accepted one slave frame, then none for 60 s while the slave sent 1 800 (1 run in 6).
+        So over UDP a started session whose peer has been quiet for start_timeout_s is stuck
+        too. Over TCP (ordered: nothing is lost so) a quiet peer is
         an outage, which the watchdogs handle; the transport is kept.
 
         `unheard_s`: how long the peer has heard nothing of ours beyond the round trip (its
@@ -355,8 +367,8 @@ class Link:
 
         Zenoh sends a declaration once, and over UDP nothing is sent again: a subscription
         lost to loss or reordering leaves the peer's publisher routing nothing to us, on a
-        transport that is otherwise fine (issue 16: under load at 1 s, 30 ms of jitter and 1 %
-        loss, 2 of 12 runs had one direction dead after the start; the dialler's reopen makes
+        transport that is otherwise fine (under load at 1 s, 30 ms of jitter and 1 % loss,
+        2 of 12 runs had one direction dead after the start; the dialler's reopen makes
         a new transport, which may lose a declaration in the same way). A subscription
         declared again on the same transport goes after everything already sent on it.
         Over TCP nothing is lost so: a quiet peer is an outage (the watchdogs')."""

@@ -29,7 +29,11 @@ def test_the_same_session_agrees(cfg, spec):
         # who closes the heading loop decides what the command and the guidance carry (issue 16)
         ("operator", {"heading": "measured"}, "operator.heading is 'local' here but 'measured' on the master"),
         # what the master makes of an unsent backward tick decides what the slave's band judges against
-        ("deadband", {"predict": "echo"}, "deadband.predict is 'hold' here but 'echo' on the master"),
+        (
+            "deadband",
+            {"predict": "echo", "omega_radps": 0.0, "guide_heading_deg": 0.0},
+            "deadband.predict is 'hold' here but 'echo' on the master",
+        ),
     ],
 )
 def test_each_parameter_that_passivity_needs_is_compared(cfg, spec, section, changes, words):
@@ -73,7 +77,7 @@ def test_which_streams_the_band_codes_is_compared(cfg, spec):
 
 
 def test_each_side_s_keep_alive_must_beat_the_other_s_watchdog(cfg, spec):
-    """issue 14: a coded stream goes every transport.heartbeat_s, which is the other side's
+    """A coded stream goes every transport.heartbeat_s, which is the other side's
     watchdog's business: a master heartbeat of 0.45 s against a slave watchdog of 0.4 s
     would stop the robot between two of them."""
     coded = replace_section(cfg, "deadband", omega_radps=0.05, guide_heading_deg=5.0)
@@ -84,9 +88,8 @@ def test_each_side_s_keep_alive_must_beat_the_other_s_watchdog(cfg, spec):
     assert "the master sends its command at least every 0.45 s, not below transport.watchdog_s = 0.4 s here" in why
     assert "this side sends its command at least every 0.45 s" in disagreement(master, slave)
     # uncoded, the command goes every tick whatever the heartbeat: they agree
-    plain = announcement(replace_section(cfg, "transport", heartbeat_s=0.45), spec, "master", "s1")
+    uncoded = replace_section(cfg, "deadband", omega_radps=0.0, guide_heading_deg=0.0)
+    plain = announcement(replace_section(uncoded, "transport", heartbeat_s=0.45), spec, "master", "s1")
     assert plain["keep_alive_s"] == 0.05
-    assert (
-        disagreement(announcement(replace_section(cfg, "transport", watchdog_s=0.4), spec, "slave", "s1"), plain)
-        is None
-    )
+    slave = announcement(replace_section(uncoded, "transport", watchdog_s=0.4), spec, "slave", "s1")
+    assert disagreement(slave, plain) is None

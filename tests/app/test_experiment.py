@@ -178,33 +178,30 @@ def test_a_sets_overrides_add_to_the_defaults_and_win(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["thesis", "ours", "ablation", "corridor"])
-def test_the_shipped_profiles_load_and_differ_where_they_say(name):
+def test_the_shipped_experiments_run_on_their_profiles_and_differ_where_they_say(name):
+    """Each set runs on the profile it names, changed in exactly the keys its `set` names (an
+    ablation row switches one choice: every key it names differs from its profile's)."""
+    from telehaptic.common.config import config_to_dict
     from telehaptic.configfile import load_config
 
+    def flat(cfg):
+        return {f"{s}.{k}": v for s, body in config_to_dict(cfg).items() for k, v in body.items()}
+
     exp = load_experiment(data_path("experiments", f"{name}.toml"))
-    cfgs = {t.set_name: load_config(overrides=t.overrides) for t in exp.tasks}
-    for set_name, cfg in cfgs.items():
-        thesis_like = name == "thesis" or set_name.startswith("thesis")
-        if thesis_like and "+" not in set_name:
-            assert (cfg.deadband.signal, cfg.deadband.directions, cfg.automaton.unsafe) == (
-                "force",
-                "feedback",
-                "thesis",
-            )
-            assert cfg.transport.wave_refresh_s == 0.0 and cfg.sonar.median_window == 1
-        elif (name == "ours" or set_name.startswith("ours")) and "-" not in set_name:
-            assert (cfg.deadband.signal, cfg.deadband.directions, cfg.automaton.unsafe) == ("wave", "both", "spin")
-            assert cfg.transport.wave_refresh_links == "all" and cfg.sonar.median_window == 3
-            assert cfg.deadband.predict == "echo" and cfg.vfh.force_lowpass_s == 0.2
-    if name == "ablation":  # each switched set differs from its base in its one choice
-        assert cfgs["thesis+unsafe"].automaton.unsafe == "spin" and cfgs["thesis+unsafe"].deadband.signal == "force"
-        assert cfgs["ours-signal"].deadband.signal == "force" and cfgs["ours-signal"].sonar.median_window == 3
-        assert cfgs["ours-predict"].deadband.predict == "hold" and cfgs["ours-predict"].vfh.force_lowpass_s == 0.2
-        assert cfgs["ours-lowpass"].vfh.force_lowpass_s == 0.0 and cfgs["ours-lowpass"].deadband.predict == "echo"
-        assert cfgs["thesis+lowpass"].vfh.force_lowpass_s == 0.2 and cfgs["thesis+lowpass"].deadband.signal == "force"
+    for task in {t.set_name: t for t in exp.tasks}.values():
+        profile = dict(task.options)["profile"]
+        base, cfg = flat(load_config(profile=profile)), flat(load_config(overrides=task.overrides, profile=profile))
+        named = {o.partition("=")[0] for o in task.overrides}
+        assert {k for k in cfg if cfg[k] != base[k]} == named, task.set_name
+        if name == "thesis" or task.set_name.startswith("thesis"):
+            assert profile == "thesis"
+        if name == "ours" or task.set_name.startswith("ours"):
+            assert profile in ("default", "dense")
+    if name == "ablation":
+        assert {t.set_name for t in exp.tasks} >= {"thesis", "ours", "thesis+unsafe", "ours-unsafe", "ours-coded"}
 
 
-# --- a full disk and torn files (issue 15 finding 10) -------------------------------------
+# --- a full disk and torn files -------------------------------------------------------------
 
 TINY = """name = "tiny"
 [defaults]
@@ -248,8 +245,8 @@ def _lines(path):
 
 
 def test_a_disk_that_fills_mid_experiment_keeps_whole_lines_and_resume_finishes(tmp_path, small_disk):
-    """Before: "internal error: OSError", exit 1, a torn last line that --resume glued the
-    next record onto. Now: one line, exit 2, the file ends with a whole record."""
+    """A full disk is one line, exit 2, and the file ends with a whole record (not "internal
+    error: OSError" and a torn last line that --resume would glue the next record onto)."""
     exp_file = tmp_path / "tiny.toml"
     exp_file.write_text(TINY.replace("runs = 6", "runs = 15").replace("time_limit_s = 1.0", "time_limit_s = 4.0"))
     out = small_disk / "out"
@@ -278,8 +275,8 @@ def test_a_disk_that_fills_mid_experiment_keeps_whole_lines_and_resume_finishes(
 
 
 def test_resume_drops_a_torn_last_line_instead_of_gluing_onto_it(tmp_path):
-    """Before, --resume appended the next record to a torn last line, losing a finished
-    run (53 of 54)."""
+    """--resume drops a torn last line: appending the next record to it would lose a finished
+    run."""
     exp_file = tmp_path / "tiny.toml"
     exp_file.write_text(TINY.replace("runs = 6", "runs = 2"))
     out = tmp_path / "out"

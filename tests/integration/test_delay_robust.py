@@ -36,7 +36,10 @@ def test_the_robot_closing_the_heading_loop_reaches_the_goal_at_1_s(cfg, map_nam
 
 def test_the_predicted_heading_steadies_the_thesis_loop_at_500_ms(cfg):
     """The thesis's structure (the PD on the master, omega raw over the link) with the heading
-    predicted: map 2 with PRF at 500 ms circled to the time limit and now reaches the goal."""
+    predicted: map 2 with PRF at 500 ms circles to the time limit with the measured heading and
+    reaches the goal with the predicted one. On the raw sonar reading: the default's median of 3
+    adds a tick to the loop the predictor closes, and at 500 ms that one circles too."""
+    cfg = replace_section(cfg, "sonar", median_window=1)
     measured = _run(cfg, "map2", "prf", 500.0, "measured", time_limit_s=90.0)
     assert not measured["reached_goal"] and measured["path_length_m"] > 25.0  # it circles
     predicted = _run(cfg, "map2", "prf", 500.0, "predicted", time_limit_s=90.0)

@@ -1,25 +1,24 @@
-"""deadband.predict "echo" (common/echo.py, issue 13): the master predicts the backward wave
-as the echo of its own forward wave; simulated sessions on our profile."""
-
-import tomllib
+"""deadband.predict "echo" (common/echo.py): the master predicts the backward wave as the echo
+of its own forward wave; simulated sessions on the default profile."""
 
 import pytest
 
-from telehaptic.configfile import data_path, load_config
+from telehaptic.configfile import load_config
 from telehaptic.maps_io import load_map
 from telehaptic.master import node as master_node
 from telehaptic.session import SessionOptions
 from telehaptic.sim import run_sim
 from telehaptic.slave import node as slave_node
 
-# config/experiments/ours.toml's profile without the choice under test
-OURS = tomllib.loads(data_path("experiments", "ours.toml").read_text())["defaults"]["set"]
-PROFILE = [s for s in OURS if not s.startswith(("deadband.predict=", "vfh.force_lowpass_s="))]
+# on the dense profile (the echo needs a frame every tick, common/config.py), an ideal link (a
+# link without jitter is exact: the echo's own case), VFH+'s force as generated (its low-pass is
+# not the choice under test)
+PROFILE = ["link.exact=ideal", "vfh.force_lowpass_s=0"]
 DELAY_TICKS = 4  # 200 ms at 20 Hz
 
 
 def _run(predict, map_name="map2", algorithm="prf", **link):
-    cfg = load_config(overrides=[*PROFILE, f"deadband.predict={predict}"])
+    cfg = load_config(overrides=[*PROFILE, f"deadband.predict={predict}"], profile="dense")
     opts = SessionOptions(map=map_name, algorithm=algorithm, delay_ms=200.0, deadband="relative:0.2", **link)
     return run_sim(opts, cfg, load_map(map_name, cfg.robot.body_radius_m))
 

@@ -40,17 +40,18 @@ def _moving_late(trace, windows, bound_s):
     return late
 
 
-def _coded(cfg):
-    """The command and guidance coded (issue 14): the last of either may be a heartbeat up to
-    transport.heartbeat_s older when an outage begins, so the stop comes no later."""
+def _every_tick(cfg):
+    """The command and guidance at every tick (--profile dense). Coded (the default), the last
+    of either may be a heartbeat up to transport.heartbeat_s older when an outage begins, so
+    the stop comes no later."""
     from telehaptic.session import replace_section
 
-    return replace_section(cfg, "deadband", omega_radps=0.05, guide_heading_deg=5.0)
+    return replace_section(cfg, "deadband", omega_radps=0.0, guide_heading_deg=0.0)
 
 
 @pytest.mark.parametrize("coded", [False, True], ids=["every-tick", "coded"])
 def test_m2s_outages_stop_the_robot_within_the_bound_and_the_session_resumes(cfg, coded):
-    cfg = _coded(cfg) if coded else cfg
+    cfg = cfg if coded else _every_tick(cfg)
     s, trace = _run(cfg, _outages("m2s", WINDOWS))
     t = cfg.transport
     # the last command arrives DELAY_S after the outage began; the watchdog latches it
@@ -65,7 +66,7 @@ def test_m2s_outages_stop_the_robot_within_the_bound_and_the_session_resumes(cfg
 
 @pytest.mark.parametrize("coded", [False, True], ids=["every-tick", "coded"])
 def test_s2m_outages_stop_the_robot_through_the_blind_master(cfg, coded):
-    cfg = _coded(cfg) if coded else cfg
+    cfg = cfg if coded else _every_tick(cfg)
     s, trace = _run(cfg, _outages("s2m", WINDOWS))
     t = cfg.transport
     # the last guidance reaches the master DELAY_S after the outage began; watchdog_s later
@@ -99,21 +100,26 @@ def test_a_config_outage_window_is_a_fault_of_both_directions(cfg):
 
     windowed = replace_section(cfg, "link", outages_s=((5.0, 7.0),))
     s, trace = _run(windowed, [])
-    assert s["stops"]["count"] == 1 and s["stops"]["at_s"][0] == pytest.approx(5.0 + DELAY_S + 0.5 + TICK_S, abs=0.06)
+    # the watchdog's latch after the last command, which (coded) may be a heartbeat old
+    latest = 5.0 + DELAY_S + cfg.transport.watchdog_s + TICK_S
+    assert s["stops"]["count"] == 1
+    assert latest - cfg.transport.heartbeat_s - 0.06 <= s["stops"]["at_s"][0] <= latest + 0.06
 
 
 def test_a_rate_cap_on_virtual_time(cfg):
-    """The guidance alone is ~1.5 kB/s at 20 Hz: behind a 1 kB/s cap its queue grows and the
-    master steers on ever older guidance (a command's age is judged on its arrival: the
-    bound on age is issue 15's); the session stays passive and collides with nothing.
-    With room enough the cap changes nothing but the reconstruction's credit (a capped
-    link is not exact: the wave refresh is on)."""
+    """Sent every tick, the guidance alone is ~1.5 kB/s at 20 Hz: behind a 1 kB/s cap its queue
+    grows and the master steers on ever older guidance (a command's age is judged on its
+    arrival); the session stays passive and collides with nothing. With room enough the cap
+    changes nothing but the reconstruction's credit. Coded (the default), the same 1 kB/s
+    carries the whole session."""
     from telehaptic.session import replace_section
 
     spec = load_map("map1_wide", cfg.robot.body_radius_m)  # nothing near: only the stale steering can stop it
-    tight = run_sim(OPTS, replace_section(cfg, "link", rate_bps=8_000.0), spec)
-    roomy = run_sim(OPTS, replace_section(cfg, "link", rate_bps=64_000.0), spec)
-    for s in (tight, roomy):
+    tight = run_sim(OPTS, replace_section(_every_tick(cfg), "link", rate_bps=8_000.0), spec)
+    roomy = run_sim(OPTS, replace_section(_every_tick(cfg), "link", rate_bps=64_000.0), spec)
+    coded = run_sim(OPTS, replace_section(cfg, "link", rate_bps=8_000.0), spec)
+    for s in (tight, roomy, coded):
         assert not s["collided"] and s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
-    assert roomy["reached_goal"] and not tight["reached_goal"]
-    assert roomy["streams"]["s2m_wave"]["sent"] > roomy["time_s"] - 1  # refreshed every second
+    assert roomy["reached_goal"] and not tight["reached_goal"] and coded["reached_goal"]
+    refresh_s = cfg.transport.wave_refresh_s
+    assert roomy["streams"]["s2m_wave"]["sent"] > roomy["time_s"] / refresh_s - 1  # a refresh every 2 s

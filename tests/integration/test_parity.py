@@ -85,7 +85,8 @@ def test_the_same_messages_and_trajectory_from_both_drivers(cfg, opts):
     sim_sent, trace, summary = _simulated(cfg, opts, spec)
     dist_sent, poses, slave = _distributed_over_an_exact_in_process_link(cfg, opts, spec)
     assert summary["reached_goal"] and slave.plant.outcome == "reached_goal"
-    assert len(sim_sent) > 800  # frames: one a tick each way, at most
+    # frames: one a tick each way at most, and at least the heartbeat each way
+    assert len(sim_sent) >= 2 * summary["time_s"] / cfg.transport.heartbeat_s
     assert dist_sent == sim_sent  # every message, byte for byte, in order
     assert [(p.x_m, p.y_m, p.phi_rad) for p in poses] == list(zip(trace.x_m, trace.y_m, trace.phi_rad, strict=True))
     for stream in ("s2m_wave", "s2m_guide"):

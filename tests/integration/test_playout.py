@@ -1,8 +1,6 @@
-"""The wave's playout on a link that is not exact (common/playout.py, issue 14): simulated
-links with jitter, with and without loss, against the same links without the playout, and
-a node fed by hand whose sender goes quiet."""
-
-from pathlib import Path
+"""The wave's playout on a link that is not exact (common/playout.py): simulated links with
+jitter, with and without loss, against the same links without the playout, and a node fed by
+hand whose sender goes quiet."""
 
 import pytest
 
@@ -14,8 +12,6 @@ from telehaptic.master.operators import Autopilot
 from telehaptic.session import SessionOptions, replace_section
 from telehaptic.sim import run_sim
 from tests.nodes import MS, HandLink
-
-SPARSE = Path(__file__).resolve().parents[2] / "config" / "sparse.toml"
 
 
 def _session(cfg, **link):
@@ -30,12 +26,12 @@ def _off(cfg):
 @pytest.fixture(scope="module")
 def runs():
     """map 2, VFH+, 200 ms, relative 0.2: with and without the playout."""
-    cfg, sparse = load_config(), load_config([SPARSE])
+    cfg, dense = load_config(), load_config(profile="dense")
     return {
+        "dense": _session(dense, jitter_ms=0.5),
+        "dense none": _session(_off(dense), jitter_ms=0.5),
         "default": _session(cfg, jitter_ms=0.5),
         "default none": _session(_off(cfg), jitter_ms=0.5),
-        "sparse": _session(sparse, jitter_ms=0.5),
-        "sparse none": _session(_off(sparse), jitter_ms=0.5),
         "lossy": _session(cfg, jitter_ms=20.0, loss=0.01),
         "lossy none": _session(_off(cfg), jitter_ms=20.0, loss=0.01),
     }
@@ -46,7 +42,7 @@ def _passive(s):
     assert s["energy"]["forward_min_j"] >= 0.0 and s["energy"]["backward_min_j"] >= 0.0
 
 
-@pytest.mark.parametrize("name", ["default", "sparse"])
+@pytest.mark.parametrize("name", ["dense", "default"])
 def test_the_playout_credits_proven_withheld_samples_and_the_waves_go_far_less_often(runs, name):
     """Without it nothing is credited on such a link, the receiver's hold decays with its
     energy budget and both waves leave their bands about twice as often."""
@@ -77,10 +73,11 @@ def test_on_a_lossy_link_each_gap_costs_its_credit_until_the_next_sample(runs):
 
 
 def test_the_margin_waits_for_the_proof(runs):
-    """A frame every tick proves a withheld tick at once: one tick of margin at 20 Hz. With
-    the streams coded (config/sparse.toml) a frame may come only as the 0.2 s heartbeat."""
-    assert runs["default"]["playout"]["s2m"]["margin_ticks"] == 1
-    assert runs["sparse"]["playout"]["s2m"]["margin_ticks"] == 4
+    """A frame every tick (--profile dense) proves a withheld tick at once: one tick of margin at
+    20 Hz. With the command and guidance coded (the default) a frame may come only as the 0.2 s
+    heartbeat."""
+    assert runs["dense"]["playout"]["s2m"]["margin_ticks"] == 1
+    assert runs["default"]["playout"]["s2m"]["margin_ticks"] == 4
     lossy = runs["lossy"]["playout"]
     assert lossy["m2s"]["forfeited"] + lossy["s2m"]["forfeited"] > 0  # credit lost with the frames
 
@@ -90,7 +87,8 @@ def test_a_sender_gone_quiet_is_credited_nothing_until_it_is_heard_again():
     ticks 1-5, then nothing for 40 ticks (a stalled slave), then its tick 6. The ticks the
     frames proved are credited as they play; the quiet ones are not (before the playout's
     proof, a 2 s SIGSTOP of the slave gave the master -0.58 J)."""
-    cfg = replace_section(load_config(), "deadband", kind="relative", epsilon=0.2)
+    # a frame every tick (--profile dense): a margin of one tick
+    cfg = replace_section(load_config(profile="dense"), "deadband", kind="relative", epsilon=0.2)
     cfg = replace_section(cfg, "operator", heading="measured")
     node = MasterNode(cfg, 2, Autopilot(cfg.operator, cfg.wheel), exact_link=False)
     assert node.playout is not None and not node.params.exact_link

@@ -225,7 +225,7 @@ def test_bad_map_is_refused_with_one_line(tmp_path, text, message):
         (["sim", "--loss", "2"], "--loss"),
         (["view", "/nonexistent/x.rrd"], "no such recording"),
         (["slave", "--map", "map1"], "no endpoint"),
-        # a wildcard session would reach every session's keys (issue 15 finding 5)
+        # a wildcard session would reach every session's keys
         (["slave", "--listen", "tcp/127.0.0.1:1", "--session", "*"], "--session '*': a session is"),
         (["master", "--connect", "tcp/127.0.0.1:1", "--session", "**"], "--session '**': a session is"),
         (["master", "--connect", "tcp/127.0.0.1:1", "--session", ""], "--session '': a session is"),
@@ -268,12 +268,13 @@ def test_bad_config_and_map_files_exit_2_with_one_line(tmp_path, kind, text, mes
 def test_the_thesis_reading_codes_the_feedback_only(cfg, specs):
     """deadband.directions = "feedback" (section 4-2-1, Fig. 4-8): u_m goes every tick, v_s
     through the band; both channels stay passive, and without the forward band's hold the
-    robot is not slowed (issue 13's finding 2: 32.65 s -> about 25.5 s on map 1)."""
+    robot is not slowed (without the refresh that ends that hold: about 32.6 s -> 25 s on map 1)."""
     from telehaptic.session import replace_section
 
     opts = SessionOptions(map="map1", delay_ms=200, deadband="relative:0.2")
-    both = run_sim(opts, cfg, specs["map1"])
-    feedback = run_sim(opts, replace_section(cfg, "deadband", directions="feedback"), specs["map1"])
+    held = replace_section(cfg, "transport", wave_refresh_s=0.0)
+    both = run_sim(opts, held, specs["map1"])
+    feedback = run_sim(opts, replace_section(held, "deadband", directions="feedback"), specs["map1"])
     assert both["deadband_directions"] == "both" and feedback["deadband_directions"] == "feedback"
     assert feedback["streams"]["m2s_wave"]["reduction_pct"] == 0.0
     assert both["streams"]["m2s_wave"]["reduction_pct"] > 90.0
@@ -283,18 +284,18 @@ def test_the_thesis_reading_codes_the_feedback_only(cfg, specs):
 
 
 def test_a_refresh_on_every_link_ends_the_phantom_force(cfg, specs):
-    """Issue 13's finding 3: on map 1 F_s is 0 throughout, yet with the deadband the
-    master's passive hold leaves a felt force and slows the robot. A wave refresh on the
-    exact simulated link too (transport.wave_refresh_links = "all") removes it and stays
-    passive."""
+    """On map 1 F_s is 0 throughout, yet with the deadband the master's passive hold leaves a
+    felt force and slows the robot. A wave refresh on an exact link too (transport.wave_refresh_links
+    = "all", the default) removes it and stays passive."""
     import statistics
 
     from telehaptic.session import replace_section
 
     opts = SessionOptions(map="map1", delay_ms=200, deadband="relative:0.2")
+    ideal = replace_section(cfg, "link", exact="ideal")
     held, refreshed = Trace(), Trace()
-    lossy = run_sim(opts, cfg, specs["map1"], held)
-    every = run_sim(opts, replace_section(cfg, "transport", wave_refresh_links="all"), specs["map1"], refreshed)
+    lossy = run_sim(opts, replace_section(ideal, "transport", wave_refresh_links="lossy"), specs["map1"], held)
+    every = run_sim(opts, ideal, specs["map1"], refreshed)
     assert max(held.force_s) == 0.0 and statistics.median(held.force_m) > 0.5  # felt, though nothing is near
     assert statistics.median(refreshed.force_m) < 0.05
     assert every["time_s"] < lossy["time_s"] - 5.0 and every["reached_goal"]
@@ -309,7 +310,9 @@ def test_the_band_on_the_force_gives_the_thesis_direction_without_a_slowdown(cfg
     and the wave channel stays passive."""
     from telehaptic.session import replace_section
 
-    force = replace_section(cfg, "deadband", signal="force", directions="feedback")
+    # VFH+'s force as generated: the default's low-pass smooths the walls' force the thesis felt
+    force = replace_section(replace_section(cfg, "vfh", force_lowpass_s=0.0), "deadband", signal="force")
+    force = replace_section(force, "deadband", directions="feedback")
     runs = {}
     for algorithm in ("prf", "vfh"):
         plain = run_sim(SessionOptions(map="map1", algorithm=algorithm, delay_ms=200), cfg, specs["map1"])
@@ -331,7 +334,9 @@ def test_the_force_gate_holds_the_wave_and_is_passive_only_supervised(cfg, specs
     feels its own motion as a force and the robot is slowed. The supervisor keeps it passive."""
     from telehaptic.session import replace_section
 
+    # without the refresh, whose samples every 2 s would carry the speed back
     gate = replace_section(cfg, "deadband", signal="force_gate", directions="feedback")
+    gate = replace_section(gate, "transport", wave_refresh_s=0.0)
     opts = SessionOptions(map="map1", delay_ms=200, deadband="relative:0.2")
     s = run_sim(opts, gate, specs["map1"])
     plain = run_sim(SessionOptions(map="map1", delay_ms=200), cfg, specs["map1"])
@@ -354,14 +359,13 @@ def test_the_summary_counts_the_wave_as_the_feedback_by_default(cfg, specs):
 
 
 def test_a_coded_command_reaches_the_goal_without_a_watchdog_stop(cfg, specs):
-    """deadband.omega_radps (issue 14): omega_m goes when it moved 0.05 rad/s, else every
-    0.2 s; the robot gets there, the slave's watchdog never fires, fewer commands cross."""
+    """deadband.omega_radps (0.05 by default): the command goes when it moved that far, else
+    every 0.2 s; the robot gets there, the slave's watchdog never fires, fewer commands cross."""
     from telehaptic.session import replace_section
 
-    coded = replace_section(cfg, "deadband", omega_radps=0.05)
     opts = SessionOptions(map="map2", algorithm="vfh", delay_ms=200, deadband="relative:0.2")
-    s = run_sim(opts, coded, specs["map2"])
-    plain = run_sim(opts, cfg, specs["map2"])
+    s = run_sim(opts, cfg, specs["map2"])
+    plain = run_sim(opts, replace_section(cfg, "deadband", omega_radps=0.0), specs["map2"])
     assert s["reached_goal"] and not s["collided"] and s["watchdog_stopped_s"] == 0.0
     assert plain["streams"]["m2s_cmd"]["reduction_pct"] == 0.0
     assert s["streams"]["m2s_cmd"]["reduction_pct"] > 40.0
@@ -386,7 +390,7 @@ def test_coded_guidance_and_command_reach_the_goal_and_nobody_goes_blind(cfg, sp
 
 
 def _input_cases(tmp):
-    """Issue 15 finding 13: inputs that gave "internal error", hung, or ran out of memory."""
+    """Inputs that once gave "internal error", hung, or ran out of memory."""
     import os
     import re
 
@@ -424,8 +428,8 @@ def _input_cases(tmp):
         (["sim", "--set", "link.rate_bps=1e-300"], "at least 1000 b/s"),
         ([*net, "--control", "127.0.0.1:abc"], "port in 1-65535"),
         ([*net, "--control", "127.0.0.1:99999"], "port in 1-65535"),
-        ([*net, "--control", "127.0.0.1:7449"], "give --control-secret-file FILE"),  # finding 11
-        (["slave", "--loss", "0.1", "--listen", "tcp/127.0.0.1:1"], "--loss: a slave drops nothing"),  # issue 17
+        ([*net, "--control", "127.0.0.1:7449"], "give --control-secret-file FILE"),
+        (["slave", "--loss", "0.1", "--listen", "tcp/127.0.0.1:1"], "--loss: a slave drops nothing"),
         ([*net, "--report-every-s", "nan"], "--report-every-s nan"),
         ([*net, "--delay-ms", "1e308"], "delay_s must be a number in [0, 60]"),
         (["certs", "/proc/x"], "cannot write there"),

@@ -76,10 +76,12 @@ def test_the_felt_force_error_is_against_the_force_the_guidance_reported(cfg):
     assert rep["transparency_rmse_n"] > 0.3
 
 
-def test_wave_refresh_only_on_a_link_that_may_lose_samples(cfg):
+def test_a_lossy_refresh_only_on_a_link_that_may_lose_samples(cfg):
+    """transport.wave_refresh_links = "lossy": no refresh where the link is exact."""
     from telehaptic.session import replace_section
 
     banded = replace_section(cfg, "deadband", kind="relative")
+    banded = replace_section(banded, "transport", wave_refresh_links="lossy", wave_refresh_s=1.0)
     for exact, expect in ((True, 1), (False, 100 // 20)):
         node, link = MasterNode(banded, 2, Autopilot(cfg.operator, cfg.wheel), exact), HandLink(exact)
         for k in range(100):  # no guidance: the wheel rests, u_m stays 0
@@ -153,4 +155,5 @@ def test_a_heartbeat_slower_than_the_watchdog_is_refused(cfg):
 
     with pytest.raises(ConfigError, match="heartbeat_s = 0.5: must be below transport.watchdog_s"):
         load_config(overrides=("deadband.omega_radps=0.05", "transport.heartbeat_s=0.5"))
-    assert load_config(overrides=("transport.heartbeat_s=0.5",)).transport.heartbeat_s == 0.5  # uncoded: unused
+    uncoded = ("deadband.omega_radps=0", "deadband.guide_heading_deg=0", "transport.heartbeat_s=0.5")
+    assert load_config(overrides=uncoded).transport.heartbeat_s == 0.5  # uncoded: unused

@@ -98,10 +98,14 @@ def test_a_command_older_than_the_age_bound_is_refused_and_counted(cfg):
     assert node.tick(10_050 * MS, link, POSE).command_scale == 1.0
 
 
-def test_wave_refresh_only_on_a_link_that_may_lose_samples(cfg):
+def test_a_lossy_refresh_only_on_a_link_that_may_lose_samples(cfg):
+    """transport.wave_refresh_links = "lossy": no refresh where the link is exact."""
+    from telehaptic.session import replace_section
+
     band = {"kind": "relative", "epsilon": 0.2}
+    lossy = replace_section(cfg, "transport", wave_refresh_links="lossy", wave_refresh_s=1.0)
     for exact, expect in ((True, 1), (False, 100 // 20)):
-        node, link = _node(cfg, exact, **band), HandLink(exact)
+        node, link = _node(lossy, exact, **band), HandLink(exact)
         _drive(node, link, 100, cmd_until_tick=100, u=0.0, omega=0.0)  # v_s constant: inside the band
         assert link.count("s2m_wave") == expect, exact  # refresh every 1 s = 20 ticks
 

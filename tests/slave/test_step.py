@@ -61,7 +61,9 @@ def test_the_robot_does_not_back_into_what_is_behind_it(cfg):
     world, clearance, hit = _pull_back(cfg, [((3.6, 0.0), (3.6, 10.0), 0.1)])
     assert hit is None
     assert world.pose.x_m < 4.5  # it did reverse, most of the way ...
-    assert clearance >= cfg.automaton.d_min_m - 0.3 * DT - 1e-6  # ... and stopped at the rear guard
+    # ... and stopped at the rear guard: a tick's travel late, and half the sonar median's window more
+    lag_ticks = 1 + cfg.sonar.median_window // 2
+    assert clearance >= cfg.automaton.d_min_m - 0.3 * DT * lag_ticks - 1e-6
 
 
 def test_with_nothing_behind_the_same_command_keeps_reversing(cfg):

@@ -49,7 +49,7 @@ def test_sonar_turns_with_the_robot(cfg):
 def test_sonar_noise_is_seeded_and_clipped(cfg):
     import dataclasses
 
-    sonar = dataclasses.replace(cfg.sonar, noise_std_m=0.2)
+    sonar = dataclasses.replace(cfg.sonar, noise_std_m=0.2, median_window=1)  # the raw reading
     world = World(_spec(walls=[((4.0, 0.0), (4.0, 10.0), 0.1)]), cfg.robot, sonar, Pose(2.5, 5.0, 0.0))
     a = world.sense(np.random.default_rng(3))
     b = world.sense(np.random.default_rng(3))

@@ -29,7 +29,7 @@ def _start_run(tmp_path, *args, preexec_fn=None):
     )
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
-        found = list(tmp_path.glob("*/pids.json"))
+        found = [p for p in tmp_path.glob("*/pids.json") if not p.parent.is_symlink()]
         if found:
             return proc, found[0].parent, json.loads(found[0].read_text())
         time.sleep(0.1)
@@ -450,7 +450,7 @@ def test_udp_sessions_with_jitter_start_or_say_why(tmp_path):
         }
         for seed, p in procs.items():
             _, err = p.communicate(timeout=200)
-            logs = err + "".join(f.read_text() for f in (tmp_path / f"s{seed}").glob("*/*.log"))
+            logs = err + "".join(f.read_text() for f in (tmp_path / f"s{seed}").glob("2*/*.log"))
             summary = json.loads((tmp_path / f"s{seed}.json").read_text()) if p.returncode == 0 else {}
             results.append((seed, p.returncode, summary.get("reached_goal"), summary.get("reopened"), logs))
     print("\n".join(str(r[:4]) for r in results))

@@ -70,7 +70,7 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
     compose = (ROOT / "compose.yaml").read_text()
     compose = compose.replace("image: telehaptic:roles", f"image: {image}")
     compose = compose.replace('"127.0.0.1:7449:7449"', f'"127.0.0.1:{control_port}:7449"')
-    # a session of 10 s (the goal takes 26 s: README "In containers"): the slave ends at its
+    # a session of 10 s (the goal takes longer: docs/containers.md): the slave ends at its
     # time limit, exit 0, and everything after is what a session that reached its goal does
     compose = compose.replace('["slave", "--map"', '["slave", "--time-limit", "10", "--map"')
     (tmp_path / "compose.yaml").write_text(compose)

@@ -68,10 +68,10 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
         "step": _run(tmp_path, "step", "--transport", "tcp", "--delay-ms", "200"),
     }
     deadline = time.monotonic() + 30
-    while not list((tmp_path / "step").glob("*/pids.json")):
+    while not list((tmp_path / "step").glob("2*/pids.json")):
         assert time.monotonic() < deadline and procs["step"].poll() is None
         time.sleep(0.1)
-    ports = json.loads(next((tmp_path / "step").glob("*/ports.json")).read_text())
+    ports = json.loads(next((tmp_path / "step").glob("2*/ports.json")).read_text())
     secret = Path(ports["control_secret_file"]).read_text().strip()
     time.sleep(6.0)
     assert control(ports["control"], {"set": "both", "delay_ms": 1000}, secret=secret) == {"ok": True}
@@ -82,7 +82,7 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
     if jitter.returncode == 0:
         _reached_passively(tmp_path, "jitter", jitter)
     else:
-        logs = err + "".join(f.read_text() for f in (tmp_path / "jitter").glob("*/*.log"))
+        logs = err + "".join(f.read_text() for f in (tmp_path / "jitter").glob("2*/*.log"))
         assert any(w in logs for w in ("cannot start", "appeared within", "lost")), logs
     for name, proc in procs.items():
         s = _reached_passively(tmp_path, name, proc)

@@ -70,9 +70,9 @@ def _session(tmp_path: Path, name: str, args: list[str], script: list) -> dict:
         text=True,
     )
     deadline = time.monotonic() + 60
-    while not glob.glob(f"{d}/*/pids.json") and time.monotonic() < deadline:
+    while not glob.glob(f"{d}/2*/pids.json") and time.monotonic() < deadline:
         time.sleep(0.1)
-    (ports_file,) = glob.glob(f"{d}/*/ports.json")
+    (ports_file,) = glob.glob(f"{d}/2*/ports.json")
     ports = json.loads(Path(ports_file).read_text())
     port, secret = ports["control"], Path(ports["control_secret_file"]).read_text().strip()
     time.sleep(5.0)  # roles up (~2 s), the robot under way

@@ -73,6 +73,30 @@ def test_the_roles_say_what_they_do_and_end_by_themselves(tmp_path):
     # docs/contract.md "Every key", exactly: no relay report, so no `wire`; nothing of run's own
     want = {k for k in documented_keys("run", run_only=False) if not k.startswith("wire.")}
     assert summary_keys(summary) == want, sorted(summary_keys(summary) ^ want)
+    # the reports name their session: without options the same summary, with another one refused
+    bare = subprocess.run(
+        [*exe, "report", str(tmp_path / "s.json"), str(tmp_path / "m.json"), "--json", "-"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert bare.returncode == 0 and json.loads(bare.stdout) == summary, bare.stderr
+    assert (summary["deadband"], summary["profile"], summary["transport"]) == ("none", "default", "tcp")
+    mislabel = subprocess.run(
+        [*exe, "report", str(tmp_path / "s.json"), "--deadband", "relative:0.2"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert mislabel.returncode == 2 and mislabel.stderr.count("\n") == 1, mislabel.stderr
+    assert "--deadband relative:0.2 sets deadband.kind = 'relative', but the reports' session ran 'none'" in (
+        mislabel.stderr
+    )
+    for wrong in (["--seed", "0", "--map", "map2"], ["--profile", "thesis"], ["--set", "prf.a_max=2.5"]):
+        r = subprocess.run(
+            [*exe, "report", str(tmp_path / "s.json"), *wrong], capture_output=True, text=True, timeout=60
+        )
+        assert r.returncode == 2 and "but the reports' session ran" in r.stderr, (wrong, r.stderr)
     # the files in the wrong order: one line, exit 2
     wrong = subprocess.run([*exe, "report", str(tmp_path / "m.json")], capture_output=True, text=True, timeout=60)
     assert wrong.returncode == 2 and wrong.stderr.count("\n") == 1 and "not a slave's report" in wrong.stderr

@@ -24,12 +24,12 @@ def _run(tmp_path, *args, timeout=150, env=None):
 
 
 def _summary(tmp_path):
-    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir() and not p.is_symlink()]
     return run_dir, json.loads((run_dir / "summary.json").read_text())
 
 
-def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
-    """What `make run` does: map1, PRF, 200 ms, relative deadband 0.2."""
+def test_make_run_s_session_over_tcp_reaches_the_goal(tmp_path):
+    """What `make run` does: map1, PRF, 200 ms, relative deadband 0.2, the default profile."""
     r = _run(tmp_path, "--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2")
     assert r.returncode == 0, r.stderr
     run_dir, s = _summary(tmp_path)
@@ -52,6 +52,15 @@ def test_thesis_profile_over_tcp_reaches_the_goal(tmp_path):
         lp = s["loops"][role]
         assert abs(lp["period_ms"]["p50"] - 50.0) < 2.0 and lp["ticks"] > 20 * 20
     assert "reached the goal" in r.stdout and "saved in" in r.stdout
+    # runs/latest is the newest run, a relative link (the folder may move with its runs)
+    assert (tmp_path / "latest").is_symlink() and os.readlink(tmp_path / "latest") == run_dir.name
+    assert f"(also {tmp_path / 'latest'})" in r.stdout
+    assert s["profile"] == "default" and len(s["config_hash"]) == 8
+    # and it is the session `sim` predicts, within a real link's jitter (tests/system/test_sim_run.py)
+    from tests.system.test_sim_run import TOLERANCE, sim_of
+
+    sim = sim_of("map1", "prf")
+    assert sim["config_hash"] == s["config_hash"] and abs(s["time_s"] / sim["time_s"] - 1.0) <= TOLERANCE
     assert "to the goal" not in r.stderr and "\x1b" not in r.stderr  # no progress line off a terminal
     for name in ("slave.json", "master.json", "netem.json", "summary.json", "session.rrd"):
         assert (run_dir / name).exists()
@@ -89,11 +98,27 @@ def test_udp_with_one_percent_loss(tmp_path):
         "udp",
         "--loss",
         "0.01",
+        "--profile",
+        "dense",
         env={**os.environ, "RUST_LOG": "zenoh_transport=debug"},
     )
     assert r.returncode == 0, r.stderr
     run_dir, s = _summary(tmp_path)
-    assert not s["collided"] and s["transport"] == "udp"
+    assert not s["collided"] and s["transport"] == "udp" and s["profile"] == "dense"
+    # the roles ran the profile `run` was given, and their reports say so: `report` joins them
+    # into the same session's summary, and refuses a profile the reports did not run
+    reports = [str(tmp_path / "latest" / f"{r}.json") for r in ("slave", "master", "netem")]
+    joined = subprocess.run(
+        [sys.executable, "-m", "telehaptic", "report", *reports, "--json", "-"], capture_output=True, text=True
+    )
+    again = json.loads(joined.stdout)
+    assert (again["profile"], again["config_hash"], again["time_s"]) == (s["profile"], s["config_hash"], s["time_s"])
+    wrong = subprocess.run(
+        [sys.executable, "-m", "telehaptic", "report", reports[0], "--profile", "default"],
+        capture_output=True,
+        text=True,
+    )
+    assert wrong.returncode == 2 and "--profile default, but the reports' session ran dense" in wrong.stderr
     for role in ("slave", "master"):  # RUST_LOG: Zenoh's own log, in each role's log
         log = (run_dir / f"{role}.log").read_text()
         assert "New transport opened" in log and "\x1b[" not in log  # a file: no colour codes
@@ -123,7 +148,7 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
     deadline = time.monotonic() + 30
     pids = None
     while time.monotonic() < deadline:
-        found = list(tmp_path.glob("*/pids.json"))
+        found = [p for p in tmp_path.glob("*/pids.json") if not p.parent.is_symlink()]
         if found:
             pids = json.loads(found[0].read_text())
             break
@@ -169,9 +194,9 @@ def test_ctrl_c_stops_all_three_and_keeps_the_data(tmp_path, inherited):
         preexec_fn=_sigint_ignored if inherited == "ignored" else None,
     )
     deadline = time.monotonic() + 30
-    while time.monotonic() < deadline and not list(tmp_path.glob("*/pids.json")):
+    while time.monotonic() < deadline and not [p for p in tmp_path.glob("*/pids.json") if not p.parent.is_symlink()]:
         time.sleep(0.1)
-    (pids_file,) = list(tmp_path.glob("*/pids.json"))
+    (pids_file,) = [p for p in tmp_path.glob("*/pids.json") if not p.parent.is_symlink()]
     pids = json.loads(pids_file.read_text())
     time.sleep(6.0)  # the processes start (~2 s) and run a while
     proc.send_signal(signal.SIGINT)
@@ -216,5 +241,5 @@ def test_run_on_a_terminal_shows_its_progress_once_a_second(tmp_path):
     assert last[0] == "t" and float(last[1]) >= 3 and "round trip" in lines[-1] and "wire m2s" in lines[-1]
     assert shown.endswith(b"\r\x1b[K")  # erased: the summary (stdout) starts on a clean line
     assert b"timed out after 5.00 s" in out
-    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir() and not p.is_symlink()]
     assert not (run_dir / "progress.json").exists()

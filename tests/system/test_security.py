@@ -142,9 +142,10 @@ def test_a_secured_distributed_session_reaches_the_goal(secure, tmp_path):
         timeout=150,
     )
     assert r.returncode == 0, r.stderr
-    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir() and not p.is_symlink()]
     s = json.loads((run_dir / "summary.json").read_text())
     assert s["reached_goal"] and not s["collided"] and s["wire"]["m2s_bytes"] > 0  # through the relay, in TLS
+    assert s["transport"] == "tls" and "wire (tls, through the relay)" in r.stdout  # what the roles spoke
 
 
 @pytest.mark.parametrize(
