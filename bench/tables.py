@@ -318,7 +318,7 @@ def headline(jobs: int) -> str:
                     f"the heartbeat's floor; {r['none_pps']:.1f} without a deadband)",
                 )
             )
-    return table(("", "measured"), rows)
+    return table(("the default profile", "measured"), rows)
 
 
 def latency(jobs: int) -> str:
@@ -500,8 +500,13 @@ def suite(jobs: int) -> str:
     """`make test` on a fresh clone of this commit: the install, the linters and the suite."""
     import tempfile
 
+    from bench.regen import commit, write_figure
+
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run(["git", "clone", "-q", str(ROOT), f"{tmp}/p"], check=True)
+        # the clone's own block of this figure holds a placeholder: its tests check every block
+        me = next(f for f in FIGURES if f.name == "suite")
+        write_figure(me, "(being measured)\n", [Path(tmp) / "p" / "BENCHMARKS.md"], commit())
         t0 = time.monotonic()
         done = subprocess.run(["make", "test"], cwd=f"{tmp}/p", capture_output=True, text=True)
         wall = time.monotonic() - t0
@@ -510,7 +515,7 @@ def suite(jobs: int) -> str:
         ("`make test` on a fresh clone (install, ruff, mypy, pytest)", f"{wall / 60:.1f} min, exit {done.returncode}")
     ]
     rows += [("pytest's last line", last[0].strip("= ") if last else "—")]
-    return table(("", "measured"), rows)
+    return table(("`make test`", "measured"), rows)
 
 
 FIGURES = (
@@ -527,7 +532,7 @@ FIGURES = (
     Figure("sim-vs-run", True, ("default",), sim_vs_run),
     Figure("loop", True, ("default",), loop),
     Figure("headline", True, ("default",), headline),
-    Figure("latency", True, ("default",), latency),
+    Figure("latency", True, (), latency),
     Figure("udp-start", True, ("default",), udp_start),
     Figure("soak", True, ("default",), soak),
     Figure("tls", True, ("default",), tls),

@@ -102,7 +102,7 @@ def udp_table() -> str:
         else f"| {len(runs)} | 0 | — | — |",
     ]
     return (
-        "`telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01 --seed 61..72`, three at once "
+        "`telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01`, seeds 61-72, three at once "
         "on this machine (the relay reorders datagrams with the jitter):\n\n" + "\n".join(rows) + "\n"
     )
 

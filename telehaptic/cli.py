@@ -89,6 +89,14 @@ EXAMPLES = {
   telehaptic view runs/latest --web --web-bind 0.0.0.0""",
 }
 EXAMPLES["master"] = EXAMPLES["slave"]
+EXAMPLES["report"] = """examples:
+  telehaptic report slave.json master.json netem.json --json summary.json
+  telehaptic report runs/latest/slave.json runs/latest/master.json"""
+EXAMPLES["config"] = """examples:
+  telehaptic config                            the defaults, the best profile, and their hash
+  telehaptic config --profile thesis > thesis.toml"""
+EXAMPLES["certs"] = """examples:
+  telehaptic certs secure/ --host 10.0.0.2     then: --config secure/security.toml on both roles"""
 
 
 def _float(text: str) -> float:
@@ -270,7 +278,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="end by itself S seconds after the session's traffic stops (compose; default: run until stopped)",
     )
     net.add_argument("--report-every-s", type=_float, default=5.0, metavar="S", help="how often --report is rewritten")
-    rep = sub.add_parser("report", help="the summary of roles started by hand, from their --report files")
+    rep = sub.add_parser(
+        "report", help="the summary of roles started by hand, from their --report files", epilog=EXAMPLES["report"]
+    )
     rep.add_argument("reports", nargs="+", metavar="FILE", help="SLAVE.json [MASTER.json [NETEM.json]]")
     add_session_options(rep, 200.0)
     # an option not given names nothing: the reports name their session (report_cmd.py)
@@ -285,7 +295,9 @@ def build_parser() -> argparse.ArgumentParser:
     view = sub.add_parser("view", help="open Rerun recordings (.rrd) in the Rerun viewer", epilog=EXAMPLES["view"])
     view.add_argument("paths", nargs="+", metavar="PATH", help="recordings, or run folders holding session.rrd")
     add_web_options(view)
-    certs = sub.add_parser("certs", help="make a CA, the roles' certificates and passwords for a secured session")
+    certs = sub.add_parser(
+        "certs", help="make a CA, the roles' certificates and passwords for a secured session", epilog=EXAMPLES["certs"]
+    )
     certs.add_argument("dir", metavar="DIR", help="an empty (or new) folder")
     certs.add_argument(
         "--host",
@@ -294,7 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME_OR_IP",
         help="the slave's address as the master dials it (repeatable; localhost is always in)",
     )
-    cfg = sub.add_parser("config", help="print the merged configuration as TOML")
+    cfg = sub.add_parser("config", help="print the merged configuration as TOML", epilog=EXAMPLES["config"])
     add_config_options(cfg)
     return parser
 
