@@ -94,7 +94,7 @@ EXAMPLES["report"] = """examples:
   telehaptic report runs/latest/slave.json runs/latest/master.json"""
 EXAMPLES["config"] = """examples:
   telehaptic config                            the defaults, the best profile, and their hash
-  telehaptic config --profile thesis > thesis.toml"""
+  telehaptic config --profile thesis           the thesis's protocol, as TOML that --config reads back"""
 EXAMPLES["certs"] = """examples:
   telehaptic certs secure/ --host 10.0.0.2     then: --config secure/security.toml on both roles"""
 
