@@ -515,6 +515,7 @@ def suite(jobs: int) -> str:
         ("`make test` on a fresh clone (install, ruff, mypy, pytest)", f"{wall / 60:.1f} min, exit {done.returncode}")
     ]
     rows += [("pytest's last line", last[0].strip("= ") if last else "—")]
+    rows += [("failed", line.split(" ")[1]) for line in done.stdout.splitlines() if line.startswith("FAILED ")]
     return table(("`make test`", "measured"), rows)
 
 

@@ -258,6 +258,21 @@ def _wait_port(port, proc, timeout=20):
     raise AssertionError(f"nothing listens on {port}")
 
 
+def _wait_rows(path, entity, rows, timeout_s=20.0):
+    """Until the saved recording holds `rows` rows of `entity` (or the deadline)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            chunks = {}
+            for ch in RrdReader(str(path)).stream().to_chunks():
+                chunks.setdefault(ch.entity_path, []).append(ch.to_record_batch())
+            if entity in chunks and _rows(chunks, entity) >= rows:
+                return
+        except (OSError, RuntimeError, ValueError):  # not there yet, or ends mid-chunk: read it again
+            pass
+        time.sleep(0.2)
+
+
 def test_live_stream_to_a_viewer_address(tmp_path):
     """--viewer HOST:PORT streams to a running viewer's gRPC port (here a headless
     `rerun --serve-grpc` that saves what it receives)."""
@@ -271,10 +286,16 @@ def test_live_stream_to_a_viewer_address(tmp_path):
         _wait_port(port, sink)
         r, summary = _sim(tmp_path, "--map", "map1", "--delay-ms", "200", "--viewer", f"127.0.0.1:{port}")
         assert r.returncode == 0, r.stderr
-        time.sleep(1.0)
+        _wait_rows(tmp_path / "received.rrd", "/map/robot", round(summary["time_s"] * 20))
     finally:
+        # the sink saves as it receives; a Ctrl-C it does not heed within seconds is its
+        # own (it sometimes lingers on a closed client): what it saved is what is checked
         sink.send_signal(signal.SIGINT)
-        sink.wait(20)
+        try:
+            sink.wait(10)
+        except subprocess.TimeoutExpired:
+            sink.kill()
+            sink.wait(10)
     chunks = {}
     for ch in RrdReader(str(tmp_path / "received.rrd")).stream().to_chunks():
         chunks.setdefault(ch.entity_path, []).append(ch.to_record_batch())
