@@ -36,8 +36,11 @@ lock:
 run: $(STAMP)
 	$(BIN)/telehaptic run --map map1 --algorithm prf --delay-ms 200 --deadband relative:0.2
 
+# Six workers on two cores: most of the suite waits on real-time sessions, not the CPU
+# (pytest-xdist; a module whose tests share a session runs on one, its xdist_group)
+TEST_WORKERS ?= 6
 test: lint $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 # ruff (lint and format) and mypy, on the whole tree (pyproject.toml configures them)
 lint: $(STAMP) typecheck

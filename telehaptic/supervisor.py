@@ -268,6 +268,11 @@ def run_session(args: Any) -> int:
                 # stops at once) and waits transport.peer_timeout_s for it; give it that.
                 try:
                     procs["slave"].wait(timeout=cfg.transport.peer_timeout_s + 5.0)
+                    if procs["master"].poll() == 0 and procs["netem"].poll() is None:
+                        # a master that ended well heard the session end (the slave's goal,
+                        # a person's quit) while the slave was still writing its data: the
+                        # slave's own outcome says how the session ended
+                        message = None
                 except subprocess.TimeoutExpired:
                     procs["slave"].terminate()
                 break

@@ -22,3 +22,9 @@ def _no_global_rng_use():
     before = np.random.get_state()[1].copy()
     yield
     assert np.array_equal(before, np.random.get_state()[1]), "a test or the code used np.random's global state"
+
+
+def pytest_collection_modifyitems(config, items):
+    """The real-time sessions (tests/system) first: under `make test` the workers
+    (pytest-xdist) take them as they come, and the longest last would end the run alone."""
+    items.sort(key=lambda item: 0 if item.get_closest_marker("system") else 1)

@@ -13,6 +13,9 @@ from telehaptic.configfile import data_path
 from telehaptic.experiment import load_experiment, read_done, run_experiment
 from telehaptic.report import aggregate, find, fmt
 
+# one worker runs them all: they share the module's sessions (made once)
+pytestmark = pytest.mark.xdist_group("experiment")
+
 SMOKE = data_path("experiments", "smoke.toml")
 
 

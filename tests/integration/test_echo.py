@@ -10,6 +10,9 @@ from telehaptic.session import SessionOptions
 from telehaptic.sim import run_sim
 from telehaptic.slave import node as slave_node
 
+# one worker runs them all: they share the module's sessions (made once)
+pytestmark = pytest.mark.xdist_group("echo")
+
 # on the dense profile (the echo needs a frame every tick, common/config.py), an ideal link (a
 # link without jitter is exact: the echo's own case), VFH+'s force as generated (its low-pass is
 # not the choice under test)

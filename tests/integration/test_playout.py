@@ -13,6 +13,9 @@ from telehaptic.session import SessionOptions, replace_section
 from telehaptic.sim import run_sim
 from tests.nodes import MS, HandLink
 
+# one worker runs them all: they share the module's sessions (made once)
+pytestmark = pytest.mark.xdist_group("playout")
+
 
 def _session(cfg, **link):
     opts = SessionOptions(map="map2", algorithm="vfh", delay_ms=200, deadband="relative:0.2", **link)

@@ -11,6 +11,7 @@ import pytest
 
 from telehaptic.netem.model import LinkParams
 from telehaptic.netem.relay import Relay, control, serve_control
+from tests.waiting import wait_until
 
 
 def _free_port(kind=socket.SOCK_STREAM):
@@ -300,7 +301,7 @@ def test_a_flood_of_udp_sources_evicts_them_not_the_real_client():
         for i in range(20):  # the real client: a history of datagrams
             real.sendto(struct.pack("!I", i), ("127.0.0.1", port))
         flood, sources = [], set()
-        for _ in range(3000):
+        for n_sent in range(1, 3001):
             f = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             f.sendto(b"x", ("127.0.0.1", port))
             sources.add(f.getsockname()[1])  # a port closed below may come back: one client
@@ -309,6 +310,10 @@ def test_a_flood_of_udp_sources_evicts_them_not_the_real_client():
                 for g in flood:
                     g.close()
                 flood = []
+                # paced to what the relay has read: a datagram the kernel drops from a full
+                # socket buffer (a busy machine) is no source the relay ever saw
+                sent = 20 + n_sent
+                wait_until(lambda: relay.stats()["m2s"]["packets_in"] >= sent, 10.0, "the relay reads the flood")  # noqa: B023 - called here, at once
         for g in flood:
             g.close()
         deadline = time.monotonic() + 5

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from tests.app.test_telemetry import read_recording
+from tests.waiting import under_way, wait_until
 
 pytestmark = pytest.mark.system
 # map 2 up to just past its first sphere: for the attacks whose subject is not the route
@@ -53,7 +54,7 @@ def test_a_stalled_slave_does_not_move_on_its_backlog(tmp_path):
     they were sent (their lateness), so the robot does not move on them: before, it drove
     0.70 m on commands up to 1.5 s old. It resumes on fresh commands and reaches the goal."""
     proc, run_dir, pids = _start_run(tmp_path, "--map", SHORT_MAP, "--delay-ms", "200", "--deadband", "relative:0.2")
-    time.sleep(7.0)  # under way
+    under_way(run_dir, 4.0, v_mps=0.3)
     stopped_ns = time.time_ns()
     os.kill(pids["slave"], signal.SIGSTOP)
     time.sleep(2.0)
@@ -85,7 +86,7 @@ def test_a_relay_that_delays_2_5_s_stops_the_robot_within_the_bound(tmp_path):
     proc, run_dir, _ = _start_run(tmp_path, "--map", SHORT_MAP, "--delay-ms", "200", "--deadband", "relative:0.2")
     ports = json.loads((run_dir / "ports.json").read_text())
     port, secret = ports["control"], Path(ports["control_secret_file"]).read_text().strip()
-    time.sleep(7.0)
+    under_way(run_dir, 4.0, v_mps=0.3)
     changed_ns = time.time_ns()
     assert control(port, {"set": "both", "delay_ms": 2500}, secret=secret) == {"ok": True}
     time.sleep(6.0)
@@ -189,7 +190,7 @@ def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
     z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{ports['slave']}"]))
     try:
         token = z.liveliness().declare_token(key(ports["session"], "alive/master"))
-        time.sleep(6.0)  # under way, with the stranger's token beside the master's
+        under_way(run_dir, 3.0)  # with the stranger's token beside the master's
         killed = time.monotonic()
         os.kill(pids["master"], signal.SIGKILL)
         out, err = proc.communicate(timeout=60)
@@ -225,7 +226,7 @@ def test_run_ends_its_roles_on_sigterm_and_sighup_and_keeps_their_data(tmp_path,
     master for 17 s, with no summary. Now they end as with Ctrl-C: every role stopped, the
     summary written from what they wrote, exit 130."""
     proc, run_dir, pids = _start_run(tmp_path, "--map", "map2", "--no-recording")
-    time.sleep(6.0)
+    under_way(run_dir, 4.0, v_mps=0.2)
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 130, err
@@ -237,10 +238,23 @@ def test_run_ends_its_roles_on_sigterm_and_sighup_and_keeps_their_data(tmp_path,
 def test_a_killed_run_takes_its_roles_with_it(tmp_path):
     """SIGKILL cannot be caught: each role asked the kernel to be told when `run` dies."""
     proc, run_dir, pids = _start_run(tmp_path, "--map", "map2", "--no-recording")
-    time.sleep(5.0)
+    under_way(run_dir, 2.0)
     proc.kill()
     proc.wait(timeout=10)
     assert _gone_within(list(pids.values()), 10.0) == []
+
+
+def _children(parent):
+    """The processes whose parent is `parent` (the others' come and go meanwhile: skipped)."""
+    out = []
+    for p in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{p}/stat") as fh:
+                if fh.read().rsplit(")", 1)[1].split()[1] == str(parent):
+                    out.append(int(p))
+        except OSError:
+            continue
+    return out
 
 
 def test_a_killed_experiment_takes_its_workers_with_it(tmp_path):
@@ -254,16 +268,12 @@ def test_a_killed_experiment_takes_its_workers_with_it(tmp_path):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    deadline = time.monotonic() + 30
-    workers = []
-    while len(workers) < 2 and time.monotonic() < deadline:
-        time.sleep(0.2)
-        workers = [
-            int(p)
-            for p in os.listdir("/proc")
-            if p.isdigit() and open(f"/proc/{p}/stat").read().rsplit(")", 1)[1].split()[1] == str(proc.pid)
-        ]
-    assert len(workers) >= 2
+
+    def two_workers():
+        found = _children(proc.pid)
+        return found if len(found) >= 2 else None
+
+    workers = wait_until(two_workers, 30.0, "the experiment's two workers")
     proc.kill()
     proc.wait(timeout=10)
     assert _gone_within(workers, 10.0) == []
@@ -290,7 +300,7 @@ def test_3000_udp_sources_leave_the_session_reaching_its_goal(tmp_path):
         preexec_fn=common_limit,
     )
     relay_port = json.loads((run_dir / "ports.json").read_text())["relay"]
-    time.sleep(5.0)
+    under_way(run_dir, 2.0)
     socks = []
     for _ in range(3000):
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -319,7 +329,7 @@ def test_a_huge_message_does_not_swell_the_slave(tmp_path):
 
     proc, run_dir, pids = _start_run(tmp_path, "--map", SHORT_MAP, "--no-recording")
     ports = json.loads((run_dir / "ports.json").read_text())
-    time.sleep(4.0)
+    under_way(run_dir, 2.0)
 
     def rss_mb():
         with open(f"/proc/{pids['slave']}/status") as fh:

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.system
+# one worker runs them all: they share the module's sessions (made once)
+pytestmark = [pytest.mark.system, pytest.mark.xdist_group("containers")]
 
 ROOT = Path(__file__).resolve().parents[2]
 ENGINE = shutil.which("podman") and shutil.which("podman-compose")

@@ -15,6 +15,7 @@ import pytest
 from telehaptic.configfile import load_config
 from telehaptic.netem.relay import control
 from telehaptic.start import start_wait_s
+from tests.waiting import under_way
 
 LOCAL = ["--map", "map2", "--algorithm", "vfh", "--deadband", "relative:0.2", "--no-recording"]
 LOCAL += ["--set", "operator.heading=local"]
@@ -73,7 +74,7 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
         time.sleep(0.1)
     ports = json.loads(next((tmp_path / "step").glob("2*/ports.json")).read_text())
     secret = Path(ports["control_secret_file"]).read_text().strip()
-    time.sleep(6.0)
+    under_way(next((tmp_path / "step").glob("2*/ports.json")).parent, 4.0)
     assert control(ports["control"], {"set": "both", "delay_ms": 1000}, secret=secret) == {"ok": True}
     time.sleep(8.0)
     assert control(ports["control"], {"set": "both", "delay_ms": 200}, secret=secret) == {"ok": True}

@@ -17,8 +17,10 @@ from pathlib import Path
 import pytest
 
 from telehaptic.netem.relay import control
+from tests.waiting import under_way
 
-pytestmark = pytest.mark.system
+# one worker runs them all: they share the module's sessions (made once)
+pytestmark = [pytest.mark.system, pytest.mark.xdist_group("faults")]
 # (seconds after the robot is under way, relay command); the outage ends are written out
 SCRIPTS = {
     "tcp_outages_and_delay_steps": (
@@ -75,7 +77,7 @@ def _session(tmp_path: Path, name: str, args: list[str], script: list) -> dict:
     (ports_file,) = glob.glob(f"{d}/2*/ports.json")
     ports = json.loads(Path(ports_file).read_text())
     port, secret = ports["control"], Path(ports["control_secret_file"]).read_text().strip()
-    time.sleep(5.0)  # roles up (~2 s), the robot under way
+    under_way(Path(ports_file).parent, 2.0)
     t0 = time.time_ns()
     applied = []
     for at_s, cmd in script:

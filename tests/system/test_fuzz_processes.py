@@ -21,6 +21,7 @@ from telehaptic.common.ports import DIRECTION, FRAMES
 from telehaptic.common.wire import decode_frame
 from telehaptic.hostile import ROLE_KINDS, hostile
 from telehaptic.transport import key, zenoh_config
+from tests.waiting import wait_until
 
 pytestmark = pytest.mark.system
 STREAMS = FRAMES  # the frame keys, m2s_frame and s2m_frame
@@ -88,7 +89,7 @@ def test_fuzzing_the_running_roles(tmp_path):
             k += 1
 
     try:
-        time.sleep(3.0)
+        wait_until(lambda: all(seen[s] for s in STREAMS), 60.0, "the roles' frames on both keys")
         fuzzer = threading.Thread(target=fuzz)
         fuzzer.start()
         assert procs[1].wait(timeout=120) == 0  # the slave ended normally

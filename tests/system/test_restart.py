@@ -10,6 +10,8 @@ import time
 
 import pytest
 
+from tests.waiting import under_way
+
 pytestmark = pytest.mark.system
 
 
@@ -50,13 +52,14 @@ def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
         log=log,
     )
     slave_args = [*common, "--listen", f"tcp/127.0.0.1:{sp}"]
-    first = _role("slave", *slave_args, "--report", str(tmp_path / "slave1.json"), log=log)
+    progress = ["--progress-file", str(tmp_path / "p1.json")]
+    first = _role("slave", *slave_args, "--report", str(tmp_path / "slave1.json"), *progress, log=log)
     master = _role(
         "master", *common, "--connect", f"tcp/127.0.0.1:{rp}", "--report", str(tmp_path / "master.json"), log=log
     )
     procs = [netem, first, master]
     try:
-        time.sleep(8.0)  # under way
+        under_way(tmp_path / "p1.json", 4.0, v_mps=0.2)
         first.send_signal(signal.SIGKILL)
         first.wait()
         time.sleep(1.5)
@@ -85,13 +88,21 @@ def test_a_restarted_master_is_followed_and_the_robot_waits_for_it(tmp_path):
         "netem", "--listen", f"tcp/127.0.0.1:{rp}", "--forward", f"tcp/127.0.0.1:{sp}", "--delay-ms", "200", log=log
     )
     slave = _role(
-        "slave", *common, "--listen", f"tcp/127.0.0.1:{sp}", "--report", str(tmp_path / "slave.json"), log=log
+        "slave",
+        *common,
+        "--listen",
+        f"tcp/127.0.0.1:{sp}",
+        "--report",
+        str(tmp_path / "slave.json"),
+        "--progress-file",
+        str(tmp_path / "progress.json"),
+        log=log,
     )
     master_args = [*common, "--connect", f"tcp/127.0.0.1:{rp}"]
     first = _role("master", *master_args, "--report", str(tmp_path / "master1.json"), log=log)
     procs = [netem, slave, first]
     try:
-        time.sleep(8.0)
+        under_way(tmp_path / "progress.json", 4.0, v_mps=0.2)
         killed_at = time.time_ns()
         first.send_signal(signal.SIGKILL)
         first.wait()

@@ -6,8 +6,11 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
+
+from tests.waiting import under_way, wait_until
 
 pytestmark = pytest.mark.system
 
@@ -154,7 +157,7 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
             break
         time.sleep(0.1)
     assert pids is not None
-    time.sleep(6.0)  # the robot is under way
+    under_way(found[0].parent, 3.0, v_mps=0.3)  # path_length_m > 0.5 below
     killed_at = time.time_ns()
     os.kill(pids["master"], signal.SIGKILL)
     out, err = proc.communicate(timeout=60)
@@ -198,7 +201,7 @@ def test_ctrl_c_stops_all_three_and_keeps_the_data(tmp_path, inherited):
         time.sleep(0.1)
     (pids_file,) = [p for p in tmp_path.glob("*/pids.json") if not p.parent.is_symlink()]
     pids = json.loads(pids_file.read_text())
-    time.sleep(6.0)  # the processes start (~2 s) and run a while
+    under_way(pids_file.parent, 3.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err
@@ -243,3 +246,40 @@ def test_run_on_a_terminal_shows_its_progress_once_a_second(tmp_path):
     assert b"timed out after 5.00 s" in out
     (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir() and not p.is_symlink()]
     assert not (run_dir / "progress.json").exists()
+
+
+def test_a_master_that_ends_before_the_slave_has_written_its_data_is_no_early_end(tmp_path):
+    """The slave announces its goal, writes its report, then closes its link and recording;
+    the master, hearing the end, may exit first (a loaded machine: the slave is slow to close).
+    Held here for sure: the slave is stopped (SIGSTOP) once its report is there, until the
+    master has gone. Before, `run` called that "the master process ended early", exit 1."""
+    short_map = str(Path(__file__).with_name("short_map.toml"))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", short_map],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    pids_file = wait_until(lambda: next(tmp_path.glob("2*/pids.json"), None), 60.0, "the roles started")
+    pids = json.loads(pids_file.read_text())
+    wait_until(lambda: (pids_file.parent / "slave.json").exists(), 120.0, "the slave's report", every_s=0.005)
+    os.kill(pids["slave"], signal.SIGSTOP)
+    try:
+        with open(f"/proc/{pids['slave']}/stat") as fh:
+            assert fh.read().rsplit(")", 1)[1].split()[0] == "T"  # held before it had ended
+        wait_until(lambda: _ended(pids["master"]), 30.0, "the master ends")
+    finally:
+        os.kill(pids["slave"], signal.SIGCONT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and "ended early" not in err, err
+    summary = json.loads((pids_file.parent / "summary.json").read_text())
+    assert summary["reached_goal"]
+
+
+def _ended(pid):
+    """Gone, or a zombie (it has ended and only waits for `run` to reap it)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True

@@ -15,7 +15,8 @@ from telehaptic.configfile import load_config
 from telehaptic.endpoints import free_port
 from telehaptic.transport import apply_security, zenoh_config
 
-pytestmark = pytest.mark.system
+# one worker runs them all: they share the module's sessions (made once)
+pytestmark = [pytest.mark.system, pytest.mark.xdist_group("security")]
 
 
 @pytest.fixture(scope="module")
