@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed-stamp
 BIN    := $(VENV)/bin
 LOCK   := config/lock
 
-.PHONY: run test lint typecheck figures figures-long clean lock
+.PHONY: run test check lint typecheck figures figures-long clean lock
 
 # The dependencies come from the lock, hash-checked (docs/install.md); the package
 # itself is installed editable on top, without touching them. A .venv whose making
@@ -41,6 +41,12 @@ run: $(STAMP)
 TEST_WORKERS ?= 6
 test: lint $(STAMP)
 	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
+
+# The inner loop (about 20 s here): lint, types and the unit tests of the pure layers and
+# of the figures' staleness. `make test` stays the whole suite.
+UNIT := tests/common tests/master tests/slave tests/netem tests/bench tests/app/test_layering.py
+check: lint $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 $(UNIT)
 
 # ruff (lint and format) and mypy, on the whole tree (pyproject.toml configures them)
 lint: $(STAMP) typecheck

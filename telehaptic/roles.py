@@ -611,6 +611,12 @@ def run_role(role: str, args: Any) -> int:
         link.close()
         if tel is not None:
             tel.close()
+        # The role's work is done (report written, link and recording closed). A SIGTERM
+        # from now on (`run`, or a test, stopping a master that heard the slave's end) asks
+        # for what is under way: ignored, it cannot kill the interpreter as it shuts down
+        # (Python resets its own handlers to the default then), and the exit status stays 0.
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, signal.SIG_IGN)
 
 
 def _role_telemetry(role: str, args: Any, cfg, opts, spec, session: str):

@@ -265,8 +265,8 @@ def test_a_master_that_ends_before_the_slave_has_written_its_data_is_no_early_en
     wait_until(lambda: (pids_file.parent / "slave.json").exists(), 120.0, "the slave's report", every_s=0.005)
     os.kill(pids["slave"], signal.SIGSTOP)
     try:
-        with open(f"/proc/{pids['slave']}/stat") as fh:
-            assert fh.read().rsplit(")", 1)[1].split()[0] == "T"  # held before it had ended
+        held = wait_until(lambda: _state(pids["slave"]) if _state(pids["slave"]) in ("T", "Z") else None, 5.0, "held")
+        assert held == "T"  # stopped before it had ended (Z)
         wait_until(lambda: _ended(pids["master"]), 30.0, "the master ends")
     finally:
         os.kill(pids["slave"], signal.SIGCONT)
@@ -276,10 +276,14 @@ def test_a_master_that_ends_before_the_slave_has_written_its_data_is_no_early_en
     assert summary["reached_goal"]
 
 
-def _ended(pid):
-    """Gone, or a zombie (it has ended and only waits for `run` to reap it)."""
+def _state(pid):
+    """The process's state letter (R, S, T stopped, Z ended and not yet reaped), Z once gone."""
     try:
         with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+            return fh.read().rsplit(")", 1)[1].split()[0]
     except FileNotFoundError:
-        return True
+        return "Z"
+
+
+def _ended(pid):
+    return _state(pid) == "Z"
