@@ -25,6 +25,12 @@ def _no_global_rng_use():
 
 
 def pytest_collection_modifyitems(config, items):
-    """The real-time sessions (tests/system) first: under `make test` the workers
-    (pytest-xdist) take them as they come, and the longest last would end the run alone."""
-    items.sort(key=lambda item: 0 if item.get_closest_marker("system") else 1)
+    """The longest first: the modules whose tests share sessions made once (an xdist_group:
+    one worker runs them all), then the real-time sessions (tests/system), then the rest.
+    Under `make test` the workers (pytest-xdist) take them as they come, and a long one
+    taken last would end the run alone."""
+
+    def order(item):
+        return 0 if item.get_closest_marker("xdist_group") else 1 if item.get_closest_marker("system") else 2
+
+    items.sort(key=order)
