@@ -259,22 +259,22 @@ def run_session(args: Any) -> int:
         while procs["slave"].poll() is None:
             if show:
                 shown.poll(time.monotonic())
-            for role in ("netem", "master"):
-                code = procs[role].poll()
-                if code is not None and message is None:
-                    message = f"the {role} process ended early (exit {code}); stopping the session"
-            if message and procs["slave"].poll() is None:
+            ended = [(role, code) for role in ("netem", "master") if (code := procs[role].poll()) is not None]
+            if ended:
                 # The slave notices a lost master by itself (liveliness, watchdog: the robot
                 # stops at once) and waits transport.peer_timeout_s for it; give it that.
+                role, code = ended[0]
                 try:
                     procs["slave"].wait(timeout=cfg.transport.peer_timeout_s + 5.0)
-                    if procs["master"].poll() == 0 and procs["netem"].poll() is None:
-                        # a master that ended well heard the session end (the slave's goal,
-                        # a person's quit) while the slave was still writing its data: the
-                        # slave's own outcome says how the session ended
-                        message = None
+                    # a master that ended well heard the session end (the slave's goal, a
+                    # person's quit) while the slave was still writing its data: the slave's
+                    # own outcome then says how the session ended
+                    well = role == "master" and code == 0
                 except subprocess.TimeoutExpired:
                     procs["slave"].terminate()
+                    well = False
+                if not well:
+                    message = f"the {role} process ended early (exit {code}); stopping the session"
                 break
             if time.monotonic() > deadline:
                 message = "the session overran its time limit; stopping it"

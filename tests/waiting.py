@@ -2,6 +2,7 @@
 port, a count) until a deadline, so that it is as quick as the machine and no quicker."""
 
 import json
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -41,3 +42,26 @@ def under_way(progress: Path, t_s: float, v_mps: float = 0.05, timeout_s: float 
         return now if now is not None and now["t_s"] >= t_s and now["v_mps"] > v_mps else None
 
     return wait_until(moving, timeout_s, f"the robot under way {t_s:g} s into the session ({progress})")
+
+
+def process_state(pid: int) -> str:
+    """The process's state letter from /proc (R, S, T stopped, ...), "Z" once it has ended:
+    a zombie only waits for its parent to reap it, and a reaped one is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return "Z"
+
+
+def children(parent: int) -> list[int]:
+    """The processes whose parent is `parent` (the others' may come and go meanwhile)."""
+    out = []
+    for p in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open(f"/proc/{p}/stat") as fh:
+                if fh.read().rsplit(")", 1)[1].split()[1] == str(parent):
+                    out.append(int(p))
+        except OSError:
+            continue
+    return out

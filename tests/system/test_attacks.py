@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from tests.app.test_telemetry import read_recording
-from tests.waiting import under_way, wait_until
+from tests.waiting import children, process_state, under_way, wait_until
 
 pytestmark = pytest.mark.system
 # map 2 up to just past its first sphere: for the attacks whose subject is not the route
@@ -205,12 +205,7 @@ def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
 
 
 def _alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    with open(f"/proc/{pid}/stat") as fh:  # a zombie has ended: it only waits to be reaped
-        return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    return process_state(pid) != "Z"
 
 
 def _gone_within(pids, seconds):
@@ -244,19 +239,6 @@ def test_a_killed_run_takes_its_roles_with_it(tmp_path):
     assert _gone_within(list(pids.values()), 10.0) == []
 
 
-def _children(parent):
-    """The processes whose parent is `parent` (the others' come and go meanwhile: skipped)."""
-    out = []
-    for p in filter(str.isdigit, os.listdir("/proc")):
-        try:
-            with open(f"/proc/{p}/stat") as fh:
-                if fh.read().rsplit(")", 1)[1].split()[1] == str(parent):
-                    out.append(int(p))
-        except OSError:
-            continue
-    return out
-
-
 def test_a_killed_experiment_takes_its_workers_with_it(tmp_path):
     exp = tmp_path / "e.toml"
     exp.write_text(
@@ -270,7 +252,7 @@ def test_a_killed_experiment_takes_its_workers_with_it(tmp_path):
     )
 
     def two_workers():
-        found = _children(proc.pid)
+        found = children(proc.pid)
         return found if len(found) >= 2 else None
 
     workers = wait_until(two_workers, 30.0, "the experiment's two workers")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.waiting import under_way, wait_until
+from tests.waiting import process_state, under_way, wait_until
 
 pytestmark = pytest.mark.system
 
@@ -265,25 +265,12 @@ def test_a_master_that_ends_before_the_slave_has_written_its_data_is_no_early_en
     wait_until(lambda: (pids_file.parent / "slave.json").exists(), 120.0, "the slave's report", every_s=0.005)
     os.kill(pids["slave"], signal.SIGSTOP)
     try:
-        held = wait_until(lambda: _state(pids["slave"]) if _state(pids["slave"]) in ("T", "Z") else None, 5.0, "held")
-        assert held == "T"  # stopped before it had ended (Z)
-        wait_until(lambda: _ended(pids["master"]), 30.0, "the master ends")
+        wait_until(lambda: process_state(pids["slave"]) in ("T", "Z"), 5.0, "the slave held")
+        assert process_state(pids["slave"]) == "T"  # stopped before it had ended
+        wait_until(lambda: process_state(pids["master"]) == "Z", 30.0, "the master ends")
     finally:
         os.kill(pids["slave"], signal.SIGCONT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0 and "ended early" not in err, err
     summary = json.loads((pids_file.parent / "summary.json").read_text())
     assert summary["reached_goal"]
-
-
-def _state(pid):
-    """The process's state letter (R, S, T stopped, Z ended and not yet reaped), Z once gone."""
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0]
-    except FileNotFoundError:
-        return "Z"
-
-
-def _ended(pid):
-    return _state(pid) == "Z"
