@@ -12,6 +12,7 @@ import socket
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -19,9 +20,20 @@ from typing import Any
 from telehaptic.common.errors import ConfigError
 
 from .chatter import SAY
+from .configfile import Config, config_toml
 from .endpoints import free_port
+from .files import UsageError, check_free_space, load_report, write_atomically
+from .lifecycle import child_env
+from .merge import merge_reports
+from .netem_role import make_secret_file
+from .person import PEOPLE, check_terminal, input_options, replay_of
+from .progress import ProgressLine, wants_progress
 from .recordings import merge_recordings
+from .session import SessionOptions, session_from_args
 from .start import start_wait_s
+from .summary import summary_table
+from .transport import check_security
+from .viewer import Viewer, open_viewer, serve_until_interrupted
 
 ROLE_ORDER = ("netem", "slave", "master")
 PEER_GRACE_S = 45.0  # beyond the time limit: waiting for the peers, writing reports
@@ -76,8 +88,6 @@ def saved_in(root: Path, run_dir: Path) -> str:
 
 def _write_summary(summary: dict[str, Any], run_dir: Path, json_path: str | None) -> str | None:
     """summary.json in the run folder, and --json; what could not be written, or None."""
-    from telehaptic.files import UsageError, write_atomically
-
     text = json.dumps(summary, indent=2) + "\n"
     try:
         write_atomically(str(run_dir / "summary.json"), text)
@@ -115,43 +125,161 @@ def _input_args(args: Any) -> list[str]:
     return out
 
 
-def run_session(args: Any) -> int:
-    """Slave, relay and master as three OS processes on loopback; merge their reports."""
-    from telehaptic.configfile import config_toml
-    from telehaptic.files import check_free_space, load_report, write_atomically
-    from telehaptic.lifecycle import child_env
-    from telehaptic.merge import merge_reports
-    from telehaptic.netem_role import make_secret_file
-    from telehaptic.person import PEOPLE, check_terminal, input_options, replay_of
-    from telehaptic.progress import ProgressLine, wants_progress
-    from telehaptic.session import session_from_args
+BUSY = "Address already in use"  # EADDRINUSE as the relay and Zenoh report it
+START_ATTEMPTS = 3  # a port another process took between our pick and the role's bind
 
-    input_options(args)
-    cfg, opts, spec = session_from_args(args, distributed=True)  # bad input stops here, before any process
-    person = cfg.operator.kind in PEOPLE  # the master takes this terminal
-    check_terminal(cfg.operator.kind)
-    replay_of(cfg.operator.kind, args)  # read here too: a bad recording is one line before anything starts
-    from telehaptic.viewer import open_viewer
 
+@dataclass(frozen=True)
+class Ports:
+    """The loopback ports of one start of a session: the slave's listener, the relay's, the
+    relay's control port."""
+
+    slave: int
+    relay: int
+    control: int
+
+    @classmethod
+    def pick(cls, kind: int) -> Ports:
+        return cls(free_port(kind), free_port(kind), free_port(socket.SOCK_STREAM))
+
+
+def _commands(
+    args: Any, cfg: Config, run_dir: Path, ports: Ports, common: list[str], live: list[str]
+) -> dict[str, list[str]]:
+    """The three roles' command lines: the relay between the master's dial and the slave's listener."""
+    proto = args.transport
+    zproto = "tls" if cfg.security.tls else proto  # what the roles speak; the relay carries its bytes
+    exe = [sys.executable, "-m", "telehaptic"]
+
+    def rrd_arg(role: str) -> list[str]:
+        return [] if args.no_recording else ["--rrd", str(run_dir / f"{role}.rrd")]
+
+    link = cfg.link
+    netem = ["netem", "--listen", f"{proto}/127.0.0.1:{ports.relay}", "--forward", f"{proto}/127.0.0.1:{ports.slave}"]
+    netem += ["--delay-ms", repr(link.delay_ms), "--jitter-ms", repr(link.jitter_ms), "--loss", repr(link.loss)]
+    netem += ["--rate-bps", repr(link.rate_bps), "--seed", str(args.seed)]
+    netem += ["--control", f"127.0.0.1:{ports.control}", "--control-secret-file", str(run_dir / "control.secret")]
+    netem += ["--report", str(run_dir / "netem.json"), "--report-every-s", "1"]  # the progress line's bytes/s
+    slave = ["slave", *common, "--listen", f"{zproto}/127.0.0.1:{ports.slave}", "--report", str(run_dir / "slave.json")]
+    slave += ["--progress-file", str(run_dir / "progress.json"), *rrd_arg("slave"), *live]
+    master = [
+        "master",
+        *common,
+        "--connect",
+        f"{zproto}/127.0.0.1:{ports.relay}",
+        "--report",
+        str(run_dir / "master.json"),
+    ]
+    master += [*rrd_arg("master"), *live, *_input_args(args)]
+    return {"netem": exe + netem, "slave": exe + slave, "master": exe + master}
+
+
+def _launch(
+    cmds: dict[str, list[str]], run_dir: Path, person: bool, env: dict[str, str]
+) -> dict[str, subprocess.Popen]:
+    """The roles started, relay first; pids.json names them."""
+    procs: dict[str, subprocess.Popen] = {}
+    for role in ROLE_ORDER:
+        log = open(run_dir / f"{role}.log", "w")
+        if person and role == "master":  # the panel on this terminal, the role's lines in its log
+            procs[role] = subprocess.Popen(cmds[role], stderr=log, env=env)
+        else:  # with a person at the terminal, out of its Ctrl-C (a process group of their own)
+            procs[role] = subprocess.Popen(
+                cmds[role],
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=env,
+                start_new_session=person,
+            )
+        if role == "netem":
+            time.sleep(0.2)
+    (run_dir / "pids.json").write_text(json.dumps({r: p.pid for r, p in procs.items()}) + "\n")
+    return procs
+
+
+def lost_its_port(role: str, code: int | None, run_dir: Path) -> bool:
+    """The role could not listen because another process took its port since we picked it
+    (exit 2 and EADDRINUSE in its log): the session starts again on other ports."""
+    if role not in ("netem", "slave") or code != 2:
+        return False
+    try:
+        return BUSY in (run_dir / f"{role}.log").read_text(errors="replace")
+    except OSError:
+        return False
+
+
+def _stop_all(procs: dict[str, subprocess.Popen]) -> None:
+    """Every role still running told to end (SIGTERM), then waited for (killed after 5 s)."""
+    for role in ("master", "slave", "netem"):
+        p = procs.get(role)
+        if p is not None and p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in procs.values():
+        end_within(p, 5.0)
+
+
+def _watch(procs: dict[str, subprocess.Popen], cfg: Config, run_dir: Path, shown: ProgressLine | None) -> str | None:
+    """Until the slave ends: what went wrong (a role that ended early, an overrun), or None."""
+    deadline = (
+        time.monotonic() + cfg.session.time_limit_s + PEER_GRACE_S + start_wait_s(cfg) - cfg.transport.peer_timeout_s
+    )
+    while procs["slave"].poll() is None:
+        if shown is not None:
+            shown.poll(time.monotonic())
+        ended = [(role, code) for role in ("netem", "master") if (code := procs[role].poll()) is not None]
+        if ended:
+            role, code = ended[0]
+            if lost_its_port(role, code, run_dir):
+                return None
+            return _slave_after(procs["slave"], role, code, cfg.transport.peer_timeout_s)
+        if time.monotonic() > deadline:
+            procs["slave"].terminate()
+            return "the session overran its time limit; stopping it"
+        time.sleep(0.1)
+    return None
+
+
+def _slave_after(slave: subprocess.Popen, role: str, code: int, peer_timeout_s: float) -> str | None:
+    """The slave notices a lost master by itself (liveliness, watchdog: the robot stops at
+    once) and waits peer_timeout_s for it; it gets that. A master that ended well (exit 0)
+    heard the session end (the slave's goal, a person's quit) while the slave was still
+    writing its data: the slave's own outcome then says how the session ended."""
+    try:
+        slave.wait(timeout=peer_timeout_s + 5.0)
+    except subprocess.TimeoutExpired:
+        slave.terminate()
+        return f"the {role} process ended early (exit {code}); stopping the session"
+    if role == "master" and code == 0:
+        return None
+    return f"the {role} process ended early (exit {code}); stopping the session"
+
+
+def _refuse_before_start(args: Any, cfg: Config) -> None:
+    """What would stop the session, refused before any process or folder exists."""
     # a recording takes ~0.35 MB per second of session (BENCHMARKS.md): refuse a disk that
     # cannot hold it before anything starts (a disk that fills mid-session loses the results)
     need = 1_000_000 if args.no_recording else 2_000_000 + int(400_000 * cfg.session.time_limit_s)
     hint = "free space, choose another --runs-dir" + ("" if args.no_recording else ", or pass --no-recording")
     check_free_space(Path(args.runs_dir), need, "a session of this time limit", hint)
-    proto = args.transport
-    if cfg.security.tls and proto != "tcp":
+    if cfg.security.tls and args.transport != "tcp":
         raise ConfigError("security.tls: TLS runs over TCP; use --transport tcp")
-    from telehaptic.transport import check_security
-
     for role in ("slave", "master"):
         check_security(cfg.security, role)
     if args.no_recording and (args.viewer is not None or args.web or args.rrd):
         raise ConfigError("--no-recording: not with --rrd, --viewer or --web")
+
+
+def run_session(args: Any) -> int:
+    """Slave, relay and master as three OS processes on loopback; merge their reports."""
+    input_options(args)
+    cfg, opts, _ = session_from_args(args, distributed=True)  # bad input stops here, before any process
+    person = cfg.operator.kind in PEOPLE  # the master takes this terminal
+    check_terminal(cfg.operator.kind)
+    replay_of(cfg.operator.kind, args)  # read here too: a bad recording is one line before anything starts
+    _refuse_before_start(args, cfg)
     viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
     run_dir = new_run_dir(Path(args.runs_dir))  # refused input has stopped above: no empty run folder
-    zproto = "tls" if cfg.security.tls else proto  # what the roles speak; the relay carries its bytes
-    kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
-    slave_port, relay_port, control_port = free_port(kind), free_port(kind), free_port(socket.SOCK_STREAM)
     session_id = f"run-{secrets.token_hex(4)}"
     secret_file = run_dir / "control.secret"  # the relay's control port takes commands with it only
     make_secret_file(str(secret_file))
@@ -159,66 +287,7 @@ def run_session(args: Any) -> int:
     write_atomically(str(config_file), config_toml(cfg))
     common = _session_args(args, config_file) + ["--session", session_id, "--recording-id", session_id]
     live = ["--viewer", viewer.grpc_url] if viewer is not None else []
-    exe = [sys.executable, "-m", "telehaptic"]
-
-    def rrd_arg(role: str) -> list[str]:
-        return [] if args.no_recording else ["--rrd", str(run_dir / f"{role}.rrd")]
-
-    cmds = {
-        "netem": exe
-        + [
-            "netem",
-            "--listen",
-            f"{proto}/127.0.0.1:{relay_port}",
-            "--forward",
-            f"{proto}/127.0.0.1:{slave_port}",
-            "--delay-ms",
-            repr(cfg.link.delay_ms),
-            "--jitter-ms",
-            repr(cfg.link.jitter_ms),
-            "--loss",
-            repr(cfg.link.loss),
-            "--rate-bps",
-            repr(cfg.link.rate_bps),
-            "--seed",
-            str(args.seed),
-            "--control",
-            f"127.0.0.1:{control_port}",
-            "--control-secret-file",
-            str(secret_file),
-            "--report",
-            str(run_dir / "netem.json"),
-            "--report-every-s",
-            "1",  # the progress line's bytes per second
-        ],
-        "slave": exe
-        + [
-            "slave",
-            *common,
-            "--listen",
-            f"{zproto}/127.0.0.1:{slave_port}",
-            "--report",
-            str(run_dir / "slave.json"),
-            "--progress-file",
-            str(run_dir / "progress.json"),
-            *rrd_arg("slave"),
-            *live,
-        ],
-        "master": exe
-        + [
-            "master",
-            *common,
-            "--connect",
-            f"{zproto}/127.0.0.1:{relay_port}",
-            "--report",
-            str(run_dir / "master.json"),
-            *rrd_arg("master"),
-            *live,
-            *_input_args(args),
-        ],
-    }
-    ports = {"slave": slave_port, "relay": relay_port, "control": control_port, "session": session_id}
-    (run_dir / "ports.json").write_text(json.dumps(ports | {"control_secret_file": str(secret_file)}) + "\n")
+    kind = socket.SOCK_STREAM if args.transport == "tcp" else socket.SOCK_DGRAM
     procs: dict[str, subprocess.Popen] = {}
     message = None
     # the logs are files: no colour codes (RUST_LOG); the roles end with `run` (lifecycle.py)
@@ -230,57 +299,26 @@ def run_session(args: Any) -> int:
     # SIGINT ignored, and Python then leaves it so (`kill -INT` ran the session to its goal).
     # With a person, Ctrl-C is the person's quit, the master's to handle: the robot stops first.
     previous[signal.SIGINT] = signal.signal(signal.SIGINT, (lambda *_: None) if person else _interrupt)
-    shown = ProgressLine(sys.stderr, run_dir / "progress.json", run_dir / "netem.json")
-    show = wants_progress(sys.stderr) and not person  # on a terminal only; a person has the panel
+    # the progress line on a terminal only; a person has the panel
+    shown = None
+    if wants_progress(sys.stderr) and not person:
+        shown = ProgressLine(sys.stderr, run_dir / "progress.json", run_dir / "netem.json")
     try:
-        for role in ROLE_ORDER:
-            log = open(run_dir / f"{role}.log", "w")
-            if person and role == "master":  # the panel on this terminal, the role's lines in its log
-                procs[role] = subprocess.Popen(cmds[role], stderr=log, env=role_env)
-            else:  # with a person at the terminal, out of its Ctrl-C (a process group of their own)
-                procs[role] = subprocess.Popen(
-                    cmds[role],
-                    stdout=log,
-                    stderr=subprocess.STDOUT,
-                    stdin=subprocess.DEVNULL,
-                    env=role_env,
-                    start_new_session=person,
-                )
-            if role == "netem":
-                time.sleep(0.2)
-        (run_dir / "pids.json").write_text(json.dumps({r: p.pid for r, p in procs.items()}) + "\n")
-        deadline = (
-            time.monotonic()
-            + cfg.session.time_limit_s
-            + PEER_GRACE_S
-            + start_wait_s(cfg)
-            - cfg.transport.peer_timeout_s
-        )
-        while procs["slave"].poll() is None:
-            if show:
-                shown.poll(time.monotonic())
-            ended = [(role, code) for role in ("netem", "master") if (code := procs[role].poll()) is not None]
-            if ended:
-                # The slave notices a lost master by itself (liveliness, watchdog: the robot
-                # stops at once) and waits transport.peer_timeout_s for it; give it that.
-                role, code = ended[0]
-                try:
-                    procs["slave"].wait(timeout=cfg.transport.peer_timeout_s + 5.0)
-                    # a master that ended well heard the session end (the slave's goal, a
-                    # person's quit) while the slave was still writing its data: the slave's
-                    # own outcome then says how the session ended
-                    well = role == "master" and code == 0
-                except subprocess.TimeoutExpired:
-                    procs["slave"].terminate()
-                    well = False
-                if not well:
-                    message = f"the {role} process ended early (exit {code}); stopping the session"
+        for attempt in range(1, START_ATTEMPTS + 1):
+            ports = Ports.pick(kind)
+            named = {"slave": ports.slave, "relay": ports.relay, "control": ports.control, "session": session_id}
+            (run_dir / "ports.json").write_text(json.dumps(named | {"control_secret_file": str(secret_file)}) + "\n")
+            procs = _launch(_commands(args, cfg, run_dir, ports, common, live), run_dir, person, role_env)
+            message = _watch(procs, cfg, run_dir, shown)
+            taken = [r for r in ("netem", "slave") if lost_its_port(r, procs[r].poll(), run_dir)]
+            if taken and attempt == START_ATTEMPTS:
+                message = f"another process took the {taken[0]}'s port at each of {START_ATTEMPTS} starts"
+            if not taken or attempt == START_ATTEMPTS:
                 break
-            if time.monotonic() > deadline:
-                message = "the session overran its time limit; stopping it"
-                procs["slave"].terminate()
-                break
-            time.sleep(0.1)
+            _stop_all(procs)
+            for role in ROLE_ORDER:
+                (run_dir / f"{role}.json").unlink(missing_ok=True)
+            SAY.info(f"telehaptic run: another process took the {taken[0]}'s port; starting again on other ports")
         if not end_within(procs["slave"], 10.0):
             message = f"{message or 'stopping the session'}; the slave did not end when told to and was killed"
         if procs["master"].poll() is None:  # the session is over: the master ends now
@@ -289,17 +327,19 @@ def run_session(args: Any) -> int:
     except KeyboardInterrupt:
         message = "interrupted"
     finally:
-        if show:
+        if shown is not None:
             shown.clear()
         (run_dir / "progress.json").unlink(missing_ok=True)  # a display's state, not a result
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        for role in ("master", "slave", "netem"):
-            p = procs.get(role)
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in procs.values():
-            end_within(p, 5.0)
+        _stop_all(procs)
+    return _finish(args, cfg, opts, run_dir, message, viewer)
+
+
+def _finish(
+    args: Any, cfg: Config, opts: SessionOptions, run_dir: Path, message: str | None, viewer: Viewer | None
+) -> int:
+    """The roles' reports merged into the summary (printed, written); the exit status."""
     slave_rep = load_report(run_dir / "slave.json")
     if slave_rep is None:
         why = f"{message}; " if message else ""
@@ -308,7 +348,7 @@ def run_session(args: Any) -> int:
     summary = merge_reports(
         cfg, opts, slave_rep, load_report(run_dir / "master.json"), load_report(run_dir / "netem.json")
     )
-    summary["transport"] = zproto  # what the roles spoke: tls over the relay's tcp
+    summary["transport"] = "tls" if cfg.security.tls else args.transport  # what the roles spoke
     summary["run_dir"] = str(run_dir)
     recording = None if args.no_recording else merge_recordings(run_dir)
     if recording is not None:
@@ -318,8 +358,6 @@ def run_session(args: Any) -> int:
                 shutil.copyfile(recording, args.rrd)
             except OSError as exc:
                 SAY.warning(f"telehaptic run: could not copy the recording to {args.rrd}: {exc.strerror}")
-    from telehaptic.summary import summary_table
-
     unwritten = _write_summary(summary, run_dir, args.json)
     if args.json != "-":
         sys.stdout.write(summary_table(summary))
@@ -333,8 +371,6 @@ def run_session(args: Any) -> int:
         SAY.warning(f"telehaptic run: {message or slave_rep['reason']}; the slave's data up to then is in {run_dir}")
         status = 130 if message == "interrupted" else 1
     if viewer is not None and viewer.web_url and message != "interrupted":
-        from telehaptic.viewer import serve_until_interrupted
-
         serve_until_interrupted(viewer)
     elif viewer is not None:
         viewer.stop()

@@ -1,8 +1,10 @@
 """Distributed sessions: slave, netem relay and master as real processes over Zenoh on loopback."""
 
+import dataclasses
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -274,3 +276,34 @@ def test_a_master_that_ends_before_the_slave_has_written_its_data_is_no_early_en
     assert proc.returncode == 0 and "ended early" not in err, err
     summary = json.loads((pids_file.parent / "summary.json").read_text())
     assert summary["reached_goal"]
+
+
+@pytest.mark.parametrize("role", ["slave", "netem"])
+def test_a_port_taken_between_its_pick_and_the_bind_starts_the_session_again(tmp_path, monkeypatch, capsys, role):
+    """`run` picks free ports, then its roles bind them; under load another process took one
+    in between (the slave: "Address already in use", exit 2, and `run` ended "the slave left
+    no report", exit 1). The session now starts again on other ports and runs to its goal."""
+    from telehaptic import supervisor
+    from telehaptic.cli import main
+
+    holder = socket.socket()
+    holder.bind(("127.0.0.1", 0))
+    holder.listen()
+    taken = holder.getsockname()[1]
+    fresh = supervisor.Ports.pick(socket.SOCK_STREAM)
+    first = dataclasses.replace(fresh, **{"slave" if role == "slave" else "relay": taken})
+    picks = iter([first])
+    real_pick = supervisor.Ports.pick
+    monkeypatch.setattr(supervisor.Ports, "pick", lambda kind: next(picks, None) or real_pick(kind))
+    short_map = str(Path(__file__).with_name("short_map.toml"))
+    try:
+        code = main(["run", "--runs-dir", str(tmp_path), "--map", short_map, "--no-recording", "--json", "-"])
+    finally:
+        holder.close()
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert f"another process took the {role}'s port; starting again on other ports" in err
+    assert json.loads(out)["reached_goal"]
+    run_dir, _ = _summary(tmp_path)
+    ports = json.loads((run_dir / "ports.json").read_text())
+    assert taken not in (ports["slave"], ports["relay"])  # the second start's ports
