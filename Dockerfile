@@ -45,8 +45,8 @@ COPY --from=roles-venv /opt/venv /opt/venv
 WORKDIR /home/teleop
 # 7447: the slave's Zenoh listener; 7448: the relay's listener; 7449: the relay's control port
 EXPOSE 7447 7448 7449
-# the command runs as the owner of /runs, the report folder (telehaptic/container.py)
-ENTRYPOINT ["python", "-m", "telehaptic.container"]
+# the command runs as the owner of /runs, the report folder (telehaptic/run/container.py)
+ENTRYPOINT ["python", "-m", "telehaptic.run.container"]
 CMD ["--help"]
 
 # The default (last) target: everything, the Rerun viewer included.
@@ -54,5 +54,5 @@ FROM base AS full
 COPY --from=deps /opt/venv /opt/venv
 WORKDIR /home/teleop
 EXPOSE 7447 7448 7449
-ENTRYPOINT ["python", "-m", "telehaptic.container"]
+ENTRYPOINT ["python", "-m", "telehaptic.run.container"]
 CMD ["--help"]

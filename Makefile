@@ -58,7 +58,7 @@ lint: $(STAMP) typecheck
 TC := build/typecheck/telehaptic
 typecheck: $(STAMP)
 	@rm -rf build/typecheck && mkdir -p $(TC)
-	@for f in telehaptic/*.py; do ln -s ../../../$$f $(TC)/; done
+	@for f in telehaptic/*; do ln -s ../../../$$f $(TC)/; done
 	@for d in common master slave netem; do ln -s ../../../$$d $(TC)/$$d; done
 	$(BIN)/mypy $(TC) bench docs/screenshot_web_viewer.py
 

@@ -4,7 +4,7 @@
 # ends by itself: the slave at the goal (or collision, time limit), the master when the
 # slave says so, the relay 5 s after the last byte it carried; then `compose up` returns.
 # The three reports land in ./runs/compose/ on the host, owned by whoever owns that folder
-# (the roles run as its owner: telehaptic/container.py). The outcome: each container's exit
+# (the roles run as its owner: telehaptic/run/container.py). The outcome: each container's exit
 # status (`docker compose ps -a`), the roles' last lines, and
 #   telehaptic report runs/compose/slave.json runs/compose/master.json runs/compose/netem.json
 # The relay's control port is published on the host's loopback (127.0.0.1:7449); its secret
@@ -24,7 +24,7 @@ services:
               "--deadband", "relative:0.2", "--session", "compose",
               "--listen", "tcp/0.0.0.0:7447", "--report", "/runs/slave.json"]
     healthcheck:
-      test: ["CMD", "python", "-m", "telehaptic.healthcheck", "tcp", "7447"]
+      test: ["CMD", "python", "-m", "telehaptic.run.healthcheck", "tcp", "7447"]
       interval: 2s
       timeout: 2s
       retries: 15
@@ -37,7 +37,7 @@ services:
               "--end-when-idle", "5", "--report", "/runs/netem.json"]
     ports: ["127.0.0.1:7449:7449"]
     healthcheck:
-      test: ["CMD", "python", "-m", "telehaptic.healthcheck", "tcp", "7448"]
+      test: ["CMD", "python", "-m", "telehaptic.run.healthcheck", "tcp", "7448"]
       interval: 2s
       timeout: 2s
       retries: 15

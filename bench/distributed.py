@@ -31,10 +31,10 @@ def latency_rows(period_s: float, count: int, cases: tuple) -> list[str]:
 
     import zenoh
 
-    from telehaptic.endpoints import free_port
+    from telehaptic.link.endpoints import free_port
+    from telehaptic.link.transport import zenoh_config
     from telehaptic.netem.model import LinkParams
     from telehaptic.netem.relay import Relay
-    from telehaptic.transport import zenoh_config
 
     rows = []
     for proto, via_relay, express in cases:

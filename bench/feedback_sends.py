@@ -16,9 +16,9 @@ import collections
 
 from telehaptic.common import deadband as db
 from telehaptic.configfile import load_config
+from telehaptic.drivers.sim import run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.session import SessionOptions
-from telehaptic.sim import run_sim
 from telehaptic.slave import node as slave_node
 
 BANDS = {"relative:0.2": lambda last: 0.2 * abs(last), "constant:0.1": lambda last: 0.1}

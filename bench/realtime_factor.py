@@ -18,9 +18,9 @@ import sys
 import time
 
 from telehaptic.configfile import load_config
+from telehaptic.drivers.sim import run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.session import SessionOptions
-from telehaptic.sim import run_sim
 
 CASES = [  # (algorithm, rate_hz, perception_divider)
     ("prf", 20.0, 1),

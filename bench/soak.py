@@ -7,7 +7,7 @@ Each session (`telehaptic run`, map1-3 and PRF/VFH+ in turn, TCP or UDP,
 relative deadband 0.2) gets, through the relay's control port, outages of
 0.3-10 s in a random direction, delay steps to 0.2-1 s and back, jitter and,
 on UDP, Gilbert-Elliott bursts; meanwhile a Zenoh session connected straight
-to the slave publishes hostile m2s messages (telehaptic.hostile) at 20 Hz.
+to the slave publishes hostile m2s messages (bench.hostile) at 20 Hz.
 Printed at the end: sessions, goals, collisions (must be 0), outages
 injected and robot stops, hostile messages sent and rejected, and the
 minimum channel energy in each direction (must be >= 0), and the smallest
@@ -35,11 +35,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from bench.hostile import KINDS, hostile  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.common.wire import M2S as M2S_DIR  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.common.wire import CmdMsg, Frame, WaveMsg, encode_frame  # noqa: E402 - the path is set above
-from telehaptic.hostile import KINDS, hostile  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.link.transport import key, zenoh_config  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.netem.relay import control as control_port  # noqa: E402 - runs from a checkout: the path is set above
-from telehaptic.transport import key, zenoh_config  # noqa: E402 - runs from a checkout: the path is set above
 
 M2S = ("m2s/frame",)  # the master's frames: the slave's only inbound key
 NEAR_MISS_M = 0.05  # a session that came this close to an obstacle is kept too

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 from telehaptic.common.config import Config
 from telehaptic.configfile import load_config
+from telehaptic.drivers.sim import Trace, run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import Fault
 from telehaptic.session import SessionOptions
-from telehaptic.sim import Trace, run_sim
 
 DELAY_S, TICK_S = 0.2, 0.05
 WINDOWS_S = [(3.0, 3.5), (6.0, 8.0), (11.0, 21.0)]

@@ -229,9 +229,9 @@ def let_go(jobs: int) -> str:
     """A person's let-go at full speed on map 1 (a replayed hand, virtual time): how soon the
     robot is below 0.01 m/s, against the bound tests/integration/test_let_go.py asserts."""
     from telehaptic.configfile import load_config
+    from telehaptic.drivers.sim import Trace, run_sim
     from telehaptic.maps_io import load_map
     from telehaptic.master.keys import InputTrack
-    from telehaptic.sim import Trace, run_sim
 
     cfg = load_config()
     spec = load_map("map1", cfg.robot.body_radius_m)

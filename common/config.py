@@ -301,7 +301,7 @@ def check_session_name(name: str, what: str) -> None:
 
 @dataclass(frozen=True)
 class SecurityConfig:
-    """Zenoh TLS, user/password and access control (telehaptic/transport.py; docs/reliability.md)."""
+    """Zenoh TLS, user/password and access control (telehaptic/link/transport.py; docs/reliability.md)."""
 
     tls: bool = _bool()
     ca_cert: str = _path()

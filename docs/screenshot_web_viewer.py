@@ -2,7 +2,7 @@
 
     python docs/screenshot_web_viewer.py RECORDING.rrd docs/figures/web_viewer.png [--wait-s 40]
 
-Serves the recording with `telehaptic.viewer.serve_web` (the `rerun` web viewer
+Serves the recording with `telehaptic.telemetry.viewer.serve_web` (the `rerun` web viewer
 on 127.0.0.1, analytics off), opens it in Debian's `chromium` (`apt-get install
 chromium`) with WebGL on SwiftShader, waits for the viewer to load and draw,
 and saves a PNG. Chromium is driven over its DevTools pipe (fd 3/4, NUL-
@@ -26,7 +26,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from telehaptic.viewer import serve_web
+from telehaptic.telemetry.viewer import serve_web
 
 
 class DevTools:

@@ -1,6 +1,6 @@
 """A person's keys, as the operator reads them: bytes from a terminal -> key names ->
 what is held. Pure: the terminal itself is read at the edge
-(telehaptic/keyboard.py), the time is passed in.
+(telehaptic/person/keyboard.py), the time is passed in.
 
 A terminal reports presses, never releases: a held key arrives once, then again
 and again at the terminal's repeat rate (after ~0.25-0.5 s, then every ~30-40 ms).

@@ -1,5 +1,5 @@
 import sys
 
-from telehaptic.cli import main
+from telehaptic.cli.main import main
 
 sys.exit(main())

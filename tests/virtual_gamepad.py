@@ -6,7 +6,7 @@ control tick of the console), and the rumble SDL plays on it is recorded: the te
 the force the person would feel at the device's end of SDL, not at ours.
 
 Through ctypes on the very SDL library pygame loaded (its wheel bundles it), so the device
-lives in the SDL instance that telehaptic.gamepad reads.
+lives in the SDL instance that telehaptic.person.gamepad reads.
 """
 
 from __future__ import annotations

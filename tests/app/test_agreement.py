@@ -2,8 +2,8 @@
 
 import pytest
 
-from telehaptic.agreement import announcement, decode_announcement, disagreement, encode_announcement
 from telehaptic.common.errors import ConfigError
+from telehaptic.link.agreement import announcement, decode_announcement, disagreement, encode_announcement
 from telehaptic.maps_io import load_map, map_path
 from telehaptic.session import replace_section
 

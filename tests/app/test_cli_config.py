@@ -170,7 +170,7 @@ def test_shipped_map_variants_resolve_by_name_and_nothing_outside_config_maps(tm
 def test_version_and_help_say_defaults_and_show_examples():
     """--version names the package and wire protocol; each command's --help gives the
     defaults of its options and ends with examples that are real commands (issue 17)."""
-    from telehaptic.cli import EXAMPLES, build_parser
+    from telehaptic.cli.parser import EXAMPLES, build_parser
     from telehaptic.common.wire import VERSION
 
     r = subprocess.run([sys.executable, "-m", "telehaptic", "--version"], capture_output=True, text=True)

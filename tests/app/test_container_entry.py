@@ -1,12 +1,12 @@
 """The image's two small helpers, run here on real sockets and folders: the entry point
-becomes the owner of the report folder (telehaptic/container.py), and the healthcheck
+becomes the owner of the report folder (telehaptic/run/container.py), and the healthcheck
 sees a listening or bound port in /proc/net without connecting to it."""
 
 import os
 import socket
 
-from telehaptic.container import IMAGE_USER, run_as
-from telehaptic.healthcheck import bound, main
+from telehaptic.run.container import IMAGE_USER, run_as
+from telehaptic.run.healthcheck import bound, main
 
 
 def test_root_becomes_the_report_folders_owner_and_others_stay_who_they_are(tmp_path):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from telehaptic.cli import build_parser
+from telehaptic.cli.parser import build_parser
 from telehaptic.files import UsageError
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -1,11 +1,11 @@
-"""telehaptic/endpoints.py: endpoints on the command line, and the local ports `run` picks."""
+"""telehaptic/link/endpoints.py: endpoints on the command line, and the local ports `run` picks."""
 
 import socket
 
 import pytest
 
 from telehaptic.common.errors import ConfigError
-from telehaptic.endpoints import LOWEST_PORT, _ephemeral_low, free_port, parse_endpoint
+from telehaptic.link.endpoints import LOWEST_PORT, _ephemeral_low, free_port, parse_endpoint
 
 
 def test_an_endpoint_parses_or_says_what_it_expected():

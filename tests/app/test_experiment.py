@@ -10,8 +10,8 @@ import time
 import pytest
 
 from telehaptic.configfile import data_path
-from telehaptic.experiment import load_experiment, read_done, run_experiment
-from telehaptic.report import aggregate, find, fmt
+from telehaptic.experiments.grid import load_experiment, read_done, run_experiment
+from telehaptic.results.report import aggregate, find, fmt
 
 # one worker runs them all: they share the module's sessions (made once)
 pytestmark = pytest.mark.xdist_group("experiment")
@@ -116,7 +116,7 @@ def test_kill_and_resume_gives_the_same_results(tmp_path):
 
 
 def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch):
-    import telehaptic.experiment as E
+    import telehaptic.experiments.grid as E
 
     exp_file = tmp_path / "e.toml"
     exp_file.write_text('name = "f"\n[[sets]]\nname = "a"\nruns = 3\nmaps = ["map1"]\ntime_limit_s = 5.0\n')

@@ -19,7 +19,7 @@ pygame = pytest.importorskip("pygame")
 
 def test_no_gamepad_is_one_line_saying_what_to_do(monkeypatch):
     from telehaptic.common.errors import ConfigError
-    from telehaptic.gamepad import open_gamepad
+    from telehaptic.person.gamepad import open_gamepad
 
     monkeypatch.setenv("SDL_JOYSTICK_DEVICE", "/nonexistent")
     with pytest.raises(ConfigError, match="no gamepad found .* use --operator keyboard"):
@@ -67,10 +67,10 @@ def test_a_virtual_gamepad_drives_map2_rumbles_at_the_sphere_and_its_release_sto
     plays on the device is the felt force, small in the open and strong at the sphere; the
     stick let go (it springs back), the robot stops; q then ends the session."""
     from telehaptic.configfile import load_config
-    from telehaptic.gamepad import GamepadConsole, open_gamepad
+    from telehaptic.drivers.sim import Trace, run_sim
     from telehaptic.maps_io import load_map
+    from telehaptic.person.gamepad import GamepadConsole, open_gamepad
     from telehaptic.session import SessionOptions
-    from telehaptic.sim import Trace, run_sim
     from tests.virtual_gamepad import VirtualGamepad
 
     rate_hz, release_tick, quit_tick = 20, 26 * 20, 30 * 20

@@ -14,7 +14,7 @@ import pytest
 from telehaptic.common.errors import ConfigError
 from telehaptic.netem.model import LinkParams
 from telehaptic.netem.relay import Relay, control, serve_control, serve_control_unix
-from telehaptic.netem_role import _control_address, load_or_make_secret
+from telehaptic.run.netem_role import _control_address, load_or_make_secret
 
 
 @pytest.fixture
@@ -115,7 +115,7 @@ def test_a_control_address_parses():
 def test_end_when_idle_waits_for_a_session_and_then_for_quiet():
     """--end-when-idle S: not before anything was carried, not while keep-alives flow,
     and S seconds after the last packet (what ends the compose topology)."""
-    from telehaptic.netem_role import IdleWatch
+    from telehaptic.run.netem_role import IdleWatch
 
     watch = IdleWatch(5.0)
     assert not watch.ended(0, 0.0) and not watch.ended(0, 100.0)  # nothing carried yet: waits

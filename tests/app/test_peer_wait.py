@@ -1,7 +1,7 @@
 """A role waits, safe, for its peer: PeerWait expires only after the peer has been
 gone longer than the timeout without a break; Presence says whether it is there."""
 
-from telehaptic.roles import PeerWait, Presence
+from telehaptic.drivers.roles import PeerWait, Presence
 
 
 def test_expires_after_the_timeout_and_a_return_resets_it():
@@ -34,7 +34,7 @@ def _alone(tmp_path, delay_ms):
     import subprocess
     import sys
 
-    from telehaptic.endpoints import free_port
+    from telehaptic.link.endpoints import free_port
 
     cmd = [sys.executable, "-m", "telehaptic", "slave", "--listen", f"udp/127.0.0.1:{free_port(socket.SOCK_DGRAM)}"]
     cmd += ["--delay-ms", str(delay_ms), "--set", "transport.peer_timeout_s=1", "--session", "alone"]
@@ -46,7 +46,7 @@ def _alone(tmp_path, delay_ms):
 
 def test_the_start_waits_for_as_many_handshakes_on_a_slow_link(tmp_path):
     """transport.peer_timeout_s at the thesis's 200 ms; at 1 s one way stretched as Zenoh's
-    handshake timeout is (telehaptic.start.start_wait_s: 5.0 s against 2.5 s), so that a link
+    handshake timeout is (telehaptic.link.start.start_wait_s: 5.0 s against 2.5 s), so that a link
     whose handshakes may fail to reordering gets as many of them (issue 16: at 1 s, 30 ms of
     jitter and 1 % loss one session in eight had not started in 30 s)."""
     assert "no master appeared within 1 s" in _alone(tmp_path, 200)

@@ -73,7 +73,7 @@ def test_the_hash_follows_every_key_and_survives_a_round_trip(tmp_path):
 
 
 def test_every_command_takes_a_profile_and_the_summary_names_it(tmp_path):
-    from telehaptic.cli import build_parser
+    from telehaptic.cli.parser import build_parser
 
     parser = build_parser()
     for command in ("sim", "run", "slave", "master", "report", "config", "experiment"):
@@ -96,7 +96,7 @@ def test_every_command_takes_a_profile_and_the_summary_names_it(tmp_path):
 
 
 def test_an_experiment_names_its_profile_and_its_rows_record_it(tmp_path):
-    from telehaptic.experiment import load_experiment, run_experiment
+    from telehaptic.experiments.grid import load_experiment, run_experiment
 
     f = tmp_path / "e.toml"
     f.write_text(
@@ -127,7 +127,7 @@ def test_an_experiment_file_given_as_a_config_says_what_it_is():
 def test_an_experiment_s_figures_run_on_its_profile():
     """The traced runs of an experiment's figures (Fig. 5-1, 5-2, the paths) are made on the
     profile its first set names, not on the defaults."""
-    from telehaptic.figures import PATH_RUNS, trace_runs
+    from telehaptic.experiments.figures import PATH_RUNS, trace_runs
 
     ((_, _, summary),) = trace_runs(PATH_RUNS[:1], profile="thesis").values()
     assert summary["profile"] == "thesis" and summary["deadband_signal"] == "force"

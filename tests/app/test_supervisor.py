@@ -1,10 +1,10 @@
-"""telehaptic.supervisor's handling of the roles' processes."""
+"""telehaptic.run.supervisor's handling of the roles' processes."""
 
 import signal
 import subprocess
 import sys
 
-from telehaptic.supervisor import end_within
+from telehaptic.run.supervisor import end_within
 
 DEAF = "import signal, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); print('up', flush=True); time.sleep(60)"
 

@@ -1,4 +1,4 @@
-"""The dialling role's new Zenoh session (telehaptic.transport.Link.unstick), on loopback:
+"""The dialling role's new Zenoh session (telehaptic.link.transport.Link.unstick), on loopback:
 at the start when no frame of the peer came, and over UDP also after the start when the
 peer's frames stopped (issue 16: a 1 s UDP session with jitter and loss lost its s2m
 direction for good after one frame); over TCP a quiet peer after the start is an outage
@@ -9,7 +9,7 @@ import socket
 import pytest
 
 from telehaptic.configfile import load_config
-from telehaptic.transport import Link
+from telehaptic.link.transport import Link
 
 
 def _free_port(kind: int) -> int:

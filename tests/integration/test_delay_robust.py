@@ -8,10 +8,10 @@ of the loop. The full grid is BENCHMARKS.md's (config/experiments/delay.toml).""
 
 import pytest
 
+from telehaptic.drivers.sim import run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import Fault
 from telehaptic.session import SessionOptions, replace_section
-from telehaptic.sim import run_sim
 
 
 def _run(cfg, map_name, algorithm, delay_ms, heading, faults=(), time_limit_s=120.0):
@@ -61,7 +61,7 @@ def test_the_operator_view_predicts_where_the_robot_will_be(cfg):
     the reported position's (0.04 against 0.33 m)."""
     import math
 
-    from telehaptic.sim import Trace
+    from telehaptic.drivers.sim import Trace
 
     cfg = replace_section(cfg, "operator", heading="predicted")
     trace = Trace()

@@ -4,10 +4,10 @@ of its own forward wave; simulated sessions on the default profile."""
 import pytest
 
 from telehaptic.configfile import load_config
+from telehaptic.drivers.sim import run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.master import node as master_node
 from telehaptic.session import SessionOptions
-from telehaptic.sim import run_sim
 from telehaptic.slave import node as slave_node
 
 # one worker runs them all: they share the module's sessions (made once)

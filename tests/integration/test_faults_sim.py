@@ -5,11 +5,11 @@ README and docs/reliability.md state are asserted tick by tick."""
 
 import pytest
 
+from telehaptic.drivers.sim import Trace, run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import Fault
 from telehaptic.netem.model import GilbertElliott
 from telehaptic.session import SessionOptions
-from telehaptic.sim import Trace, run_sim
 
 DELAY_S, TICK_S = 0.2, 0.05
 OPTS = SessionOptions(map="map1", delay_ms=200.0, deadband="relative:0.2", time_limit_s=150.0)

@@ -1,5 +1,5 @@
 """Hostile frames injected into a simulated session's links (every kind of
-telehaptic.hostile, both directions): none is acted on, each is counted in
+bench.hostile, both directions): none is acted on, each is counted in
 `rejected` (the direction's frames, and each of its streams), and the
 trajectory is the same as without them, to the bit."""
 
@@ -7,12 +7,12 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from bench.hostile import KINDS, hostile
 from telehaptic.common.ports import DIRECTION, STREAMS_OF
 from telehaptic.configfile import load_config
-from telehaptic.hostile import KINDS, hostile
+from telehaptic.drivers.sim import Trace, run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.session import SessionOptions
-from telehaptic.sim import Trace, run_sim
 
 KEYS = tuple(DIRECTION)  # the link's keys: one frame per direction
 CFG = load_config([], [])
@@ -30,7 +30,7 @@ CLEAN_SUMMARY, CLEAN_TRACE = _clean()
 
 class HostileEnd:
     """A node's link end that also delivers a hostile payload every `every` drains of
-    its direction, made from the newest real frame of it (telehaptic.hostile)."""
+    its direction, made from the newest real frame of it (bench.hostile)."""
 
     def __init__(self, end, plan, every, rng, injected):
         self.end, self.plan, self.every, self.rng, self.injected = end, plan, every, rng, injected

@@ -3,12 +3,12 @@ distributed drivers' loop bodies over an in-process delay line, each side on its
 
 import pytest
 
-from telehaptic.drive import tick_ns
+from telehaptic.drivers.nodes import tick_ns
+from telehaptic.drivers.roles import MasterRole, SlaveRole
+from telehaptic.drivers.sim import SimSession, link_params
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import SimLink
-from telehaptic.roles import MasterRole, SlaveRole
 from telehaptic.session import SessionOptions, apply_options, replace_section
-from telehaptic.sim import SimSession, link_params
 
 S = 10**9
 

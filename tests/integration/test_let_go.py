@@ -7,11 +7,11 @@ from dataclasses import replace
 
 import pytest
 
+from telehaptic.drivers.sim import Trace, run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.master.keys import InputTrack
 from telehaptic.master.operators import HandInput
 from telehaptic.session import SessionOptions
-from telehaptic.sim import Trace, run_sim
 
 PUSH, LET_GO, AGAIN, LET_GO_AGAIN = 0, 200, 260, 400  # ticks at 20 Hz
 

@@ -4,12 +4,12 @@ give the same messages, byte for byte, and the same trajectory."""
 
 import pytest
 
-from telehaptic.drive import tick_ns
+from telehaptic.drivers.nodes import tick_ns
+from telehaptic.drivers.roles import MasterRole, SlaveRole
+from telehaptic.drivers.sim import SimSession, Trace, link_params, run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import SimLink
-from telehaptic.roles import MasterRole, SlaveRole
 from telehaptic.session import SessionOptions, apply_options
-from telehaptic.sim import SimSession, Trace, link_params, run_sim
 
 
 class Recorder:

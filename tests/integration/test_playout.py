@@ -6,11 +6,11 @@ import pytest
 
 from telehaptic.common.wire import GuideMsg, WaveMsg
 from telehaptic.configfile import load_config
+from telehaptic.drivers.sim import run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import Autopilot
 from telehaptic.session import SessionOptions, replace_section
-from telehaptic.sim import run_sim
 from tests.nodes import MS, HandLink
 
 # one worker runs them all: they share the module's sessions (made once)

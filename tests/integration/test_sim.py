@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from telehaptic.drivers.sim import Trace, run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.session import SessionOptions
-from telehaptic.sim import Trace, run_sim
 
 MAPS = ("map1", "map2", "map3")
 

@@ -44,8 +44,8 @@ def test_a_persons_hand_drives_the_same_wheel_and_lets_go_to_rest(cfg):
 
 def test_a_recorded_track_holds_each_input_until_the_next_and_reads_back(tmp_path):
     from telehaptic.common.errors import ConfigError
-    from telehaptic.keyboard import read_track, write_track
     from telehaptic.master.keys import InputTrack
+    from telehaptic.person.keyboard import read_track, write_track
 
     track = InputTrack()
     for k, hand in enumerate([HandInput(), HandInput(1.0, 0.0), HandInput(1.0, 0.0), HandInput(0.0, -1.0)]):

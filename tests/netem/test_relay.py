@@ -224,7 +224,7 @@ def test_the_master_leg_counts_packets_and_l2_bytes_as_a_capture_would():
         c = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         for i in range(100):
             c.sendto(struct.pack("!I", i), ("127.0.0.1", port))
-        time.sleep(0.2)
+        wait_until(lambda: relay.stats()["leg"]["m2s_packets"] >= 100, 5.0, "the relay counted the datagrams")
         leg = relay.stats()["leg"]
         # what the master sent counts on its leg, lost on the link model or not
         assert leg["m2s_packets"] == 100 and leg["m2s_l2_bytes"] == 100 * (4 + 42)
@@ -367,7 +367,7 @@ def test_a_delay_held_by_one_connection_does_not_hold_the_next():
         old = socket.create_connection(("127.0.0.1", port))
         relay.update("m2s", delay_s=20.0)
         old.sendall(b"held")
-        time.sleep(0.2)
+        wait_until(lambda: relay.stats()["m2s"]["bytes_in"] >= 4, 5.0, "the held bytes in the relay")
         relay.update("m2s", delay_s=0.05)
         new = socket.create_connection(("127.0.0.1", port))
         new.settimeout(5.0)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from telehaptic.run.healthcheck import bound
 from tests.app.test_telemetry import read_recording
 from tests.waiting import children, process_state, under_way, wait_until
 
@@ -181,7 +182,7 @@ def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
     (3 s) it is gone, and the slave ends "master lost" peer_timeout_s after that."""
     import zenoh
 
-    from telehaptic.transport import key, zenoh_config
+    from telehaptic.link.transport import key, zenoh_config
 
     proc, run_dir, pids = _start_run(
         tmp_path, "--map", "map2", "--time-limit", "40", "--set", "transport.peer_timeout_s=2"
@@ -307,7 +308,7 @@ def test_a_huge_message_does_not_swell_the_slave(tmp_path):
     2.3 GB. Now 64 kB: a 200 MB put by a stranger is dropped at the slave's link."""
     import zenoh
 
-    from telehaptic.transport import key, zenoh_config
+    from telehaptic.link.transport import key, zenoh_config
 
     proc, run_dir, pids = _start_run(tmp_path, "--map", SHORT_MAP, "--no-recording")
     ports = json.loads((run_dir / "ports.json").read_text())
@@ -348,7 +349,7 @@ def test_a_skewed_master_is_measured_and_obeyed(tmp_path):
     )
     _, preload = libfaketime.get_reload_information()
     skewed = {**os.environ, **preload, "FAKETIME": "-10s"}
-    time.sleep(1.5)  # the slave listens; the master starts a moment later, as a user would
+    wait_until(lambda: bound("tcp", port), 30.0, "the slave listens")  # then the master starts, as a user would
     master = subprocess.Popen(
         [*base, "master", "--connect", f"tcp/127.0.0.1:{port}", *common, "--report", str(tmp_path / "master.json")],
         stderr=subprocess.PIPE,

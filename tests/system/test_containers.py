@@ -57,7 +57,7 @@ def _in_image(image, *cmd):
 
 
 def test_the_roles_image_has_what_the_roles_need_only(image):
-    r = _in_image(image, "python", "-m", "telehaptic.container", "--version")
+    r = _in_image(image, "python", "-m", "telehaptic.run.container", "--version")
     assert r.returncode == 0 and r.stdout.startswith("telehaptic "), r.stderr
     assert _in_image(image, "python", "-c", "import rerun, zenoh, pymunk").returncode == 0
     gone = _in_image(image, "python", "-c", "import matplotlib")

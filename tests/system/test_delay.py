@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from telehaptic.configfile import load_config
+from telehaptic.link.start import start_wait_s
 from telehaptic.netem.relay import control
-from telehaptic.start import start_wait_s
 from tests.waiting import under_way
 
 LOCAL = ["--map", "map2", "--algorithm", "vfh", "--deadband", "relative:0.2", "--no-recording"]
@@ -52,7 +52,7 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
     - the same with 30 ms of jitter: the relay reorders datagrams, and a Zenoh handshake or
       declaration overtaken by a later datagram is lost (issue 15 finding 12); the dialling
       side reopens, and the start waits for as many handshakes as at 200 ms
-      (telehaptic.start.start_wait_s): 16 of 16 reached the goal in bench/udp_start.py, one
+      (telehaptic.link.start.start_wait_s): 16 of 16 reached the goal in bench/udp_start.py, one
       at a time (7 of 8 when the start waited 30 s). Three at once on two cores it is not
       sure to: it reaches the goal or ends exit 1 with a line saying why, never in silence.
       Its robot may first move as late as the start wait allows (64 s here): a CI run's

@@ -1,6 +1,6 @@
 """A raw-bytes fuzzer against the running processes: its own Zenoh session,
 connected to the slave's and the master's endpoints, publishes hostile
-payloads (telehaptic.hostile, every kind) on both directions' frame keys while a
+payloads (bench.hostile, every kind) on both directions' frame keys while a
 session runs. Neither process crashes, none is acted on, each is counted in
 `rejected`, and the session still reaches the goal without a collision."""
 
@@ -16,11 +16,11 @@ import numpy as np
 import pytest
 import zenoh
 
+from bench.hostile import ROLE_KINDS, hostile
 from telehaptic.common.errors import WireError
 from telehaptic.common.ports import DIRECTION, FRAMES
 from telehaptic.common.wire import decode_frame
-from telehaptic.hostile import ROLE_KINDS, hostile
-from telehaptic.transport import key, zenoh_config
+from telehaptic.link.transport import key, zenoh_config
 from tests.waiting import wait_until
 
 pytestmark = pytest.mark.system

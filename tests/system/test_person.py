@@ -100,7 +100,7 @@ def test_a_person_drives_with_the_arrow_keys_feels_the_sphere_lets_go_and_quits(
         # q: the robot is stopped first, then the session ends with its summary
         pane.keys("q")
         pane.wait(out.exists, 20)
-        time.sleep(0.5)
+        pane.wait(lambda: "stream" in pane.text(), 10)  # the summary's table drawn
         text = pane.text()
         assert "ABORTED (quit)" in text and "stream" in text, text
         summary = json.loads(out.read_text())

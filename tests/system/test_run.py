@@ -283,8 +283,8 @@ def test_a_port_taken_between_its_pick_and_the_bind_starts_the_session_again(tmp
     """`run` picks free ports, then its roles bind them; under load another process took one
     in between (the slave: "Address already in use", exit 2, and `run` ended "the slave left
     no report", exit 1). The session now starts again on other ports and runs to its goal."""
-    from telehaptic import supervisor
-    from telehaptic.cli import main
+    from telehaptic.cli.main import main
+    from telehaptic.run import supervisor
 
     holder = socket.socket()
     holder.bind(("127.0.0.1", 0))

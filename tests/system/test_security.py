@@ -12,8 +12,9 @@ import pytest
 import zenoh
 
 from telehaptic.configfile import load_config
-from telehaptic.endpoints import free_port
-from telehaptic.transport import apply_security, zenoh_config
+from telehaptic.link.endpoints import free_port
+from telehaptic.link.transport import apply_security, zenoh_config
+from tests.waiting import wait_until
 
 # one worker runs them all: they share the module's sessions (made once)
 pytestmark = [pytest.mark.system, pytest.mark.xdist_group("security")]
@@ -105,7 +106,7 @@ def test_the_masters_credentials_publish_on_m2s_only(secure):
         # while the slave's identity may publish s2m/* to the master
         real = _dial(master_node, "slave", sec)
         real.put("telehaptic/s/s2m/wave", b"from-slave-s2m")
-        time.sleep(1.0)
+        wait_until(master_node.remote, 10.0, "the slave's identity heard")
         assert master_node.remote() == [("telehaptic/s/s2m/wave", b"from-slave-s2m")]
         for z in (rogue, rogue2, real):
             z.close()

@@ -14,9 +14,9 @@ import sys
 import pytest
 
 from telehaptic.configfile import load_config
+from telehaptic.drivers.sim import run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.session import SessionOptions
-from telehaptic.sim import run_sim
 
 pytestmark = pytest.mark.system
 PAIRS = (("map2", "vfh"), ("map3", "prf"))

@@ -19,17 +19,16 @@ from typing import Any
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.ports import Link, taken_as_exact
+from telehaptic.drivers.nodes import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
 from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
 from telehaptic.netem.delayline import Fault, LinkParams, SimLink, outage_faults
+from telehaptic.person.keyboard import PanelView, WallPace, full_push_n, state_label
+from telehaptic.results.summary import build_summary, slave_side
+from telehaptic.session import SessionOptions, apply_options
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
-
-from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
-from .keyboard import PanelView, WallPace, full_push_n, state_label
-from .session import SessionOptions, apply_options
-from .summary import build_summary, slave_side
 
 
 @dataclass
@@ -97,7 +96,7 @@ def run_sim(
     `telemetry.Telemetry`, log it on the virtual clock as it runs. `faults`: link
     changes on virtual time (an outage, a delay step); `links`, for tests: a
     function (master end, slave end) -> (master link, slave link) wrapping them.
-    `realtime`: tick k at k dt on the wall clock; `console` (telehaptic.keyboard.Console):
+    `realtime`: tick k at k dt on the wall clock; `console` (telehaptic.person.keyboard.Console):
     a person's keys drive the master's operator and its panel shows the session; `replay`:
     a recorded person's input, tick by tick, drives it instead; `recorded`: a list that
     gets the input the session ran on (master.keys.InputTrack); `interruptible` (`telehaptic sim`):
@@ -172,7 +171,7 @@ END_REASONS = {"reached_goal": "goal", "collided": "collision", "timed_out": "ti
 
 
 def panel_view(sim: SimSession, cfg: Config, t_s: float, s_out, m_out, hand) -> PanelView:
-    """The person's panel (telehaptic.keyboard): the felt force against the full push of
+    """The person's panel (telehaptic.person.keyboard): the felt force against the full push of
     the hand (k v_max: the force that holds the wheel still under a full push), the robot, the
     link (a simulated link's round trip is its configured delay twice) and the frames'
     bytes per second so far."""

@@ -1,4 +1,4 @@
-"""`python -m telehaptic.healthcheck tcp|udp PORT`: exit 0 when a socket of this
+"""`python -m telehaptic.run.healthcheck tcp|udp PORT`: exit 0 when a socket of this
 container listens on PORT (TCP) or is bound to it (UDP), else 1. The containers'
 healthcheck (compose.yaml): it reads /proc/net, so it opens no connection that the
 Zenoh listener or the relay would take for a peer."""
@@ -28,7 +28,7 @@ def bound(proto: str, port: int, proc_net: Path = Path("/proc/net")) -> bool:
 
 def main(argv: list[str]) -> int:
     if len(argv) != 2 or argv[0] not in ("tcp", "udp") or not argv[1].isdigit():
-        print("usage: python -m telehaptic.healthcheck tcp|udp PORT", file=sys.stderr)
+        print("usage: python -m telehaptic.run.healthcheck tcp|udp PORT", file=sys.stderr)
         return 2
     return 0 if bound(argv[0], int(argv[1])) else 1
 

@@ -1,4 +1,4 @@
-"""What the two drivers (telehaptic.sim on virtual time, telehaptic.roles on the
+"""What the two drivers (telehaptic.drivers.sim on virtual time, telehaptic.drivers.roles on the
 wall clock) share around the nodes: the tick's time, the robot side's tick
 (sense, the slave node, move) and the telemetry of a tick. No control
 decision is taken here: the nodes take them.

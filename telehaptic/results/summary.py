@@ -9,10 +9,9 @@ from typing import Any
 from telehaptic.common.config import Config
 from telehaptic.common.metrics import FORCE_JND_N, reduction_pct, stream_figures
 from telehaptic.common.ports import STREAMS
+from telehaptic.session import SessionOptions, summary_fields
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant
-
-from .session import SessionOptions, summary_fields
 
 
 def slave_side(node: SlaveNode, plant: Plant, map_name: str, time_s: float) -> dict[str, Any]:
@@ -136,11 +135,11 @@ def build_summary(
         # the peer's clock as each side measured it from the frames' echoes (distributed
         # sessions), and the frames the age bound and the handshake refused (common.ports)
         "clock": {"m2s": slave.get("clock"), "s2m": master.get("clock")},
-        # ticks whose drain found the Zenoh inbox full (telehaptic.transport.INBOX_FRAMES): a
+        # ticks whose drain found the Zenoh inbox full (telehaptic.link.transport.INBOX_FRAMES): a
         # flood, or a loop that stalled; what the ring dropped Zenoh does not count
         "inbox_full": {"m2s": slave.get("full_drains", 0), "s2m": master.get("full_drains", 0)},
         # times each role opened its Zenoh session again because the start was stuck
-        # (telehaptic.transport.Link.unstick: a declaration lost on a reordering link)
+        # (telehaptic.link.transport.Link.unstick: a declaration lost on a reordering link)
         "reopened": {"slave": slave.get("reopened", 0), "master": master.get("reopened", 0)},
         "resubscribed": {"slave": slave.get("resubscribed", 0), "master": master.get("resubscribed", 0)},
         "redeclared": {"slave": slave.get("redeclared", 0), "master": master.get("redeclared", 0)},

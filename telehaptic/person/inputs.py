@@ -7,11 +7,10 @@ from collections.abc import Callable
 from typing import Any
 
 from telehaptic.common.errors import ConfigError
+from telehaptic.files import UsageError
 from telehaptic.master.keys import InputTrack
 from telehaptic.master.operators import HandInput
-
-from .files import UsageError
-from .keyboard import Console, read_track
+from telehaptic.person.keyboard import Console, read_track
 
 PEOPLE = ("keyboard", "gamepad")  # operator.kind values a person at this terminal drives
 
@@ -23,11 +22,11 @@ def check_terminal(kind: str) -> None:
 
 
 def console_for(kind: str, deadman_s: float) -> Console:
-    """operator.kind "keyboard": the terminal's keys (telehaptic.keyboard); "gamepad": the
-    first gamepad SDL sees, with the keys still there (telehaptic.gamepad; one line, exit 2,
+    """operator.kind "keyboard": the terminal's keys (telehaptic.person.keyboard); "gamepad": the
+    first gamepad SDL sees, with the keys still there (telehaptic.person.gamepad; one line, exit 2,
     when there is none)."""
     if kind == "gamepad":
-        from .gamepad import GamepadConsole, open_gamepad
+        from telehaptic.person.gamepad import GamepadConsole, open_gamepad
 
         return GamepadConsole(deadman_s, open_gamepad())
     return Console(deadman_s)

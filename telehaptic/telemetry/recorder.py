@@ -9,7 +9,7 @@ regions and the VFH+ cells there, off the loop's critical path.
 
 Both roles of a distributed session log with the same recording id on the
 wall clock (`wall_time`), so the viewer shows them as one recording and the
-`run` (telehaptic.recordings) merges their files into `session.rrd`; a simulated session logs on
+`run` (telehaptic.telemetry.recordings) merges their files into `session.rrd`; a simulated session logs on
 its virtual clock (`sim_time`). A failure (no viewer, disk full) is reported
 once and the session goes on without telemetry.
 

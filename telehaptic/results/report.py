@@ -398,7 +398,7 @@ def write_report(
     wall_s: float | None,
 ) -> dict:
     """results.json, results.csv and tables.md from the run records; returns the cells
-    (`aggregate`) that telehaptic.figures draws."""
+    (`aggregate`) that telehaptic.experiments.figures draws."""
     from telehaptic.files import write_atomically
 
     summaries = [{**r["summary"], "set": r["set"]} for r in records if "summary" in r]

@@ -1,5 +1,5 @@
 """How long a distributed session's start may take on its link: Zenoh's handshake timeout
-(telehaptic.transport's config) and the roles' wait for their peer. No Zenoh here: the
+(telehaptic.link.transport's config) and the roles' wait for their peer. No Zenoh here: the
 supervisor of `run` needs the second too."""
 
 from __future__ import annotations

@@ -18,8 +18,7 @@ from typing import Any
 from telehaptic.common.errors import ConfigError
 from telehaptic.master.keys import rumble_strength, stick_input
 from telehaptic.master.operators import HandInput
-
-from .keyboard import Console, PanelView
+from telehaptic.person.keyboard import Console, PanelView
 
 DEADZONE = 0.12  # a resting stick's drift, of full tilt
 RUMBLE_MS = 250  # each rumble lasts a little longer than the panel's period: no gaps

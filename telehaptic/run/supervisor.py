@@ -17,23 +17,22 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from telehaptic.chatter import SAY
 from telehaptic.common.errors import ConfigError
-
-from .chatter import SAY
-from .configfile import Config, config_toml
-from .endpoints import free_port
-from .files import UsageError, check_free_space, load_report, write_atomically
-from .lifecycle import child_env
-from .merge import merge_reports
-from .netem_role import make_secret_file
-from .person import PEOPLE, check_terminal, input_options, replay_of
-from .progress import ProgressLine, wants_progress
-from .recordings import merge_recordings
-from .session import SessionOptions, session_from_args
-from .start import start_wait_s
-from .summary import summary_table
-from .transport import check_security
-from .viewer import Viewer, open_viewer, serve_until_interrupted
+from telehaptic.configfile import Config, config_toml
+from telehaptic.files import UsageError, check_free_space, load_report, write_atomically
+from telehaptic.lifecycle import child_env
+from telehaptic.link.endpoints import free_port
+from telehaptic.link.start import start_wait_s
+from telehaptic.link.transport import check_security
+from telehaptic.person.inputs import PEOPLE, check_terminal, input_options, replay_of
+from telehaptic.results.merge import merge_reports
+from telehaptic.results.summary import summary_table
+from telehaptic.run.netem_role import make_secret_file
+from telehaptic.run.progress import ProgressLine, wants_progress
+from telehaptic.session import SessionOptions, session_from_args
+from telehaptic.telemetry.recordings import merge_recordings
+from telehaptic.telemetry.viewer import Viewer, open_viewer, serve_until_interrupted
 
 ROLE_ORDER = ("netem", "slave", "master")
 PEER_GRACE_S = 45.0  # beyond the time limit: waiting for the peers, writing reports

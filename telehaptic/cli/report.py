@@ -82,9 +82,9 @@ def cmd_report(args: Any) -> int:
     """The summary of the session the reports name (the slave's report records its options and
     configuration). Session options, when given, must name that same session: a report cannot
     be mislabelled by them (one line, exit 2, when they differ)."""
-    from telehaptic.merge import merge_reports
+    from telehaptic.results.merge import merge_reports
+    from telehaptic.results.summary import summary_table
     from telehaptic.session import session_of_record
-    from telehaptic.summary import summary_table
 
     if not 1 <= len(args.reports) <= 3:
         raise ConfigError("report: give SLAVE.json, then MASTER.json and NETEM.json if you have them")

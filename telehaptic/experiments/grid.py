@@ -207,9 +207,9 @@ _CACHE: dict[Any, Any] = {}
 
 def run_task(task: Task) -> dict[str, Any]:
     """Run one grid cell's seed in this process (config and maps cached)."""
+    from telehaptic.drivers.sim import run_sim
     from telehaptic.maps_io import load_map
     from telehaptic.session import SessionOptions
-    from telehaptic.sim import run_sim
 
     opts = SessionOptions(**dict(task.options))
     cfg = _CACHE.get(("cfg", opts.profile, task.overrides))

@@ -9,9 +9,8 @@ from __future__ import annotations
 from typing import Any
 
 from telehaptic.common.config import Config
-
-from .session import SessionOptions
-from .summary import build_summary
+from telehaptic.results.summary import build_summary
+from telehaptic.session import SessionOptions
 
 NO_MASTER = {
     "tally": {"m2s_wave": [0, 0, 0], "m2s_cmd": [0, 0, 0]},

@@ -1,5 +1,5 @@
 """The distributed drivers: the slave and master processes run their node on the
-wall clock at session.rate_hz, over Zenoh (telehaptic.transport).
+wall clock at session.rate_hz, over Zenoh (telehaptic.link.transport).
 
 Each role's tick is a method (`SlaveRole.tick`, `MasterRole.tick`) that a
 fixed-rate loop calls; every control decision is the node's, the same code
@@ -22,24 +22,23 @@ import time
 from pathlib import Path
 from typing import Any
 
+from telehaptic.chatter import LOG, PEER_OF, Chatter, master_status, rtt_s, slave_status
 from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.ports import taken_as_exact, unheard_s
+from telehaptic.drivers.loop import FixedRateLoop
+from telehaptic.drivers.nodes import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
+from telehaptic.link.agreement import check_with_peer
+from telehaptic.link.start import open_timeout_for, start_wait_s
 from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
+from telehaptic.results.summary import slave_side
+from telehaptic.session import SessionOptions, session_record
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
 from telehaptic.slave.step import Perception, perceive
-
-from .agreement import check_with_peer
-from .chatter import LOG, PEER_OF, Chatter, master_status, rtt_s, slave_status
-from .drive import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
-from .loop import FixedRateLoop
-from .session import SessionOptions, session_record
-from .start import open_timeout_for, start_wait_s
-from .summary import slave_side
 
 
 class Stop:
@@ -79,7 +78,7 @@ class Presence:
     gone, whatever the liveliness says. A peer whose token went is gone at once (a killed
     process; what the link still held for it arrives within `grace_s`), and back once its
     frames have gone on for longer than that: a Zenoh session opened again
-    (telehaptic.transport.Link.unstick) whose new token's declaration was lost on a
+    (telehaptic.link.transport.Link.unstick) whose new token's declaration was lost on a
     reordering link (two of ten UDP sessions ended "slave gone" without it)."""
 
     def __init__(self, silence_s: float, grace_s: float = 1.0) -> None:
@@ -126,7 +125,7 @@ REOPEN_WHY = {
 
 def _unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
     """A new Zenoh session when the start, or over UDP a direction, is stuck
-    (telehaptic.transport.Link.unstick); `inbox`: the peer's frames accepted so far.
+    (telehaptic.link.transport.Link.unstick); `inbox`: the peer's frames accepted so far.
     Only the dialling side ever opens one; over UDP both subscribe to the peer's frames
     again when they have been quiet (Link.resubscribe), and declare their own again when
     no subscription of the peer matches them (Link.rematch)."""
@@ -336,7 +335,7 @@ class MasterRole:
         self.ticks = 0
         self.loop: FixedRateLoop | None = None
         self.chat: Chatter | None = None  # what the role says (telehaptic.chatter); None in tests
-        self.console: Any = None  # a person at the keys (telehaptic.keyboard.Console)
+        self.console: Any = None  # a person at the keys (telehaptic.person.keyboard.Console)
         self.spec: MapSpec | None = None  # the map, for the person's panel (distance to the goal)
         self.quit_at_s: float | None = None
         self.track = InputTrack()  # the person's input as it came (--record-input)
@@ -400,7 +399,7 @@ class MasterRole:
 
     def _panel_view(self, t_s: float, out: Any, hand: Any) -> Any:
         """What the person's panel shows (drawn a few times a second, built only then)."""
-        from .keyboard import PanelView, full_push_n, state_label
+        from telehaptic.person.keyboard import PanelView, full_push_n, state_label
 
         guide = self.node.state.guide
         if self.spec is not None and guide is not None:
@@ -529,7 +528,7 @@ def run_master(
     role.loop = FixedRateLoop(cfg.session.rate_hz)
     role.chat = Chatter("master", cfg.session.rate_hz)
     role.spec = spec
-    from .person import PEOPLE, Replayer, console_for
+    from telehaptic.person.inputs import PEOPLE, Replayer, console_for
 
     if cfg.operator.kind in PEOPLE:
         role.console = console_for(cfg.operator.kind, cfg.operator.deadman_s)
@@ -538,7 +537,7 @@ def run_master(
     with role.console if role.console is not None else contextlib.nullcontext():
         role.loop.run(role.tick)
     if record_input is not None:
-        from .keyboard import write_track
+        from telehaptic.person.keyboard import write_track
 
         write_track(record_input, role.track)
     _write_report(report_path, role.report())
@@ -556,19 +555,18 @@ QUIT_STOPPED_MPS = 0.02  # a person's quit is sent, and taken, only with the rob
 
 
 def run_role(role: str, args: Any) -> int:
-    from telehaptic.transport import Link  # loads Zenoh: only in a role process
-
-    from . import chatter
-    from .agreement import announcement, encode_announcement
-    from .endpoints import parse_endpoint
-    from .session import session_from_args
+    from telehaptic import chatter
+    from telehaptic.link.agreement import announcement, encode_announcement
+    from telehaptic.link.endpoints import parse_endpoint
+    from telehaptic.link.transport import Link  # loads Zenoh: only in a role process
+    from telehaptic.session import session_from_args
 
     chatter.setup(role, getattr(args, "verbose", 0) - getattr(args, "quiet", 0))
     if getattr(args, "loss", None) is not None:  # a role drops nothing: refused, not ignored
         raise ConfigError(f"--loss: a {role} drops nothing; the link does (telehaptic netem --loss P, or the network)")
     replay = None
     if role == "master":
-        from .person import check_terminal, input_options, replay_of
+        from telehaptic.person.inputs import check_terminal, input_options, replay_of
 
         input_options(args)
     cfg, opts, spec = session_from_args(args, distributed=True)
@@ -622,14 +620,14 @@ def run_role(role: str, args: Any) -> int:
 def _role_telemetry(role: str, args: Any, cfg, opts, spec, session: str):
     """The role's part of the session recording: --rrd FILE and/or --viewer ADDR, on the
     wall clock, with a recording id both roles share (default: from the session id)."""
-    from telehaptic.viewer import check_reachable, parse_viewer_address
+    from telehaptic.telemetry.viewer import check_reachable, parse_viewer_address
 
     if args.viewer == "spawn":
         raise ConfigError(f"{role}: --viewer needs the address of a running viewer (HOST:PORT)")
     url = check_reachable(parse_viewer_address(args.viewer), role) if args.viewer else None
     if not args.rrd and url is None:
         return None
-    from telehaptic.telemetry import WALL_TIME, Sinks, Telemetry  # loads Rerun: only when needed
+    from telehaptic.telemetry.recorder import WALL_TIME, Sinks, Telemetry  # loads Rerun: only when needed
 
     sinks = Sinks(Path(args.rrd) if args.rrd else None, url)
     rid = args.recording_id or f"telehaptic-{session}"

@@ -35,7 +35,7 @@ import zenoh
 from telehaptic.common.config import SecurityConfig, TransportConfig
 from telehaptic.common.ports import FRAMES, SENDS
 from telehaptic.common.wire import MAX_MESSAGE_BYTES
-from telehaptic.start import OPEN_TIMEOUT_MS
+from telehaptic.link.start import OPEN_TIMEOUT_MS
 
 RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
 PEER = {"master": "slave", "slave": "master"}
@@ -247,7 +247,7 @@ class Link:
     peer_alive: threading.Event = field(default_factory=threading.Event)
     peer_seen: threading.Event = field(default_factory=threading.Event)
     end_reason: str | None = None  # what the slave said when its session ended
-    hello: bytes = b""  # this role's announcement (telehaptic.agreement)
+    hello: bytes = b""  # this role's announcement (telehaptic.link.agreement)
     exact: bool = False
     _stuck_since: float | None = None
     _opened_at: float = 0.0  # time.monotonic() when the Zenoh session was opened

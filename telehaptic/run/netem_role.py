@@ -13,8 +13,7 @@ from typing import Any
 
 from telehaptic.chatter import SAY
 from telehaptic.common.errors import ConfigError
-
-from .endpoints import parse_endpoint
+from telehaptic.link.endpoints import parse_endpoint
 
 
 class IdleWatch:

@@ -21,8 +21,7 @@ from telehaptic.common.config import Config
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.wire import VERSION
-
-from .session import band_of
+from telehaptic.session import band_of
 
 MAX_HELLO_BYTES = 1024
 WAVE_DIMENSIONS = 1  # the 1-DoF speed channel; a 2-DoF wave would say 2

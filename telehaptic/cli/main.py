@@ -1,0 +1,72 @@
+"""`telehaptic`: the command line parsed, the command dispatched, and every error a user
+can cause said in one line.
+
+Exit status: 0 for a completed session (goal reached or not), 2 for bad usage
+or bad config (one line on stderr naming the problem), 1 for an internal failure.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from telehaptic.chatter import SAY, setup_cli
+from telehaptic.cli.commands import cmd_certs, cmd_config, cmd_experiment, cmd_sim, cmd_view
+from telehaptic.cli.parser import build_parser
+from telehaptic.common.errors import ConfigError
+from telehaptic.files import UsageError
+
+
+def main(argv: list[str] | None = None) -> int:
+    from telehaptic.lifecycle import die_with_parent_from_env
+
+    die_with_parent_from_env()  # a role under `run` ends with it (telehaptic/lifecycle.py)
+    setup_cli()
+    try:
+        args = build_parser().parse_args(argv)
+        if args.command == "sim":
+            return cmd_sim(args)
+        if args.command == "config":
+            return cmd_config(args)
+        if args.command == "view":
+            return cmd_view(args)
+        if args.command == "certs":
+            return cmd_certs(args)
+        if args.command == "experiment":
+            return cmd_experiment(args)
+        if args.command == "report":
+            from telehaptic.cli.report import cmd_report
+
+            return cmd_report(args)
+        if args.command in ("slave", "master"):
+            from telehaptic.drivers.roles import run_role
+
+            return run_role(args.command, args)
+        if args.command == "netem":
+            from telehaptic.run.netem_role import run_netem
+
+            return run_netem(args)
+        if args.command == "run":
+            from telehaptic.run.supervisor import run_session
+
+            return run_session(args)
+        SAY.error(f"telehaptic {args.command}: not yet available")
+        return 1
+    except UsageError as exc:
+        SAY.error(str(exc) if str(exc).startswith("telehaptic") else f"telehaptic: {exc}")
+        return 2
+    except ConfigError as exc:
+        SAY.error(f"telehaptic: {exc}")
+        return 2
+    except KeyboardInterrupt:
+        SAY.warning("telehaptic: interrupted")
+        return 130
+    except Exception as exc:  # an internal failure: one line, status 1 (the traceback with TELEHAPTIC_DEBUG)
+        if os.environ.get("TELEHAPTIC_DEBUG"):
+            raise
+        SAY.error(f"telehaptic: internal error: {type(exc).__name__}: {exc} (set TELEHAPTIC_DEBUG=1 for the traceback)")
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,79 @@
+"""The project as a user installs it: its wheel built and installed non-editable into a
+fresh virtual environment (its dependencies the test venv's, added as a plain path so that
+the editable install of this checkout is not seen), then run from outside the checkout. A
+wing, a profile or a map missing from the package fails here, not at a user's."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+LOCAL = (".git", ".venv", "build", "runs", "*.egg-info", "__pycache__", ".*_cache", ".hypothesis")
+
+
+def _site(venv: Path) -> Path:
+    return venv / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}" / "site-packages"
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """A fresh venv with the wheel of this checkout installed; its bin folder."""
+    tmp = tmp_path_factory.mktemp("wheel")
+    src = tmp / "src"  # a copy: setuptools would reuse the checkout's build/ (a stale wing passes)
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(*LOCAL))
+    pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "--no-input"]
+    subprocess.run(
+        [*pip, "wheel", "--quiet", "--no-deps", "--no-build-isolation", "--no-index", "-w", str(tmp), str(src)],
+        check=True,
+        capture_output=True,
+    )
+    (wheel,) = tmp.glob("telehaptic-*.whl")
+    venv = tmp / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    (_site(venv) / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    subprocess.run(
+        [*pip, "--python", str(venv / "bin" / "python"), "install", "--quiet", "--no-deps", "--no-index", str(wheel)],
+        check=True,
+        capture_output=True,
+    )
+    return venv
+
+
+def _in(venv: Path, *cmd: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "RUST_LOG")}
+    return subprocess.run(
+        [str(venv / "bin" / cmd[0]), *cmd[1:]], cwd=venv, capture_output=True, text=True, timeout=timeout, env=env
+    )
+
+
+def test_every_package_of_the_checkout_is_in_the_wheel(installed):
+    where = _in(installed, "python", "-c", "import telehaptic; print(telehaptic.__file__)")
+    package = Path(where.stdout.strip()).parent
+    assert package.is_relative_to(_site(installed)), where  # the installed copy, not this checkout
+    wings = {p.parent.name for p in (ROOT / "telehaptic").glob("*/__init__.py")}
+    sides = {"common", "master", "slave", "netem", "config"}
+    assert {p.parent.name for p in package.glob("*/__init__.py")} >= wings | sides - {"config"}
+    for folder in ("profiles", "maps", "experiments"):  # data folders: their files, every one
+        shipped = {p.name for p in (ROOT / "config" / folder).glob("*.toml")}
+        assert shipped and shipped <= {p.name for p in (package / "config" / folder).glob("*.toml")}, folder
+
+
+@pytest.mark.parametrize("profile", ["default", "thesis", "dense"])
+def test_an_installed_sim_reaches_the_goal_on_each_profile(installed, profile):
+    r = _in(installed, "telehaptic", "sim", "--map", "map1", "--profile", profile, "--json", "-")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["reached_goal"] and json.loads(r.stdout)["profile"] == profile
+
+
+def test_an_installed_run_starts_its_three_processes_and_ends_at_the_goal(installed, tmp_path):
+    short_map = str(ROOT / "tests" / "system" / "short_map.toml")
+    r = _in(installed, "telehaptic", "run", "--map", short_map, "--no-recording", "--runs-dir", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(next(tmp_path.glob("2*/summary.json")).read_text())
+    assert summary["reached_goal"] and summary["transport"] == "tcp"
