@@ -75,6 +75,11 @@ def taken_as_exact(cfg: Config, link_exact: bool) -> bool:
     return link_exact and cfg.link.exact == "ideal"
 
 
+# A person's quit is sent (the master's wheel this slow), taken (the robot this slow: a forged
+# quit moves nothing) and, in `sim`, ends the session only at this speed: one rule, both drivers.
+QUIT_STOPPED_MPS = 0.02
+
+
 @dataclass(frozen=True)
 class Limits:
     """What no real sender's frame goes beyond: a frame past them is refused and

@@ -20,10 +20,12 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from telehaptic.common.config import Config
+from telehaptic.common.config import Config, config_from_dict, config_to_dict
 from telehaptic.common.deadband import Deadband, configured_band, parse_deadband
 from telehaptic.common.errors import ConfigError
-from telehaptic.configfile import DEFAULT_PROFILE
+from telehaptic.common.maps import MapSpec
+from telehaptic.configfile import DEFAULT_PROFILE, DISTRIBUTED_LAYER, config_hash, load_config
+from telehaptic.maps_io import load_map
 
 OPERATORS = ("autopilot", "keyboard", "gamepad", "replay")
 # option field -> (section, key, command-line spelling)
@@ -98,8 +100,6 @@ def band_of(cfg: Config) -> Deadband:
 def apply_options(cfg: Config, opts: SessionOptions) -> Config:
     """The config with the options that were given on top (the Python API's form of
     the command line's layering; the options win, unset ones change nothing)."""
-    from telehaptic.common.config import config_from_dict, config_to_dict
-
     layers = opts.layers()
     if not layers:
         return cfg
@@ -114,8 +114,6 @@ def apply_options(cfg: Config, opts: SessionOptions) -> Config:
 
 def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str, Any]:
     """The summary's first keys (docs/contract.md), read from the effective config."""
-    from telehaptic.configfile import config_hash
-
     return {
         "map": map_name,
         "algorithm": opts.algorithm,
@@ -137,8 +135,6 @@ def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str
 def session_record(cfg: Config, opts: SessionOptions, transport: str) -> dict[str, Any]:
     """A session as a role's report keeps it: its options and whole configuration, so that
     `telehaptic report` names the session as it ran (session_of_record reads it back)."""
-    from telehaptic.common.config import config_to_dict
-
     return {
         "map": opts.map,
         "algorithm": opts.algorithm,
@@ -151,8 +147,6 @@ def session_record(cfg: Config, opts: SessionOptions, transport: str) -> dict[st
 
 def session_of_record(record: Any, source: str) -> tuple[Config, SessionOptions, str]:
     """(config, options, transport) of a report's session record; ConfigError when malformed."""
-    from telehaptic.common.config import config_from_dict
-
     if not isinstance(record, dict) or not isinstance(record.get("config"), dict):
         raise ConfigError(f"{source}: no session record (a report of an older telehaptic): run the roles again")
     fields = {"map": str, "algorithm": str, "seed": int, "profile": str, "transport": str}
@@ -172,28 +166,22 @@ def replace_section(cfg: Config, section: str, **changes: Any) -> Config:
     return dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **changes)})
 
 
-def option_layers(args: Any) -> list[tuple[str, dict[str, dict[str, Any]]]]:
-    """The config layers of the dedicated options given on the command line (--delay-ms,
-    --jitter-ms, --loss, --deadband, --noise, --rate-hz, --time-limit, --operator)."""
-    return SessionOptions(
-        delay_ms=args.delay_ms,
-        jitter_ms=args.jitter_ms,
-        loss=args.loss,
-        deadband=args.deadband,
-        noise_m=args.noise,
-        rate_hz=args.rate_hz,
-        time_limit_s=args.time_limit,
-        operator=getattr(args, "operator", None),
-    ).layers()
+@dataclass(frozen=True)
+class ConfigSources:
+    """What a command layers over the defaults and its profile: each --config file, then
+    each --set KEY=VALUE."""
+
+    files: tuple[str, ...] = ()
+    sets: tuple[str, ...] = ()
 
 
-def session_from_args(args: Any, distributed: bool):
-    """(config, options, map) of a session command: the options given are layered
-    over --config and --set (docs/contract.md), `run`/`slave`/`master` start from 200 ms."""
-    from telehaptic.configfile import DISTRIBUTED_LAYER, load_config
-    from telehaptic.maps_io import load_map
-
-    opts = SessionOptions(map=args.map, algorithm=args.algorithm, seed=args.seed, profile=args.profile)
+def load_session(
+    request: SessionOptions, sources: ConfigSources, distributed: bool
+) -> tuple[Config, SessionOptions, MapSpec]:
+    """(config, options, map) of a session command: the options given are layered over
+    --config and --set (docs/contract.md), `run`/`slave`/`master` start from 200 ms. The
+    options returned name the run (map, algorithm, seed, profile): the rest are in the config."""
     base = DISTRIBUTED_LAYER if distributed else None
-    cfg = load_config(args.config, args.set, option_layers(args), base, args.profile)  # the options are in cfg now
-    return cfg, opts, load_map(args.map, cfg.robot.body_radius_m)
+    cfg = load_config(sources.files, sources.sets, request.layers(), base, request.profile)
+    opts = SessionOptions(map=request.map, algorithm=request.algorithm, seed=request.seed, profile=request.profile)
+    return cfg, opts, load_map(request.map, cfg.robot.body_radius_m)

@@ -5,71 +5,67 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import json
 import os
+import secrets
 import signal
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from telehaptic.chatter import SAY
+from telehaptic.cli.options import config_sources, input_files, session_request, viewer_options
+from telehaptic.common.config import Config
 from telehaptic.common.errors import ConfigError
+from telehaptic.common.maps import MapSpec
 from telehaptic.files import UsageError, write_atomically
+from telehaptic.person.inputs import PEOPLE, check_terminal, console_for, replay_of
+from telehaptic.person.keyboard import write_track
+from telehaptic.session import SessionOptions, load_session
+from telehaptic.telemetry.viewer import Viewer, open_viewer, serve_until_interrupted
+
+if TYPE_CHECKING:
+    from telehaptic.telemetry.recorder import Telemetry
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
-    import secrets
-
     from telehaptic.drivers.sim import run_sim
-    from telehaptic.person.inputs import PEOPLE, check_terminal, input_options, replay_of
     from telehaptic.results.summary import summary_table
-    from telehaptic.session import session_from_args
-    from telehaptic.telemetry.viewer import open_viewer, serve_until_interrupted
 
-    input_options(args)
-    cfg, opts, spec = session_from_args(args, distributed=False)
+    inputs = input_files(args)
+    request = dataclasses.replace(session_request(args), operator=inputs.operator(args.operator))
+    cfg, opts, spec = load_session(request, config_sources(args), distributed=False)
     person = cfg.operator.kind in PEOPLE
     if person and not args.realtime:
         raise UsageError(f"--operator {cfg.operator.kind}: a person drives on the wall clock: add --realtime")
     check_terminal(cfg.operator.kind)
-    replay = replay_of(cfg.operator.kind, args)
-    viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
-    tel = None
-    if args.rrd or viewer is not None:  # only then is Rerun loaded at all
-        from telehaptic.telemetry.recorder import SIM_TIME, Sinks, Telemetry
-
-        sinks = Sinks(Path(args.rrd) if args.rrd else None, viewer.grpc_url if viewer else None)
-        rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
-        tel = Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
+    replay = replay_of(cfg.operator.kind, inputs)
+    viewer = open_viewer(viewer_options(args))
+    tel = _sim_telemetry(args.rrd, viewer, cfg, spec, opts)
     tracks: list = []
     if not person:  # Ctrl-C ends the session with its summary, also when SIGINT came ignored
         signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        if args.realtime:
-            from telehaptic.person.inputs import console_for
-
-            console = console_for(cfg.operator.kind, cfg.operator.deadman_s) if person else None
-            with console if console is not None else contextlib.nullcontext():
-                summary = run_sim(
-                    opts,
-                    cfg,
-                    spec,
-                    telemetry=tel,
-                    realtime=True,
-                    console=console,
-                    replay=replay,
-                    recorded=tracks,
-                    interruptible=not person,
-                )
-        else:
-            summary = run_sim(opts, cfg, spec, telemetry=tel, replay=replay, recorded=tracks, interruptible=True)
+        console = console_for(cfg.operator.kind, cfg.operator.deadman_s) if person and args.realtime else None
+        with console if console is not None else contextlib.nullcontext():
+            summary = run_sim(
+                opts,
+                cfg,
+                spec,
+                telemetry=tel,
+                realtime=args.realtime,
+                console=console,
+                replay=replay,
+                recorded=tracks,
+                interruptible=not person,
+            )
     finally:
         if tel is not None:
             tel.close()
-    if args.record_input and tracks:
-        from telehaptic.person.keyboard import write_track
-
-        write_track(args.record_input, tracks[0])
+    if inputs.record and tracks:
+        write_track(inputs.record, tracks[0])
     if args.json:
         write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
     if args.json != "-":
@@ -80,6 +76,19 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if viewer is not None and viewer.web_url:
         serve_until_interrupted(viewer)
     return 0
+
+
+def _sim_telemetry(
+    rrd: str | None, viewer: Viewer | None, cfg: Config, spec: MapSpec, opts: SessionOptions
+) -> Telemetry | None:
+    """The simulated session's recording: to --rrd and/or the live viewer; None for neither."""
+    if not rrd and viewer is None:
+        return None
+    from telehaptic.telemetry.recorder import SIM_TIME, Sinks, Telemetry  # only then is Rerun loaded at all
+
+    sinks = Sinks(Path(rrd) if rrd else None, viewer.grpc_url if viewer else None)
+    rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
+    return Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:

@@ -12,6 +12,7 @@ import sys
 
 from telehaptic.chatter import SAY, setup_cli
 from telehaptic.cli.commands import cmd_certs, cmd_config, cmd_experiment, cmd_sim, cmd_view
+from telehaptic.cli.options import config_sources, netem_options, role_options, run_options, session_request
 from telehaptic.cli.parser import build_parser
 from telehaptic.common.errors import ConfigError
 from telehaptic.files import UsageError
@@ -41,15 +42,16 @@ def main(argv: list[str] | None = None) -> int:
         if args.command in ("slave", "master"):
             from telehaptic.drivers.roles import run_role
 
-            return run_role(args.command, args)
+            request, sources = session_request(args), config_sources(args)
+            return run_role(role_options(args.command, args), request, sources)
         if args.command == "netem":
             from telehaptic.run.netem_role import run_netem
 
-            return run_netem(args)
+            return run_netem(netem_options(args))
         if args.command == "run":
             from telehaptic.run.supervisor import run_session
 
-            return run_session(args)
+            return run_session(run_options(args), session_request(args), config_sources(args))
         SAY.error(f"telehaptic {args.command}: not yet available")
         return 1
     except UsageError as exc:

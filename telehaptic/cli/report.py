@@ -5,20 +5,29 @@ session as the roles ran it."""
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
+import stat
 import sys
+from pathlib import Path
 from typing import Any
 
+from telehaptic.cli.options import dedicated_options
+from telehaptic.common.config import Config, config_to_dict
 from telehaptic.common.errors import ConfigError
+from telehaptic.configfile import DISTRIBUTED_LAYER, load_config, parse_override, read_toml
+from telehaptic.files import write_atomically
+from telehaptic.maps_io import load_map
+from telehaptic.results.merge import merge_reports
+from telehaptic.results.summary import summary_table
+from telehaptic.session import SessionOptions, session_of_record
 
 MAX_REPORT_BYTES = 4 << 20  # a role's report is a few kB
 
 
 def _report(path: str, role: str) -> dict[str, Any]:
     """A role's report; ConfigError, one line, for anything else (regular files only, bounded)."""
-    import os
-    import stat
-
     try:
         if not stat.S_ISREG(os.stat(path).st_mode):
             raise ConfigError(f"{path}: not a regular file")
@@ -37,16 +46,11 @@ def _report(path: str, role: str) -> dict[str, Any]:
     return report
 
 
-def _other_session(args: Any, cfg: Any, opts: Any, slave: dict[str, Any]) -> str | None:
+def _other_session(args: argparse.Namespace, cfg: Config, opts: SessionOptions, slave: dict[str, Any]) -> str | None:
     """The first option given that names another session than the reports', as the words of
     one line (None: every option given agrees). Each is compared with what the reports say of
     it: the map, algorithm, seed and profile, and each config key an option, --set or --config
     file sets (options left out are not compared: the reports name their session)."""
-    from telehaptic.common.config import config_to_dict
-    from telehaptic.configfile import DISTRIBUTED_LAYER, load_config, parse_override
-    from telehaptic.maps_io import load_map
-    from telehaptic.session import option_layers
-
     theirs = {"--algorithm": opts.algorithm, "--seed": opts.seed, "--profile": opts.profile, "--map": slave["map"]}
     given = {"--algorithm": args.algorithm, "--seed": args.seed, "--profile": args.profile, "--map": args.map}
     if args.map is not None:
@@ -54,7 +58,7 @@ def _other_session(args: Any, cfg: Any, opts: Any, slave: dict[str, Any]) -> str
     for flag, value in given.items():
         if value is not None and value != theirs[flag]:
             return f"{flag} {value}, but the reports' session ran {theirs[flag]}"
-    options = option_layers(args)
+    options = dedicated_options(args).layers()
     layers = options + [(f"--set {t}", parse_override(t)) for t in args.set]
     layers += [(f"--config {f}", read_config(f)) for f in args.config]
     asked = config_to_dict(load_config(args.config, args.set, options, DISTRIBUTED_LAYER, args.profile or opts.profile))
@@ -71,21 +75,13 @@ def _other_session(args: Any, cfg: Any, opts: Any, slave: dict[str, Any]) -> str
 
 
 def read_config(path: str) -> dict[str, Any]:
-    from pathlib import Path
-
-    from telehaptic.configfile import read_toml
-
     return read_toml(Path(path))
 
 
-def cmd_report(args: Any) -> int:
+def cmd_report(args: argparse.Namespace) -> int:
     """The summary of the session the reports name (the slave's report records its options and
     configuration). Session options, when given, must name that same session: a report cannot
     be mislabelled by them (one line, exit 2, when they differ)."""
-    from telehaptic.results.merge import merge_reports
-    from telehaptic.results.summary import summary_table
-    from telehaptic.session import session_of_record
-
     if not 1 <= len(args.reports) <= 3:
         raise ConfigError("report: give SLAVE.json, then MASTER.json and NETEM.json if you have them")
     roles = ("slave", "master", "netem")
@@ -99,8 +95,6 @@ def cmd_report(args: Any) -> int:
     summary = merge_reports(cfg, opts, slave, master, relay)
     summary["transport"] = transport
     if args.json:
-        from telehaptic.files import write_atomically
-
         write_atomically(args.json, json.dumps(summary, indent=2) + "\n")
     if args.json != "-":
         sys.stdout.write(summary_table(summary))

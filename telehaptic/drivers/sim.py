@@ -18,7 +18,7 @@ from typing import Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.ports import Link, taken_as_exact
+from telehaptic.common.ports import QUIT_STOPPED_MPS, Link, taken_as_exact
 from telehaptic.drivers.nodes import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
 from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
@@ -145,7 +145,7 @@ def run_sim(
                 break
             if console is not None:
                 console.show(partial(panel_view, sim, cfg, (k + 1) * dt, s_out, m_out, hand), now_s)
-                if console.quitting and abs(s_out.v_mps) < STOPPED_MPS:  # q: the robot has stopped first
+                if console.quitting and abs(s_out.v_mps) < QUIT_STOPPED_MPS:  # q: the robot has stopped first
                     sim.plant.outcome = "aborted"
                     break
     except KeyboardInterrupt:  # Ctrl-C: the session so far is summarised, as under `run`
@@ -166,7 +166,6 @@ def run_sim(
     )
 
 
-STOPPED_MPS = 0.01  # quitting ends the session once the robot is this slow
 END_REASONS = {"reached_goal": "goal", "collided": "collision", "timed_out": "time limit", "aborted": "quit"}
 
 

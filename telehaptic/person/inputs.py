@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from telehaptic.common.errors import ConfigError
@@ -32,22 +33,31 @@ def console_for(kind: str, deadman_s: float) -> Console:
     return Console(deadman_s)
 
 
-def input_options(args: Any) -> None:
-    """--replay-input implies --operator replay (sim, run, master); any other operator with it
-    is a mistake, said in one line."""
-    if getattr(args, "replay_input", None):
-        if args.operator not in (None, "replay"):
-            raise UsageError(f"--replay-input: the recorded person drives, not --operator {args.operator}")
-        args.operator = "replay"
+@dataclass(frozen=True)
+class InputFiles:
+    """A person's input on file: where to write it at the end (--record-input), and a
+    recording to drive with (--replay-input: --operator replay implied)."""
+
+    record: str | None = None
+    replay: str | None = None
+
+    def operator(self, given: str | None) -> str | None:
+        """The operator a command runs with: "replay" when a recording drives; any other one
+        given with it is a mistake, said in one line."""
+        if not self.replay:
+            return given
+        if given not in (None, "replay"):
+            raise UsageError(f"--replay-input: the recorded person drives, not --operator {given}")
+        return "replay"
 
 
-def replay_of(kind: str, args: Any) -> InputTrack | None:
+def replay_of(kind: str, inputs: InputFiles) -> InputTrack | None:
     """The recorded person to replay (--replay-input), after the checks every command shares."""
-    if kind == "replay" and not getattr(args, "replay_input", None):
+    if kind == "replay" and not inputs.replay:
         raise UsageError("--operator replay: give the recording, --replay-input FILE")
-    if getattr(args, "record_input", None) and kind == "autopilot":
+    if inputs.record and kind == "autopilot":
         raise UsageError("--record-input: the autopilot has no input to record (--operator keyboard)")
-    return read_track(args.replay_input) if getattr(args, "replay_input", None) else None
+    return read_track(inputs.replay) if inputs.replay else None
 
 
 class Replayer:

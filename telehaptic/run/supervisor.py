@@ -3,6 +3,7 @@ until the session ends; their reports merged into the run summary."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import secrets
@@ -12,7 +13,7 @@ import socket
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -25,23 +26,38 @@ from telehaptic.lifecycle import child_env
 from telehaptic.link.endpoints import free_port
 from telehaptic.link.start import start_wait_s
 from telehaptic.link.transport import check_security
-from telehaptic.person.inputs import PEOPLE, check_terminal, input_options, replay_of
+from telehaptic.person.inputs import PEOPLE, InputFiles, check_terminal, replay_of
 from telehaptic.results.merge import merge_reports
 from telehaptic.results.summary import summary_table
 from telehaptic.run.netem_role import make_secret_file
 from telehaptic.run.progress import ProgressLine, wants_progress
-from telehaptic.session import SessionOptions, session_from_args
+from telehaptic.session import ConfigSources, SessionOptions, load_session
 from telehaptic.telemetry.recordings import merge_recordings
-from telehaptic.telemetry.viewer import Viewer, open_viewer, serve_until_interrupted
+from telehaptic.telemetry.viewer import Viewer, ViewerOptions, open_viewer, serve_until_interrupted
 
 ROLE_ORDER = ("netem", "slave", "master")
 PEER_GRACE_S = 45.0  # beyond the time limit: waiting for the peers, writing reports
 
 
-def _session_args(args: Any, config_file: Path) -> list[str]:
+@dataclass(frozen=True)
+class RunOptions:
+    """`telehaptic run`'s own options: where run folders go, the relay's transport, the
+    recording (none with `no_recording`; also copied to `rrd`), the summary's --json file,
+    the live viewer, and a person's input files."""
+
+    runs_dir: str = "runs"
+    transport: str = "tcp"
+    no_recording: bool = False
+    rrd: str | None = None
+    json: str | None = None
+    viewer: ViewerOptions = field(default_factory=ViewerOptions)
+    inputs: InputFiles = field(default_factory=InputFiles)
+
+
+def _session_args(opts: SessionOptions, config_file: Path) -> list[str]:
     """What both roles are started with: the session's merged configuration (one
     file, so that they cannot differ), the profile it was merged from, and the run's name."""
-    named = ["--profile", args.profile, "--map", args.map, "--algorithm", args.algorithm, "--seed", str(args.seed)]
+    named = ["--profile", opts.profile, "--map", opts.map, "--algorithm", opts.algorithm, "--seed", str(opts.seed)]
     return ["--config", str(config_file), *named]
 
 
@@ -115,10 +131,10 @@ def _interrupt(signum: int, _frame: Any) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-def _input_args(args: Any) -> list[str]:
+def _input_args(inputs: InputFiles) -> list[str]:
     """The person's input files, for the master (absolute: the roles may start elsewhere)."""
     out = []
-    for flag, path in (("--record-input", args.record_input), ("--replay-input", args.replay_input)):
+    for flag, path in (("--record-input", inputs.record), ("--replay-input", inputs.replay)):
         if path:
             out += [flag, os.path.abspath(path)]
     return out
@@ -143,20 +159,20 @@ class Ports:
 
 
 def _commands(
-    args: Any, cfg: Config, run_dir: Path, ports: Ports, common: list[str], live: list[str]
+    run: RunOptions, seed: int, cfg: Config, run_dir: Path, ports: Ports, common: list[str], live: list[str]
 ) -> dict[str, list[str]]:
     """The three roles' command lines: the relay between the master's dial and the slave's listener."""
-    proto = args.transport
+    proto = run.transport
     zproto = "tls" if cfg.security.tls else proto  # what the roles speak; the relay carries its bytes
     exe = [sys.executable, "-m", "telehaptic"]
 
     def rrd_arg(role: str) -> list[str]:
-        return [] if args.no_recording else ["--rrd", str(run_dir / f"{role}.rrd")]
+        return [] if run.no_recording else ["--rrd", str(run_dir / f"{role}.rrd")]
 
     link = cfg.link
     netem = ["netem", "--listen", f"{proto}/127.0.0.1:{ports.relay}", "--forward", f"{proto}/127.0.0.1:{ports.slave}"]
     netem += ["--delay-ms", repr(link.delay_ms), "--jitter-ms", repr(link.jitter_ms), "--loss", repr(link.loss)]
-    netem += ["--rate-bps", repr(link.rate_bps), "--seed", str(args.seed)]
+    netem += ["--rate-bps", repr(link.rate_bps), "--seed", str(seed)]
     netem += ["--control", f"127.0.0.1:{ports.control}", "--control-secret-file", str(run_dir / "control.secret")]
     netem += ["--report", str(run_dir / "netem.json"), "--report-every-s", "1"]  # the progress line's bytes/s
     slave = ["slave", *common, "--listen", f"{zproto}/127.0.0.1:{ports.slave}", "--report", str(run_dir / "slave.json")]
@@ -169,7 +185,7 @@ def _commands(
         "--report",
         str(run_dir / "master.json"),
     ]
-    master += [*rrd_arg("master"), *live, *_input_args(args)]
+    master += [*rrd_arg("master"), *live, *_input_args(run.inputs)]
     return {"netem": exe + netem, "slave": exe + slave, "master": exe + master}
 
 
@@ -254,39 +270,39 @@ def _slave_after(slave: subprocess.Popen, role: str, code: int, peer_timeout_s: 
     return f"the {role} process ended early (exit {code}); stopping the session"
 
 
-def _refuse_before_start(args: Any, cfg: Config) -> None:
+def _refuse_before_start(run: RunOptions, cfg: Config) -> None:
     """What would stop the session, refused before any process or folder exists."""
     # a recording takes ~0.35 MB per second of session (BENCHMARKS.md): refuse a disk that
     # cannot hold it before anything starts (a disk that fills mid-session loses the results)
-    need = 1_000_000 if args.no_recording else 2_000_000 + int(400_000 * cfg.session.time_limit_s)
-    hint = "free space, choose another --runs-dir" + ("" if args.no_recording else ", or pass --no-recording")
-    check_free_space(Path(args.runs_dir), need, "a session of this time limit", hint)
-    if cfg.security.tls and args.transport != "tcp":
+    need = 1_000_000 if run.no_recording else 2_000_000 + int(400_000 * cfg.session.time_limit_s)
+    hint = "free space, choose another --runs-dir" + ("" if run.no_recording else ", or pass --no-recording")
+    check_free_space(Path(run.runs_dir), need, "a session of this time limit", hint)
+    if cfg.security.tls and run.transport != "tcp":
         raise ConfigError("security.tls: TLS runs over TCP; use --transport tcp")
     for role in ("slave", "master"):
         check_security(cfg.security, role)
-    if args.no_recording and (args.viewer is not None or args.web or args.rrd):
+    if run.no_recording and (run.viewer.asked or run.rrd):
         raise ConfigError("--no-recording: not with --rrd, --viewer or --web")
 
 
-def run_session(args: Any) -> int:
+def run_session(run: RunOptions, request: SessionOptions, sources: ConfigSources) -> int:
     """Slave, relay and master as three OS processes on loopback; merge their reports."""
-    input_options(args)
-    cfg, opts, _ = session_from_args(args, distributed=True)  # bad input stops here, before any process
+    request = dataclasses.replace(request, operator=run.inputs.operator(request.operator))
+    cfg, opts, _ = load_session(request, sources, distributed=True)  # bad input stops here, before any process
     person = cfg.operator.kind in PEOPLE  # the master takes this terminal
     check_terminal(cfg.operator.kind)
-    replay_of(cfg.operator.kind, args)  # read here too: a bad recording is one line before anything starts
-    _refuse_before_start(args, cfg)
-    viewer = open_viewer(args.viewer, args.web, args.web_port, args.web_bind, args.web_grpc_port)
-    run_dir = new_run_dir(Path(args.runs_dir))  # refused input has stopped above: no empty run folder
+    replay_of(cfg.operator.kind, run.inputs)  # read here too: a bad recording is one line before anything starts
+    _refuse_before_start(run, cfg)
+    viewer = open_viewer(run.viewer)
+    run_dir = new_run_dir(Path(run.runs_dir))  # refused input has stopped above: no empty run folder
     session_id = f"run-{secrets.token_hex(4)}"
     secret_file = run_dir / "control.secret"  # the relay's control port takes commands with it only
     make_secret_file(str(secret_file))
     config_file = run_dir / "config.toml"  # the run repeats from its folder: --config config.toml
     write_atomically(str(config_file), config_toml(cfg))
-    common = _session_args(args, config_file) + ["--session", session_id, "--recording-id", session_id]
+    common = _session_args(opts, config_file) + ["--session", session_id, "--recording-id", session_id]
     live = ["--viewer", viewer.grpc_url] if viewer is not None else []
-    kind = socket.SOCK_STREAM if args.transport == "tcp" else socket.SOCK_DGRAM
+    kind = socket.SOCK_STREAM if run.transport == "tcp" else socket.SOCK_DGRAM
     procs: dict[str, subprocess.Popen] = {}
     message = None
     # the logs are files: no colour codes (RUST_LOG); the roles end with `run` (lifecycle.py)
@@ -307,7 +323,7 @@ def run_session(args: Any) -> int:
             ports = Ports.pick(kind)
             named = {"slave": ports.slave, "relay": ports.relay, "control": ports.control, "session": session_id}
             (run_dir / "ports.json").write_text(json.dumps(named | {"control_secret_file": str(secret_file)}) + "\n")
-            procs = _launch(_commands(args, cfg, run_dir, ports, common, live), run_dir, person, role_env)
+            procs = _launch(_commands(run, opts.seed, cfg, run_dir, ports, common, live), run_dir, person, role_env)
             message = _watch(procs, cfg, run_dir, shown)
             taken = [r for r in ("netem", "slave") if lost_its_port(r, procs[r].poll(), run_dir)]
             if taken and attempt == START_ATTEMPTS:
@@ -332,11 +348,11 @@ def run_session(args: Any) -> int:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         _stop_all(procs)
-    return _finish(args, cfg, opts, run_dir, message, viewer)
+    return _finish(run, cfg, opts, run_dir, message, viewer)
 
 
 def _finish(
-    args: Any, cfg: Config, opts: SessionOptions, run_dir: Path, message: str | None, viewer: Viewer | None
+    run: RunOptions, cfg: Config, opts: SessionOptions, run_dir: Path, message: str | None, viewer: Viewer | None
 ) -> int:
     """The roles' reports merged into the summary (printed, written); the exit status."""
     slave_rep = load_report(run_dir / "slave.json")
@@ -347,20 +363,20 @@ def _finish(
     summary = merge_reports(
         cfg, opts, slave_rep, load_report(run_dir / "master.json"), load_report(run_dir / "netem.json")
     )
-    summary["transport"] = "tls" if cfg.security.tls else args.transport  # what the roles spoke
+    summary["transport"] = "tls" if cfg.security.tls else run.transport  # what the roles spoke
     summary["run_dir"] = str(run_dir)
-    recording = None if args.no_recording else merge_recordings(run_dir)
+    recording = None if run.no_recording else merge_recordings(run_dir)
     if recording is not None:
         summary["recording"] = str(recording)
-        if args.rrd:
+        if run.rrd:
             try:
-                shutil.copyfile(recording, args.rrd)
+                shutil.copyfile(recording, run.rrd)
             except OSError as exc:
-                SAY.warning(f"telehaptic run: could not copy the recording to {args.rrd}: {exc.strerror}")
-    unwritten = _write_summary(summary, run_dir, args.json)
-    if args.json != "-":
+                SAY.warning(f"telehaptic run: could not copy the recording to {run.rrd}: {exc.strerror}")
+    unwritten = _write_summary(summary, run_dir, run.json)
+    if run.json != "-":
         sys.stdout.write(summary_table(summary))
-        sys.stdout.write(saved_in(Path(args.runs_dir), run_dir))
+        sys.stdout.write(saved_in(Path(run.runs_dir), run_dir))
     status = 0
     if unwritten:  # the disk filled during the session: the table above is what is kept
         SAY.error(f"telehaptic run: {unwritten}; the summary is the table above")

@@ -196,11 +196,27 @@ def serve_web(
     return Viewer(grpc_url(local, grpc_port), web_url, proc)
 
 
-def open_viewer(
-    viewer_arg: str | None, web: bool, web_port: int, web_bind: str = "127.0.0.1", web_grpc_port: int = 0
-) -> Viewer | None:
+@dataclass(frozen=True)
+class ViewerOptions:
+    """Where a session is watched live: `--viewer [ADDR]` (spawn one, or a running viewer's
+    address), or `--web` with its ports and bind address."""
+
+    address: str | None = None
+    web: bool = False
+    web_port: int = 9090
+    web_bind: str = "127.0.0.1"
+    web_grpc_port: int = 0
+
+    @property
+    def asked(self) -> bool:
+        return self.address is not None or self.web
+
+
+def open_viewer(options: ViewerOptions) -> Viewer | None:
     """What `--viewer [ADDR]` and `--web` ask for; None for neither (no window is opened).
     The web viewer's URL is said at once, so that the session can be watched live."""
+    viewer_arg, web, web_port = options.address, options.web, options.web_port
+    web_bind, web_grpc_port = options.web_bind, options.web_grpc_port
     if viewer_arg is not None and web:
         raise ConfigError("--viewer and --web: choose one")
     if web:

@@ -1,7 +1,7 @@
 """A role waits, safe, for its peer: PeerWait expires only after the peer has been
 gone longer than the timeout without a break; Presence says whether it is there."""
 
-from telehaptic.drivers.roles import PeerWait, Presence
+from telehaptic.drivers.peers import PeerWait, Presence
 
 
 def test_expires_after_the_timeout_and_a_return_resets_it():

@@ -3,9 +3,10 @@ distributed drivers' loop bodies over an in-process delay line, each side on its
 
 import pytest
 
+from telehaptic.drivers.master_role import MasterRole
 from telehaptic.drivers.nodes import tick_ns
-from telehaptic.drivers.roles import MasterRole, SlaveRole
 from telehaptic.drivers.sim import SimSession, link_params
+from telehaptic.drivers.slave_role import SlaveRole
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import SimLink
 from telehaptic.session import SessionOptions, apply_options, replace_section

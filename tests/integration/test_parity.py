@@ -4,9 +4,10 @@ give the same messages, byte for byte, and the same trajectory."""
 
 import pytest
 
+from telehaptic.drivers.master_role import MasterRole
 from telehaptic.drivers.nodes import tick_ns
-from telehaptic.drivers.roles import MasterRole, SlaveRole
 from telehaptic.drivers.sim import SimSession, Trace, link_params, run_sim
+from telehaptic.drivers.slave_role import SlaveRole
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import SimLink
 from telehaptic.session import SessionOptions, apply_options

@@ -1,0 +1,150 @@
+"""What both distributed roles share about their peer and their process: SIGTERM/SIGINT as
+a stop, waiting for the peer, whether it is present (liveliness and frames together), how
+long it has been gone, a stuck start or direction opened again, a start that cannot happen,
+and the report written at the end."""
+
+from __future__ import annotations
+
+import json
+import signal
+import threading
+import time
+from typing import Any
+
+from telehaptic.chatter import LOG, PEER_OF
+from telehaptic.common.ports import unheard_s
+from telehaptic.drivers.loop import FixedRateLoop
+from telehaptic.files import write_atomically
+
+
+class Stop:
+    """Set by SIGTERM/SIGINT: the loop ends at the next tick and the report is written."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, lambda *_: self.event.set())
+
+
+def write_report(path: str | None, report: dict[str, Any]) -> None:
+    if path:
+        write_atomically(path, json.dumps(report) + "\n")
+
+
+def wait_for_peer(link: Any, stop: Stop, role: str, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while not link.peer_seen.wait(0.1):
+        unstick(link)
+        if stop.event.is_set() or time.monotonic() > deadline:
+            LOG.warning(
+                f"no {'master' if role == 'slave' else 'slave'} appeared within "
+                f"{timeout_s:g} s on session '{link.session_id}'",
+            )
+            return False
+    return True
+
+
+class Presence:
+    """Whether the peer is there: its liveliness token and its own frames together (a
+    stranger holding `alive/master` would hide a killed master, and the slave run to its time
+    limit). Once a frame has been accepted, a peer unheard for `silence_s` (the
+    Zenoh lease: its frames come every heartbeat, or wave refresh, when it is alive) is
+    gone, whatever the liveliness says. A peer whose token went is gone at once (a killed
+    process; what the link still held for it arrives within `grace_s`), and back once its
+    frames have gone on for longer than that: a Zenoh session opened again
+    (telehaptic.link.transport.Link.unstick) whose new token's declaration was lost on a
+    reordering link (two of ten UDP sessions ended "slave gone" without it)."""
+
+    def __init__(self, silence_s: float, grace_s: float = 1.0) -> None:
+        self.silence_s, self.grace_s = silence_s, grace_s
+        self.accepted = 0
+        self.heard_at: float | None = None
+        self.alive = False
+        self.gone_at: float | None = None  # when the token last went
+
+    def present(self, alive: bool, accepted: int, now: float) -> bool:
+        if accepted != self.accepted:
+            self.accepted, self.heard_at = accepted, now
+        if self.alive and not alive:
+            self.gone_at = now
+        self.alive = alive
+        if self.heard_at is None:
+            return alive
+        back = self.gone_at is not None and self.heard_at - self.gone_at > self.grace_s
+        return now - self.heard_at <= self.silence_s and (alive or back)
+
+
+class PeerWait:
+    """How long a role has been without its peer (liveliness); `expired` once that
+    exceeds the timeout, so that a role waits, safe, for the peer to come back."""
+
+    def __init__(self, timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+        self.gone_since: float | None = None
+
+    def expired(self, alive: bool, now: float) -> bool:
+        if alive:
+            self.gone_since = None
+        elif self.gone_since is None:
+            self.gone_since = now
+        return self.gone_since is not None and now - self.gone_since > self.timeout_s
+
+
+REOPEN_WHY = {
+    "start": "no frame of the {peer} accepted yet",
+    "quiet": "no frame of the {peer} accepted for a while",
+    "unheard": "the {peer} has not heard this side for a while (its echoes)",
+}
+
+
+def unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
+    """A new Zenoh session when the start, or over UDP a direction, is stuck
+    (telehaptic.link.transport.Link.unstick); `inbox`: the peer's frames accepted so far.
+    Only the dialling side ever opens one; over UDP both subscribe to the peer's frames
+    again when they have been quiet (Link.resubscribe), and declare their own again when
+    no subscription of the peer matches them (Link.rematch)."""
+    unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
+    if unstick is None:
+        return
+    if inbox is not None:  # either side, over UDP: a subscription lost (Link.resubscribe)
+        quiet_s = None if inbox.last_accepted_ns is None else (now_ns - inbox.last_accepted_ns) / 1e9
+        if link.resubscribe(time.monotonic(), quiet_s):
+            LOG.info(f"no frame of the {PEER_OF[link.role]} accepted lately: subscribing to its frames again")
+    if link.rematch(time.monotonic()):  # either side, over UDP: the peer's subscription unknown
+        LOG.info(f"no subscription of the {PEER_OF[link.role]} matches our frames: declaring them again")
+    if not link.connect:
+        return
+    if inbox is None or inbox.last_accepted_ns is None:
+        why = unstick(time.monotonic(), False)
+    else:
+        why = unstick(time.monotonic(), True, (now_ns - inbox.last_accepted_ns) / 1e9, unheard_s(inbox, now_ns))
+    if why is not None:
+        reason = REOPEN_WHY[why].format(peer=PEER_OF[link.role])
+        LOG.info(f"{reason}: opening the Zenoh session again (a new transport)")
+
+
+def cannot_start(role: str, inbox: Any, ticks: int, rate_hz: float, timeout_s: float) -> bool:
+    """A session that has run `ticks` without accepting one frame of its peer for timeout_s
+    cannot start (rather than sit silent to its time limit): one line why."""
+    if inbox.accepted or ticks < timeout_s * rate_hz:
+        return False
+    peer = PEER_OF[role]
+    if inbox.heard is None:
+        why = f"no frame of the {peer} arrived in {timeout_s:g} s (its liveliness is there)"
+    elif inbox.clock() is not None:
+        why = f"every frame of the {peer} arrived older than transport.max_age_s ({inbox.old} in {timeout_s:g} s)"
+    else:
+        why = f"no handshake with the {peer} in {timeout_s:g} s: its frames arrive, ours do not reach it"
+    LOG.warning(f"cannot start: {why}")
+    return True
+
+
+def print_notes(role: str, notes: list[str]) -> None:
+    """The node's lines (a clock skew, stale frames, a second peer) to this role's log."""
+    while notes:
+        LOG.warning(notes.pop(0))
+
+
+def period_ms(loop: FixedRateLoop | None, dt_s: float) -> float:
+    s = loop.starts_ns if loop is not None else []
+    return (s[-1] - s[-2]) / 1e6 if len(s) > 1 else dt_s * 1e3
