@@ -32,7 +32,7 @@ def latency_rows(period_s: float, count: int, cases: tuple) -> list[str]:
     import zenoh
 
     from telehaptic.link.endpoints import free_port
-    from telehaptic.link.transport import zenoh_config
+    from telehaptic.link.zenoh_config import zenoh_config
     from telehaptic.netem.model import LinkParams
     from telehaptic.netem.relay import Relay
 

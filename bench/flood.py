@@ -27,7 +27,7 @@ def main() -> int:
     args = ap.parse_args()
     import zenoh
 
-    from telehaptic.link.transport import zenoh_config
+    from telehaptic.link.zenoh_config import zenoh_config
 
     stop = False
 

@@ -38,7 +38,8 @@ sys.path.insert(0, str(ROOT))
 from bench.hostile import KINDS, hostile  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.common.wire import M2S as M2S_DIR  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.common.wire import CmdMsg, Frame, WaveMsg, encode_frame  # noqa: E402 - the path is set above
-from telehaptic.link.transport import key, zenoh_config  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.link.transport import key  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.link.zenoh_config import zenoh_config  # noqa: E402
 from telehaptic.netem.relay import control as control_port  # noqa: E402 - runs from a checkout: the path is set above
 
 M2S = ("m2s/frame",)  # the master's frames: the slave's only inbound key

@@ -43,6 +43,7 @@ STREAMS = (M2S_WAVE, M2S_CMD, S2M_WAVE, S2M_GUIDE)
 M2S_FRAME, S2M_FRAME = "m2s_frame", "s2m_frame"  # the link's keys: one frame per direction
 FRAMES = (M2S_FRAME, S2M_FRAME)
 SENDS = {"master": (M2S_FRAME,), "slave": (S2M_FRAME,)}
+PEER_OF = {"slave": "master", "master": "slave"}  # the role at the other end
 DIRECTION = {M2S_FRAME: M2S, S2M_FRAME: S2M}
 STREAMS_OF = {M2S: {M2S_WAVE: WaveMsg, M2S_CMD: CmdMsg}, S2M: {S2M_WAVE: WaveMsg, S2M_GUIDE: GuideMsg}}
 
@@ -138,7 +139,7 @@ class Unsynced(WireError):
     """A frame of a peer epoch this side has no handshake with yet."""
 
 
-PEER = {M2S: "master", S2M: "slave"}
+SENDER = {M2S: "master", S2M: "slave"}  # the role whose frames a direction carries
 MAX_CLOCKS = 4  # peer epochs with a handshake kept (the one in control and newcomers)
 
 
@@ -195,7 +196,7 @@ class FrameInbox:
 
     @property
     def peer(self) -> str:
-        return PEER[self.direction]
+        return SENDER[self.direction]
 
     def take(self, payloads: list[bytes], now_ns: int = 0) -> dict[str, Message]:
         """The newest part of each stream among the frames accepted (streams with none absent)."""

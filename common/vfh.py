@@ -338,23 +338,36 @@ def initial_state(width_m: float, height_m: float, vfh: VfhConfig) -> VfhState:
     return VfhState(empty_grid(width_m, height_m, vfh.cell_size_m), np.zeros(vfh.n_sectors, dtype=np.uint8))
 
 
-def vfh_step(
-    state: VfhState,
-    x_m: float,
-    y_m: float,
-    theta_rad: float,
-    speed_mps: float,
-    goal_xy: tuple[float, float],
-    sensor_xy: np.ndarray,
-    sensor_dir: np.ndarray,
-    ranges_m: np.ndarray,
-    max_range_m: float,
-    robot_radius_m: float,
-    max_turn_rate_radps: float,
-    vfh: VfhConfig,
-) -> tuple[VfhResult, VfhState]:
+@dataclass(frozen=True)
+class VfhRobot:
+    """What VFH+ takes of the robot, fixed for a session: its sonars' range, the radius it
+    sweeps (r_r of eq. 2-21's r_r+s) and its turn-rate limit (the turning radius of §2-3-2)."""
+
+    max_range_m: float
+    radius_m: float
+    max_turn_rate_radps: float
+
+
+@dataclass(frozen=True)
+class VfhScan:
+    """One perception step's inputs in the world frame: the robot's pose, speed and goal, and
+    where each sonar sits and looks, with its reading."""
+
+    x_m: float
+    y_m: float
+    theta_rad: float
+    speed_mps: float
+    goal_xy: tuple[float, float]
+    sensor_xy: np.ndarray
+    sensor_dir: np.ndarray
+    ranges_m: np.ndarray
+
+
+def vfh_step(state: VfhState, scan: VfhScan, robot: VfhRobot, vfh: VfhConfig) -> tuple[VfhResult, VfhState]:
     """Grid update, the three histograms, the steering direction and the force."""
-    grid = update_grid(state.grid, sensor_xy, sensor_dir, ranges_m, max_range_m, vfh)
+    x_m, y_m, theta_rad, speed_mps, goal_xy = scan.x_m, scan.y_m, scan.theta_rad, scan.speed_mps, scan.goal_xy
+    max_range_m, robot_radius_m, max_turn_rate_radps = robot.max_range_m, robot.radius_m, robot.max_turn_rate_radps
+    grid = update_grid(state.grid, scan.sensor_xy, scan.sensor_dir, scan.ranges_m, max_range_m, vfh)
     n = vfh.n_sectors
     r_rs = robot_radius_m + vfh.safety_distance_m
     cells = active_window(grid, x_m, y_m, vfh)

@@ -16,6 +16,7 @@ import numpy as np
 from telehaptic.common.config import Config
 from telehaptic.common.kinematics import Pose
 from telehaptic.common.maps import MapSpec
+from telehaptic.common.outcome import COLLIDED, REACHED_GOAL, TIMED_OUT
 
 from .world import World
 
@@ -52,7 +53,7 @@ class Plant:
         self.world = World(spec, cfg.robot, cfg.sonar, start_pose(spec, cfg, rng_start))
         self.path_length_m = 0.0
         self.min_clearance_m = self.world.clearance_m()
-        self.outcome = "timed_out"
+        self.outcome = TIMED_OUT
         self.collision: dict[str, Any] | None = None
 
     @property
@@ -71,7 +72,7 @@ class Plant:
         pose = self.world.pose
         hit = self.world.contact()
         if hit is not None:
-            self.outcome = "collided"
+            self.outcome = COLLIDED
             self.collision = {
                 "time_s": round(time_s, 6),
                 "x_m": round(pose.x_m, 4),
@@ -81,6 +82,6 @@ class Plant:
             return True
         gx, gy, radius = self.spec.goal
         if math.hypot(pose.x_m - gx, pose.y_m - gy) <= radius:
-            self.outcome = "reached_goal"
+            self.outcome = REACHED_GOAL
             return True
         return False

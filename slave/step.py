@@ -113,21 +113,9 @@ def perceive(
         c, s = math.cos(pose.phi_rad), math.sin(pose.phi_rad)
         rot = np.array([[c, -s], [s, c]])
         sensor_xy = SONAR_XY_M @ rot.T + np.array([pose.x_m, pose.y_m])
-        vfh_result, vfh_state = vfh.vfh_step(
-            vfh_state,
-            pose.x_m,
-            pose.y_m,
-            pose.phi_rad,
-            speed_mps,
-            goal_xy,
-            sensor_xy,
-            SONAR_DIR @ rot.T,
-            ranges,
-            cfg.sonar.max_range_m,
-            cfg.robot.swing_radius_m,
-            cfg.robot.max_turn_rate_radps,
-            cfg.vfh,
-        )
+        scan = vfh.VfhScan(pose.x_m, pose.y_m, pose.phi_rad, speed_mps, goal_xy, sensor_xy, SONAR_DIR @ rot.T, ranges)
+        robot = vfh.VfhRobot(cfg.sonar.max_range_m, cfg.robot.swing_radius_m, cfg.robot.max_turn_rate_radps)
+        vfh_result, vfh_state = vfh.vfh_step(vfh_state, scan, robot, cfg.vfh)
         force_vec, force, avoid_dir = vfh_result.force_vec, vfh_result.force, vfh_result.direction_rad
     guidance = guide(
         prev,

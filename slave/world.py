@@ -11,7 +11,6 @@ its circle with anything is a collision and ends the run.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pymunk
@@ -26,14 +25,6 @@ from .raycast import StaticScene
 _CAT_ROBOT, _CAT_WORLD = 0b01, 0b10
 _WORLD_ONLY = pymunk.ShapeFilter(mask=_CAT_WORLD)
 _BOUNDARY_RADIUS_M = 0.05
-
-
-@dataclass(frozen=True)
-class Collision:
-    time_s: float
-    x_m: float
-    y_m: float
-    hit: str  # "boundary", "wall 3", "circle 1"
 
 
 class World:

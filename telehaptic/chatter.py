@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from telehaptic.common.automaton import State
+from telehaptic.common.ports import PEER_OF
 
 LOG = logging.getLogger("telehaptic.role")  # a role's own lines, "telehaptic <role>: ..."
 SAY = logging.getLogger("telehaptic")  # every other command's notices, each line as written
-PEER_OF = {"slave": "master", "master": "slave"}
 
 
 class _Stderr(logging.StreamHandler):

@@ -15,7 +15,6 @@ options only.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -159,11 +158,6 @@ def session_of_record(record: Any, source: str) -> tuple[Config, SessionOptions,
         map=record["map"], algorithm=record["algorithm"], seed=record["seed"], profile=record["profile"]
     )
     return cfg, opts, record["transport"]
-
-
-def replace_section(cfg: Config, section: str, **changes: Any) -> Config:
-    """A config with some keys of one section changed (tests, benches)."""
-    return dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **changes)})
 
 
 @dataclass(frozen=True)

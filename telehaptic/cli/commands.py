@@ -84,7 +84,8 @@ def _sim_telemetry(
     """The simulated session's recording: to --rrd and/or the live viewer; None for neither."""
     if not rrd and viewer is None:
         return None
-    from telehaptic.telemetry.recorder import SIM_TIME, Sinks, Telemetry  # only then is Rerun loaded at all
+    from telehaptic.telemetry.recorder import Telemetry  # only then is Rerun loaded at all
+    from telehaptic.telemetry.sinks import SIM_TIME, Sinks
 
     sinks = Sinks(Path(rrd) if rrd else None, viewer.grpc_url if viewer else None)
     rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"

@@ -34,7 +34,7 @@ from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
 from telehaptic.person.inputs import PEOPLE, Replayer, console_for
-from telehaptic.person.keyboard import PanelView, full_push_n, state_label, write_track
+from telehaptic.person.keyboard import PanelView, write_track
 
 
 def round_trip(inbox: Any) -> dict[str, float]:
@@ -137,26 +137,24 @@ class MasterRole:
             return True
         return False
 
-    def _panel_view(self, t_s: float, out: Any, hand: Any) -> Any:
-        """What the person's panel shows (drawn a few times a second, built only then)."""
+    def _panel_view(self, t_s: float, out: Any, hand: Any) -> PanelView:
+        """What the person's panel shows (drawn a few times a second, built only then): the
+        robot where the newest guidance puts it, the round trip the echoes measure."""
         guide = self.node.state.guide
-        if self.spec is not None and guide is not None:
-            goal = math.hypot(self.spec.goal[0] - guide.x_m, self.spec.goal[1] - guide.y_m)
-        else:
-            goal = float("nan")
-        per_s = 1.0 / t_s if t_s > 0 else 0.0
-        return PanelView(
-            t_s=t_s,
-            force_m_n=out.step.force_m,
-            full_scale_n=full_push_n(self.cfg),
-            speed_mps=out.step.xdot_m,
-            state=state_label(None if guide is None else guide.state),
-            to_goal_m=goal,
-            rtt_s=rtt_s(self.node.inbox),
-            m2s_bps=self.node.outbox.frame_bytes * per_s,
-            s2m_bps=self.node.inbox.accepted_bytes * per_s,
-            hand=hand,
-            note="" if self.quit_at_s is None else "quitting: the robot has stopped; ending the session",
+        where = None if guide is None else (guide.x_m, guide.y_m)
+        goal = None if self.spec is None else (self.spec.goal[0], self.spec.goal[1])
+        return PanelView.of(
+            self.cfg,
+            t_s,
+            out.step.force_m,
+            out.step.xdot_m,
+            None if guide is None else guide.state,
+            where,
+            goal,
+            rtt_s(self.node.inbox),
+            (self.node.outbox.frame_bytes, self.node.inbox.accepted_bytes),
+            hand,
+            "" if self.quit_at_s is None else "quitting: the robot has stopped; ending the session",
         )
 
     def _refused(self, now: float) -> bool:

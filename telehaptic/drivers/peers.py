@@ -11,8 +11,8 @@ import threading
 import time
 from typing import Any
 
-from telehaptic.chatter import LOG, PEER_OF
-from telehaptic.common.ports import unheard_s
+from telehaptic.chatter import LOG
+from telehaptic.common.ports import PEER_OF, unheard_s
 from telehaptic.drivers.loop import FixedRateLoop
 from telehaptic.files import write_atomically
 

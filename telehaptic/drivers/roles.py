@@ -13,10 +13,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from telehaptic import chatter
-from telehaptic.chatter import LOG, PEER_OF
+from telehaptic.chatter import LOG
 from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
+from telehaptic.common.ports import PEER_OF
 from telehaptic.drivers.master_role import run_master
 from telehaptic.drivers.slave_role import run_slave
 from telehaptic.link.agreement import announcement, encode_announcement
@@ -130,7 +131,8 @@ def _role_telemetry(options: RoleOptions, cfg: Config, spec: MapSpec, algorithm:
     url = check_reachable(parse_viewer_address(options.viewer), role) if options.viewer else None
     if not options.rrd and url is None:
         return None
-    from telehaptic.telemetry.recorder import WALL_TIME, Sinks, Telemetry  # loads Rerun: only when needed
+    from telehaptic.telemetry.recorder import Telemetry  # loads Rerun: only when needed
+    from telehaptic.telemetry.sinks import WALL_TIME, Sinks
 
     sinks = Sinks(Path(options.rrd) if options.rrd else None, url)
     rid = options.recording_id or f"telehaptic-{session}"

@@ -18,13 +18,14 @@ from typing import Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
+from telehaptic.common.outcome import ABORTED, END_REASON
 from telehaptic.common.ports import QUIT_STOPPED_MPS, Link, taken_as_exact
 from telehaptic.drivers.nodes import TelemetryLink, master_values, robot_tick, slave_values, tick_ns
 from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
 from telehaptic.netem.delayline import Fault, LinkParams, SimLink, outage_faults
-from telehaptic.person.keyboard import PanelView, WallPace, full_push_n, state_label
+from telehaptic.person.keyboard import PanelView, WallPace
 from telehaptic.results.summary import build_summary, slave_side
 from telehaptic.session import SessionOptions, apply_options
 from telehaptic.slave.node import SlaveNode
@@ -146,12 +147,12 @@ def run_sim(
             if console is not None:
                 console.show(partial(panel_view, sim, cfg, (k + 1) * dt, s_out, m_out, hand), now_s)
                 if console.quitting and abs(s_out.v_mps) < QUIT_STOPPED_MPS:  # q: the robot has stopped first
-                    sim.plant.outcome = "aborted"
+                    sim.plant.outcome = ABORTED
                     break
     except KeyboardInterrupt:  # Ctrl-C: the session so far is summarised, as under `run`
         if not interruptible:
             raise
-        sim.plant.outcome, interrupted = "aborted", True
+        sim.plant.outcome, interrupted = ABORTED, True
     if recorded is not None:
         recorded.append(track)
     slave = slave_side(sim.slave, sim.plant, spec.name, (k + 1) * dt)
@@ -162,31 +163,25 @@ def run_sim(
         slave,
         sim.master.report(),
         link={"m2s_lost": lines["m2s"].counters.lost, "s2m_lost": lines["s2m"].counters.lost},
-        end_reason="interrupted" if interrupted else END_REASONS[sim.plant.outcome],
+        end_reason="interrupted" if interrupted else END_REASON[sim.plant.outcome],
     )
 
 
-END_REASONS = {"reached_goal": "goal", "collided": "collision", "timed_out": "time limit", "aborted": "quit"}
-
-
 def panel_view(sim: SimSession, cfg: Config, t_s: float, s_out, m_out, hand) -> PanelView:
-    """The person's panel (telehaptic.person.keyboard): the felt force against the full push of
-    the hand (k v_max: the force that holds the wheel still under a full push), the robot, the
-    link (a simulated link's round trip is its configured delay twice) and the frames'
-    bytes per second so far."""
+    """The person's panel (telehaptic.person.keyboard) as the simulation knows the session: the
+    robot where it is, a simulated link's round trip its configured delay twice."""
     pose, goal = sim.plant.pose, sim.spec.goal
-    per_s = 1.0 / t_s if t_s > 0 else 0.0
-    return PanelView(
-        t_s=t_s,
-        force_m_n=m_out.step.force_m,
-        full_scale_n=full_push_n(cfg),
-        speed_mps=s_out.v_mps,
-        state=state_label(s_out.step.guidance.state),
-        to_goal_m=math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m),
-        rtt_s=2.0 * cfg.link.delay_s,
-        m2s_bps=sim.master.outbox.frame_bytes * per_s,
-        s2m_bps=sim.slave.outbox.frame_bytes * per_s,
-        hand=hand,
+    return PanelView.of(
+        cfg,
+        t_s,
+        m_out.step.force_m,
+        s_out.v_mps,
+        s_out.step.guidance.state,
+        (pose.x_m, pose.y_m),
+        (goal[0], goal[1]),
+        2.0 * cfg.link.delay_s,
+        (sim.master.outbox.frame_bytes, sim.slave.outbox.frame_bytes),
+        hand,
     )
 
 

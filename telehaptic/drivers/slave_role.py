@@ -16,6 +16,7 @@ from typing import Any
 from telehaptic.chatter import LOG, Chatter, slave_status
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
+from telehaptic.common.outcome import ABORTED, END_REASON, QUIT_REASONS, TIMED_OUT
 from telehaptic.common.ports import QUIT_STOPPED_MPS, taken_as_exact
 from telehaptic.drivers.loop import FixedRateLoop
 from telehaptic.drivers.nodes import TelemetryLink, robot_tick, slave_values, tick_ns
@@ -73,7 +74,7 @@ class SlaveRole:
         self.peer_wait = PeerWait(cfg.transport.peer_timeout_s)
         self.start_wait_s = start_wait_s(cfg)  # cannot_start's, once: it is asked every tick
         self.presence = Presence(cfg.transport.lease_ms / 1000.0, 1.0 + cfg.link.delay_s)
-        self.reason = "time limit"
+        self.reason = END_REASON[TIMED_OUT]
         self.aborted = False
         self.ticks = 0
         self.loop: FixedRateLoop | None = None
@@ -109,10 +110,10 @@ class SlaveRole:
                 (new.x_m, new.y_m, new.phi_rad),
             )
         if ended:
-            self.reason = {"collided": "collision", "reached_goal": "goal"}[self.plant.outcome]
+            self.reason = END_REASON[self.plant.outcome]
             return False
-        if self.raw_link.peer_ended() == "quit" and abs(out.v_mps) < QUIT_STOPPED_MPS:
-            self.plant.outcome, self.reason = "aborted", "quit"  # the person quit: a session that ended
+        if self.raw_link.peer_ended() in QUIT_REASONS and abs(out.v_mps) < QUIT_STOPPED_MPS:
+            self.plant.outcome, self.reason = ABORTED, END_REASON[ABORTED]  # the person quit: a session that ended
             return False
         if self.peer_wait.expired(present, time.monotonic()):  # waited, stopped, for it to come back
             return self._abort("master lost")
@@ -123,7 +124,7 @@ class SlaveRole:
         return k + 1 < self.max_ticks
 
     def _abort(self, reason: str) -> bool:
-        self.plant.outcome, self.reason, self.aborted = "aborted", reason, True
+        self.plant.outcome, self.reason, self.aborted = ABORTED, reason, True
         return False
 
     def perceive_loop(self, done: threading.Event) -> None:

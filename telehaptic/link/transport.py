@@ -1,219 +1,29 @@
-"""Zenoh sessions and streams of the two roles (docs/contract.md key expressions).
-
-Settings, and why:
-  * mode peer, explicit listen/connect endpoints, multicast scouting off and
-    gossip off: a peer that learns the other's locators by gossip would
-    connect to it directly and bypass the netem relay (and a bare Config
-    listens on every interface and joins multicast).
-  * lease 3 s, keep-alive every lease/4 = 0.75 s: keep-alives still arrive
-    every 0.75 s over a 1 s one-way link, so it is not declared dead; a
-    killed process is seen at once anyway (its socket closes), a frozen one
-    after at most the lease. The slave's own command watchdog (0.5 s) is the
-    fast safety net.
-  * redial every 0.5-1 s, and give up a handshake after 2.5 s (Zenoh's 10 s
-    default kept a UDP link down ~7 s after a 10 s outage had ended: the dial
-    made during the outage waited for its lost handshake).
-  * one publisher per direction (`m2s/frame`, `s2m/frame`: a tick's wave, cmd
-    or guide travel in one frame): priority REAL_TIME, express (no batching:
-    small 20 Hz-1 kHz messages would otherwise wait for a batch to fill; a lone
-    sparse message is not delayed either way, BENCHMARKS.md) and congestion
-    control DROP (a stale haptic sample is worth nothing; the control loop must
-    never block on a full queue).
-"""
+"""Zenoh sessions and streams of the two roles (docs/contract.md key expressions): the
+key of each stream, and `Link`, one role's side of the link (a common.ports.Link) with its
+liveliness, announcement, end message and the ways a stuck start or direction is opened
+again. How the session is configured, and why: telehaptic.link.zenoh_config."""
 
 from __future__ import annotations
 
-import json
-import re
 import threading
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import zenoh
 
 from telehaptic.common.config import SecurityConfig, TransportConfig
-from telehaptic.common.ports import FRAMES, SENDS
+from telehaptic.common.outcome import END_REASONS, QUIT_REASONS
+from telehaptic.common.ports import FRAMES, PEER_OF, SENDS
 from telehaptic.common.wire import MAX_MESSAGE_BYTES
+from telehaptic.link.security import apply_security
 from telehaptic.link.start import OPEN_TIMEOUT_MS
-
-RETRY = {"period_init_ms": 500, "period_max_ms": 1000, "period_increase_factor": 1.5}
-PEER = {"master": "slave", "slave": "master"}
-END_REASONS = ("goal", "collision", "time limit", "quit")  # what the slave's s2m/end may say
-QUIT_REASONS = ("quit",)  # what the master's m2s/end may say: a person quit with the robot stopped
+from telehaptic.link.zenoh_config import zenoh_config, zenoh_reason
 
 
 def key(session: str, stream: str) -> str:
     """The key expression of a link key (`m2s_frame` -> telehaptic/<session>/m2s/frame) or of
     a liveliness token (`alive/master`)."""
     return f"telehaptic/{session}/{stream.replace('_', '/', 1)}"
-
-
-def _read_password(users_file: str, user: str) -> str:
-    from telehaptic.common.errors import ConfigError
-
-    try:
-        lines = Path(users_file).read_text().splitlines()
-    except OSError as exc:
-        raise ConfigError(f"security.users_file {users_file}: {exc.strerror}") from None
-    for line in lines:
-        name, sep, password = line.partition(":")
-        if sep and name.strip() == user:
-            return password.strip()
-    raise ConfigError(f"security.users_file {users_file}: no line for user '{user}'")
-
-
-def acl_rules(role: str) -> dict:
-    """Access control of one role's node: the peer, known by the common name of the
-    certificate it showed (mutual TLS: both ends see it; a user name is only seen by
-    the end that was dialled), may publish only on its own direction's keys;
-    declarations and liveliness, which both sides need, are allowed on
-    telehaptic/**; anything else, and anyone else, is denied."""
-    peer = PEER[role]
-    theirs = "m2s" if peer == "master" else "s2m"
-    ours = "s2m" if theirs == "m2s" else "m2s"
-    return {
-        "enabled": True,
-        "default_permission": "deny",
-        "rules": [
-            {
-                "id": "peer-publishes",
-                "messages": ["put"],
-                "flows": ["ingress"],
-                "permission": "allow",
-                "key_exprs": [f"telehaptic/*/{theirs}/**"],
-            },
-            {
-                "id": "we-publish",
-                "messages": ["put"],
-                "flows": ["egress"],
-                "permission": "allow",
-                "key_exprs": [f"telehaptic/*/{ours}/**"],
-            },
-            {
-                "id": "declarations",
-                "messages": [
-                    "declare_subscriber",
-                    "liveliness_token",
-                    "declare_liveliness_subscriber",
-                    "liveliness_query",
-                    "declare_queryable",
-                    "query",
-                    "reply",
-                ],
-                "flows": ["ingress", "egress"],
-                "permission": "allow",
-                "key_exprs": ["telehaptic/**"],
-            },
-        ],
-        "subjects": [{"id": "peer", "cert_common_names": [peer]}],
-        "policies": [
-            {"id": "peer-policy", "rules": ["peer-publishes", "we-publish", "declarations"], "subjects": ["peer"]}
-        ],
-    }
-
-
-def check_security(sec, role: str) -> None:
-    """Refuse, with one line, a security section that cannot work for this role."""
-    from telehaptic.common.errors import ConfigError
-
-    if sec.acl and not sec.tls:
-        raise ConfigError("security.acl needs security.tls: access control goes by the peer's certificate name")
-    need = []
-    if sec.tls:
-        need += [
-            ("ca_cert", sec.ca_cert),
-            (f"{role}_cert", getattr(sec, f"{role}_cert")),
-            (f"{role}_key", getattr(sec, f"{role}_key")),
-        ]
-    if sec.auth:
-        need.append(("users_file", sec.users_file))
-    for name, path in need:
-        if not path:
-            raise ConfigError(
-                f"security.{name}: needed for security.{'tls' if name != 'users_file' else 'auth'}"
-                " (`telehaptic certs DIR` makes the files)"
-            )
-        if not Path(path).is_file():
-            raise ConfigError(f"security.{name} = {path!r}: no such file")
-    if sec.auth:
-        _read_password(sec.users_file, role)
-
-
-def apply_security(c: zenoh.Config, sec, role: str) -> None:
-    """TLS (mutual), user/password and access control, as the [security] section says."""
-    if sec is None:
-        return
-    check_security(sec, role)
-    if sec.tls:
-        cert, keyf = getattr(sec, f"{role}_cert"), getattr(sec, f"{role}_key")
-        for name, value in (
-            ("root_ca_certificate", sec.ca_cert),
-            ("listen_certificate", cert),
-            ("listen_private_key", keyf),
-            ("connect_certificate", cert),
-            ("connect_private_key", keyf),
-        ):
-            c.insert_json5(f"transport/link/tls/{name}", json.dumps(str(Path(value).resolve())))
-        c.insert_json5("transport/link/tls/enable_mtls", "true")
-        c.insert_json5("transport/link/tls/verify_name_on_connect", "true")
-    if sec.auth:
-        c.insert_json5("transport/auth/usrpwd/user", json.dumps(role))
-        c.insert_json5("transport/auth/usrpwd/password", json.dumps(_read_password(sec.users_file, role)))
-        c.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(str(Path(sec.users_file).resolve())))
-    if sec.acl:
-        c.insert_json5("access_control", json.dumps(acl_rules(role)))
-
-
-MAX_ZENOH_MESSAGE_BYTES = 64 * 1024
-
-
-RUST_PLACE = re.compile(r"\s+at /\S+?\.rs:\d+\.?")  # " at /root/.cargo/.../tcp.rs:61." in Zenoh's errors
-
-
-def zenoh_reason(exc: BaseException) -> str:
-    """Zenoh's error in one short line: the innermost reason, without its Rust source places
-    ("Address already in use (os error 98)", not three nested messages with file paths)."""
-    text = RUST_PLACE.sub("", str(exc))
-    inner = text.rsplit("[", 1)[-1].rstrip("]. ")
-    return inner.split(": ", 1)[-1] if "os error" in inner else text
-
-
-def zenoh_config(
-    listen: list[str],
-    connect: list[str],
-    transport: TransportConfig | None = None,
-    open_timeout_ms: int = OPEN_TIMEOUT_MS,
-) -> zenoh.Config:
-    """A Zenoh config for one role (or a test's or bench's own session): the mode, lease and
-    keep-alive of `transport` (a TransportConfig; None: the shipped defaults)."""
-    if transport is None:
-        from telehaptic.configfile import load_config
-
-        transport = load_config().transport
-    mode, lease_ms, keep_alive = transport.mode, transport.lease_ms, transport.keep_alive
-    c = zenoh.Config()
-    c.insert_json5("mode", json.dumps(mode))
-    c.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    c.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    c.insert_json5("scouting/multicast/enabled", "false")
-    c.insert_json5("scouting/gossip/enabled", "false")
-    c.insert_json5("transport/link/tx/lease", json.dumps(lease_ms))
-    c.insert_json5("transport/link/tx/keep_alive", json.dumps(keep_alive))
-    # Redial a lost peer every 0.5-1 s (Zenoh's default backs off further): after an
-    # outage the link should come back as soon as the network does.
-    c.insert_json5("connect/retry", json.dumps(RETRY))
-    # A dial whose handshake was lost (an outage on UDP: nothing holds the packets)
-    # waits this long before the next one; Zenoh's 10 s default kept the link down
-    # ~7 s after a 10 s outage had ended. 2.5 s covers the handshake's two round
-    # trips over the 200 ms links of the thesis (0.8 s) with room. A link slower than
-    # about 600 ms one way needs more (open_timeout_for): its handshakes would time out.
-    c.insert_json5("transport/unicast/open_timeout", json.dumps(open_timeout_ms))
-    # Nothing in the protocol is bigger than 1 kB (a frame: 256 bytes at most, an
-    # announcement 1 kB): Zenoh's 1 GiB default let a 900 MB message take the slave to
-    # 2.3 GB. Past this Zenoh drops the message and closes that link.
-    c.insert_json5("transport/link/rx/max_message_size", json.dumps(MAX_ZENOH_MESSAGE_BYTES))
-    return c
 
 
 # The peer's frames wait in a Zenoh ring of this many (the newest kept), drained whole each
@@ -296,7 +106,7 @@ class Link:
         self._subs.append(self.z.declare_subscriber(key(self.session_id, f"{peer_dir}/end"), self._on_end))
         self._token = self.z.liveliness().declare_token(key(self.session_id, f"alive/{self.role}"))
         self._live_sub = self.z.liveliness().declare_subscriber(
-            key(self.session_id, f"alive/{PEER[self.role]}"), self._on_liveliness, history=True
+            key(self.session_id, f"alive/{PEER_OF[self.role]}"), self._on_liveliness, history=True
         )
 
     def unstick(

@@ -12,6 +12,7 @@ dead-man rule, are master.keys's; the hand they drive is master.operators.Person
 from __future__ import annotations
 
 import json
+import math
 import os
 import select
 import signal
@@ -47,6 +48,41 @@ class PanelView:
     s2m_bps: float
     hand: HandInput
     note: str = ""
+
+    @classmethod
+    def of(
+        cls,
+        cfg: Config,
+        t_s: float,
+        force_m_n: float,
+        speed_mps: float,
+        state: int | None,
+        robot_xy: tuple[float, float] | None,
+        goal_xy: tuple[float, float] | None,
+        rtt_s: float | None,
+        bytes_so_far: tuple[int, int],
+        hand: HandInput,
+        note: str = "",
+    ) -> PanelView:
+        """The panel of tick t_s from what the side that draws it knows: the robot where it is
+        known to be (None: not yet), the frames' bytes so far (m2s, s2m) as rates."""
+        per_s = 1.0 / t_s if t_s > 0 else 0.0
+        to_goal = float("nan")
+        if robot_xy is not None and goal_xy is not None:
+            to_goal = math.hypot(goal_xy[0] - robot_xy[0], goal_xy[1] - robot_xy[1])
+        return cls(
+            t_s=t_s,
+            force_m_n=force_m_n,
+            full_scale_n=full_push_n(cfg),
+            speed_mps=speed_mps,
+            state=state_label(state),
+            to_goal_m=to_goal,
+            rtt_s=rtt_s,
+            m2s_bps=bytes_so_far[0] * per_s,
+            s2m_bps=bytes_so_far[1] * per_s,
+            hand=hand,
+            note=note,
+        )
 
 
 def full_push_n(cfg: Config) -> float:

@@ -8,6 +8,7 @@ from typing import Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.metrics import FORCE_JND_N, reduction_pct, stream_figures
+from telehaptic.common.outcome import COLLIDED, REACHED_GOAL, TIMED_OUT
 from telehaptic.common.ports import STREAMS
 from telehaptic.session import SessionOptions, summary_fields
 from telehaptic.slave.node import SlaveNode
@@ -98,9 +99,9 @@ def build_summary(
     outcome = slave["outcome"]
     summary = {
         **summary_fields(cfg, opts, slave["map"]),
-        "reached_goal": outcome == "reached_goal",
-        "collided": outcome == "collided",
-        "timed_out": outcome == "timed_out",
+        REACHED_GOAL: outcome == REACHED_GOAL,
+        COLLIDED: outcome == COLLIDED,
+        TIMED_OUT: outcome == TIMED_OUT,
         "time_s": round(time_s, 6),
         "path_length_m": round(slave["path_length_m"], 4),
         "min_clearance_m": round(slave["min_clearance_m"], 4),

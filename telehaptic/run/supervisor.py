@@ -20,12 +20,13 @@ from typing import Any
 
 from telehaptic.chatter import SAY
 from telehaptic.common.errors import ConfigError
+from telehaptic.common.outcome import ABORTED, QUIT_REASONS
 from telehaptic.configfile import Config, config_toml
 from telehaptic.files import UsageError, check_free_space, load_report, write_atomically
 from telehaptic.lifecycle import child_env
 from telehaptic.link.endpoints import free_port
+from telehaptic.link.security import check_security
 from telehaptic.link.start import start_wait_s
-from telehaptic.link.transport import check_security
 from telehaptic.person.inputs import PEOPLE, InputFiles, check_terminal, replay_of
 from telehaptic.results.merge import merge_reports
 from telehaptic.results.summary import summary_table
@@ -381,8 +382,8 @@ def _finish(
     if unwritten:  # the disk filled during the session: the table above is what is kept
         SAY.error(f"telehaptic run: {unwritten}; the summary is the table above")
         status = 1
-    quit_ = slave_rep["reason"] == "quit"  # a person ended it, the robot stopped: a completed session
-    if (slave_rep["outcome"] == "aborted" and not quit_) or message:
+    quit_ = slave_rep["reason"] in QUIT_REASONS  # a person ended it, the robot stopped: a completed session
+    if (slave_rep["outcome"] == ABORTED and not quit_) or message:
         SAY.warning(f"telehaptic run: {message or slave_rep['reason']}; the slave's data up to then is in {run_dir}")
         status = 130 if message == "interrupted" else 1
     if viewer is not None and viewer.web_url and message != "interrupted":

@@ -5,7 +5,7 @@ import pytest
 from telehaptic.common.errors import ConfigError
 from telehaptic.link.agreement import announcement, decode_announcement, disagreement, encode_announcement
 from telehaptic.maps_io import load_map, map_path
-from telehaptic.session import replace_section
+from tests.configs import replace_section
 
 
 @pytest.fixture

@@ -5,6 +5,7 @@ sees a listening or bound port in /proc/net without connecting to it."""
 import os
 import socket
 
+from telehaptic.link.endpoints import free_port
 from telehaptic.run.container import IMAGE_USER, run_as
 from telehaptic.run.healthcheck import bound, main
 
@@ -25,7 +26,13 @@ def test_healthcheck_sees_listening_tcp_and_bound_udp_ports_only():
         assert not bound("tcp", port)  # bound, not yet listening
         tcp.listen()
         assert bound("tcp", port) and main(["tcp", str(port)]) == 0
-        udp.bind(("127.0.0.1", 0))
-        assert bound("udp", udp.getsockname()[1]) and not bound("tcp", udp.getsockname()[1])
+        # a UDP port whose number no TCP socket listens on (another process's may: the two
+        # protocols' numbers are separate), then bound: seen as UDP, not as TCP
+        for _ in range(20):
+            candidate = free_port(socket.SOCK_DGRAM)
+            if not bound("tcp", candidate) and not bound("udp", candidate):
+                break
+        udp.bind(("127.0.0.1", candidate))
+        assert bound("udp", candidate) and not bound("tcp", candidate)
     assert main(["tcp", str(port)]) == 1  # closed: unhealthy
     assert main(["sctp", "1"]) == 2

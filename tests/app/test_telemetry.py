@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 from rerun.chunk import RrdReader
 
-from telehaptic.telemetry.recorder import RateBins, stadium
+from telehaptic.telemetry.layout import stadium
+from telehaptic.telemetry.sinks import RateBins
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 STREAMS = ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")

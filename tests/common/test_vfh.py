@@ -142,21 +142,9 @@ def test_step_steers_round_a_wall_and_feels_it(cfg):
             if 0 < t < 2.0 and 4.0 <= hit_y <= 6.0:
                 ranges[i] = t
     for _ in range(5):
-        res, state = V.vfh_step(
-            state,
-            x,
-            y,
-            th,
-            0.3,
-            (8.0, 5.0),
-            SONAR_XY_M + [x, y],
-            SONAR_DIR,
-            ranges,
-            2.0,
-            cfg.robot.swing_radius_m,
-            cfg.robot.max_turn_rate_radps,
-            c,
-        )
+        scan = V.VfhScan(x, y, th, 0.3, (8.0, 5.0), SONAR_XY_M + [x, y], SONAR_DIR, ranges)
+        robot = V.VfhRobot(2.0, cfg.robot.swing_radius_m, cfg.robot.max_turn_rate_radps)
+        res, state = V.vfh_step(state, scan, robot, c)
     assert res.binary[0] == 1 and res.masked[0] == 1  # straight ahead is blocked
     assert res.direction_rad is not None and abs(math.sin(res.direction_rad)) > 0.3
     assert 0.2 < res.force <= 1.0 and res.force_vec[0] < 0

@@ -11,7 +11,8 @@ import pytest
 from telehaptic.drivers.sim import run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import Fault
-from telehaptic.session import SessionOptions, replace_section
+from telehaptic.session import SessionOptions
+from tests.configs import replace_section
 
 
 def _run(cfg, map_name, algorithm, delay_ms, heading, faults=(), time_limit_s=120.0):

@@ -44,7 +44,7 @@ def _every_tick(cfg):
     """The command and guidance at every tick (--profile dense). Coded (the default), the last
     of either may be a heartbeat up to transport.heartbeat_s older when an outage begins, so
     the stop comes no later."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     return replace_section(cfg, "deadband", omega_radps=0.0, guide_heading_deg=0.0)
 
@@ -96,7 +96,7 @@ def test_loss_bursts_and_jitter_without_deadband(cfg):
 
 
 def test_a_config_outage_window_is_a_fault_of_both_directions(cfg):
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     windowed = replace_section(cfg, "link", outages_s=((5.0, 7.0),))
     s, trace = _run(windowed, [])
@@ -112,7 +112,7 @@ def test_a_rate_cap_on_virtual_time(cfg):
     arrival); the session stays passive and collides with nothing. With room enough the cap
     changes nothing but the reconstruction's credit. Coded (the default), the same 1 kB/s
     carries the whole session."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     spec = load_map("map1_wide", cfg.robot.body_radius_m)  # nothing near: only the stale steering can stop it
     tight = run_sim(OPTS, replace_section(_every_tick(cfg), "link", rate_bps=8_000.0), spec)

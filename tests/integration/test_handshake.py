@@ -9,7 +9,8 @@ from telehaptic.drivers.sim import SimSession, link_params
 from telehaptic.drivers.slave_role import SlaveRole
 from telehaptic.maps_io import load_map
 from telehaptic.netem.delayline import SimLink
-from telehaptic.session import SessionOptions, apply_options, replace_section
+from telehaptic.session import SessionOptions, apply_options
+from tests.configs import replace_section
 
 S = 10**9
 

@@ -10,7 +10,8 @@ from telehaptic.drivers.sim import run_sim
 from telehaptic.maps_io import load_map
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import Autopilot
-from telehaptic.session import SessionOptions, replace_section
+from telehaptic.session import SessionOptions
+from tests.configs import replace_section
 from tests.nodes import MS, HandLink
 
 # one worker runs them all: they share the module's sessions (made once)

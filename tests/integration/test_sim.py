@@ -269,7 +269,7 @@ def test_the_thesis_reading_codes_the_feedback_only(cfg, specs):
     """deadband.directions = "feedback" (section 4-2-1, Fig. 4-8): u_m goes every tick, v_s
     through the band; both channels stay passive, and without the forward band's hold the
     robot is not slowed (without the refresh that ends that hold: about 32.6 s -> 25 s on map 1)."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     opts = SessionOptions(map="map1", delay_ms=200, deadband="relative:0.2")
     held = replace_section(cfg, "transport", wave_refresh_s=0.0)
@@ -289,7 +289,7 @@ def test_a_refresh_on_every_link_ends_the_phantom_force(cfg, specs):
     = "all", the default) removes it and stays passive."""
     import statistics
 
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     opts = SessionOptions(map="map1", delay_ms=200, deadband="relative:0.2")
     ideal = replace_section(cfg, "link", exact="ideal")
@@ -308,7 +308,7 @@ def test_the_band_on_the_force_gives_the_thesis_direction_without_a_slowdown(cfg
     goes every tick. On map 1 PRF's force (ahead only) stays 0 while VFH+'s follows the walls:
     PRF compresses far more than VFH+ (the thesis: 95 % against 42 %), the robot is not slowed,
     and the wave channel stays passive."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     # VFH+'s force as generated: the default's low-pass smooths the walls' force the thesis felt
     force = replace_section(replace_section(cfg, "vfh", force_lowpass_s=0.0), "deadband", signal="force")
@@ -332,7 +332,7 @@ def test_the_force_gate_holds_the_wave_and_is_passive_only_supervised(cfg, specs
     v_s is sent and the master holds the wave between. On map 1 F_s stays 0 for PRF, so
     hardly anything is sent; a held wave does not carry the robot's speed back, so the operator
     feels its own motion as a force and the robot is slowed. The supervisor keeps it passive."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     # without the refresh, whose samples every 2 s would carry the speed back
     gate = replace_section(cfg, "deadband", signal="force_gate", directions="feedback")
@@ -361,7 +361,7 @@ def test_the_summary_counts_the_wave_as_the_feedback_by_default(cfg, specs):
 def test_a_coded_command_reaches_the_goal_without_a_watchdog_stop(cfg, specs):
     """deadband.omega_radps (0.05 by default): the command goes when it moved that far, else
     every 0.2 s; the robot gets there, the slave's watchdog never fires, fewer commands cross."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     opts = SessionOptions(map="map2", algorithm="vfh", delay_ms=200, deadband="relative:0.2")
     s = run_sim(opts, cfg, specs["map2"])
@@ -377,7 +377,7 @@ def test_a_coded_command_reaches_the_goal_without_a_watchdog_stop(cfg, specs):
 def test_coded_guidance_and_command_reach_the_goal_and_nobody_goes_blind(cfg, specs, map_name):
     """The guidance's event rule (deadband.guide_heading_deg = 5) with the coded command: every
     map is reached without a collision, neither watchdog fires, most guidance is withheld."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     coded = replace_section(cfg, "deadband", omega_radps=0.05, guide_heading_deg=5.0)
     for algorithm in ("prf", "vfh"):

@@ -13,7 +13,7 @@ from tests.nodes import MS, HandLink, guide
 def cfg(cfg):
     """These tests drive the command omega_m itself: the thesis's operator, whose PD runs on
     the master (operator.heading "measured"; the default "local" sends a heading offset)."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     return replace_section(cfg, "operator", heading="measured")
 
@@ -78,7 +78,7 @@ def test_the_felt_force_error_is_against_the_force_the_guidance_reported(cfg):
 
 def test_a_lossy_refresh_only_on_a_link_that_may_lose_samples(cfg):
     """transport.wave_refresh_links = "lossy": no refresh where the link is exact."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     banded = replace_section(cfg, "deadband", kind="relative")
     banded = replace_section(banded, "transport", wave_refresh_links="lossy", wave_refresh_s=1.0)
@@ -90,7 +90,7 @@ def test_a_lossy_refresh_only_on_a_link_that_may_lose_samples(cfg):
 
 
 def _coded(cfg, band=0.05, heartbeat_s=0.2):
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     cfg = replace_section(cfg, "deadband", omega_radps=band)
     return _node(replace_section(cfg, "transport", heartbeat_s=heartbeat_s))
@@ -100,7 +100,7 @@ def test_a_coded_command_goes_when_omega_moves_or_as_a_heartbeat(cfg):
     """deadband.omega_radps: at a command tick omega_m is sent when it left the band around
     the last one sent, else every transport.heartbeat_s (the slave's watchdog sees the master)."""
     from telehaptic.common.wire import CmdMsg, WaveMsg
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     # the wave at 40 x 0.05 s tick: u_m is sent every tick, and the command rides on each
     node, link = _coded(cfg), HandLink()
@@ -127,7 +127,7 @@ def test_a_coded_command_rides_on_every_wave_frame(cfg):
     """A frame that leaves for the wave carries the command too (bytes, not a packet), and
     restarts the command's heartbeat: no frame goes for the command alone right after one."""
     from telehaptic.common.wire import CmdMsg, WaveMsg
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     node, link = _coded(replace_section(cfg, "deadband", kind="relative", epsilon=0.2)), HandLink()
     # a steady turn (omega_m constant: inside its band) while the wheel speeds up (u_m moves)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from telehaptic.common.kinematics import Pose
-from telehaptic.session import replace_section
 from telehaptic.slave.node import SlaveNode
+from tests.configs import replace_section
 from tests.nodes import MS, HandLink, cmd, wave
 
 
@@ -16,7 +16,7 @@ from tests.nodes import MS, HandLink, cmd, wave
 def cfg(cfg):
     """These tests drive the command omega_m itself: the thesis's operator, whose PD runs on
     the master (operator.heading "measured"; the default "local" sends a heading offset)."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     return replace_section(cfg, "operator", heading="measured")
 
@@ -100,7 +100,7 @@ def test_a_command_older_than_the_age_bound_is_refused_and_counted(cfg):
 
 def test_a_lossy_refresh_only_on_a_link_that_may_lose_samples(cfg):
     """transport.wave_refresh_links = "lossy": no refresh where the link is exact."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     band = {"kind": "relative", "epsilon": 0.2}
     lossy = replace_section(cfg, "transport", wave_refresh_links="lossy", wave_refresh_s=1.0)
@@ -132,7 +132,7 @@ def _perception(gamma=0.0, phi=0.0, state=0, force=0.0, cap=0.5):
 def test_the_guidance_rule_sends_changes_and_a_heartbeat(cfg):
     """deadband.guide_heading_deg (issue 14): at a perception the guidance goes when the heading
     error, the state, the cap or F_s moved past its band, else every transport.heartbeat_s."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     # the wave banded (v_s stays put: no commands), so that the guidance does not ride on it
     coded = replace_section(cfg, "deadband", guide_heading_deg=5.0, guide_force_n=0.1, kind="constant", delta=0.1)
@@ -159,7 +159,7 @@ def test_the_guidance_rule_sends_changes_and_a_heartbeat(cfg):
 def test_with_the_robot_steering_itself_a_heading_change_is_no_guidance_event(cfg):
     """operator.heading "local": the master's operator acts on no heading error, so the
     heading band sends nothing (issue 14); the state and the heartbeat still do."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     coded = replace_section(cfg, "deadband", guide_heading_deg=5.0, guide_force_n=0.1, kind="constant", delta=0.1)
     node, link = _node(replace_section(coded, "operator", heading="local")), HandLink()
@@ -178,7 +178,7 @@ def test_coded_guidance_rides_on_every_wave_frame(cfg):
     """At a perception, a frame that leaves for the wave carries the guidance too, and the
     guidance's heartbeat counts from it."""
     from telehaptic.common.wire import GuideMsg, WaveMsg
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     coded = replace_section(cfg, "deadband", guide_heading_deg=5.0, kind="relative", epsilon=0.2)
     node, link = _node(coded), HandLink()

@@ -16,7 +16,7 @@ from telehaptic.slave.world import World
 def cfg(cfg):
     """These tests drive the command omega_m itself: the thesis's operator, whose PD runs on
     the master (operator.heading "measured"; the default "local" sends a heading offset)."""
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     return replace_section(cfg, "operator", heading="measured")
 
@@ -107,8 +107,8 @@ def test_local_heading_runs_eq_4_2_on_the_robot_towards_gamma_c_plus_the_offset(
     from telehaptic.common.automaton import Guidance, State
     from telehaptic.common.deadband import Deadband
     from telehaptic.common.wire import CmdMsg
-    from telehaptic.session import replace_section
     from telehaptic.slave.step import Perception
+    from tests.configs import replace_section
 
     local = replace_section(cfg, "operator", heading="local")
     sp = SlaveParams(local, "prf", (9.0, 9.0, 0.2), (10.0, 10.0), DT, Deadband(), True)
@@ -132,7 +132,7 @@ def test_vfh_s_force_reaches_the_port_through_its_low_pass(cfg, algorithm, low_p
     """vfh.force_lowpass_s: a step of VFH+'s F_s reaches the port as a first-order rise of that
     time constant (the generator's F_s itself is kept for the observers); PRF's is untouched."""
     from telehaptic.common.deadband import Deadband
-    from telehaptic.session import replace_section
+    from tests.configs import replace_section
 
     tau = 0.2
     cfg = replace_section(cfg, "vfh", force_lowpass_s=tau)

@@ -182,11 +182,15 @@ def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
     (3 s) it is gone, and the slave ends "master lost" peer_timeout_s after that."""
     import zenoh
 
-    from telehaptic.link.transport import key, zenoh_config
+    from telehaptic.link.transport import key
+    from telehaptic.link.zenoh_config import zenoh_config
 
     proc, run_dir, pids = _start_run(
         tmp_path, "--map", "map2", "--time-limit", "40", "--set", "transport.peer_timeout_s=2"
     )
+    # the stranger comes once the master has: a token there before it makes the slave wait for
+    # the stranger's announcement, and with a start wait of 2 s a slow master arrives too late
+    under_way(run_dir, 1.0)
     ports = json.loads((run_dir / "ports.json").read_text())
     z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{ports['slave']}"]))
     try:
@@ -308,7 +312,8 @@ def test_a_huge_message_does_not_swell_the_slave(tmp_path):
     2.3 GB. Now 64 kB: a 200 MB put by a stranger is dropped at the slave's link."""
     import zenoh
 
-    from telehaptic.link.transport import key, zenoh_config
+    from telehaptic.link.transport import key
+    from telehaptic.link.zenoh_config import zenoh_config
 
     proc, run_dir, pids = _start_run(tmp_path, "--map", SHORT_MAP, "--no-recording")
     ports = json.loads((run_dir / "ports.json").read_text())

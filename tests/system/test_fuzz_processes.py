@@ -20,7 +20,8 @@ from bench.hostile import ROLE_KINDS, hostile
 from telehaptic.common.errors import WireError
 from telehaptic.common.ports import DIRECTION, FRAMES
 from telehaptic.common.wire import decode_frame
-from telehaptic.link.transport import key, zenoh_config
+from telehaptic.link.transport import key
+from telehaptic.link.zenoh_config import zenoh_config
 from tests.waiting import wait_until
 
 pytestmark = pytest.mark.system

@@ -139,7 +139,9 @@ def test_a_person_drives_a_distributed_session_and_quits_it(tmp_path):
     try:  # the roles meet, then the guidance arrives
         pane.wait(lambda: pane.panel() is not None and "state  —" not in pane.text(), 40)
         assert pane.panel() is not None, pane.text()
-        seen = pane.hold("w", 8.0, until=lambda p: p[1] > 0.3)
+        start_m = pane.panel()[2]
+        # held until the wheel is fast and the robot, as the guidance reports it, well on its way
+        seen = pane.hold("w", 15.0, until=lambda p: p[1] > 0.3 and start_m - p[2] > 0.6)
         assert max(s for _, s, _ in seen) > 0.3, pane.text()  # the wheel's speed, then the robot's
         # let go: after the dead-man time the command says so and the robot stops on its side
         # (protocol 7); the wheel comes to rest against the stopped robot (2.4 s before)

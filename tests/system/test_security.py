@@ -13,7 +13,8 @@ import zenoh
 
 from telehaptic.configfile import load_config
 from telehaptic.link.endpoints import free_port
-from telehaptic.link.transport import apply_security, zenoh_config
+from telehaptic.link.security import apply_security
+from telehaptic.link.zenoh_config import zenoh_config
 from tests.waiting import wait_until
 
 # one worker runs them all: they share the module's sessions (made once)
