@@ -40,7 +40,7 @@ from telehaptic.common.wire import M2S as M2S_DIR  # noqa: E402 - runs from a ch
 from telehaptic.common.wire import CmdMsg, Frame, WaveMsg, encode_frame  # noqa: E402 - the path is set above
 from telehaptic.link.transport import key  # noqa: E402 - runs from a checkout: the path is set above
 from telehaptic.link.zenoh_config import zenoh_config  # noqa: E402
-from telehaptic.netem.relay import control as control_port  # noqa: E402 - runs from a checkout: the path is set above
+from telehaptic.netem.control import control as control_port  # noqa: E402 - runs from a checkout: the path is set above
 
 M2S = ("m2s/frame",)  # the master's frames: the slave's only inbound key
 NEAR_MISS_M = 0.05  # a session that came this close to an obstacle is kept too

@@ -171,7 +171,7 @@ def profiles(jobs: int) -> str:
 
 def profile_keys(jobs: int) -> str:
     """Each named profile's keys where it differs from the defaults (config/profiles/*.toml)."""
-    from telehaptic.common.config import config_to_dict
+    from telehaptic.common.config_dict import config_to_dict
     from telehaptic.configfile import _toml_value, load_config, profile_names, read_profile
 
     def flat(name: str) -> dict[str, Any]:

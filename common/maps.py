@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .config import suggest
+from .config_dict import suggest
 from .errors import ConfigError
 
 # A map the simulator can tick at 1 kHz: the VFH+ grid of a 500 m side at 0.1 m is 25 M

@@ -17,22 +17,11 @@ from typing import Any
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, Deadband, band_for, code
 from telehaptic.common.echo import Residual, residual
+from telehaptic.common.echoes import EchoSender, clock_report
+from telehaptic.common.inbox import FrameInbox, Limits
 from telehaptic.common.metrics import FORCE_JND_N, RunningRms
 from telehaptic.common.playout import UNUSED, played, playout_for
-from telehaptic.common.ports import (
-    M2S_CMD,
-    M2S_FRAME,
-    M2S_WAVE,
-    S2M_FRAME,
-    S2M_GUIDE,
-    S2M_WAVE,
-    EchoSender,
-    FrameInbox,
-    FrameOutbox,
-    Limits,
-    Link,
-    clock_report,
-)
+from telehaptic.common.ports import M2S_CMD, M2S_FRAME, M2S_WAVE, S2M_FRAME, S2M_GUIDE, S2M_WAVE, FrameOutbox, Link
 from telehaptic.common.reconstruction import ArrivalObserver
 from telehaptic.common.watchdog import StopLog, watchdog_scale
 from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, Message, WaveMsg
@@ -56,7 +45,7 @@ class MasterNode:
     operator: Operator
     exact_link: bool
     start_ns: int = 0
-    handshake: bool = False  # two clocks (a distributed session): common.ports.FrameInbox
+    handshake: bool = False  # two clocks (a distributed session): common.inbox.FrameInbox
     params: MasterParams = field(init=False)
     inbox: FrameInbox = field(init=False)
     outbox: FrameOutbox = field(init=False)
@@ -190,7 +179,7 @@ class MasterNode:
 
     def refused(self) -> bool:
         """The slave's frames say it accepts another master's epoch (a second master is
-        refused; common.ports.FrameInbox)."""
+        refused; common.inbox.FrameInbox)."""
         named = self.inbox.heard_accepts
         return self.handshake and named is not None and named != self.epoch
 

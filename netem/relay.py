@@ -14,10 +14,10 @@ ends). Over UDP datagrams are delayed, reordered when jitter says so (the
 relay sets `reorder`), dropped (Bernoulli, Gilbert-Elliott bursts),
 duplicated, and discarded during an outage. Each direction has one scheduler thread that
 sleeps until the next departure: a departure is late by the thread's wake-up
-latency only (bench/relay_latency.py measures it).
+latency only (`python -m bench.distributed latency` measures it).
 
 The master's leg (master <-> relay) and the slave's (relay <-> slave) are also
-counted as a packet capture would count them (`stats()["leg"]`,
+counted as a packet capture would count them (netem.legs; `stats()["leg"]`,
 `stats()["forward_leg"]`): over TCP the kernel's own segment counters of
 each accepted connection (TCP_INFO: data, ACKs, keep-alives, handshakes),
 over UDP the datagrams; L2 bytes add each packet's Ethernet, IP and TCP
@@ -26,22 +26,17 @@ over UDP the datagrams; L2 bytes add each packet's Ethernet, IP and TCP
 
 from __future__ import annotations
 
-import heapq
-import hmac
-import json
-import os
 import socket
-import stat
-import struct
 import threading
 import time
 import typing
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .model import GilbertElliott, LinkCounters, LinkModel, LinkParams
+from .legs import ETHERNET_BYTES, UDP_HEADER_BYTES, LegCount, tcp_leg_count
+from .model import LinkParams
+from .scheduler import Scheduler
 
 DIRECTIONS = ("m2s", "s2m")
 UDP_BUFFER_BYTES = 4 << 20
@@ -55,144 +50,6 @@ UDP_IDLE_S = 60.0
 # (a socket and a thread for each of 3 000 source ports in a second would stop the relay
 # forwarding). The roles are one client; a redial is a new one.
 MAX_UDP_PEERS = 64
-ETHERNET_BYTES, UDP_HEADER_BYTES, TCP_HEADER_BYTES, TCP_TIMESTAMPS_BYTES = 14, 8, 20, 12
-_TCP_INFO_BYTES = 208  # up to tcpi_bytes_sent (linux/tcp.h, Linux >= 4.19)
-_TCPI_OPT_TIMESTAMPS = 1
-
-
-@dataclass(frozen=True)
-class LegCount:
-    """One connection of the master's leg as its relay-side socket saw it: segments and
-    payload bytes in (m2s) and out (s2m), and the bytes of one segment's headers."""
-
-    segs_in: int = 0
-    segs_out: int = 0
-    bytes_in: int = 0
-    bytes_out: int = 0
-    header_bytes: int = 0
-
-
-def tcp_leg_count(sock: socket.socket) -> LegCount | None:
-    """The kernel's counters of a connected TCP socket (None when it cannot give them)."""
-    try:
-        raw = sock.getsockopt(socket.IPPROTO_TCP, socket.TCP_INFO, _TCP_INFO_BYTES)
-        ipv6 = sock.family == socket.AF_INET6
-    except OSError:
-        return None
-    if len(raw) < _TCP_INFO_BYTES:
-        return None
-    options = raw[5]
-    _, bytes_received = struct.unpack_from("=QQ", raw, 120)  # bytes acked, received
-    segs_out, segs_in = struct.unpack_from("=II", raw, 136)
-    (bytes_sent,) = struct.unpack_from("=Q", raw, 200)  # retransmissions included: they are on the wire
-    tcp = TCP_HEADER_BYTES + (TCP_TIMESTAMPS_BYTES if options & _TCPI_OPT_TIMESTAMPS else 0)
-    header = ETHERNET_BYTES + (40 if ipv6 else 20) + tcp
-    return LegCount(segs_in, segs_out, bytes_received, bytes_sent, header)
-
-
-@dataclass
-class DirectionStats:
-    """What left the relay (the model's counters hold what entered and was dropped)."""
-
-    packets_out: int = 0
-    bytes_out: int = 0
-    late_max_s: float = 0.0  # worst departure after its due time
-    late_sum_s: float = 0.0
-
-    def as_dict(self, model: LinkCounters) -> dict:
-        return {
-            "packets_in": model.packets_in,
-            "bytes_in": model.bytes_in,
-            "packets_out": self.packets_out,
-            "bytes_out": self.bytes_out,
-            "dropped": model.dropped,
-            "duplicated": model.duplicated,
-            "held_in_outage": model.held_in_outage,
-            "late_max_s": self.late_max_s,
-            "late_mean_s": self.late_sum_s / self.packets_out if self.packets_out else 0.0,
-        }
-
-
-class Scheduler:
-    """One direction: packets enter with `offer`, leave through `send` at the time the
-    link model (netem.model, the same as a simulated session's) gives them."""
-
-    def __init__(
-        self,
-        name: str,
-        params: LinkParams,
-        rng: np.random.Generator,
-        stream: bool,
-        send: Callable[[object, bytes], None],
-    ) -> None:
-        self.name = name
-        self.model = LinkModel(params, rng, stream)
-        self.send = send
-        self.stats = DirectionStats()
-        self._heap: list = []
-        self._seq = 0
-        self._cv = threading.Condition()
-        self._closed = False
-        self._thread = threading.Thread(target=self._run, name=f"relay-{name}", daemon=True)
-        self._thread.start()
-
-    @property
-    def params(self) -> LinkParams:
-        return self.model.params
-
-    def set_params(self, params: LinkParams) -> None:
-        with self._cv:
-            self.model.params = params
-            self._cv.notify()
-
-    def offer(self, dest: object, data: bytes) -> None:
-        """A packet for `dest`; a stream keeps its order per destination (connection)."""
-        now_ns = time.monotonic_ns()
-        with self._cv:
-            flow = dest if self.model.stream else None
-            for due_ns in self.model.schedule(now_ns, len(data), flow):
-                heapq.heappush(self._heap, (due_ns, self._seq, dest, data))
-                self._seq += 1
-            self._cv.notify()
-
-    def _run(self) -> None:
-        while True:
-            with self._cv:
-                while not self._closed:
-                    if self._heap and not self.model.holding:
-                        wait = (self._heap[0][0] - time.monotonic_ns()) / 1e9
-                        if wait <= 0.0:
-                            break
-                        self._cv.wait(min(wait, 0.05))
-                    else:
-                        self._cv.wait(0.05)
-                if self._closed:
-                    return
-                due_ns, _, dest, data = heapq.heappop(self._heap)
-            late = (time.monotonic_ns() - due_ns) / 1e9
-            try:
-                self.send(dest, data)
-            except OSError:
-                continue
-            with self._cv:
-                st = self.stats
-                st.packets_out += 1
-                st.bytes_out += len(data)
-                st.late_max_s = max(st.late_max_s, late)
-                st.late_sum_s += late
-
-    def pending_for(self, dest: object) -> bool:
-        with self._cv:
-            return any(entry[2] is dest for entry in self._heap)
-
-    def forget(self, dest: object) -> None:
-        with self._cv:
-            self.model.forget(dest)
-
-    def close(self) -> None:
-        with self._cv:
-            self._closed = True
-            self._cv.notify()
 
 
 @dataclass
@@ -451,190 +308,3 @@ class Relay:
                 sock.close()
             except OSError:
                 pass
-
-
-MAX_CONTROL_LINE = 4096  # bytes: a command is a few dozen
-# the documented ranges of a control command's values (docs/contract.md, netem)
-CONTROL_RANGES = {
-    "delay_ms": (0.0, 60_000.0),
-    "jitter_ms": (0.0, 10_000.0),
-    "loss": (0.0, 1.0),
-    "duplicate": (0.0, 1.0),
-    "rate_bps": (0.0, 1e10),
-}
-MIN_RATE_BPS = 1000.0  # a cap below this (1e-300, say) would hold the link for ever: 0 = none
-_SCALE = {"delay_ms": ("delay_s", 1e-3), "jitter_ms": ("jitter_s", 1e-3)}
-
-
-def _number(cmd: dict, key: str) -> float:
-    value = cmd[key]
-    lo, hi = CONTROL_RANGES[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
-        raise ValueError(f"{key} must be a number in [{lo:g}, {hi:g}], not {value!r}")
-    if key == "rate_bps" and 0 < value < MIN_RATE_BPS:
-        raise ValueError(f"rate_bps must be 0 (no cap) or at least {MIN_RATE_BPS:g}, not {value!r}")
-    return float(value)
-
-
-class Unauthorised(ValueError):
-    """A control command without the relay's secret."""
-
-
-def parse_command(line: str, secret: str | None = None) -> tuple[str, dict[str, object]] | None:
-    """A control line -> (direction, changes), or None for {"stats": true}; ValueError,
-    with the reason, for anything else: types are checked ("false" is not false), values
-    are within CONTROL_RANGES, unknown keys are refused. With a secret, a command must
-    carry it as "secret" (Unauthorised otherwise, even for stats: they show the link)."""
-    try:
-        cmd = json.loads(line)
-    except json.JSONDecodeError:
-        raise ValueError("not JSON") from None
-    if not isinstance(cmd, dict):
-        raise ValueError("a command is a JSON object")
-    given = cmd.pop("secret", None)
-    if secret is not None and not (isinstance(given, str) and hmac.compare_digest(given.encode(), secret.encode())):
-        raise Unauthorised('this relay takes commands with its secret only ("secret": the control secret file)')
-    if cmd == {"stats": True}:
-        return None
-    unknown = set(cmd) - {"set", "outage", "burst", *CONTROL_RANGES}
-    if unknown:
-        raise ValueError(f"unknown key(s) {sorted(unknown)}")
-    direction = cmd.get("set", "both")
-    if direction not in ("m2s", "s2m", "both"):
-        raise ValueError(f"set must be m2s, s2m or both, not {direction!r}")
-    changes: dict[str, object] = {}
-    for key in CONTROL_RANGES:
-        if key in cmd:
-            name, scale = _SCALE.get(key, (key, 1.0))
-            changes[name] = _number(cmd, key) * scale
-    if "outage" in cmd:
-        if not isinstance(cmd["outage"], bool):
-            raise ValueError(f"outage must be true or false, not {cmd['outage']!r}")
-        changes["outage"] = cmd["outage"]
-    if "burst" in cmd:  # [P_GB, P_BG] (Gilbert-Elliott), or null for none
-        changes["burst"] = _burst(cmd["burst"])
-    return direction, changes
-
-
-def _burst(burst: object) -> GilbertElliott | None:
-    if burst is None:
-        return None
-    if (
-        isinstance(burst, list)
-        and len(burst) == 2
-        and all(not isinstance(p, bool) and isinstance(p, (int, float)) and 0 <= p <= 1 for p in burst)
-    ):
-        return GilbertElliott(float(burst[0]), float(burst[1]))
-    raise ValueError(f"burst must be [P_GB, P_BG] in [0, 1], or null, not {burst!r}")
-
-
-def serve_control(
-    relay: Relay, host: str, port: int, stop: threading.Event, secret: str | None = None
-) -> socket.socket:
-    """A line-oriented JSON control port on TCP, one command per line:
-    {"set": "m2s"|"s2m"|"both", "delay_ms": 1000, "jitter_ms": 5, "loss": 0.1,
-     "outage": true, "rate_bps": 64000, "burst": [0.05, 0.3]}  ->  {"ok": true}
-    {"stats": true}                      ->  the counters
-    Anything else gets {"ok": false, "error": ...} and the connection stays up; a line
-    longer than MAX_CONTROL_LINE, or a command without the secret, ends the connection
-    (a local user who is not the owner gets nothing).
-    """
-    srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    srv.bind((host, port))
-    return _serve(relay, srv, stop, secret)
-
-
-def serve_control_unix(relay: Relay, path: str, stop: threading.Event) -> socket.socket:
-    """The same commands on a Unix socket only its owner may open (mode 0600, made under a
-    umask, so there is no moment it is open to others): the file's permission is the
-    authentication. A stale socket file is replaced; anything else at `path` is refused."""
-    if os.path.lexists(path):
-        if not stat.S_ISSOCK(os.lstat(path).st_mode):
-            raise FileExistsError(f"{path} exists and is not a socket")
-        os.unlink(path)
-    srv = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    old = os.umask(0o177)
-    try:
-        srv.bind(path)
-    finally:
-        os.umask(old)
-    return _serve(relay, srv, stop, None)
-
-
-def _serve(relay: Relay, srv: socket.socket, stop: threading.Event, secret: str | None) -> socket.socket:
-    srv.listen(4)
-    srv.settimeout(0.2)
-
-    def reply_to(line: str) -> tuple[dict, bool]:
-        """(the reply, whether the connection ends)"""
-        try:
-            parsed = parse_command(line, secret)
-            if parsed is None:
-                return relay.stats(), False
-            direction, changes = parsed
-            relay.update(direction, **changes)
-            return {"ok": True}, False
-        except Unauthorised as exc:
-            relay.control_refused += 1
-            return {"ok": False, "error": str(exc)}, True
-        except (ValueError, TypeError) as exc:
-            return {"ok": False, "error": str(exc)}, False
-
-    def handle(conn: socket.socket) -> None:
-        with conn, conn.makefile("rw", encoding="utf-8", errors="replace") as fh:
-            while not stop.is_set():
-                try:
-                    line = fh.readline(MAX_CONTROL_LINE + 1)
-                except OSError:
-                    return
-                if not line:
-                    return
-                if len(line) > MAX_CONTROL_LINE and not line.endswith("\n"):
-                    reply, last = {"ok": False, "error": f"line longer than {MAX_CONTROL_LINE}"}, True
-                else:
-                    reply, last = reply_to(line)
-                try:
-                    fh.write(json.dumps(reply) + "\n")
-                    fh.flush()
-                except OSError:
-                    return
-                if last:
-                    return
-
-    def loop() -> None:
-        while not stop.is_set():
-            try:
-                conn, _ = srv.accept()
-            except TimeoutError:
-                continue
-            except OSError:
-                return
-            conn.settimeout(None)
-            threading.Thread(target=handle, args=(conn,), daemon=True).start()
-
-    threading.Thread(target=loop, name="relay-control", daemon=True).start()
-    return srv
-
-
-def control(
-    where: int | str, command: dict, host: str = "127.0.0.1", timeout_s: float = 2.0, secret: str | None = None
-) -> dict:
-    """Send one command to a running relay's control port: a TCP port on `host`, or
-    "unix:PATH"; `secret` is added to the command when given."""
-    if secret is not None:
-        command = {**command, "secret": secret}
-    if isinstance(where, str) and where.startswith("unix:"):
-        sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-        sock.settimeout(timeout_s)
-        try:
-            sock.connect(where[len("unix:") :])
-        except OSError:
-            sock.close()
-            raise
-    else:
-        sock = socket.create_connection((host, int(where)), timeout=timeout_s)
-    with sock, sock.makefile("rw") as fh:
-        fh.write(json.dumps(command) + "\n")
-        fh.flush()
-        return json.loads(fh.readline())

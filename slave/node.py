@@ -22,22 +22,11 @@ from telehaptic.common.angles import angle_diff
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, band_for, code, force_band
 from telehaptic.common.echo import Residual, residual
+from telehaptic.common.echoes import EchoSender, clock_report
+from telehaptic.common.inbox import FrameInbox, Limits
 from telehaptic.common.kinematics import Pose
 from telehaptic.common.playout import UNUSED, played, playout_for
-from telehaptic.common.ports import (
-    M2S_CMD,
-    M2S_FRAME,
-    M2S_WAVE,
-    S2M_FRAME,
-    S2M_GUIDE,
-    S2M_WAVE,
-    EchoSender,
-    FrameInbox,
-    FrameOutbox,
-    Limits,
-    Link,
-    clock_report,
-)
+from telehaptic.common.ports import M2S_CMD, M2S_FRAME, M2S_WAVE, S2M_FRAME, S2M_GUIDE, S2M_WAVE, FrameOutbox, Link
 from telehaptic.common.reconstruction import ArrivalObserver
 from telehaptic.common.watchdog import StopLog, watchdog_scale
 from telehaptic.common.wire import M2S, S2M, CmdMsg, GuideMsg, Message, WaveMsg
@@ -65,7 +54,7 @@ class SlaveNode:
     epoch: int
     exact_link: bool
     start_ns: int = 0  # nothing sent before this is acted on
-    handshake: bool = False  # two clocks (a distributed session): common.ports.FrameInbox
+    handshake: bool = False  # two clocks (a distributed session): common.inbox.FrameInbox
     params: SlaveParams = field(init=False)
     inbox: FrameInbox = field(init=False)
     outbox: FrameOutbox = field(init=False)

@@ -12,9 +12,10 @@ import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
 
 from telehaptic.common.automaton import State
+from telehaptic.common.inbox import FrameInbox
+from telehaptic.common.kinematics import Pose
 from telehaptic.common.ports import PEER_OF
 
 LOG = logging.getLogger("telehaptic.role")  # a role's own lines, "telehaptic <role>: ..."
@@ -76,7 +77,7 @@ class Chatter:
         self.heard = False
         self.progress_file = None if progress_file is None else Path(progress_file)
 
-    def tick(self, k: int, inbox: Any, status: Callable[[float], object]) -> None:
+    def tick(self, k: int, inbox: FrameInbox, status: Callable[[float], object]) -> None:
         """`status(t_s)` is called only when its line is due (once a second, and only with -v
         or a progress file): not on every tick."""
         if not self.heard and inbox.accepted > 0:
@@ -113,23 +114,23 @@ def read_progress(path: Path) -> SlaveProgress | None:
 
 
 def slave_status(
-    t_s: float, state: int, pose: Any, goal: tuple[float, float, float], v_mps: float, inbox: Any
+    t_s: float, state: int, pose: Pose, goal: tuple[float, float, float], v_mps: float, inbox: FrameInbox
 ) -> SlaveProgress:
     to_goal = math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m)
     name = State(state).name.lower().replace("_", " ")
     return SlaveProgress(t_s, name, to_goal, v_mps, rtt_s(inbox))
 
 
-def master_status(force_n: float, inbox: Any) -> str:
+def master_status(force_n: float, inbox: FrameInbox) -> str:
     return f"felt force {force_n:.2f} N{_round_trip(inbox)}"
 
 
-def rtt_s(inbox: Any) -> float | None:
+def rtt_s(inbox: FrameInbox) -> float | None:
     """The round trip the echoes measured (common/clock.py), or None before the first."""
     clock = inbox.clock()
     return None if clock is None else clock.best.rtt_ns / 1e9
 
 
-def _round_trip(inbox: Any) -> str:
+def _round_trip(inbox: FrameInbox) -> str:
     rtt = rtt_s(inbox)
     return "" if rtt is None else f" (round trip {rtt:.2f} s)"

@@ -12,7 +12,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from telehaptic.common.config import Config, config_from_dict, config_to_dict, suggest
+from telehaptic.common.config import Config
+from telehaptic.common.config_dict import config_from_dict, config_to_dict, suggest
 from telehaptic.common.errors import ConfigError
 
 

@@ -19,7 +19,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from telehaptic.common.config import Config, config_from_dict, config_to_dict
+from telehaptic.common.config import Config
+from telehaptic.common.config_dict import config_from_dict, config_to_dict
 from telehaptic.common.deadband import Deadband, configured_band, parse_deadband
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec

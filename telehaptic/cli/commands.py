@@ -10,6 +10,7 @@ import json
 import os
 import secrets
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -20,7 +21,9 @@ from telehaptic.cli.options import config_sources, input_files, session_request,
 from telehaptic.common.config import Config
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
+from telehaptic.configfile import config_hash, config_toml, load_config
 from telehaptic.files import UsageError, write_atomically
+from telehaptic.link.certs import make_certs
 from telehaptic.person.inputs import PEOPLE, check_terminal, console_for, replay_of
 from telehaptic.person.keyboard import write_track
 from telehaptic.session import SessionOptions, load_session
@@ -31,7 +34,7 @@ if TYPE_CHECKING:
 
 
 def cmd_sim(args: argparse.Namespace) -> int:
-    from telehaptic.drivers.sim import run_sim
+    from telehaptic.drivers.sim import run_sim  # each command loads its wing: `config`, `--help` start fast
     from telehaptic.results.summary import summary_table
 
     inputs = input_files(args)
@@ -93,7 +96,8 @@ def _sim_telemetry(
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
-    from telehaptic.experiments.grid import load_experiment, run_experiment
+    from telehaptic.experiments.experiment_file import load_experiment  # the experiments wing, when run
+    from telehaptic.experiments.grid import run_experiment
     from telehaptic.results.report import write_report
 
     if args.jobs < 1:
@@ -123,7 +127,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     titles = {s["name"]: s.get("title", "") for s in exp.sets}
     cells = write_report(out, exp.name, exp.description, records, titles, wall)
     if not args.no_figures:
-        from telehaptic.experiments.figures import make_figures
+        from telehaptic.experiments.figures import make_figures  # matplotlib: only with figures
 
         first = exp.sets[0]
         make_figures(out / "figures", cells, tuple(first["set"]), args.jobs, first["profile"])
@@ -134,7 +138,6 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
 def cmd_view(args: argparse.Namespace) -> int:
     """Open recordings in the native viewer, or serve them to a browser with --web."""
-    import subprocess
 
     from telehaptic.telemetry.viewer import rerun_executable, serve_until_interrupted, serve_web, viewer_env
 
@@ -157,7 +160,6 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 
 def cmd_config(args: argparse.Namespace) -> int:
-    from telehaptic.configfile import config_hash, config_toml, load_config
 
     cfg = load_config(args.config, args.set, profile=args.profile)
     sys.stdout.write(f"# profile {args.profile}, config_hash {config_hash(cfg)}\n{config_toml(cfg)}")
@@ -165,7 +167,6 @@ def cmd_config(args: argparse.Namespace) -> int:
 
 
 def cmd_certs(args: argparse.Namespace) -> int:
-    from telehaptic.link.certs import make_certs
 
     try:
         out = make_certs(Path(args.dir), args.host)

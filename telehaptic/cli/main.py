@@ -16,10 +16,10 @@ from telehaptic.cli.options import config_sources, netem_options, role_options, 
 from telehaptic.cli.parser import build_parser
 from telehaptic.common.errors import ConfigError
 from telehaptic.files import UsageError
+from telehaptic.lifecycle import die_with_parent_from_env
 
 
 def main(argv: list[str] | None = None) -> int:
-    from telehaptic.lifecycle import die_with_parent_from_env
 
     die_with_parent_from_env()  # a role under `run` ends with it (telehaptic/lifecycle.py)
     setup_cli()
@@ -36,20 +36,20 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "experiment":
             return cmd_experiment(args)
         if args.command == "report":
-            from telehaptic.cli.report import cmd_report
+            from telehaptic.cli.report import cmd_report  # each command loads only its own wing
 
             return cmd_report(args)
         if args.command in ("slave", "master"):
-            from telehaptic.drivers.roles import run_role
+            from telehaptic.drivers.roles import run_role  # the nodes, Zenoh: a role process only
 
             request, sources = session_request(args), config_sources(args)
             return run_role(role_options(args.command, args), request, sources)
         if args.command == "netem":
-            from telehaptic.run.netem_role import run_netem
+            from telehaptic.run.netem_role import run_netem  # the relay process: no nodes, no Zenoh
 
             return run_netem(netem_options(args))
         if args.command == "run":
-            from telehaptic.run.supervisor import run_session
+            from telehaptic.run.supervisor import run_session  # `run`: processes, no nodes of its own
 
             return run_session(run_options(args), session_request(args), config_sources(args))
         SAY.error(f"telehaptic {args.command}: not yet available")

@@ -14,7 +14,7 @@ from telehaptic.telemetry.viewer import ViewerOptions
 if TYPE_CHECKING:
     from telehaptic.drivers.roles import RoleOptions
     from telehaptic.run.netem_role import NetemOptions
-    from telehaptic.run.supervisor import RunOptions
+    from telehaptic.run.options import RunOptions
 
 
 def config_sources(args: argparse.Namespace) -> ConfigSources:
@@ -74,7 +74,7 @@ def role_options(role: str, args: argparse.Namespace) -> RoleOptions:
 
 
 def run_options(args: argparse.Namespace) -> RunOptions:
-    from telehaptic.run.supervisor import RunOptions
+    from telehaptic.run.options import RunOptions
 
     return RunOptions(
         runs_dir=args.runs_dir,

@@ -4,8 +4,10 @@ examples each command's help ends with (docs/contract.md "CLI")."""
 from __future__ import annotations
 
 import argparse
+from importlib.metadata import PackageNotFoundError, version
 from typing import NoReturn
 
+from telehaptic.common.wire import VERSION
 from telehaptic.files import UsageError
 
 
@@ -39,9 +41,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    from telehaptic.common.wire import VERSION
 
     try:
         package = version("telehaptic")
@@ -191,11 +190,8 @@ def add_input_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="telehaptic", description="Shared-control haptic teleoperation over a delayed network.")
-    parser.add_argument("--version", action="version", version=_version())
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    sub.required = True
+def _add_sim(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic sim`: a simulated session."""
     sim = sub.add_parser("sim", help="a simulated session (one process, virtual time)", epilog=EXAMPLES["sim"])
     add_session_options(sim, 0.0)
     sim.add_argument(
@@ -203,6 +199,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     add_input_options(sim)
     add_web_options(sim)
+
+
+def _add_run(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic run`: slave, relay and master on loopback."""
     run = sub.add_parser(
         "run", help="a distributed session on loopback (slave, netem relay, master)", epilog=EXAMPLES["run"]
     )
@@ -216,6 +216,10 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="no telemetry at all (no session.rrd; for measuring what telemetry costs)",
     )
+
+
+def _add_roles(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic slave` and `telehaptic master`: one role each."""
     for name, text in (("slave", "the robot-side role alone"), ("master", "the operator-side role alone")):
         role = sub.add_parser(name, help=text, epilog=EXAMPLES[name])
         add_session_options(role, 200.0, spawns_viewer=False)
@@ -239,6 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
             metavar="ID",
             help="Rerun recording id, the same for both roles (default: from the session id)",
         )
+
+
+def _add_netem(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic netem`: the relay alone."""
     net = sub.add_parser("netem", help="the delay/jitter/loss relay alone", epilog=EXAMPLES["netem"])
     net.add_argument("--listen", action="append", default=[], metavar="EP", help="where the master connects")
     net.add_argument("--forward", action="append", default=[], metavar="EP", help="the slave's endpoint")
@@ -266,6 +274,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="end by itself S seconds after the session's traffic stops (compose; default: run until stopped)",
     )
     net.add_argument("--report-every-s", type=_float, default=5.0, metavar="S", help="how often --report is rewritten")
+
+
+def _add_report(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic report`: the summary of roles started by hand."""
     rep = sub.add_parser(
         "report", help="the summary of roles started by hand, from their --report files", epilog=EXAMPLES["report"]
     )
@@ -273,6 +285,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_session_options(rep, 200.0)
     # an option not given names nothing: the reports name their session (report_cmd.py)
     rep.set_defaults(map=None, algorithm=None, seed=None, profile=None)
+
+
+def _add_experiment(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic experiment`: a grid of simulated sessions."""
     exp = sub.add_parser("experiment", help="a grid of simulated sessions", epilog=EXAMPLES["experiment"])
     exp.add_argument("file", metavar="FILE.toml")
     exp.add_argument("--profile", metavar="NAME", help="run every set on this profile instead of the file's")
@@ -280,9 +296,17 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--out", default="experiment-out", metavar="DIR", help="where results go")
     exp.add_argument("--resume", action="store_true", help="skip the runs DIR/results.jsonl already holds")
     exp.add_argument("--no-figures", action="store_true", help="skip figures/ (the slowest part of the report)")
+
+
+def _add_view(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic view`: recordings in the Rerun viewer."""
     view = sub.add_parser("view", help="open Rerun recordings (.rrd) in the Rerun viewer", epilog=EXAMPLES["view"])
     view.add_argument("paths", nargs="+", metavar="PATH", help="recordings, or run folders holding session.rrd")
     add_web_options(view)
+
+
+def _add_certs(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic certs`: the files of a secured session."""
     certs = sub.add_parser(
         "certs", help="make a CA, the roles' certificates and passwords for a secured session", epilog=EXAMPLES["certs"]
     )
@@ -294,6 +318,29 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME_OR_IP",
         help="the slave's address as the master dials it (repeatable; localhost is always in)",
     )
+
+
+def _add_config(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic config`: the merged configuration."""
     cfg = sub.add_parser("config", help="print the merged configuration as TOML", epilog=EXAMPLES["config"])
     add_config_options(cfg)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="telehaptic", description="Shared-control haptic teleoperation over a delayed network.")
+    parser.add_argument("--version", action="version", version=_version())
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for add in (
+        _add_sim,
+        _add_run,
+        _add_roles,
+        _add_netem,
+        _add_report,
+        _add_experiment,
+        _add_view,
+        _add_certs,
+        _add_config,
+    ):
+        add(sub)
     return parser

@@ -14,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from telehaptic.cli.options import dedicated_options
-from telehaptic.common.config import Config, config_to_dict
+from telehaptic.common.config import Config
+from telehaptic.common.config_dict import config_to_dict
 from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import DISTRIBUTED_LAYER, load_config, parse_override, read_toml
 from telehaptic.files import write_atomically

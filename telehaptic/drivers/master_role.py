@@ -9,10 +9,11 @@ import math
 import secrets
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from telehaptic.chatter import LOG, Chatter, master_status, rtt_s
 from telehaptic.common.config import Config
+from telehaptic.common.inbox import FrameInbox
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.ports import QUIT_STOPPED_MPS, taken_as_exact
 from telehaptic.drivers.loop import FixedRateLoop
@@ -20,6 +21,7 @@ from telehaptic.drivers.nodes import TelemetryLink, master_values, tick_ns
 from telehaptic.drivers.peers import (
     PeerWait,
     Presence,
+    RoleLink,
     Stop,
     cannot_start,
     period_ms,
@@ -31,13 +33,17 @@ from telehaptic.drivers.peers import (
 from telehaptic.link.agreement import check_with_peer
 from telehaptic.link.start import start_wait_s
 from telehaptic.master.keys import InputTrack
-from telehaptic.master.node import MasterNode
-from telehaptic.master.operators import make_operator
+from telehaptic.master.node import MasterNode, MasterTick
+from telehaptic.master.operators import HandInput, make_operator
 from telehaptic.person.inputs import PEOPLE, Replayer, console_for
-from telehaptic.person.keyboard import PanelView, write_track
+from telehaptic.person.keyboard import Console, PanelView, write_track
+
+if TYPE_CHECKING:
+    from telehaptic.link.transport import Link as TransportLink
+    from telehaptic.telemetry.recorder import Telemetry
 
 
-def round_trip(inbox: Any) -> dict[str, float]:
+def round_trip(inbox: FrameInbox) -> dict[str, float]:
     """The link's round trip as the echoes measure it, once measured (telemetry)."""
     rtt = rtt_s(inbox)
     return {} if rtt is None else {"/link/rtt_s": rtt}
@@ -49,11 +55,11 @@ class MasterRole:
     def __init__(
         self,
         cfg: Config,
-        link: Any,
+        link: RoleLink,
         epoch: int,
         t0_ns: int,
         start_ns: int,
-        tel: Any = None,
+        tel: Telemetry | None = None,
         stop: Stop | None = None,
         handshake: bool = True,
     ) -> None:
@@ -75,7 +81,7 @@ class MasterRole:
         self.ticks = 0
         self.loop: FixedRateLoop | None = None
         self.chat: Chatter | None = None  # what the role says (telehaptic.chatter); None in tests
-        self.console: Any = None  # a person at the keys (telehaptic.person.keyboard.Console)
+        self.console: Console | Replayer | None = None  # a person at the keys, or a recorded one
         self.spec: MapSpec | None = None  # the map, for the person's panel (distance to the goal)
         self.quit_at_s: float | None = None
         self.track = InputTrack()  # the person's input as it came (--record-input)
@@ -121,7 +127,7 @@ class MasterRole:
             return False
         return k + 1 < self.max_ticks
 
-    def _person(self, k: int, out: Any, hand: Any) -> bool:
+    def _person(self, k: int, out: MasterTick, hand: HandInput | None) -> bool:
         """A person at the keys: the panel, and q. Quitting lets go of the wheel (the command
         says so: the robot stops on its side); once the wheel is at rest the slave is told, and
         it ends the session (a forged quit moves nothing: the slave takes it only while the
@@ -137,7 +143,7 @@ class MasterRole:
             return True
         return False
 
-    def _panel_view(self, t_s: float, out: Any, hand: Any) -> PanelView:
+    def _panel_view(self, t_s: float, out: MasterTick, hand: HandInput | None) -> PanelView:
         """What the person's panel shows (drawn a few times a second, built only then): the
         robot where the newest guidance puts it, the round trip the echoes measure."""
         guide = self.node.state.guide
@@ -192,11 +198,11 @@ class MasterRole:
 
 def run_master(
     cfg: Config,
-    link: Any,
+    link: TransportLink,
     report_path: str | None,
-    tel: Any = None,
+    tel: Telemetry | None = None,
     spec: MapSpec | None = None,
-    replay: Any = None,
+    replay: InputTrack | None = None,
     record_input: str | None = None,
 ) -> int:
     """The operator side, on `cfg`: runs until the slave ends its session (exit 0), or is gone

@@ -7,7 +7,7 @@ decision is taken here: the nodes take them.
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from telehaptic.master.operators import HandInput
 from telehaptic.slave.node import SlaveNode, SlaveTick
 from telehaptic.slave.plant import Plant
 from telehaptic.slave.step import Perception
+
+if TYPE_CHECKING:
+    from telehaptic.telemetry.recorder import Telemetry
 
 
 def tick_ns(k: int, rate_hz: float) -> int:
@@ -36,7 +39,7 @@ class TelemetryLink:
     driver's `clock.now_ns`), so that the recording's sent events are the packets
     the node counted."""
 
-    def __init__(self, link: Link, tel: Any, clock: Clock) -> None:
+    def __init__(self, link: Link, tel: Telemetry, clock: Clock) -> None:
         self.link, self.tel, self.clock = link, tel, clock
 
     @property
@@ -64,7 +67,7 @@ def robot_tick(
     rng_sonar: np.random.Generator,
     perception: Perception | None = None,
     peer_present: bool = True,
-    tel: Any = None,
+    tel: Telemetry | None = None,
 ) -> tuple[SlaveTick, Pose, bool]:
     """The robot side's tick k: sense (when `sense`), the slave node, move. Returns the
     node's tick, the pose before it, and whether the run ended (collision or goal)."""

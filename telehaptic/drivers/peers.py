@@ -9,12 +9,29 @@ import json
 import signal
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from telehaptic.chatter import LOG
-from telehaptic.common.ports import PEER_OF, unheard_s
+from telehaptic.common.echoes import unheard_s
+from telehaptic.common.inbox import FrameInbox
+from telehaptic.common.ports import PEER_OF, Link
 from telehaptic.drivers.loop import FixedRateLoop
 from telehaptic.files import write_atomically
+
+if TYPE_CHECKING:
+    from telehaptic.link.transport import Link as TransportLink
+
+
+class RoleLink(Link, Protocol):
+    """A role's side of the link as the roles' loops use it: a common.ports.Link that also says
+    whether the peer is there and how it ended the session (telehaptic.link.transport.Link over
+    Zenoh; the parity test's in-process link)."""
+
+    def peer_present(self) -> bool: ...
+
+    def peer_ended(self) -> str | None: ...
+
+    def announce_end(self, reason: str) -> None: ...
 
 
 class Stop:
@@ -31,7 +48,7 @@ def write_report(path: str | None, report: dict[str, Any]) -> None:
         write_atomically(path, json.dumps(report) + "\n")
 
 
-def wait_for_peer(link: Any, stop: Stop, role: str, timeout_s: float) -> bool:
+def wait_for_peer(link: TransportLink, stop: Stop, role: str, timeout_s: float) -> bool:
     deadline = time.monotonic() + timeout_s
     while not link.peer_seen.wait(0.1):
         unstick(link)
@@ -97,15 +114,16 @@ REOPEN_WHY = {
 }
 
 
-def unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
+def unstick(role_link: RoleLink, inbox: FrameInbox | None = None, now_ns: int = 0) -> None:
     """A new Zenoh session when the start, or over UDP a direction, is stuck
     (telehaptic.link.transport.Link.unstick); `inbox`: the peer's frames accepted so far.
     Only the dialling side ever opens one; over UDP both subscribe to the peer's frames
     again when they have been quiet (Link.resubscribe), and declare their own again when
     no subscription of the peer matches them (Link.rematch)."""
-    unstick = getattr(link, "unstick", None)  # an in-process link (tests) has none
+    unstick = getattr(role_link, "unstick", None)  # an in-process link (tests) has none
     if unstick is None:
         return
+    link = cast("TransportLink", role_link)
     if inbox is not None:  # either side, over UDP: a subscription lost (Link.resubscribe)
         quiet_s = None if inbox.last_accepted_ns is None else (now_ns - inbox.last_accepted_ns) / 1e9
         if link.resubscribe(time.monotonic(), quiet_s):
@@ -123,7 +141,7 @@ def unstick(link: Any, inbox: Any = None, now_ns: int = 0) -> None:
         LOG.info(f"{reason}: opening the Zenoh session again (a new transport)")
 
 
-def cannot_start(role: str, inbox: Any, ticks: int, rate_hz: float, timeout_s: float) -> bool:
+def cannot_start(role: str, inbox: FrameInbox, ticks: int, rate_hz: float, timeout_s: float) -> bool:
     """A session that has run `ticks` without accepting one frame of its peer for timeout_s
     cannot start (rather than sit silent to its time limit): one line why."""
     if inbox.accepted or ticks < timeout_s * rate_hz:

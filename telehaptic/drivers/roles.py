@@ -111,7 +111,7 @@ def _open_link(role: str, cfg: Config, spec: MapSpec, session: str, listen: list
     from telehaptic.link.transport import Link  # loads Zenoh: only in a role process
 
     if os.environ.get("RUST_LOG"):  # Zenoh's own log, to the role's stderr (its .log under `run`)
-        import zenoh
+        import zenoh  # loaded by Link just above: named here for its log only
 
         zenoh.try_init_log_from_env()
     hello = encode_announcement(announcement(cfg, spec, role, session))

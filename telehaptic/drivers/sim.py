@@ -11,10 +11,10 @@ pose, the sonar noise, each link direction and the epochs.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
@@ -25,11 +25,14 @@ from telehaptic.master.keys import InputTrack
 from telehaptic.master.node import MasterNode
 from telehaptic.master.operators import make_operator
 from telehaptic.netem.delayline import Fault, LinkParams, SimLink, outage_faults
-from telehaptic.person.keyboard import PanelView, WallPace
+from telehaptic.person.keyboard import Console, PanelView, WallPace
 from telehaptic.results.summary import build_summary, slave_side
 from telehaptic.session import SessionOptions, apply_options
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
+
+if TYPE_CHECKING:
+    from telehaptic.telemetry.recorder import Telemetry
 
 
 @dataclass
@@ -84,11 +87,11 @@ def run_sim(
     base_cfg: Config,
     spec: MapSpec,
     trace: Trace | None = None,
-    telemetry: Any = None,
+    telemetry: Telemetry | None = None,
     faults: Sequence[Fault] = (),
-    links: Any = None,
+    links: Callable[[Link, Link], tuple[Link, Link]] | None = None,
     realtime: bool = False,
-    console: Any = None,
+    console: Console | None = None,
     replay: InputTrack | None = None,
     recorded: list[InputTrack] | None = None,
     interruptible: bool = False,
@@ -105,56 +108,27 @@ def run_sim(
     raising KeyboardInterrupt."""
     cfg = apply_options(base_cfg, opts)
     sim = SimSession(cfg, opts, spec, list(faults))
-    rate, dt = cfg.session.rate_hz, 1.0 / cfg.session.rate_hz
     m_link: Link = sim.link.master
     s_link: Link = sim.link.slave
     if links is not None:
         m_link, s_link = links(m_link, s_link)
-    tel = telemetry
-    if tel is not None:
-        m_link, s_link = TelemetryLink(m_link, tel, sim.link), TelemetryLink(s_link, tel, sim.link)
-    max_ticks = int(math.ceil(cfg.session.time_limit_s * rate))
-    divider = cfg.session.perception_divider
-    k = 0
+    if telemetry is not None:
+        m_link, s_link = TelemetryLink(m_link, telemetry, sim.link), TelemetryLink(s_link, telemetry, sim.link)
+    rate, dt = cfg.session.rate_hz, 1.0 / cfg.session.rate_hz
+    ticks = _Ticks(sim, m_link, s_link, telemetry, trace, console, replay)
     pace = WallPace(rate) if realtime else None
-    hand, track = None, InputTrack()
+    k = 0
     interrupted = False
     try:
-        for k in range(max_ticks):
-            t_ns = tick_ns(k, rate)
-            now_s = pace.wait(k) if pace is not None else k * dt
-            if console is not None:
-                hand = console.hand(now_s)
-            elif replay is not None:
-                hand = replay.at(k)
-            if hand is not None:
-                track = track.then(k, hand)
-            sim.link.advance(t_ns)
-            s_out, pose, ended = robot_tick(
-                sim.slave, sim.plant, s_link, k, t_ns, k % divider == 0, sim.rngs.sonar, tel=tel
-            )
-            m_out = sim.master.tick(t_ns, m_link, hand)
-            new_pose = sim.plant.pose
-            if trace is not None:
-                _record(trace, (k + 1) * dt, new_pose, s_out, m_out)
-            if tel is not None:
-                tel.state(t_ns, int(s_out.step.guidance.state))
-                values = slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out, hand)
-                pose_now = (new_pose.x_m, new_pose.y_m, new_pose.phi_rad)
-                tel.tick(t_ns, values, pose_now, believed=m_out.step.believed_pose)
-            if ended:
+        for k in range(int(math.ceil(cfg.session.time_limit_s * rate))):
+            if ticks.tick(k, pace.wait(k) if pace is not None else k * dt):
                 break
-            if console is not None:
-                console.show(partial(panel_view, sim, cfg, (k + 1) * dt, s_out, m_out, hand), now_s)
-                if console.quitting and abs(s_out.v_mps) < QUIT_STOPPED_MPS:  # q: the robot has stopped first
-                    sim.plant.outcome = ABORTED
-                    break
     except KeyboardInterrupt:  # Ctrl-C: the session so far is summarised, as under `run`
         if not interruptible:
             raise
         sim.plant.outcome, interrupted = ABORTED, True
     if recorded is not None:
-        recorded.append(track)
+        recorded.append(ticks.track)
     slave = slave_side(sim.slave, sim.plant, spec.name, (k + 1) * dt)
     lines = sim.link.lines
     return build_summary(
@@ -165,6 +139,52 @@ def run_sim(
         link={"m2s_lost": lines["m2s"].counters.lost, "s2m_lost": lines["s2m"].counters.lost},
         end_reason="interrupted" if interrupted else END_REASON[sim.plant.outcome],
     )
+
+
+@dataclass
+class _Ticks:
+    """One simulated tick after another: the link advanced to the tick, the slave's node then
+    the master's, the trace and the telemetry; a person's hand from the console or a replay."""
+
+    sim: SimSession
+    m_link: Link
+    s_link: Link
+    tel: Telemetry | None
+    trace: Trace | None
+    console: Console | None
+    replay: InputTrack | None
+    track: InputTrack = field(default_factory=InputTrack)
+
+    def tick(self, k: int, now_s: float) -> bool:
+        """Tick k (at now_s on the session's clock); True when the session is over."""
+        sim, tel, cfg = self.sim, self.tel, self.sim.cfg
+        rate, dt = cfg.session.rate_hz, 1.0 / cfg.session.rate_hz
+        t_ns = tick_ns(k, rate)
+        hand = self.console.hand(now_s) if self.console is not None else None
+        if hand is None and self.replay is not None:
+            hand = self.replay.at(k)
+        if hand is not None:
+            self.track = self.track.then(k, hand)
+        sim.link.advance(t_ns)
+        inline = k % cfg.session.perception_divider == 0
+        s_out, pose, ended = robot_tick(sim.slave, sim.plant, self.s_link, k, t_ns, inline, sim.rngs.sonar, tel=tel)
+        m_out = sim.master.tick(t_ns, self.m_link, hand)
+        new_pose = sim.plant.pose
+        if self.trace is not None:
+            _record(self.trace, (k + 1) * dt, new_pose, s_out, m_out)
+        if tel is not None:
+            tel.state(t_ns, int(s_out.step.guidance.state))
+            values = slave_values(sim.slave, s_out, pose, new_pose) | master_values(sim.master, m_out, hand)
+            pose_now = (new_pose.x_m, new_pose.y_m, new_pose.phi_rad)
+            tel.tick(t_ns, values, pose_now, believed=m_out.step.believed_pose)
+        if ended:
+            return True
+        if self.console is not None:
+            self.console.show(partial(panel_view, sim, cfg, (k + 1) * dt, s_out, m_out, hand), now_s)
+            if self.console.quitting and abs(s_out.v_mps) < QUIT_STOPPED_MPS:  # q: the robot has stopped first
+                sim.plant.outcome = ABORTED
+                return True
+        return False
 
 
 def panel_view(sim: SimSession, cfg: Config, t_s: float, s_out, m_out, hand) -> PanelView:

@@ -11,7 +11,7 @@ import secrets
 import sys
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from telehaptic.chatter import LOG, Chatter, slave_status
 from telehaptic.common.config import Config
@@ -23,6 +23,7 @@ from telehaptic.drivers.nodes import TelemetryLink, robot_tick, slave_values, ti
 from telehaptic.drivers.peers import (
     PeerWait,
     Presence,
+    RoleLink,
     Stop,
     cannot_start,
     period_ms,
@@ -39,6 +40,10 @@ from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
 from telehaptic.slave.step import Perception, perceive
 
+if TYPE_CHECKING:
+    from telehaptic.link.transport import Link as TransportLink
+    from telehaptic.telemetry.recorder import Telemetry
+
 
 class SlaveRole:
     """The robot side's loop body. `link` also tells whether the master is present
@@ -50,11 +55,11 @@ class SlaveRole:
         cfg: Config,
         opts: SessionOptions,
         spec: MapSpec,
-        link: Any,
+        link: RoleLink,
         epoch: int,
         t0_ns: int,
         start_ns: int,
-        tel: Any = None,
+        tel: Telemetry | None = None,
         stop: Stop | None = None,
         handshake: bool = True,
     ) -> None:
@@ -165,9 +170,9 @@ def run_slave(
     opts: SessionOptions,
     cfg: Config,
     spec: MapSpec,
-    link: Any,
+    link: TransportLink,
     report_path: str | None,
-    tel: Any = None,
+    tel: Telemetry | None = None,
     progress_file: str | None = None,
     transport: str = "tcp",
 ) -> int:

@@ -21,7 +21,10 @@ from telehaptic.common.automaton import State
 from telehaptic.common.maps import MapSpec
 from telehaptic.configfile import load_config
 from telehaptic.drivers.sim import Trace, run_sim
+from telehaptic.experiments.grid import worker_pool
 from telehaptic.maps_io import load_map
+from telehaptic.results.cells import find
+from telehaptic.results.report import NOISE_LEVELS
 from telehaptic.session import SessionOptions
 
 COLORS = {"prf": "tab:blue", "vfh": "tab:orange"}
@@ -73,7 +76,6 @@ def trace_runs(
     trace = partial(_trace, profile, overrides)
     if jobs <= 1:
         return {run: trace(run) for run in runs}
-    from telehaptic.experiments.grid import worker_pool
 
     with worker_pool(jobs) as pool:
         return dict(zip(runs, pool.map(trace, runs), strict=True))
@@ -169,7 +171,6 @@ def trajectories(path: Path, traced: Traced) -> None:
 
 def noise_curves(path: Path, cells: dict) -> bool:
     """Reduction and collision rate against sonar noise (set 4), mean over the maps."""
-    from telehaptic.results.report import NOISE_LEVELS, find
 
     fig, (ax_r, ax_c) = plt.subplots(1, 2, figsize=(11, 4))
     drawn = False

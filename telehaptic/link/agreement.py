@@ -15,13 +15,17 @@ from __future__ import annotations
 
 import hashlib
 import json
-from typing import Any
+import time
+from typing import TYPE_CHECKING, Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.wire import VERSION
 from telehaptic.session import band_of
+
+if TYPE_CHECKING:
+    from telehaptic.link.transport import Link
 
 MAX_HELLO_BYTES = 1024
 WAVE_DIMENSIONS = 1  # the 1-DoF speed channel; a 2-DoF wave would say 2
@@ -131,11 +135,10 @@ def _keep_alive_disagreement(ours: dict[str, Any], theirs: dict[str, Any], peer:
     return None
 
 
-def check_with_peer(link: Any, role: str, timeout_s: float) -> None:
+def check_with_peer(link: Link, role: str, timeout_s: float) -> None:
     """Ask the peer's announcement and compare; ConfigError (exit 2) when they differ or
     it does not answer. On a disagreement, stay long enough for the peer's own question
     to be answered, so that both sides say why they end."""
-    import time
 
     deadline = time.monotonic() + timeout_s
     data = None

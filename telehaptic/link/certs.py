@@ -50,69 +50,29 @@ def make_certs(out: Path, hosts: list[str]) -> Path:
     existing = [n for n in ("ca.pem", "slave.pem", "master.pem", "users.txt", "security.toml") if (out / n).exists()]
     if existing:
         raise ConfigError(f"certs: {out} already holds {', '.join(existing)}; choose an empty folder")
-    _openssl(
-        "req",
-        "-x509",
-        "-newkey",
-        "ec",
-        "-pkeyopt",
-        "ec_paramgen_curve:P-256",
-        "-nodes",
-        "-keyout",
-        "ca.key",
-        "-out",
-        "ca.pem",
-        "-days",
-        str(DAYS),
-        "-subj",
-        "/CN=telehaptic CA",
-        cwd=out,
-    )
+    new_key = "-newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes".split()
+    ca = ["-keyout", "ca.key", "-out", "ca.pem", "-days", str(DAYS), "-subj", "/CN=telehaptic CA"]
+    _openssl("req", "-x509", *new_key, *ca, cwd=out)
     ext = out / "ext.cnf"
     ext.write_text(
         f"subjectAltName={_san(hosts)}\nbasicConstraints=CA:FALSE\n"
         "keyUsage=digitalSignature,keyEncipherment\nextendedKeyUsage=serverAuth,clientAuth\n"
     )
-    for role in ("slave", "master"):
-        _openssl(
-            "req",
-            "-newkey",
-            "ec",
-            "-pkeyopt",
-            "ec_paramgen_curve:P-256",
-            "-nodes",
-            "-keyout",
-            f"{role}.key",
-            "-out",
-            f"{role}.csr",
-            "-subj",
-            f"/CN={role}",
-            cwd=out,
-        )
-        _openssl(
-            "x509",
-            "-req",
-            "-in",
-            f"{role}.csr",
-            "-CA",
-            "ca.pem",
-            "-CAkey",
-            "ca.key",
-            "-CAcreateserial",
-            "-out",
-            f"{role}.pem",
-            "-days",
-            str(DAYS),
-            "-extfile",
-            "ext.cnf",
-            cwd=out,
-        )
+    for role in ("slave", "master"):  # each role's key and certificate, signed by the CA
+        _openssl("req", *new_key, "-keyout", f"{role}.key", "-out", f"{role}.csr", "-subj", f"/CN={role}", cwd=out)
+        sign = ["-in", f"{role}.csr", "-CA", "ca.pem", "-CAkey", "ca.key", "-CAcreateserial", "-out", f"{role}.pem"]
+        _openssl("x509", "-req", *sign, "-days", str(DAYS), "-extfile", "ext.cnf", cwd=out)
         (out / f"{role}.csr").unlink()
     ext.unlink()
     users = out / "users.txt"
     users.write_text("".join(f"{role}:{secrets.token_urlsafe(18)}\n" for role in ("slave", "master")))
     for name in ("ca.key", "slave.key", "master.key", "users.txt"):
         os.chmod(out / name, 0o600)
+    return _write_security_toml(out)
+
+
+def _write_security_toml(out: Path) -> Path:
+    """The [security] section naming the files just made (absolute paths: any folder can use it)."""
     d = out.resolve()
     cfg = out / "security.toml"
     cfg.write_text(

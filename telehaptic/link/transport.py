@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import zenoh
 
 from telehaptic.common.config import SecurityConfig, TransportConfig
+from telehaptic.common.errors import ConfigError
 from telehaptic.common.outcome import END_REASONS, QUIT_REASONS
 from telehaptic.common.ports import FRAMES, PEER_OF, SENDS
 from telehaptic.common.wire import MAX_MESSAGE_BYTES
@@ -83,8 +84,6 @@ class Link:
         try:
             self.z = zenoh.open(cfg)
         except zenoh.ZError as exc:
-            from telehaptic.common.errors import ConfigError
-
             raise ConfigError(
                 f"cannot open the Zenoh session ({self.transport.mode}, listen {self.listen}, "
                 f"connect {self.connect}): {zenoh_reason(exc)}"
@@ -130,7 +129,7 @@ class Link:
         an outage, which the watchdogs handle; the transport is kept.
 
         `unheard_s`: how long the peer has heard nothing of ours beyond the round trip (its
-        echoes' newest stamp of ours, common/ports.py). The other direction can die so too:
+        echoes' newest stamp of ours, common/inbox.py). The other direction can die so too:
         at 1 s, 30 ms of jitter and 1 % loss, three sessions at once, 2 of 12 ended with the
         master's frames reaching the slave once and then never while the slave's reached the
         master ("cannot start ... ours do not reach it", "master lost"). The echoes ride on a

@@ -30,7 +30,7 @@ def open_gamepad() -> Any:
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     try:
-        import pygame
+        import pygame  # the `gamepad` extra: an optional dependency, said in one line when missing
     except ImportError:
         raise ConfigError("--operator gamepad: pygame is not installed: pip install 'telehaptic[gamepad]'") from None
     pygame.display.init()
@@ -54,7 +54,7 @@ class GamepadConsole(Console):
         self.name = f"{pad.get_name()}"
 
     def hand(self, now_s: float) -> HandInput:
-        import pygame
+        import pygame  # optional (open_gamepad found it): loaded only with a gamepad
 
         keys = super().hand(now_s)  # the keys still quit
         pygame.event.pump()
@@ -74,7 +74,7 @@ class GamepadConsole(Console):
         return view
 
     def __exit__(self, *exc: object) -> None:
-        import pygame
+        import pygame  # optional (open_gamepad found it): loaded only with a gamepad
 
         self.pad.stop_rumble()
         pygame.quit()

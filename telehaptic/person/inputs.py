@@ -27,7 +27,7 @@ def console_for(kind: str, deadman_s: float) -> Console:
     first gamepad SDL sees, with the keys still there (telehaptic.person.gamepad; one line, exit 2,
     when there is none)."""
     if kind == "gamepad":
-        from telehaptic.person.gamepad import GamepadConsole, open_gamepad
+        from telehaptic.person.gamepad import GamepadConsole, open_gamepad  # pygame: an optional dependency
 
         return GamepadConsole(deadman_s, open_gamepad())
     return Console(deadman_s)

@@ -27,6 +27,7 @@ from typing import Any, TextIO
 from telehaptic.common.automaton import State
 from telehaptic.common.config import Config
 from telehaptic.common.errors import ConfigError
+from telehaptic.files import write_atomically
 from telehaptic.master.keys import HeldKeys, InputTrack, parse_keys
 from telehaptic.master.operators import HandInput
 
@@ -61,7 +62,7 @@ class PanelView:
         goal_xy: tuple[float, float] | None,
         rtt_s: float | None,
         bytes_so_far: tuple[int, int],
-        hand: HandInput,
+        hand: HandInput | None,
         note: str = "",
     ) -> PanelView:
         """The panel of tick t_s from what the side that draws it knows: the robot where it is
@@ -80,7 +81,7 @@ class PanelView:
             rtt_s=rtt_s,
             m2s_bps=bytes_so_far[0] * per_s,
             s2m_bps=bytes_so_far[1] * per_s,
-            hand=hand,
+            hand=hand if hand is not None else HandInput(),
             note=note,
         )
 
@@ -200,7 +201,6 @@ class WallPace:
 
 def write_track(path: str, track: InputTrack) -> None:
     """--record-input: one JSON object a line, {"tick", "speed", "turn"}, where the input changed."""
-    from telehaptic.files import write_atomically
 
     lines = [json.dumps({"tick": k, "speed": s, "turn": t}) for k, s, t in track.changes]
     write_atomically(path, "".join(line + "\n" for line in lines))

@@ -29,7 +29,7 @@ def slave_side(node: SlaveNode, plant: Plant, map_name: str, time_s: float) -> d
     }
 
 
-def _tally(t: Any) -> tuple[int, int, int]:
+def _tally(t: list[int] | tuple[int, int, int]) -> tuple[int, int, int]:
     """(values offered, values sent, message bytes) of a report's tally."""
     samples, sent, message_bytes = t
     return int(samples), int(sent), int(message_bytes)
@@ -125,6 +125,17 @@ def build_summary(
             "at_s": slave["stops"]["at_s"],
         },
         "master_blind_s": round(master["blind_s"], 3),
+        **_link_health(slave, master),
+        "frames": frames(master, slave, stream_time_s, time_s),
+    }
+    summary.update(extra)
+    return summary
+
+
+def _link_health(slave: dict[str, Any], master: dict[str, Any]) -> dict[str, Any]:
+    """What each side saw of the link beyond its data: late, future and refused frames, the
+    playout, the clocks, a full inbox, sessions opened again, passive ticks."""
+    return {
         # frames that arrived later than the link's fastest by more than the watchdog: a
         # backlog after a stall, a link or relay that slowed down (common.watchdog.Lateness)
         "late": {"m2s": slave.get("late_frames", 0), "s2m": master.get("late_frames", 0)},
@@ -134,7 +145,7 @@ def build_summary(
         # used, its margin, samples late and bunched, ticks credited and forfeited
         "playout": {"m2s": slave.get("playout"), "s2m": master.get("playout")},
         # the peer's clock as each side measured it from the frames' echoes (distributed
-        # sessions), and the frames the age bound and the handshake refused (common.ports)
+        # sessions), and the frames the age bound and the handshake refused (common.inbox)
         "clock": {"m2s": slave.get("clock"), "s2m": master.get("clock")},
         # ticks whose drain found the Zenoh inbox full (telehaptic.link.transport.INBOX_FRAMES): a
         # flood, or a loop that stalled; what the ring dropped Zenoh does not count
@@ -145,10 +156,7 @@ def build_summary(
         "resubscribed": {"slave": slave.get("resubscribed", 0), "master": master.get("resubscribed", 0)},
         "redeclared": {"slave": slave.get("redeclared", 0), "master": master.get("redeclared", 0)},
         "passive_ticks": {"slave": slave["passive_ticks"], "master": master["passive_ticks"]},
-        "frames": frames(master, slave, stream_time_s, time_s),
     }
-    summary.update(extra)
-    return summary
 
 
 def summary_table(summary: dict[str, Any]) -> str:

@@ -18,8 +18,9 @@ from telehaptic.chatter import SAY
 from telehaptic.common.errors import ConfigError
 from telehaptic.files import write_atomically
 from telehaptic.link.endpoints import parse_endpoint
+from telehaptic.netem.control import serve_control, serve_control_unix
 from telehaptic.netem.model import GilbertElliott, LinkParams
-from telehaptic.netem.relay import Relay, serve_control, serve_control_unix
+from telehaptic.netem.relay import Relay
 
 
 class IdleWatch:

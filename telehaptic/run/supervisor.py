@@ -7,52 +7,37 @@ import dataclasses
 import json
 import os
 import secrets
-import shutil
 import signal
 import socket
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
-from datetime import datetime
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from telehaptic.chatter import SAY
 from telehaptic.common.errors import ConfigError
-from telehaptic.common.outcome import ABORTED, QUIT_REASONS
 from telehaptic.configfile import Config, config_toml
-from telehaptic.files import UsageError, check_free_space, load_report, write_atomically
+from telehaptic.files import check_free_space, write_atomically
 from telehaptic.lifecycle import child_env
 from telehaptic.link.endpoints import free_port
 from telehaptic.link.security import check_security
 from telehaptic.link.start import start_wait_s
 from telehaptic.person.inputs import PEOPLE, InputFiles, check_terminal, replay_of
-from telehaptic.results.merge import merge_reports
-from telehaptic.results.summary import summary_table
+from telehaptic.run.ending import finish
 from telehaptic.run.netem_role import make_secret_file
+from telehaptic.run.options import RunOptions
 from telehaptic.run.progress import ProgressLine, wants_progress
+from telehaptic.run.run_dir import new_run_dir
 from telehaptic.session import ConfigSources, SessionOptions, load_session
-from telehaptic.telemetry.recordings import merge_recordings
-from telehaptic.telemetry.viewer import Viewer, ViewerOptions, open_viewer, serve_until_interrupted
+from telehaptic.telemetry.viewer import open_viewer
 
 ROLE_ORDER = ("netem", "slave", "master")
 PEER_GRACE_S = 45.0  # beyond the time limit: waiting for the peers, writing reports
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    """`telehaptic run`'s own options: where run folders go, the relay's transport, the
-    recording (none with `no_recording`; also copied to `rrd`), the summary's --json file,
-    the live viewer, and a person's input files."""
-
-    runs_dir: str = "runs"
-    transport: str = "tcp"
-    no_recording: bool = False
-    rrd: str | None = None
-    json: str | None = None
-    viewer: ViewerOptions = field(default_factory=ViewerOptions)
-    inputs: InputFiles = field(default_factory=InputFiles)
 
 
 def _session_args(opts: SessionOptions, config_file: Path) -> list[str]:
@@ -60,58 +45,6 @@ def _session_args(opts: SessionOptions, config_file: Path) -> list[str]:
     file, so that they cannot differ), the profile it was merged from, and the run's name."""
     named = ["--profile", opts.profile, "--map", opts.map, "--algorithm", opts.algorithm, "--seed", str(opts.seed)]
     return ["--config", str(config_file), *named]
-
-
-def new_run_dir(root: Path) -> Path:
-    """root/<timestamp>/, new; root/latest then points at it (point_latest)."""
-    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
-    for n in range(100):
-        d = root / (stamp if n == 0 else f"{stamp}-{n}")
-        try:
-            d.mkdir(parents=True)
-        except FileExistsError:
-            continue
-        point_latest(root, d)
-        return d
-    raise ConfigError(f"{root}: cannot make a run folder")
-
-
-LATEST = "latest"
-
-
-def point_latest(root: Path, run_dir: Path) -> None:
-    """root/latest, a relative symbolic link, now points at run_dir (swapped in one rename, so a
-    reader sees the old run or the new, never none). A `latest` that is not a link is the
-    user's own and is left alone."""
-    link = root / LATEST
-    if link.exists() and not link.is_symlink():
-        return
-    tmp = root / f".{LATEST}-{os.getpid()}"
-    tmp.unlink(missing_ok=True)
-    try:
-        tmp.symlink_to(run_dir.name)
-        os.replace(tmp, link)
-    except OSError:  # a file system without links: the run folder is named in the output anyway
-        tmp.unlink(missing_ok=True)
-
-
-def saved_in(root: Path, run_dir: Path) -> str:
-    """The run's last line: where its files are, and `latest` when it points there."""
-    link = root / LATEST
-    also = f" (also {link})" if link.is_symlink() and link.resolve() == run_dir.resolve() else ""
-    return f"  saved in {run_dir}{also}\n"
-
-
-def _write_summary(summary: dict[str, Any], run_dir: Path, json_path: str | None) -> str | None:
-    """summary.json in the run folder, and --json; what could not be written, or None."""
-    text = json.dumps(summary, indent=2) + "\n"
-    try:
-        write_atomically(str(run_dir / "summary.json"), text)
-        if json_path:
-            write_atomically(json_path, text)
-    except UsageError as exc:
-        return str(exc)
-    return None
 
 
 def end_within(proc: subprocess.Popen, timeout_s: float) -> bool:
@@ -128,7 +61,7 @@ def end_within(proc: subprocess.Popen, timeout_s: float) -> bool:
         return False
 
 
-def _interrupt(signum: int, _frame: Any) -> None:
+def _interrupt(signum: int, _frame: FrameType | None) -> None:
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
@@ -297,44 +230,21 @@ def run_session(run: RunOptions, request: SessionOptions, sources: ConfigSources
     viewer = open_viewer(run.viewer)
     run_dir = new_run_dir(Path(run.runs_dir))  # refused input has stopped above: no empty run folder
     session_id = f"run-{secrets.token_hex(4)}"
-    secret_file = run_dir / "control.secret"  # the relay's control port takes commands with it only
-    make_secret_file(str(secret_file))
+    make_secret_file(str(run_dir / "control.secret"))  # the relay's control port takes commands with it only
     config_file = run_dir / "config.toml"  # the run repeats from its folder: --config config.toml
     write_atomically(str(config_file), config_toml(cfg))
     common = _session_args(opts, config_file) + ["--session", session_id, "--recording-id", session_id]
     live = ["--viewer", viewer.grpc_url] if viewer is not None else []
-    kind = socket.SOCK_STREAM if run.transport == "tcp" else socket.SOCK_DGRAM
+    cmds = partial(_commands, run, opts.seed, cfg, run_dir, common=common, live=live)
     procs: dict[str, subprocess.Popen] = {}
     message = None
-    # the logs are files: no colour codes (RUST_LOG); the roles end with `run` (lifecycle.py)
-    role_env = child_env({"NO_COLOR": "1", **os.environ})
-    # SIGTERM and SIGHUP end the session as Ctrl-C does: the roles are stopped, what they
-    # wrote is merged into the summary
-    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
-    # Ctrl-C too, explicitly: a shell without job control starts a background `run` with
-    # SIGINT ignored, and Python then leaves it so (`kill -INT` ran the session to its goal).
-    # With a person, Ctrl-C is the person's quit, the master's to handle: the robot stops first.
-    previous[signal.SIGINT] = signal.signal(signal.SIGINT, (lambda *_: None) if person else _interrupt)
+    previous = _take_signals(person)
     # the progress line on a terminal only; a person has the panel
     shown = None
     if wants_progress(sys.stderr) and not person:
         shown = ProgressLine(sys.stderr, run_dir / "progress.json", run_dir / "netem.json")
     try:
-        for attempt in range(1, START_ATTEMPTS + 1):
-            ports = Ports.pick(kind)
-            named = {"slave": ports.slave, "relay": ports.relay, "control": ports.control, "session": session_id}
-            (run_dir / "ports.json").write_text(json.dumps(named | {"control_secret_file": str(secret_file)}) + "\n")
-            procs = _launch(_commands(run, opts.seed, cfg, run_dir, ports, common, live), run_dir, person, role_env)
-            message = _watch(procs, cfg, run_dir, shown)
-            taken = [r for r in ("netem", "slave") if lost_its_port(r, procs[r].poll(), run_dir)]
-            if taken and attempt == START_ATTEMPTS:
-                message = f"another process took the {taken[0]}'s port at each of {START_ATTEMPTS} starts"
-            if not taken or attempt == START_ATTEMPTS:
-                break
-            _stop_all(procs)
-            for role in ROLE_ORDER:
-                (run_dir / f"{role}.json").unlink(missing_ok=True)
-            SAY.info(f"telehaptic run: another process took the {taken[0]}'s port; starting again on other ports")
+        message = _start_and_watch(procs, cmds, run.transport, cfg, run_dir, session_id, person, shown)
         if not end_within(procs["slave"], 10.0):
             message = f"{message or 'stopping the session'}; the slave did not end when told to and was killed"
         if procs["master"].poll() is None:  # the session is over: the master ends now
@@ -349,45 +259,50 @@ def run_session(run: RunOptions, request: SessionOptions, sources: ConfigSources
         for sig, handler in previous.items():
             signal.signal(sig, handler)
         _stop_all(procs)
-    return _finish(run, cfg, opts, run_dir, message, viewer)
+    return finish(run, cfg, opts, run_dir, message, viewer)
 
 
-def _finish(
-    run: RunOptions, cfg: Config, opts: SessionOptions, run_dir: Path, message: str | None, viewer: Viewer | None
-) -> int:
-    """The roles' reports merged into the summary (printed, written); the exit status."""
-    slave_rep = load_report(run_dir / "slave.json")
-    if slave_rep is None:
-        why = f"{message}; " if message else ""
-        SAY.error(f"telehaptic run: {why}the slave left no report; logs in {run_dir}")
-        return 1
-    summary = merge_reports(
-        cfg, opts, slave_rep, load_report(run_dir / "master.json"), load_report(run_dir / "netem.json")
-    )
-    summary["transport"] = "tls" if cfg.security.tls else run.transport  # what the roles spoke
-    summary["run_dir"] = str(run_dir)
-    recording = None if run.no_recording else merge_recordings(run_dir)
-    if recording is not None:
-        summary["recording"] = str(recording)
-        if run.rrd:
-            try:
-                shutil.copyfile(recording, run.rrd)
-            except OSError as exc:
-                SAY.warning(f"telehaptic run: could not copy the recording to {run.rrd}: {exc.strerror}")
-    unwritten = _write_summary(summary, run_dir, run.json)
-    if run.json != "-":
-        sys.stdout.write(summary_table(summary))
-        sys.stdout.write(saved_in(Path(run.runs_dir), run_dir))
-    status = 0
-    if unwritten:  # the disk filled during the session: the table above is what is kept
-        SAY.error(f"telehaptic run: {unwritten}; the summary is the table above")
-        status = 1
-    quit_ = slave_rep["reason"] in QUIT_REASONS  # a person ended it, the robot stopped: a completed session
-    if (slave_rep["outcome"] == ABORTED and not quit_) or message:
-        SAY.warning(f"telehaptic run: {message or slave_rep['reason']}; the slave's data up to then is in {run_dir}")
-        status = 130 if message == "interrupted" else 1
-    if viewer is not None and viewer.web_url and message != "interrupted":
-        serve_until_interrupted(viewer)
-    elif viewer is not None:
-        viewer.stop()
-    return status
+def _take_signals(person: bool) -> dict[signal.Signals, Any]:
+    """SIGTERM and SIGHUP end the session as Ctrl-C does: the roles are stopped, what they
+    wrote is merged into the summary. Ctrl-C too, explicitly: a shell without job control
+    starts a background `run` with SIGINT ignored, and Python then leaves it so (`kill -INT`
+    ran the session to its goal). With a person, Ctrl-C is the person's quit, the master's to
+    handle: the robot stops first. The handlers before, to put back."""
+    previous = {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGTERM, signal.SIGHUP)}
+    previous[signal.SIGINT] = signal.signal(signal.SIGINT, (lambda *_: None) if person else _interrupt)
+    return previous
+
+
+def _start_and_watch(
+    procs: dict[str, subprocess.Popen],
+    cmds: Callable[[Ports], dict[str, list[str]]],
+    transport: str,
+    cfg: Config,
+    run_dir: Path,
+    session_id: str,
+    person: bool,
+    shown: ProgressLine | None,
+) -> str | None:
+    """The roles started (into `procs`) and watched until the slave ends; started again on
+    other ports when another process took one between the pick and the bind. What went wrong."""
+    kind = socket.SOCK_STREAM if transport == "tcp" else socket.SOCK_DGRAM
+    # the logs are files: no colour codes (RUST_LOG); the roles end with `run` (lifecycle.py)
+    role_env = child_env({"NO_COLOR": "1", **os.environ})
+    secret_file = str(run_dir / "control.secret")
+    for attempt in range(1, START_ATTEMPTS + 1):
+        ports = Ports.pick(kind)
+        named = {"slave": ports.slave, "relay": ports.relay, "control": ports.control, "session": session_id}
+        (run_dir / "ports.json").write_text(json.dumps(named | {"control_secret_file": secret_file}) + "\n")
+        procs.clear()
+        procs.update(_launch(cmds(ports), run_dir, person, role_env))
+        message = _watch(procs, cfg, run_dir, shown)
+        taken = [r for r in ("netem", "slave") if lost_its_port(r, procs[r].poll(), run_dir)]
+        if not taken:
+            return message
+        if attempt == START_ATTEMPTS:
+            return f"another process took the {taken[0]}'s port at each of {START_ATTEMPTS} starts"
+        _stop_all(procs)
+        for role in ROLE_ORDER:
+            (run_dir / f"{role}.json").unlink(missing_ok=True)
+        SAY.info(f"telehaptic run: another process took the {taken[0]}'s port; starting again on other ports")
+    return None

@@ -42,6 +42,7 @@ import os
 import tempfile
 import threading
 from collections import deque
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +63,21 @@ FLUSH_PERIOD_S = 0.25
 TRAIL_EVERY_NS = 100_000_000  # one trail point per 0.1 s,
 TRAIL_LOG_NS = 1_000_000_000  # the trail so far logged once a second,
 TRAIL_MAX_POINTS = 2000  # thinned to at most this many points
+
+
+@dataclass
+class _Batch:
+    """One flush's items by kind, as columns."""
+
+    tick_t: list[int] = field(default_factory=list)
+    tick_values: list[dict] = field(default_factory=list)
+    poses_t: list[int] = field(default_factory=list)
+    poses: list[tuple[float, float, float]] = field(default_factory=list)
+    believed_t: list[int] = field(default_factory=list)
+    believed: list[tuple[float, float, float]] = field(default_factory=list)
+    events: dict[str, tuple[list, list]] = field(default_factory=dict)
+    closed: dict[str, list] = field(default_factory=dict)  # stream -> rate bins closed in this batch
+    perceptions: list[tuple] = field(default_factory=list)
 
 
 class Telemetry:
@@ -234,68 +250,56 @@ class Telemetry:
             items.append(self._queue.popleft())
         if not items:
             return
-        poses_t, poses = [], []
-        believed_t, believed = [], []
-        events: dict[str, tuple[list, list]] = {}
-        closed: dict[str, list] = {}  # stream -> rate bins closed in this batch
-        perceptions: list[tuple] = []
-        tick_t: list[int] = []
-        tick_values: list[dict] = []
+        batch = self._collect(items)
+        self._tick_series(batch.tick_t, batch.tick_values)
+        radius = self.cfg.robot.body_radius_m
+        if batch.poses:
+            self._log_poses(batch.poses_t, batch.poses)
+        if batch.believed:
+            believed_t = self._column(batch.believed_t)
+            log_footprints(self._rec, believed_t, radius, "/map/operator_view", batch.believed, COLOR_BELIEVED)
+        if batch.perceptions:
+            times = self._column([p[0] for p in batch.perceptions])
+            log_perceptions(self._rec, times, batch.perceptions, self.cfg, self.algorithm, self.timeline)
+        for stream, (ts, bs) in batch.events.items():
+            self._scalars(f"/events/{stream}_sent", ts, bs)
+        for stream, bins in self._rates.items():  # streams that went quiet still close their bins
+            bins.advance(self._last_t_ns, batch.closed.setdefault(stream, []))
+        for stream, out in batch.closed.items():
+            if out:
+                ends = [e for e, _, _ in out]
+                self._scalars(f"/rates/{stream}/packets_per_s", ends, [p for _, p, _ in out])
+                self._scalars(f"/rates/{stream}/bytes_per_s", ends, [b for _, _, b in out])
+
+    def _collect(self, items: list[tuple]) -> _Batch:
+        """The queue's items sorted by kind into columns; a state change is logged at once."""
+        batch = _Batch()
         for item in items:
             kind, t_ns = item[0], item[1]
             self._last_t_ns = max(self._last_t_ns, t_ns)
             if kind == "tick":
-                tick_t.append(t_ns)
-                tick_values.append(item[2])
+                batch.tick_t.append(t_ns)
+                batch.tick_values.append(item[2])
                 if item[3] is not None:
-                    poses_t.append(t_ns)
-                    poses.append(item[3])
+                    batch.poses_t.append(t_ns)
+                    batch.poses.append(item[3])
             elif kind == "sent":
                 stream, nbytes = item[2], item[3]
-                ts, bs = events.setdefault(stream, ([], []))
+                ts, bs = batch.events.setdefault(stream, ([], []))
                 ts.append(t_ns)
                 bs.append(nbytes)
-                self._rates.setdefault(stream, RateBins()).add(t_ns, nbytes, closed.setdefault(stream, []))
+                self._rates.setdefault(stream, RateBins()).add(t_ns, nbytes, batch.closed.setdefault(stream, []))
             elif kind == "state":
                 self._rec.set_time(self.timeline, **self._time(t_ns))
                 state = State(int(item[2]))
                 level = rr.TextLogLevel.WARN if state == State.UNSAFE else rr.TextLogLevel.INFO
                 self._rec.log("/automaton", rr.TextLog(state.name.lower().replace("_", " "), level=level))
             elif kind == "perception":
-                perceptions.append(item[1:])
+                batch.perceptions.append(item[1:])
             elif kind == "believed":
-                believed_t.append(t_ns)
-                believed.append(item[2])
-        self._tick_series(tick_t, tick_values)
-        if poses:
-            self._log_poses(poses_t, poses)
-        if believed:
-            log_footprints(
-                self._rec,
-                self._column(believed_t),
-                self.cfg.robot.body_radius_m,
-                "/map/operator_view",
-                believed,
-                COLOR_BELIEVED,
-            )
-        if perceptions:
-            log_perceptions(
-                self._rec,
-                self._column([p[0] for p in perceptions]),
-                perceptions,
-                self.cfg,
-                self.algorithm,
-                self.timeline,
-            )
-        for stream, (ts, bs) in events.items():
-            self._scalars(f"/events/{stream}_sent", ts, bs)
-        for stream, bins in self._rates.items():  # streams that went quiet still close their bins
-            bins.advance(self._last_t_ns, closed.setdefault(stream, []))
-        for stream, out in closed.items():
-            if out:
-                ends = [e for e, _, _ in out]
-                self._scalars(f"/rates/{stream}/packets_per_s", ends, [p for _, p, _ in out])
-                self._scalars(f"/rates/{stream}/bytes_per_s", ends, [b for _, _, b in out])
+                batch.believed_t.append(t_ns)
+                batch.believed.append(item[2])
+        return batch
 
     def _tick_series(self, times_ns: list[int], rows: list[dict]) -> None:
         """The ticks' scalars, one column per entity. A role's ticks all carry the same

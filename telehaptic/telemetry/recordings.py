@@ -7,6 +7,7 @@ import subprocess
 from pathlib import Path
 
 from telehaptic.chatter import SAY
+from telehaptic.telemetry.viewer import rerun_executable
 
 
 def merge_recordings(run_dir: Path) -> Path | None:
@@ -14,7 +15,6 @@ def merge_recordings(run_dir: Path) -> Path | None:
     node observes: forward on the slave, backward on the master), merged with
     `rerun rrd merge`. Once merged, the parts are removed (session.rrd holds all of
     them); when the merge fails they stay, and the message says where."""
-    from telehaptic.telemetry.viewer import rerun_executable
 
     parts = [run_dir / f"{r}.rrd" for r in ("slave", "master") if (run_dir / f"{r}.rrd").is_file()]
     if not parts:

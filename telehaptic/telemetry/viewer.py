@@ -32,7 +32,7 @@ def rerun_executable() -> str:
     """The `rerun` binary shipped with rerun-sdk. Not the `bin/rerun` wrapper script:
     it runs the binary as a child, which a signal to the wrapper would leave behind."""
     try:
-        import rerun_cli
+        import rerun_cli  # the viewer's binary: sought only when a viewer is asked for
 
         binary = Path(rerun_cli.__file__).with_name("rerun")
         if binary.is_file():

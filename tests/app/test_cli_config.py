@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from telehaptic.common.config import config_to_dict
+from telehaptic.common.config_dict import config_to_dict
 from telehaptic.configfile import config_toml, load_config
 
 

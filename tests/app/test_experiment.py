@@ -10,8 +10,10 @@ import time
 import pytest
 
 from telehaptic.configfile import data_path
-from telehaptic.experiments.grid import load_experiment, read_done, run_experiment
-from telehaptic.results.report import aggregate, find, fmt
+from telehaptic.experiments.experiment_file import load_experiment
+from telehaptic.experiments.grid import read_done, run_experiment
+from telehaptic.results.cells import aggregate, find
+from telehaptic.results.report import fmt
 
 # one worker runs them all: they share the module's sessions (made once)
 pytestmark = pytest.mark.xdist_group("experiment")
@@ -184,7 +186,7 @@ def test_a_sets_overrides_add_to_the_defaults_and_win(tmp_path):
 def test_the_shipped_experiments_run_on_their_profiles_and_differ_where_they_say(name):
     """Each set runs on the profile it names, changed in exactly the keys its `set` names (an
     ablation row switches one choice: every key it names differs from its profile's)."""
-    from telehaptic.common.config import config_to_dict
+    from telehaptic.common.config_dict import config_to_dict
     from telehaptic.configfile import load_config
 
     def flat(cfg):

@@ -12,8 +12,9 @@ import threading
 import pytest
 
 from telehaptic.common.errors import ConfigError
+from telehaptic.netem.control import control, serve_control, serve_control_unix
 from telehaptic.netem.model import LinkParams
-from telehaptic.netem.relay import Relay, control, serve_control, serve_control_unix
+from telehaptic.netem.relay import Relay
 from telehaptic.run.netem_role import _control_address, load_or_make_secret
 
 

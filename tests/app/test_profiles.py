@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from telehaptic.common.config import config_to_dict
+from telehaptic.common.config_dict import config_to_dict
 from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import config_hash, config_toml, load_config, profile_hash, profile_names, read_profile
 
@@ -96,7 +96,8 @@ def test_every_command_takes_a_profile_and_the_summary_names_it(tmp_path):
 
 
 def test_an_experiment_names_its_profile_and_its_rows_record_it(tmp_path):
-    from telehaptic.experiments.grid import load_experiment, run_experiment
+    from telehaptic.experiments.experiment_file import load_experiment
+    from telehaptic.experiments.grid import run_experiment
 
     f = tmp_path / "e.toml"
     f.write_text(

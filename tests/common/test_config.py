@@ -3,7 +3,7 @@ import re
 
 import pytest
 
-from telehaptic.common.config import config_from_dict, config_to_dict
+from telehaptic.common.config_dict import config_from_dict, config_to_dict
 from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import DEFAULTS, load_config, read_toml
 

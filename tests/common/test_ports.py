@@ -7,7 +7,8 @@ from dataclasses import replace
 import msgpack
 import pytest
 
-from telehaptic.common.ports import FrameInbox, Limits, unheard_s
+from telehaptic.common.echoes import unheard_s
+from telehaptic.common.inbox import FrameInbox, Limits
 from telehaptic.common.wire import M2S, S2M, VERSION, CmdMsg, Echo, Frame, GuideMsg, WaveMsg, encode_frame
 from telehaptic.configfile import load_config
 

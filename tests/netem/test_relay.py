@@ -9,8 +9,9 @@ import time
 import numpy as np
 import pytest
 
+from telehaptic.netem.control import control, serve_control
 from telehaptic.netem.model import LinkParams
-from telehaptic.netem.relay import Relay, control, serve_control
+from telehaptic.netem.relay import Relay
 from tests.waiting import wait_until
 
 

@@ -82,7 +82,7 @@ def test_a_relay_that_delays_2_5_s_stops_the_robot_within_the_bound(tmp_path):
     now the frames are 2.3 s later than the link's fastest, hence as old: the robot is still
     from tau + watchdog + ramp + a tick = 1.0 s after the change (the bound of an m2s
     outage, docs/reliability.md) until the delay is back, and then drives on."""
-    from telehaptic.netem.relay import control
+    from telehaptic.netem.control import control
 
     proc, run_dir, _ = _start_run(tmp_path, "--map", SHORT_MAP, "--delay-ms", "200", "--deadband", "relative:0.2")
     ports = json.loads((run_dir / "ports.json").read_text())
@@ -125,7 +125,7 @@ def test_the_relay_control_port_refuses_bad_lines_and_lives_on(tmp_path):
     the port answers the holder of its secret after them all."""
     import socket
 
-    from telehaptic.netem.relay import control
+    from telehaptic.netem.control import control
 
     ctl, secret_file = _free_port(), tmp_path / "control.secret"
     proc = subprocess.Popen(

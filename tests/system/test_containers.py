@@ -88,7 +88,7 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
     )
     try:
         # mid-session, from the host: the relay's published control port, with its secret
-        from telehaptic.netem.relay import control
+        from telehaptic.netem.control import control
 
         deadline, answer = time.monotonic() + 90, None
         while answer is None and time.monotonic() < deadline and up.poll() is None:

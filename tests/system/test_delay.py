@@ -14,7 +14,7 @@ import pytest
 
 from telehaptic.configfile import load_config
 from telehaptic.link.start import start_wait_s
-from telehaptic.netem.relay import control
+from telehaptic.netem.control import control
 from tests.waiting import under_way
 
 LOCAL = ["--map", "map2", "--algorithm", "vfh", "--deadband", "relative:0.2", "--no-recording"]

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from telehaptic.netem.relay import control
+from telehaptic.netem.control import control
 from tests.waiting import under_way
 
 # one worker runs them all: they share the module's sessions (made once)
