@@ -15,6 +15,7 @@ from telehaptic.chatter import LOG, Chatter, master_status, rtt_s
 from telehaptic.common.config import Config
 from telehaptic.common.inbox import FrameInbox
 from telehaptic.common.maps import MapSpec
+from telehaptic.common.outcome import NO_START, PEER_LOST, STOPPED
 from telehaptic.common.ports import QUIT_STOPPED_MPS, taken_as_exact
 from telehaptic.drivers.loop import FixedRateLoop
 from telehaptic.drivers.nodes import TelemetryLink, master_values, tick_ns
@@ -117,13 +118,13 @@ class MasterRole:
         if self.peer_wait.expired(
             self.presence.present(self.raw_link.peer_present(), self.node.inbox.accepted, now), now
         ):
-            self.reason = "slave gone"
+            self.reason = PEER_LOST["master"]
             return False
         if self.stop is not None and self.stop.event.is_set():
-            self.reason = "stopped"
+            self.reason = STOPPED
             return False
         if cannot_start("master", self.node.inbox, self.ticks, self.rate, self.start_wait_s):
-            self.reason = "no start"
+            self.reason = NO_START
             return False
         return k + 1 < self.max_ticks
 
@@ -233,6 +234,6 @@ def run_master(
     write_report(report_path, role.report())
     # exit 1 when the session did not end on the slave's word: refused, never started, or the
     # slave gone (docs/contract.md "Exit codes")
-    failed = role.reason.startswith(("refused", "quit (")) or role.reason in ("no start", "slave gone")
+    failed = role.reason.startswith(("refused", "quit (")) or role.reason in (NO_START, PEER_LOST["master"])
     (LOG.warning if failed else LOG.info)(f"session ended: {role.reason} after {role.ticks / role.rate:.1f} s")
     return 1 if failed else 0

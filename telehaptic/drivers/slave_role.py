@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 from telehaptic.chatter import LOG, Chatter, slave_status
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.outcome import ABORTED, END_REASON, QUIT_REASONS, TIMED_OUT
+from telehaptic.common.outcome import ABORTED, END_REASON, NO_START, PEER_LOST, QUIT_REASONS, STOPPED, TIMED_OUT
 from telehaptic.common.ports import QUIT_STOPPED_MPS, taken_as_exact
 from telehaptic.drivers.loop import FixedRateLoop
 from telehaptic.drivers.nodes import TelemetryLink, robot_tick, slave_values, tick_ns
@@ -121,11 +121,11 @@ class SlaveRole:
             self.plant.outcome, self.reason = ABORTED, END_REASON[ABORTED]  # the person quit: a session that ended
             return False
         if self.peer_wait.expired(present, time.monotonic()):  # waited, stopped, for it to come back
-            return self._abort("master lost")
+            return self._abort(PEER_LOST["slave"])
         if cannot_start("slave", node.inbox, self.ticks, self.rate, self.start_wait_s):
-            return self._abort("no start")
+            return self._abort(NO_START)
         if self.stop is not None and self.stop.event.is_set():
-            return self._abort("stopped")
+            return self._abort(STOPPED)
         return k + 1 < self.max_ticks
 
     def _abort(self, reason: str) -> bool:

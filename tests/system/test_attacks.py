@@ -58,7 +58,7 @@ def test_a_stalled_slave_does_not_move_on_its_backlog(tmp_path):
     under_way(run_dir, 4.0, v_mps=0.3)
     stopped_ns = time.time_ns()
     os.kill(pids["slave"], signal.SIGSTOP)
-    time.sleep(2.0)
+    time.sleep(2.0)  # the fault: the slave stalled 2 s
     resumed_ns = time.time_ns()
     os.kill(pids["slave"], signal.SIGCONT)
     out, err = proc.communicate(timeout=120)
@@ -90,7 +90,7 @@ def test_a_relay_that_delays_2_5_s_stops_the_robot_within_the_bound(tmp_path):
     under_way(run_dir, 4.0, v_mps=0.3)
     changed_ns = time.time_ns()
     assert control(port, {"set": "both", "delay_ms": 2500}, secret=secret) == {"ok": True}
-    time.sleep(6.0)
+    time.sleep(6.0)  # the fault: 2.5 s one way for 6 s
     restored_ns = time.time_ns()
     assert control(port, {"set": "both", "delay_ms": 200}, secret=secret) == {"ok": True}
     out, err = proc.communicate(timeout=150)
@@ -327,7 +327,7 @@ def test_a_huge_message_does_not_swell_the_slave(tmp_path):
     z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{ports['slave']}"]))
     try:
         z.put(key(ports["session"], "m2s/frame"), b"\x00" * (200 << 20))
-        time.sleep(3.0)
+        time.sleep(3.0)  # the fault: the slave given 3 s with the 200 MB message
         after = rss_mb()
     finally:
         z.close()

@@ -76,7 +76,7 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
     secret = Path(ports["control_secret_file"]).read_text().strip()
     under_way(next((tmp_path / "step").glob("2*/ports.json")).parent, 4.0)
     assert control(ports["control"], {"set": "both", "delay_ms": 1000}, secret=secret) == {"ok": True}
-    time.sleep(8.0)
+    time.sleep(8.0)  # the fault: the delay stepped to 1 s for 8 s
     assert control(ports["control"], {"set": "both", "delay_ms": 200}, secret=secret) == {"ok": True}
     jitter = procs.pop("jitter")
     _, err = jitter.communicate(timeout=300)

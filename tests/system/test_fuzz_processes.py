@@ -96,7 +96,7 @@ def test_fuzzing_the_running_roles(tmp_path):
         assert procs[1].wait(timeout=120) == 0  # the slave ended normally
         stop.set()
         fuzzer.join()
-        time.sleep(0.5)
+        time.sleep(0.5)  # the frames still in flight reach the master before its report
         procs[2].terminate()
         assert procs[2].wait(timeout=20) == 0  # so did the master (SIGTERM)
     finally:

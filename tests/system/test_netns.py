@@ -129,7 +129,7 @@ def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
                 stderr=open(tmp_path / "netem.log", "w"),
             )
         )
-        time.sleep(0.5)
+        time.sleep(0.5)  # the relay listens in its namespace before the master dials it
         master = subprocess.Popen(
             [
                 "ip",

@@ -62,7 +62,7 @@ def test_a_restarted_slave_takes_over_and_ignores_what_came_before(tmp_path):
         under_way(tmp_path / "p1.json", 4.0, v_mps=0.2)
         first.send_signal(signal.SIGKILL)
         first.wait()
-        time.sleep(1.5)
+        time.sleep(1.5)  # the fault: no slave for 1.5 s
         assert master.poll() is None  # the master waits (transport.peer_timeout_s)
         second = _role("slave", *slave_args, "--report", str(tmp_path / "slave2.json"), log=log)
         procs.append(second)
@@ -106,7 +106,7 @@ def test_a_restarted_master_is_followed_and_the_robot_waits_for_it(tmp_path):
         killed_at = time.time_ns()
         first.send_signal(signal.SIGKILL)
         first.wait()
-        time.sleep(3.0)
+        time.sleep(3.0)  # the fault: no master for 3 s
         assert slave.poll() is None  # waiting, robot stopped
         restarted_at = time.time_ns()
         second = _role("master", *master_args, "--report", str(tmp_path / "master2.json"), log=log)

@@ -101,7 +101,7 @@ def test_the_masters_credentials_publish_on_m2s_only(secure):
         rogue2 = _dial(master_node, "master", sec)
         assert rogue2.info.peers_zid()
         rogue2.put("telehaptic/s/s2m/wave", b"from-master-s2m")
-        time.sleep(1.0)
+        time.sleep(1.0)  # a window for what must not arrive
         assert slave.remote() == [("telehaptic/s/m2s/cmd", b"from-master-m2s")]
         assert master_node.remote() == []
         # while the slave's identity may publish s2m/* to the master
