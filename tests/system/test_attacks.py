@@ -375,13 +375,14 @@ def test_a_skewed_master_is_measured_and_obeyed(tmp_path):
     assert rep["clock"]["offset_s"] == pytest.approx(-10.0, abs=0.1)
     assert mrep["clock"]["offset_s"] == pytest.approx(10.0, abs=0.1)
     assert rep["frames"]["rejected"] == 0 and rep["clock"]["old_frames"] == 0
-    # The line gives the first estimate past the tolerance: 9.9x or 10.0x s by its round trip
-    # on an idle machine; with the suite's other sessions beside it, a first estimate of 9.88 s
-    # was seen (the reports' filtered offset above stays within 0.1 s).
+    # The line gives the first estimate past the tolerance: 9.9x or 10.0x s on an idle machine.
+    # A frame is stamped with its tick's time, so a peer's loop that lags under the suite's other
+    # sessions skews one sample beyond its round trip (9.88 s, and 9.81 s with a 0.1 s round
+    # trip, were seen); the reports' filtered offset (least round trip) above stays within 0.1 s.
     behind = re.findall(r"the master's clock is (\d+\.\d+) s behind this host's", slave_err)
     ahead = re.findall(r"the slave's clock is (\d+\.\d+) s ahead of this host's", master_err)
-    assert len(behind) == 1 and float(behind[0]) == pytest.approx(10.0, abs=0.15), slave_err
-    assert len(ahead) == 1 and float(ahead[0]) == pytest.approx(10.0, abs=0.15), master_err
+    assert len(behind) == 1 and float(behind[0]) == pytest.approx(10.0, abs=0.3), slave_err
+    assert len(ahead) == 1 and float(ahead[0]) == pytest.approx(10.0, abs=0.3), master_err
 
 
 def _loop_p99_ms(summary):
