@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+# real processes; one worker builds the venv once and runs them all, among the first
+pytestmark = [pytest.mark.system, pytest.mark.xdist_group("wheel")]
 ROOT = Path(__file__).resolve().parents[2]
 LOCAL = (".git", ".venv", "build", "runs", "*.egg-info", "__pycache__", ".*_cache", ".hypothesis")
 
@@ -71,9 +73,14 @@ def test_an_installed_sim_reaches_the_goal_on_each_profile(installed, profile):
     assert json.loads(r.stdout)["reached_goal"] and json.loads(r.stdout)["profile"] == profile
 
 
-def test_an_installed_run_starts_its_three_processes_and_ends_at_the_goal(installed, tmp_path):
-    short_map = str(ROOT / "tests" / "system" / "short_map.toml")
-    r = _in(installed, "telehaptic", "run", "--map", short_map, "--no-recording", "--runs-dir", str(tmp_path))
-    assert r.returncode == 0, r.stderr
-    summary = json.loads(next(tmp_path.glob("2*/summary.json")).read_text())
-    assert summary["reached_goal"] and summary["transport"] == "tcp"
+def test_every_module_of_the_checkout_imports_from_the_installed_copy(installed):
+    """Each module of every wing, as installed: a module left out of a package, or importing
+    one that is, fails here (`run`'s and the roles' modules included, which `sim` never loads)."""
+    modules = sorted(
+        ".".join(("telehaptic", *p.relative_to(ROOT / "telehaptic").with_suffix("").parts))
+        for p in (ROOT / "telehaptic").rglob("*.py")
+        if p.name not in ("__init__.py", "__main__.py")
+    )
+    code = "import importlib, sys\nfor m in sys.argv[1:]:\n    importlib.import_module(m)\nprint(len(sys.argv) - 1)"
+    r = _in(installed, "python", "-c", code, *modules)
+    assert r.returncode == 0 and r.stdout.strip() == str(len(modules)), r.stderr

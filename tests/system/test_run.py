@@ -280,8 +280,7 @@ def test_a_master_that_ends_before_the_slave_has_written_its_data_is_no_early_en
     assert summary["reached_goal"]
 
 
-@pytest.mark.parametrize("role", ["slave", "netem"])
-def test_a_port_taken_between_its_pick_and_the_bind_starts_the_session_again(tmp_path, monkeypatch, capsys, role):
+def test_a_port_taken_between_its_pick_and_the_bind_starts_the_session_again(tmp_path, monkeypatch, capsys):
     """`run` picks free ports, then its roles bind them; under load another process took one
     in between (the slave: "Address already in use", exit 2, and `run` ended "the slave left
     no report", exit 1). The session now starts again on other ports and runs to its goal."""
@@ -292,8 +291,7 @@ def test_a_port_taken_between_its_pick_and_the_bind_starts_the_session_again(tmp
     holder.bind(("127.0.0.1", 0))
     holder.listen()
     taken = holder.getsockname()[1]
-    fresh = supervisor.Ports.pick(socket.SOCK_STREAM)
-    first = dataclasses.replace(fresh, **{"slave" if role == "slave" else "relay": taken})
+    first = dataclasses.replace(supervisor.Ports.pick(socket.SOCK_STREAM), slave=taken)
     picks = iter([first])
     real_pick = supervisor.Ports.pick
     monkeypatch.setattr(supervisor.Ports, "pick", lambda kind: next(picks, None) or real_pick(kind))
@@ -304,8 +302,27 @@ def test_a_port_taken_between_its_pick_and_the_bind_starts_the_session_again(tmp
         holder.close()
     out, err = capsys.readouterr()
     assert code == 0, err
-    assert f"another process took the {role}'s port; starting again on other ports" in err
+    assert "another process took the slave's port; starting again on other ports" in err
     assert json.loads(out)["reached_goal"]
     run_dir, _ = _summary(tmp_path)
     ports = json.loads((run_dir / "ports.json").read_text())
     assert taken not in (ports["slave"], ports["relay"])  # the second start's ports
+
+
+@pytest.mark.parametrize("role", ["slave", "netem"])
+def test_a_role_whose_port_is_taken_says_so_as_run_reads_it(tmp_path, role):
+    """What `run` starts again on: the role exits 2 with EADDRINUSE in its log (the slave's
+    Zenoh listener or the relay's socket), read by supervisor.lost_its_port."""
+    from telehaptic.run.supervisor import lost_its_port
+
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen()
+        ep = f"tcp/127.0.0.1:{holder.getsockname()[1]}"
+        args = ["--listen", ep] + (["--forward", "tcp/127.0.0.1:9"] if role == "netem" else ["--time-limit", "5"])
+        r = subprocess.run(
+            [sys.executable, "-m", "telehaptic", role, *args], capture_output=True, text=True, timeout=60
+        )
+    (tmp_path / f"{role}.log").write_text(r.stderr)
+    assert r.returncode == 2 and lost_its_port(role, r.returncode, tmp_path), r.stderr
+    assert not lost_its_port("master", 2, tmp_path) and not lost_its_port(role, 1, tmp_path)
