@@ -10,7 +10,6 @@ import socket
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,8 +17,9 @@ from rerun.chunk import RrdReader
 
 from telehaptic.telemetry.layout import stadium
 from telehaptic.telemetry.sinks import RateBins
+from telehaptic.telemetry.viewer import rerun_executable
 
-RERUN = str(Path(sys.executable).with_name("rerun"))
+RERUN = rerun_executable()  # the binary: a signal to the bin/rerun wrapper would leave its child behind
 STREAMS = ("m2s_wave", "m2s_cmd", "s2m_wave", "s2m_guide")
 VALUES_PER_MESSAGE = {"s2m_guide": 7}  # the summary counts values; a guide message carries 7
 COMMON = (

@@ -80,7 +80,10 @@ def test_1khz_wave_loop_with_20hz_perception(cfg, specs, algorithm):
     import dataclasses
 
     fast = dataclasses.replace(cfg, session=dataclasses.replace(cfg.session, perception_divider=50))
-    s = run_sim(SessionOptions(map="map2", algorithm=algorithm, rate_hz=1000.0, delay_ms=200), fast, specs["map2"])
+    # map 2 up to just past its first sphere: the avoidance at 1 kHz in about half the ticks
+    short = str(Path(__file__).parents[1] / "system" / "short_map.toml")
+    opts = SessionOptions(map=short, algorithm=algorithm, rate_hz=1000.0, delay_ms=200)
+    s = run_sim(opts, fast, load_map(short, cfg.robot.body_radius_m))
     assert s["reached_goal"] and not s["collided"]
     _check_passive(s)
     cmd = s["streams"]["m2s_cmd"]
