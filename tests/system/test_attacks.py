@@ -186,10 +186,10 @@ def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
     from telehaptic.link.zenoh_config import zenoh_config
 
     proc, run_dir, pids = _start_run(
-        tmp_path, "--map", "map2", "--time-limit", "40", "--set", "transport.peer_timeout_s=2"
+        tmp_path, "--map", "map2", "--time-limit", "40", "--set", "transport.peer_timeout_s=5"
     )
     # the stranger comes once the master has: a token there before it makes the slave wait for
-    # the stranger's announcement, and with a start wait of 2 s a slow master arrives too late
+    # the stranger's announcement, and a master slower than the start wait (the peer timeout) arrives too late
     under_way(run_dir, 1.0)
     ports = json.loads((run_dir / "ports.json").read_text())
     z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{ports['slave']}"]))
@@ -206,7 +206,7 @@ def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
     assert proc.returncode == 1
     slave = json.loads((run_dir / "slave.json").read_text())
     assert slave["reason"] == "master lost", slave["reason"]
-    assert ended - killed < 3.0 + 2.0 + 4.0  # the lease, the peer timeout, the run's own ending
+    assert ended - killed < 3.0 + 5.0 + 4.0  # the lease, the peer timeout, the run's own ending
 
 
 def _alive(pid):

@@ -144,7 +144,9 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
             "--delay-ms",
             "200",
             "--set",
-            "transport.peer_timeout_s=2",
+            # short, to see the wait end; not 2 s: the start waits as long for the peer, and
+            # two roles starting beside the suite's sessions took longer than 2 s to meet
+            "transport.peer_timeout_s=5",
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -179,7 +181,7 @@ def test_killing_the_master_stops_the_robot_and_ends_with_status_1(tmp_path):
     assert slave["path_length_m"] > 0.5  # it had been moving
     # ... and the slave waits transport.peer_timeout_s, stopped, for a master to come back
     waited_s = (t0 + slave["time_s"] * 1e9 - killed_at) / 1e9
-    assert 2.0 <= waited_s < 3.5
+    assert 5.0 <= waited_s < 6.5
     for pid in pids.values():  # no orphans
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
