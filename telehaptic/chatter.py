@@ -12,11 +12,14 @@ import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from telehaptic.common.automaton import State
-from telehaptic.common.inbox import FrameInbox
-from telehaptic.common.kinematics import Pose
 from telehaptic.common.ports import PEER_OF
+
+if TYPE_CHECKING:  # types only: every process imports this module, most never an inbox
+    from telehaptic.common.inbox import FrameInbox
+    from telehaptic.common.kinematics import Pose
 
 LOG = logging.getLogger("telehaptic.role")  # a role's own lines, "telehaptic <role>: ..."
 SAY = logging.getLogger("telehaptic")  # every other command's notices, each line as written

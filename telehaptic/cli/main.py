@@ -11,8 +11,6 @@ import os
 import sys
 
 from telehaptic.chatter import SAY, setup_cli
-from telehaptic.cli.commands import cmd_certs, cmd_config, cmd_experiment, cmd_sim, cmd_view
-from telehaptic.cli.options import config_sources, netem_options, role_options, run_options, session_request
 from telehaptic.cli.parser import build_parser
 from telehaptic.common.errors import ConfigError
 from telehaptic.files import UsageError
@@ -25,33 +23,31 @@ def main(argv: list[str] | None = None) -> int:
     setup_cli()
     try:
         args = build_parser().parse_args(argv)
-        if args.command == "sim":
-            return cmd_sim(args)
-        if args.command == "config":
-            return cmd_config(args)
-        if args.command == "view":
-            return cmd_view(args)
-        if args.command == "certs":
-            return cmd_certs(args)
-        if args.command == "experiment":
-            return cmd_experiment(args)
+        if args.command in ("sim", "config", "view", "certs", "experiment"):
+            from telehaptic.cli import commands  # the commands run in this process: each loads its wing
+
+            run = {"sim": commands.cmd_sim, "config": commands.cmd_config, "view": commands.cmd_view}
+            run |= {"certs": commands.cmd_certs, "experiment": commands.cmd_experiment}
+            return run[args.command](args)
         if args.command == "report":
             from telehaptic.cli.report import cmd_report  # each command loads only its own wing
 
             return cmd_report(args)
+        from telehaptic.cli import options  # the processes' options: each role loads its own wing
+
         if args.command in ("slave", "master"):
             from telehaptic.drivers.roles import run_role  # the nodes, Zenoh: a role process only
 
-            request, sources = session_request(args), config_sources(args)
-            return run_role(role_options(args.command, args), request, sources)
+            request, sources = options.session_request(args), options.config_sources(args)
+            return run_role(options.role_options(args.command, args), request, sources)
         if args.command == "netem":
             from telehaptic.run.netem_role import run_netem  # the relay process: no nodes, no Zenoh
 
-            return run_netem(netem_options(args))
+            return run_netem(options.netem_options(args))
         if args.command == "run":
             from telehaptic.run.supervisor import run_session  # `run`: processes, no nodes of its own
 
-            return run_session(run_options(args), session_request(args), config_sources(args))
+            return run_session(options.run_options(args), options.session_request(args), options.config_sources(args))
         SAY.error(f"telehaptic {args.command}: not yet available")
         return 1
     except UsageError as exc:
