@@ -43,6 +43,29 @@ class Stop:
             signal.signal(sig, lambda *_: self.event.set())
 
 
+# The slave says how the session ended until the master has gone (its liveliness token
+# withdrawn), again every END_REPEAT_S, for at most END_HEARD_S: the round trip of a 1 s
+# one-way link with room. A put is queued, not sent, when it returns: a slave that stalled
+# right after it (a loaded machine) left the master waiting out its peer timeout, and one
+# end lost on UDP would do the same.
+END_REPEAT_S = 0.5
+END_HEARD_S = 3.0
+
+
+def tell_the_end(link: RoleLink, reason: str) -> bool:
+    """Announce `reason` until the peer has left; False when it was still there at the bound."""
+    deadline = time.monotonic() + END_HEARD_S
+    while True:
+        link.announce_end(reason)
+        repeat_at = min(deadline, time.monotonic() + END_REPEAT_S)
+        while time.monotonic() < repeat_at:
+            if not link.peer_present():
+                return True
+            time.sleep(0.01)
+        if time.monotonic() >= deadline:
+            return False
+
+
 def write_report(path: str | None, report: dict[str, Any]) -> None:
     if path:
         write_atomically(path, json.dumps(report) + "\n")

@@ -28,6 +28,7 @@ from telehaptic.drivers.peers import (
     cannot_start,
     period_ms,
     print_notes,
+    tell_the_end,
     unstick,
     wait_for_peer,
     write_report,
@@ -199,7 +200,7 @@ def run_slave(
     finally:
         done.set()
     if not role.aborted:
-        link.announce_end(role.reason)
+        tell_the_end(link, role.reason)
     report = role.report()
     report["session"] = session_record(cfg, opts, transport)  # what `telehaptic report` names it by
     write_report(report_path, report)

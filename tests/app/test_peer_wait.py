@@ -1,7 +1,10 @@
 """A role waits, safe, for its peer: PeerWait expires only after the peer has been
 gone longer than the timeout without a break; Presence says whether it is there."""
 
-from telehaptic.drivers.peers import PeerWait, Presence
+import time
+
+from telehaptic.drivers import peers
+from telehaptic.drivers.peers import PeerWait, Presence, tell_the_end
 
 
 def test_expires_after_the_timeout_and_a_return_resets_it():
@@ -26,6 +29,33 @@ def test_presence_needs_the_frames_and_the_token_and_takes_a_peer_back_on_its_fr
     assert not p.present(False, 12, 6.0)  # ... frames still in the link within the grace
     assert p.present(False, 15, 6.5)  # frames going on past it: a new session, its token lost
     assert not p.present(False, 15, 9.6)  # and gone again once they stop for the lease
+
+
+class _Leaving:
+    """A link whose peer leaves `after_s` after the first announcement (None: never)."""
+
+    def __init__(self, after_s):
+        self.after_s, self.said, self.first = after_s, [], None
+
+    def announce_end(self, reason):
+        self.said.append(reason)
+        self.first = self.first or time.monotonic()
+
+    def peer_present(self):
+        return self.after_s is None or time.monotonic() - self.first < self.after_s
+
+
+def test_the_end_is_said_again_until_the_peer_has_left(monkeypatch):
+    monkeypatch.setattr(peers, "END_REPEAT_S", 0.05)
+    monkeypatch.setattr(peers, "END_HEARD_S", 0.4)
+    slow = _Leaving(after_s=0.12)
+    assert tell_the_end(slow, "goal") and slow.said in (["goal"] * 2, ["goal"] * 3)
+    gone = _Leaving(after_s=0.0)
+    assert tell_the_end(gone, "goal") and gone.said == ["goal"]
+    stays = _Leaving(after_s=None)
+    t0 = time.monotonic()
+    assert not tell_the_end(stays, "time limit")
+    assert 0.4 <= time.monotonic() - t0 < 1.0 and 7 <= len(stays.said) <= 9
 
 
 def _alone(tmp_path, delay_ms):

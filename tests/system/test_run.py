@@ -255,10 +255,11 @@ def test_run_on_a_terminal_shows_its_progress_once_a_second(tmp_path):
 
 
 def test_a_master_that_ends_before_the_slave_has_written_its_data_is_no_early_end(tmp_path):
-    """The slave announces its goal, writes its report, then closes its link and recording;
-    the master, hearing the end, may exit first (a loaded machine: the slave is slow to close).
-    Held here for sure: the slave is stopped (SIGSTOP) once its report is there, until the
-    master has gone. Before, `run` called that "the master process ended early", exit 1."""
+    """The slave announces its goal until the master has gone, writes its report, then closes
+    its link and recording; the master, hearing the end, exits first. Held here for sure: the
+    slave is stopped (SIGSTOP) once its report is there, and the master must still end by
+    itself (an end queued but not yet sent when the slave stalled once left it waiting out
+    its 30 s peer timeout). Before, `run` called that "the master process ended early", exit 1."""
     short_map = str(Path(__file__).with_name("short_map.toml"))
     proc = subprocess.Popen(
         [sys.executable, "-m", "telehaptic", "run", "--runs-dir", str(tmp_path), "--map", short_map],
