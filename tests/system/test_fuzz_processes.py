@@ -60,9 +60,13 @@ def test_fuzzing_the_running_roles(tmp_path):
     z = zenoh.open(zenoh_config([], [f"tcp/127.0.0.1:{sp}", f"tcp/127.0.0.1:{mp}"]))
     seen = {s: deque(maxlen=200) for s in STREAMS}  # (arrival, payload) of the real streams
 
+    ours: set[bytes] = set()  # what the fuzzer put (its own puts come back to it)
+
     def on_sample(smp, stream):
         data = smp.payload.to_bytes()
-        try:  # the fuzzer's own puts come back to it: keep real ones
+        if data in ours:
+            return
+        try:
             decode_frame(data, DIRECTION[stream])
         except WireError:
             return
@@ -70,7 +74,7 @@ def test_fuzzing_the_running_roles(tmp_path):
 
     subs = [z.declare_subscriber(key(session, s), lambda smp, s=s: on_sample(smp, s)) for s in STREAMS]
     pubs = {s: z.declare_publisher(key(session, s), congestion_control=zenoh.CongestionControl.BLOCK) for s in STREAMS}
-    sent = {s: 0 for s in STREAMS}
+    sent: dict[str, list[float]] = {s: [] for s in STREAMS}  # when each hostile message left
     kinds_sent: dict[str, int] = {}
     rng = np.random.default_rng(7)
     stop = threading.Event()
@@ -84,8 +88,10 @@ def test_fuzzing_the_running_roles(tmp_path):
                 if not old:
                     continue
                 kind = ROLE_KINDS[k % len(ROLE_KINDS)]
-                pubs[stream].put(hostile(kind, old[-1], DIRECTION[stream], rng))
-                sent[stream] += 1
+                payload = hostile(kind, old[-1], DIRECTION[stream], rng)
+                ours.add(payload)
+                pubs[stream].put(payload)
+                sent[stream].append(time.monotonic())
                 kinds_sent[kind] = kinds_sent.get(kind, 0) + 1
             k += 1
 
@@ -111,10 +117,14 @@ def test_fuzzing_the_running_roles(tmp_path):
     slave = json.loads((tmp_path / "slave.json").read_text())
     master = json.loads((tmp_path / "master.json").read_text())
     assert slave["outcome"] == "reached_goal" and slave["collision"] is None
-    assert sum(sent.values()) > 1000 and set(kinds_sent) == set(ROLE_KINDS)
+    assert sum(map(len, sent.values())) > 1000 and set(kinds_sent) == set(ROLE_KINDS)
     rejected = {"m2s_frame": slave["frames"]["rejected"], "s2m_frame": master["frames"]["rejected"]}
-    for stream, n in sent.items():
-        # every hostile frame that reached a receiver was rejected; a few sent in the
-        # last moments may have found the slave gone
-        assert n * 0.97 <= rejected[stream] <= n, (stream, n, rejected[stream])
-    print(f"hostile messages: {sum(sent.values())} {sent} by kind {kinds_sent}; rejected {rejected}")
+    # the receiver's loop ends at its last frame (it drains its inbox every tick until then):
+    # what was sent after, while the slave tells its end, is never drained
+    receiver_last = {"m2s_frame": seen["s2m_frame"][-1][0], "s2m_frame": seen["m2s_frame"][-1][0]}
+    for stream, times in sent.items():
+        live = sum(t < receiver_last[stream] for t in times)
+        # every hostile frame that reached a live receiver was rejected
+        assert live * 0.99 <= rejected[stream] <= len(times), (stream, live, len(times), rejected[stream])
+    counts = {s: len(t) for s, t in sent.items()}
+    print(f"hostile messages: {sum(counts.values())} {counts} by kind {kinds_sent}; rejected {rejected}")
