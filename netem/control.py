@@ -63,6 +63,8 @@ def parse_command(line: str, secret: str | None = None) -> tuple[str, dict[str, 
     direction = cmd.get("set", "both")
     if direction not in ("m2s", "s2m", "both"):
         raise ValueError(f"set must be m2s, s2m or both, not {direction!r}")
+    if not set(cmd) - {"set"}:  # {} or a direction alone: nothing to change is a mistake, not an ok
+        raise ValueError('nothing to change: give delay_ms, jitter_ms, loss, ..., or {"stats": true}')
     changes: dict[str, object] = {}
     for key in CONTROL_RANGES:
         if key in cmd:
@@ -109,10 +111,14 @@ def serve_control(
 def serve_control_unix(relay: Relay, path: str, stop: threading.Event) -> socket.socket:
     """The same commands on a Unix socket only its owner may open (mode 0600, made under a
     umask, so there is no moment it is open to others): the file's permission is the
-    authentication. A stale socket file is replaced; anything else at `path` is refused."""
+    authentication. A stale socket file (no one answers on it) is replaced; a live one, another
+    relay's, and anything that is not a socket are refused."""
     if os.path.lexists(path):
         if not stat.S_ISSOCK(os.lstat(path).st_mode):
             raise FileExistsError(f"{path} exists and is not a socket")
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as probe:
+            if probe.connect_ex(path) == 0:
+                raise FileExistsError(f"{path}: another relay serves it (stop that one, or choose another path)")
         os.unlink(path)
     srv = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     old = os.umask(0o177)

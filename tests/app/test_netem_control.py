@@ -16,6 +16,7 @@ from telehaptic.netem.control import control, serve_control, serve_control_unix
 from telehaptic.netem.model import LinkParams
 from telehaptic.netem.relay import Relay
 from telehaptic.run.netem_role import _control_address, load_or_make_secret
+from tests.waiting import wait_until
 
 
 @pytest.fixture
@@ -62,10 +63,31 @@ def test_a_unix_control_socket_is_its_owners_only(relay, tmp_path):
         assert stat.S_ISSOCK(os.stat(path).st_mode) and stat.S_IMODE(os.stat(path).st_mode) == 0o600
         assert control(f"unix:{path}", {"set": "m2s", "outage": True}) == {"ok": True}
         assert r.stats()["m2s"]["outage"] is True
+        # a second relay on the same path: refused while this one serves it (it took it over)
+        with pytest.raises(FileExistsError, match="another relay serves it"):
+            serve_control_unix(r, path, stop)
+        assert control(f"unix:{path}", {"stats": True})["m2s"]["outage"] is True  # still this one's
     finally:
         srv.close()
+
+    def gone():  # the listener ends with its accept loop's next wake-up (0.2 s)
+        with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as probe:
+            return probe.connect_ex(path) != 0
+
+    wait_until(gone, 5.0, "the first relay's socket closed")
     again = serve_control_unix(r, path, stop)  # a stale socket file from a relay gone is replaced
     again.close()
+
+
+@pytest.mark.parametrize("command", [{}, {"set": "m2s"}])
+def test_a_command_that_changes_nothing_is_an_error(relay, command):
+    r, stop = relay
+    srv = serve_control(r, "127.0.0.1", 0, stop, secret="s" * 43)
+    try:
+        reply = control(srv.getsockname()[1], command, secret="s" * 43)
+        assert reply["ok"] is False and "nothing to change" in reply["error"], reply
+    finally:
+        srv.close()
 
 
 def test_a_secret_file_is_made_once_and_must_be_its_owners(tmp_path, capsys):
