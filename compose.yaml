@@ -1,5 +1,9 @@
 # slave <- netem <- master, each in its own container on one bridge network.
-#   mkdir -p runs/compose && docker compose up        (podman-compose up: the same)
+#   mkdir -p runs/compose && docker compose run --rm pair && docker compose up
+#                                                     (podman-compose: the same)
+# The first step pairs the roles once: runs/compose/session.pair (mode 0600) holds the
+# session's credentials, and both roles speak mutual TLS with it (docs/security.md); the
+# relay carries the encrypted bytes. Without it the roles refuse to start.
 # The master reaches the slave only through the relay (200 ms each way here). The session
 # ends by itself: the slave at the goal (or collision, time limit), the master when the
 # slave says so, the relay 5 s after the last byte it carried; then `compose up` returns.
@@ -17,12 +21,16 @@ x-role: &role
   networks: [teleop]
 
 services:
+  pair:
+    <<: *role
+    command: ["pair", "/runs/session.pair", "--if-missing"]
+
   slave:
     <<: *role
     build: {context: ., target: roles}
     command: ["slave", "--map", "map1", "--algorithm", "prf", "--delay-ms", "200",
               "--deadband", "relative:0.2", "--session", "compose",
-              "--listen", "tcp/0.0.0.0:7447", "--report", "/runs/slave.json"]
+              "--listen", "tcp/0.0.0.0:7447", "--pair", "/runs/session.pair", "--report", "/runs/slave.json"]
     healthcheck:
       test: ["CMD", "python", "-m", "telehaptic.run.healthcheck", "tcp", "7447"]
       interval: 2s
@@ -47,7 +55,7 @@ services:
     depends_on: {netem: {condition: service_healthy}}
     command: ["master", "--map", "map1", "--algorithm", "prf", "--delay-ms", "200",
               "--deadband", "relative:0.2", "--session", "compose",
-              "--connect", "tcp/netem:7448", "--report", "/runs/master.json"]
+              "--connect", "tcp/netem:7448", "--pair", "/runs/session.pair", "--report", "/runs/master.json"]
 
 networks:
   teleop: {}

@@ -3,8 +3,9 @@ and a fuzzer on the slave's endpoint; reports what was survived.
 
     .venv/bin/python -m bench.soak [--minutes 10] [--seed 0]
 
-Each session (`telehaptic run`, map1-3 and PRF/VFH+ in turn, TCP or UDP,
-relative deadband 0.2) gets, through the relay's control port, outages of
+Each session (`telehaptic run --insecure`, map1-3 and PRF/VFH+ in turn, TCP or UDP,
+relative deadband 0.2; insecure, so that the fuzzer below can join: a paired session lets
+no stranger in, tests/system/test_strangers.py) gets, through the relay's control port, outages of
 0.3-10 s in a random direction, delay steps to 0.2-1 s and back, jitter and,
 on UDP, Gilbert-Elliott bursts; meanwhile a Zenoh session connected straight
 to the slave publishes hostile m2s messages (bench.hostile) at 20 Hz.
@@ -160,6 +161,7 @@ def soak(minutes: float, seed: int, only: str | None = None) -> dict[str, float]
                     "--no-recording",
                     "--seed",
                     str(n),
+                    "--insecure",  # so that the stranger's hostile frames reach the frames' own checks
                 ],
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
@@ -229,8 +231,8 @@ def soak_table(minutes: float = 10.0, seed: int = 0) -> str:
         f"| {t['forward_min_j']:.3f} / {t['backward_min_j']:.3f} | {t['min_clearance_m']:.3f} |"
     )
     return (
-        f"`python -m bench.soak --minutes {minutes:g} --seed {seed}` (maps 1-3, PRF and VFH+, TCP and UDP in turn, "
-        "200 ms, relative 0.2):\n\n" + "\n".join([head, "|" + "---|" * 9, row]) + "\n"
+        f"`python -m bench.soak --minutes {minutes:g} --seed {seed}` (`run --insecure`: maps 1-3, PRF and VFH+, "
+        "TCP and UDP in turn, 200 ms, relative 0.2):\n\n" + "\n".join([head, "|" + "---|" * 9, row]) + "\n"
     )
 
 

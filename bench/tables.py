@@ -313,7 +313,8 @@ def headline(jobs: int) -> str:
         if r["deadband"] == BAND:
             rows.append(
                 (
-                    f"packets/s each way over {r['transport'].upper()}, {r['map']} {r['algorithm']}",
+                    f"packets/s each way over {r['transport'].upper()} ({r.get('spoken', r['transport']).upper()}), "
+                    f"{r['map']} {r['algorithm']}",
                     f"{r['m2s_pps']:.1f} / {r['s2m_pps']:.1f} (×{r['m2s_floor_x']:.2f} / ×{r['s2m_floor_x']:.2f} "
                     f"the heartbeat's floor; {r['none_pps']:.1f} without a deadband)",
                 )
@@ -334,29 +335,41 @@ def soak(jobs: int) -> str:
 
 
 def tls(jobs: int) -> str:
-    """What mutual TLS with authentication and access control costs on the wire: the same
-    session plain and with `telehaptic certs`' security.toml (map 1, PRF, 200 ms, TCP)."""
-    import tempfile
-
+    """What the default security costs on the wire (docs/security.md): the same session
+    insecure and paired (mutual TLS over TCP, QUIC over UDP), map 2, VFH+, 200 ms, relative
+    0.2; the master's leg as the relay counts it (TCP segments with their ACKs, datagrams)."""
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        subprocess.run([sys.executable, "-m", "telehaptic", "certs", f"{tmp}/secure"], check=True, capture_output=True)
-        for band in ("none", BAND):
-            args = ["--map", "map1", "--delay-ms", "200", "--deadband", band]
-            plain, secure = distributed(args), distributed([*args, "--config", f"{tmp}/secure/security.toml"])
-            for s in (plain, secure):
-                w = s["wire"]
-                rows.append(
-                    (
-                        s["transport"],
-                        band,
-                        "goal" if s["reached_goal"] else s["end_reason"],
-                        f"{w['m2s_bytes_per_s']:.0f} / {w['s2m_bytes_per_s']:.0f}",
-                        f"{w['m2s_leg_packets_per_s']:.1f} / {w['s2m_leg_packets_per_s']:.1f}",
-                    )
+    for transport in ("tcp", "udp"):
+        base = ["--map", "map2", "--algorithm", "vfh", "--delay-ms", "200", "--deadband", BAND]
+        base += ["--transport", transport]
+        for security in ("insecure", "paired"):
+            s = distributed([*base, "--insecure"] if security == "insecure" else base)
+            w, f = s["wire"], s["frames"]
+            per_packet = [w[f"{d}_leg_l2_bytes"] / max(1, w[f"{d}_leg_packets"]) for d in ("m2s", "s2m")]
+            rows.append(
+                (
+                    transport,
+                    s["security"],
+                    s["link_protocol"],
+                    "goal" if s["reached_goal"] else s["end_reason"],
+                    f"{f['m2s']['frames_per_s']:.1f} / {f['s2m']['frames_per_s']:.1f}",
+                    f"{w['m2s_leg_packets_per_s']:.1f} / {w['s2m_leg_packets_per_s']:.1f}",
+                    f"{w['m2s_leg_l2_bytes_per_s']:,.0f} / {w['s2m_leg_l2_bytes_per_s']:,.0f}",
+                    f"{per_packet[0]:.0f} / {per_packet[1]:.0f}",
                 )
-    head = ("transport", "deadband", "outcome", "relay's B/s m2s / s2m", "packets/s m2s / s2m (master's leg)")
-    return "`telehaptic run --map map1 --delay-ms 200 [--config secure/security.toml]`:\n\n" + table(head, rows)
+            )
+    head = (
+        "transport",
+        "security",
+        "spoken",
+        "outcome",
+        "frames/s m2s / s2m",
+        "packets/s m2s / s2m",
+        "L2 B/s m2s / s2m",
+        "L2 B per packet m2s / s2m",
+    )
+    cmd = f"`telehaptic run --map map2 --algorithm vfh --delay-ms 200 --deadband {BAND} --transport T [--insecure]`"
+    return cmd + ", the master's leg:\n\n" + table(head, rows)
 
 
 def udp_start(jobs: int) -> str:

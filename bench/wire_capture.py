@@ -93,6 +93,7 @@ def run_one(map_name: str, algorithm: str, deadband: str, transport: str, extra:
         frames = read_pcap(pcap) if cap is not None else None
     t = summary["time_s"]
     out: dict[str, Any] = {"time_s": t, "reached_goal": summary["reached_goal"], "profile": summary["profile"]}
+    out["link_protocol"] = summary["link_protocol"]
     for way in ("m2s", "s2m"):
         if frames is not None:
             mine = [n for n, _, sport, dport in frames if (dport if way == "m2s" else sport) == relay]
@@ -102,9 +103,11 @@ def run_one(map_name: str, algorithm: str, deadband: str, transport: str, extra:
     return out
 
 
-def floor_pps(transport: str, heartbeat_s: float) -> float:
-    """The fewest packets a second each way a coded session sends while both watchdogs are fed."""
-    return (2.0 if transport == "tcp" else 1.0) / heartbeat_s
+def floor_pps(link_protocol: str, heartbeat_s: float) -> float:
+    """The fewest packets a second each way a coded session sends while both watchdogs are
+    fed: one heartbeat, and over a transport with acknowledgements (TCP, TLS, QUIC) the ACK
+    of the peer's."""
+    return (1.0 if link_protocol == "udp" else 2.0) / heartbeat_s
 
 
 def wire_table(profile: str = "default", overrides: tuple[str, ...] = ()) -> str:
@@ -124,7 +127,8 @@ def wire_table(profile: str = "default", overrides: tuple[str, ...] = ()) -> str
     for map_name, algorithm in SESSIONS:
         for transport in ("tcp", "udp"):
             runs = {band: run_one(map_name, algorithm, band, transport, extra) for band in BANDS}
-            floor = floor_pps(transport, heartbeat_s)
+            spoken = runs["none"]["link_protocol"]
+            floor = floor_pps(spoken, heartbeat_s)
             for band, r in runs.items():
                 pps = [r[f"{w}_{counted}_pps"] for w in ("m2s", "s2m")]
                 l2 = [r[f"{w}_{counted}_l2_bps"] for w in ("m2s", "s2m")]
@@ -133,7 +137,7 @@ def wire_table(profile: str = "default", overrides: tuple[str, ...] = ()) -> str
                 b0 = sum(base[f"{w}_{counted}_l2_bps"] for w in ("m2s", "s2m"))
                 cut = f"{100 * (1 - sum(pps) / p0):.0f} % / {100 * (1 - sum(l2) / b0):.0f} %" if band != "none" else "—"
                 lines.append(
-                    f"| {map_name} {algorithm} | {transport} | {band} | {pps[0]:.1f} / {pps[1]:.1f} "
+                    f"| {map_name} {algorithm} | {transport} ({spoken}) | {band} | {pps[0]:.1f} / {pps[1]:.1f} "
                     f"| ×{pps[0] / floor:.2f} / ×{pps[1] / floor:.2f} "
                     f"| {r['m2s_leg_pps']:.1f} / {r['s2m_leg_pps']:.1f} | {l2[0]:,.0f} / {l2[1]:,.0f} | {cut} |"
                 )
@@ -143,6 +147,7 @@ def wire_table(profile: str = "default", overrides: tuple[str, ...] = ()) -> str
                             "map": map_name,
                             "algorithm": algorithm,
                             "transport": transport,
+                            "spoken": spoken,
                             "deadband": band,
                             "m2s_pps": pps[0],
                             "s2m_pps": pps[1],
@@ -155,8 +160,9 @@ def wire_table(profile: str = "default", overrides: tuple[str, ...] = ()) -> str
     how = "a capture, `tcpdump -i lo`" if counted == "capture" else "the summary's `wire.D_leg_*` (no tcpdump here)"
     return (
         "`telehaptic run --delay-ms 200 --transport T --deadband D`, the master's leg (master ↔ relay) counted by "
-        f"{how}; the floor is 1/`transport.heartbeat_s` = {1 / heartbeat_s:g} packets/s each way over UDP, twice "
-        "that over TCP (the peer's ACKs):\n\n" + "\n".join(lines) + "\n"
+        f"{how}; the roles paired (the default: TLS over TCP, QUIC over UDP). The floor is 2/`transport.heartbeat_s` "
+        f"= {2 / heartbeat_s:g} packets/s each way over TLS and QUIC (a heartbeat and the ACK of the peer's), "
+        f"1/`transport.heartbeat_s` = {1 / heartbeat_s:g} over plain UDP:\n\n" + "\n".join(lines) + "\n"
     )
 
 

@@ -59,4 +59,5 @@ def clock_report(inbox: FrameInbox) -> dict[str, object]:
         "old_frames": inbox.old,
         "unsynced_frames": inbox.unsynced,
         "intruder_frames": inbox.intruders,
+        "jumped_frames": inbox.jumps,
     }

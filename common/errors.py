@@ -18,3 +18,8 @@ class WireError(TelehapticError, ValueError):
 
 class StaleMessage(WireError):
     """A valid message that is older than one already accepted."""
+
+
+class SeqJump(WireError):
+    """A valid message whose sequence is further ahead than its sender could have counted:
+    a forger's, meant to make the real sender's frames look old."""

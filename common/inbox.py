@@ -10,9 +10,10 @@ from dataclasses import dataclass, field, replace
 
 from .clock import Heard, PeerClock, measure
 from .config import Config
-from .errors import WireError
+from .errors import SeqJump, WireError
 from .playout import Arrival
 from .ports import stream_of
+from .sequence import SeqGuard
 from .watchdog import Lateness
 from .wire import (
     M2S,
@@ -22,7 +23,6 @@ from .wire import (
     Frame,
     GuideMsg,
     Message,
-    SeqGuard,
     WaveMsg,
     decode_frame,
 )
@@ -131,6 +131,7 @@ class FrameInbox:
     old: int = 0  # of the rejected: older than the age bound
     unsynced: int = 0  # frames of an epoch without a handshake (the first ones are not rejected)
     intruders: int = 0  # of the rejected: a second peer's
+    jumps: int = 0  # of the rejected: a sequence further ahead than its sender could count (a forger's)
     gaps: int = 0  # accepted frames whose sequence skipped one or more of the same sender's
     arrivals: list[Arrival] = field(default_factory=list)  # the frames the last take accepted, in order
     notes: list[str] = field(default_factory=list)
@@ -171,6 +172,12 @@ class FrameInbox:
             except Unsynced:
                 self.unsynced += 1
                 self.rejected += self.guard.epoch is not None  # the first handshake is not a refusal
+                continue
+            except SeqJump as exc:
+                self.rejected += 1
+                self.jumps += 1
+                if self.jumps == 1:
+                    self.notes.append(f"a {self.peer} frame jumped its sequence ({exc}): refused, as are any more")
                 continue
             except WireError:
                 self.rejected += 1

@@ -56,7 +56,7 @@ from typing import TypeVar
 
 import msgpack
 
-from .errors import StaleMessage, WireError
+from .errors import WireError
 
 VERSION = 8  # 2: guide has force_s; 3: one frame a tick; 4: 32-bit values; 5: echo; 6: guide cmd_tick; 7: let go;
 #             8: wave ref_tick
@@ -317,34 +317,3 @@ def _decode_echo(body: object) -> Echo:
         raise WireError("echo must be [peer_time_ns, hold_ns, accepted_epoch]")
     accepted = None if body[2] is None else _int(body[2], "echo accepted_epoch", _U32)
     return Echo(_int(body[0], "echo time_ns", _U63), _int(body[1], "echo hold_ns", _U63), accepted)
-
-
-@dataclass(frozen=True)
-class SeqGuard:
-    """Drops stale and replayed messages.
-
-    Within an epoch (one run of the sender) a message is accepted only if its
-    seq is newer. A message of another epoch is a restarted sender only if it
-    was sent after the last accepted one: a replay of an older epoch's
-    messages is refused. Nothing sent before `min_time_ns` is accepted: a
-    receiver sets it to its own start, so that a restarted slave never acts
-    on commands sent before it started.
-    """
-
-    epoch: int | None = None
-    last_seq: int | None = None
-    min_time_ns: int = 0
-    last_time_ns: int = 0
-
-    def accept(self, msg: Message | Frame) -> SeqGuard:
-        if msg.time_ns < self.min_time_ns:
-            raise StaleMessage(f"message sent at {msg.time_ns} ns, before {self.min_time_ns} ns")
-        if msg.epoch == self.epoch:
-            if self.last_seq is not None and msg.seq <= self.last_seq:
-                raise StaleMessage(f"seq {msg.seq} is not newer than {self.last_seq}")
-        elif self.epoch is not None and msg.time_ns <= self.last_time_ns:
-            raise StaleMessage(
-                f"epoch {msg.epoch} message sent at {msg.time_ns} ns, not after the last "
-                f"accepted one ({self.last_time_ns} ns): a replay"
-            )
-        return SeqGuard(msg.epoch, msg.seq, self.min_time_ns, max(self.last_time_ns, msg.time_ns))

@@ -132,15 +132,21 @@ def summary_fields(cfg: Config, opts: SessionOptions, map_name: str) -> dict[str
     }
 
 
-def session_record(cfg: Config, opts: SessionOptions, transport: str) -> dict[str, Any]:
+def session_record(
+    cfg: Config, opts: SessionOptions, transport: str, security: str, link_protocol: str
+) -> dict[str, Any]:
     """A session as a role's report keeps it: its options and whole configuration, so that
-    `telehaptic report` names the session as it ran (session_of_record reads it back)."""
+    `telehaptic report` names the session as it ran (session_of_record reads it back); the
+    transport as configured, how the link was secured (paired, certs, insecure) and the
+    protocol the roles spoke (tls, quic, tcp, udp)."""
     return {
         "map": opts.map,
         "algorithm": opts.algorithm,
         "seed": opts.seed,
         "profile": opts.profile,
         "transport": transport,
+        "security": security,
+        "link_protocol": link_protocol,
         "config": config_to_dict(cfg),
     }
 

@@ -1,5 +1,7 @@
 """Shared fixtures: the default configuration, loaded once from config/defaults.toml."""
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
@@ -9,6 +11,14 @@ from telehaptic.configfile import load_config
 # No per-example deadline: CI machines are shared and a slow example is not a failure.
 settings.register_profile("telehaptic", deadline=None, suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("telehaptic")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _own_state_folder(tmp_path_factory):
+    """Roles on loopback without --pair share the user's own pairing, kept in the user's state
+    folder (telehaptic.link.pairing): the suite's, not the machine user's, for every process
+    a test starts (one per worker; the roles of a test share it)."""
+    os.environ["XDG_STATE_HOME"] = str(tmp_path_factory.mktemp("state"))
 
 
 @pytest.fixture(scope="session")

@@ -24,6 +24,7 @@ from telehaptic.common.maps import MapSpec
 from telehaptic.configfile import config_hash, config_toml, load_config
 from telehaptic.files import UsageError, write_atomically
 from telehaptic.link.certs import make_certs
+from telehaptic.link.pairing import make_pairing, read_pairing
 from telehaptic.person.inputs import PEOPLE, check_terminal, console_for, replay_of
 from telehaptic.person.keyboard import write_track
 from telehaptic.session import SessionOptions, load_session
@@ -163,6 +164,23 @@ def cmd_config(args: argparse.Namespace) -> int:
 
     cfg = load_config(args.config, args.set, profile=args.profile)
     sys.stdout.write(f"# profile {args.profile}, config_hash {config_hash(cfg)}\n{config_toml(cfg)}")
+    return 0
+
+
+def cmd_pair(args: argparse.Namespace) -> int:
+
+    path = Path(args.file)
+    if args.if_missing and path.exists():
+        print(f"the pairing {read_pairing(path).fingerprint} is in {args.file} already")
+        return 0
+    try:
+        pairing = make_pairing(path)
+    except OSError as exc:
+        raise ConfigError(f"pair {args.file}: cannot write there ({exc.strerror})") from None
+    print(
+        f"made the pairing {pairing.fingerprint} in {args.file} (mode 0600): copy it to the other host "
+        f"(scp -p keeps the mode) and give both roles --pair {args.file}"
+    )
     return 0
 
 

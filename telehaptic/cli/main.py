@@ -23,11 +23,11 @@ def main(argv: list[str] | None = None) -> int:
     setup_cli()
     try:
         args = build_parser().parse_args(argv)
-        if args.command in ("sim", "config", "view", "certs", "experiment"):
+        if args.command in ("sim", "config", "view", "certs", "pair", "experiment"):
             from telehaptic.cli import commands  # the commands run in this process: each loads its wing
 
             run = {"sim": commands.cmd_sim, "config": commands.cmd_config, "view": commands.cmd_view}
-            run |= {"certs": commands.cmd_certs, "experiment": commands.cmd_experiment}
+            run |= {"certs": commands.cmd_certs, "pair": commands.cmd_pair, "experiment": commands.cmd_experiment}
             return run[args.command](args)
         if args.command == "report":
             from telehaptic.cli.report import cmd_report  # each command loads only its own wing

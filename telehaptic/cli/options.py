@@ -70,6 +70,8 @@ def role_options(role: str, args: argparse.Namespace) -> RoleOptions:
         verbosity=args.verbose - args.quiet,
         progress_file=getattr(args, "progress_file", None),
         inputs=input_files(args),
+        pair=args.pair,
+        insecure=args.insecure,
     )
 
 
@@ -79,6 +81,7 @@ def run_options(args: argparse.Namespace) -> RunOptions:
     return RunOptions(
         runs_dir=args.runs_dir,
         transport=args.transport,
+        insecure=args.insecure,
         no_recording=args.no_recording,
         rrd=args.rrd,
         json=args.json,

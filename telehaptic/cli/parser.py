@@ -7,6 +7,7 @@ import argparse
 from importlib.metadata import PackageNotFoundError, version
 from typing import NoReturn
 
+from telehaptic.cli.examples import EXAMPLES
 from telehaptic.common.wire import VERSION
 from telehaptic.files import UsageError
 
@@ -50,42 +51,6 @@ def _version() -> str:
 
 
 # what `telehaptic COMMAND --help` ends with: the commands a user types first
-EXAMPLES = {
-    "sim": """examples:
-  telehaptic sim --map map2 --algorithm vfh --delay-ms 200 --deadband relative:0.2
-  telehaptic sim --profile thesis --delay-ms 200 --deadband relative:0.2   the thesis's protocol
-  telehaptic sim --map map2 --rrd map2.rrd --json map2.json
-  telehaptic sim --map map3 --web              watch it in a browser
-  telehaptic sim --map map2 --operator keyboard --realtime   drive it yourself""",
-    "run": """examples:
-  telehaptic run --map map1 --delay-ms 200 --deadband relative:0.2
-  telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01
-  telehaptic run --web --web-bind 0.0.0.0      watch from another machine""",
-    "slave": """examples (docs/hosts.md, "Roles on two machines"):
-  robot:    telehaptic slave --listen tcp/0.0.0.0:7447 --session lab1 --report slave.json
-  operator: telehaptic master --connect tcp/ROBOT:7447 --session lab1 --report master.json
-  then:     telehaptic report slave.json master.json""",
-    "netem": """examples:
-  telehaptic netem --listen tcp/0.0.0.0:7448 --forward tcp/ROBOT:7447 --delay-ms 200 \\
-                   --control unix:/tmp/netem.sock --report netem.json""",
-    "experiment": """examples:
-  telehaptic experiment config/experiments/thesis.toml --jobs 2 --out thesis-out
-  telehaptic experiment config/experiments/smoke.toml --profile dense --out smoke-dense""",
-    "view": """examples:
-  telehaptic view runs/latest                  the native viewer (needs a display)
-  telehaptic view runs/latest --web --web-bind 0.0.0.0""",
-}
-EXAMPLES["master"] = EXAMPLES["slave"]
-EXAMPLES["report"] = """examples:
-  telehaptic report slave.json master.json netem.json --json summary.json
-  telehaptic report runs/latest/slave.json runs/latest/master.json"""
-EXAMPLES["config"] = """examples:
-  telehaptic config                            the defaults, the best profile, and their hash
-  telehaptic config --profile thesis           the thesis's protocol, as TOML that --config reads back"""
-EXAMPLES["certs"] = """examples:
-  telehaptic certs secure/ --host 10.0.0.2     then: --config secure/security.toml on both roles"""
-
-
 def _float(text: str) -> float:
     try:
         return float(text)
@@ -201,6 +166,22 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
     add_web_options(sim)
 
 
+def add_pairing_options(p: argparse.ArgumentParser) -> None:
+    """The session's credentials (docs/security.md): a pairing file, or none at all."""
+    how = p.add_mutually_exclusive_group()
+    how.add_argument(
+        "--pair",
+        metavar="FILE",
+        help="the session's credentials (`telehaptic pair FILE`; the same file on both hosts). "
+        "On loopback without it the roles share this user's own",
+    )
+    how.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no encryption and no authentication: anyone who reaches a port can drive the robot",
+    )
+
+
 def _add_run(sub: argparse._SubParsersAction) -> None:
     """`telehaptic run`: slave, relay and master on loopback."""
     run = sub.add_parser(
@@ -210,6 +191,11 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     add_web_options(run)
     add_input_options(run)
     run.add_argument("--transport", choices=("tcp", "udp"), default="tcp")
+    run.add_argument(
+        "--insecure",
+        action="store_true",
+        help="no credentials for the run (each run otherwise makes its own): anyone on this machine can drive",
+    )
     run.add_argument("--runs-dir", default="runs", metavar="DIR", help="where runs/<timestamp>/ go")
     run.add_argument(
         "--no-recording",
@@ -227,6 +213,7 @@ def _add_roles(sub: argparse._SubParsersAction) -> None:
         role.add_argument("--connect", action="append", default=[], metavar="EP", help="e.g. tcp/10.0.0.2:7447")
         role.add_argument("--session", default=None, help="session id in the key expressions (transport.session)")
         role.add_argument("--report", metavar="FILE", help="write this role's report (JSON) at the end")
+        add_pairing_options(role)
         talk = role.add_mutually_exclusive_group()
         talk.add_argument("-v", "--verbose", action="count", default=0, help="and a line a second of its state")
         talk.add_argument("-q", "--quiet", action="count", default=0, help="warnings and errors only")
@@ -305,6 +292,17 @@ def _add_view(sub: argparse._SubParsersAction) -> None:
     add_web_options(view)
 
 
+def _add_pair(sub: argparse._SubParsersAction) -> None:
+    """`telehaptic pair`: one file of credentials for both roles."""
+    pair = sub.add_parser(
+        "pair", help="make the credentials of a slave and a master, in one file for both hosts", epilog=EXAMPLES["pair"]
+    )
+    pair.add_argument("file", metavar="FILE", help="a new file (mode 0600); never overwritten")
+    pair.add_argument(
+        "--if-missing", action="store_true", help="keep FILE when it is there already (a pairing step run again)"
+    )
+
+
 def _add_certs(sub: argparse._SubParsersAction) -> None:
     """`telehaptic certs`: the files of a secured session."""
     certs = sub.add_parser(
@@ -339,6 +337,7 @@ def build_parser() -> argparse.ArgumentParser:
         _add_report,
         _add_experiment,
         _add_view,
+        _add_pair,
         _add_certs,
         _add_config,
     ):

@@ -22,7 +22,8 @@ from telehaptic.drivers.master_role import run_master
 from telehaptic.drivers.slave_role import run_slave
 from telehaptic.link.agreement import announcement, encode_announcement
 from telehaptic.link.endpoints import parse_endpoint
-from telehaptic.link.start import open_timeout_for
+from telehaptic.link.security import INSECURE, LinkSecurity, link_security, secured_endpoint
+from telehaptic.link.start import LINK_ROUND_TRIPS, open_timeout_for
 from telehaptic.person.inputs import InputFiles, check_terminal, replay_of
 from telehaptic.session import ConfigSources, SessionOptions, load_session
 from telehaptic.telemetry.viewer import check_reachable, parse_viewer_address
@@ -37,7 +38,7 @@ class RoleOptions:
     """One role's process options (docs/contract.md "CLI"): where it listens or dials (empty:
     the config's transport.listen/connect), the session's name (None: transport.session),
     its report, recording and live viewer, how much it says, and for the slave the progress
-    file `run` reads, for the master a person's input files."""
+    file `run` reads, for the master a person's input files; its credentials (docs/security.md)."""
 
     role: str
     listen: tuple[str, ...] = ()
@@ -50,6 +51,8 @@ class RoleOptions:
     verbosity: int = 0
     progress_file: str | None = None
     inputs: InputFiles = field(default_factory=InputFiles)
+    pair: str | None = None  # the pairing file (None: the user's own on loopback)
+    insecure: bool = False
 
 
 def run_role(options: RoleOptions, request: SessionOptions, sources: ConfigSources) -> int:
@@ -64,13 +67,18 @@ def run_role(options: RoleOptions, request: SessionOptions, sources: ConfigSourc
     if role == "master":
         check_terminal(cfg.operator.kind)
         replay = replay_of(cfg.operator.kind, options.inputs)
-    listen, connect, transport = _endpoints(options, cfg)
+    given = _endpoints(options, cfg)
+    listen, connect, transport = given
+    security = link_security(role, listen + connect, cfg.security, options.pair, options.insecure)
+    if security.pairing is not None:
+        listen, connect = [secured_endpoint(ep) for ep in listen], [secured_endpoint(ep) for ep in connect]
     session = options.session if options.session is not None else cfg.transport.session
     check_session_name(session, "--session")
     tel = _role_telemetry(options, cfg, spec, opts.algorithm, session)
-    link = _open_link(role, cfg, spec, session, listen, connect)
-    where = ", ".join([*(f"listening on {ep}" for ep in listen), *(f"dialling {ep}" for ep in connect)])
+    link = _open_link(role, cfg, spec, session, listen, connect, security)
+    where = ", ".join([*(f"listening on {ep}" for ep in given[0]), *(f"dialling {ep}" for ep in given[1])])
     LOG.info(f"{where}: session '{session}', {spec.name}, {opts.algorithm}, waiting for the {PEER_OF[role]}")
+    _say_security(security, (listen + connect)[0].split("/")[0])
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, options.report, tel, options.progress_file, transport)
@@ -87,26 +95,37 @@ def run_role(options: RoleOptions, request: SessionOptions, sources: ConfigSourc
             signal.signal(sig, signal.SIG_IGN)
 
 
+def _say_security(security: LinkSecurity, protocol: str) -> None:
+    if security.kind == INSECURE:
+        LOG.warning("INSECURE: nothing is encrypted or authenticated; anyone who reaches a port can drive the robot")
+    elif security.pairing is not None:
+        over = "TLS over TCP" if protocol == "tls" else "QUIC over UDP" if protocol == "quic" else protocol
+        LOG.info(f"paired: mutual TLS ({over}) with pairing {security.pairing.fingerprint} ({security.pairing.source})")
+
+
 def _endpoints(options: RoleOptions, cfg: Config) -> tuple[list[str], list[str], str]:
     """(listen, connect, the protocol the report names): the options', else the config's;
-    each endpoint's protocol agrees with security.tls."""
+    each endpoint's protocol agrees with the security asked: `tls/` with security.tls, `tcp/`
+    or `udp/` when insecure, and when paired those two (spoken as TLS and QUIC) or `tls/` and
+    `quic/` themselves."""
     listen = list(options.listen) or list(cfg.transport.listen)
     connect = list(options.connect) or list(cfg.transport.connect)
     if not listen and not connect:
         raise ConfigError(
             f"{options.role}: no endpoint: give --listen EP or --connect EP (or transport.listen/connect)"
         )
-    protos = [parse_endpoint(ep, ("tcp", "udp", "tls"))[0] for ep in listen + connect]
+    protos = [parse_endpoint(ep.split("?", 1)[0], ("tcp", "udp", "tls", "quic"))[0] for ep in listen + connect]
     for ep, proto in zip(listen + connect, protos, strict=True):
-        if (proto == "tls") != cfg.security.tls:
-            raise ConfigError(
-                f"endpoint {ep}: security.tls is {'on' if cfg.security.tls else 'off'}, so use "
-                f"{'tls' if cfg.security.tls else 'tcp or udp'}/HOST:PORT"
-            )
+        if cfg.security.tls and proto != "tls":
+            raise ConfigError(f"endpoint {ep}: security.tls is on, so use tls/HOST:PORT")
+        if options.insecure and proto in ("tls", "quic"):
+            raise ConfigError(f"endpoint {ep}: {proto}/ is always encrypted: not with --insecure (tcp/ or udp/)")
     return listen, connect, protos[0]
 
 
-def _open_link(role: str, cfg: Config, spec: MapSpec, session: str, listen: list[str], connect: list[str]) -> Link:
+def _open_link(
+    role: str, cfg: Config, spec: MapSpec, session: str, listen: list[str], connect: list[str], security: LinkSecurity
+) -> Link:
     """The role's Zenoh session, its announcement answerable, its start's timeouts set to the link."""
     from telehaptic.link.transport import Link  # loads Zenoh: only in a role process
 
@@ -115,9 +134,21 @@ def _open_link(role: str, cfg: Config, spec: MapSpec, session: str, listen: list
 
         zenoh.try_init_log_from_env()
     hello = encode_announcement(announcement(cfg, spec, role, session))
-    open_ms = open_timeout_for(cfg.link.delay_s, cfg.link.jitter_ms / 1000.0)
-    link = Link(session, role, listen, connect, cfg.transport, cfg.security, hello=hello, open_timeout_ms=open_ms)
-    link.start_timeout_s = 3.0 + 6.0 * cfg.link.delay_s  # the handshakes' round trips, with room
+    protocol = (listen + connect)[0].split("/")[0]
+    open_ms = open_timeout_for(cfg.link.delay_s, cfg.link.jitter_ms / 1000.0, protocol)
+    link = Link(
+        session,
+        role,
+        listen,
+        connect,
+        cfg.transport,
+        cfg.security,
+        guard=security,
+        hello=hello,
+        open_timeout_ms=open_ms,
+    )
+    # the handshakes' round trips (the link's own, Zenoh's two, the announcement), with room
+    link.start_timeout_s = 3.0 + 2.0 * (3 + LINK_ROUND_TRIPS.get(protocol, 0)) * cfg.link.delay_s
     link.rematch_after_s = 1.0 + 2.0 * cfg.link.delay_s  # an interest's answer: a round trip, with room
     return link
 

@@ -202,7 +202,8 @@ def run_slave(
     if not role.aborted:
         tell_the_end(link, role.reason)
     report = role.report()
-    report["session"] = session_record(cfg, opts, transport)  # what `telehaptic report` names it by
+    # what `telehaptic report` names it by
+    report["session"] = session_record(cfg, opts, transport, link.security_kind, link.protocol)
     write_report(report_path, report)
     said = {
         "goal": "the robot reached the goal",

@@ -50,6 +50,16 @@ def make_certs(out: Path, hosts: list[str]) -> Path:
     existing = [n for n in ("ca.pem", "slave.pem", "master.pem", "users.txt", "security.toml") if (out / n).exists()]
     if existing:
         raise ConfigError(f"certs: {out} already holds {', '.join(existing)}; choose an empty folder")
+    make_ca_and_roles(out, hosts)
+    users = out / "users.txt"
+    users.write_text("".join(f"{role}:{secrets.token_urlsafe(18)}\n" for role in ("slave", "master")))
+    os.chmod(users, 0o600)
+    return _write_security_toml(out)
+
+
+def make_ca_and_roles(out: Path, hosts: list[str]) -> None:
+    """ca.pem and ca.key, and for each role ROLE.pem signed by it and ROLE.key, in `out`
+    (keys 0600): P-256 keys, the certificates' names as the module says."""
     new_key = "-newkey ec -pkeyopt ec_paramgen_curve:P-256 -nodes".split()
     ca = ["-keyout", "ca.key", "-out", "ca.pem", "-days", str(DAYS), "-subj", "/CN=telehaptic CA"]
     _openssl("req", "-x509", *new_key, *ca, cwd=out)
@@ -64,11 +74,8 @@ def make_certs(out: Path, hosts: list[str]) -> Path:
         _openssl("x509", "-req", *sign, "-days", str(DAYS), "-extfile", "ext.cnf", cwd=out)
         (out / f"{role}.csr").unlink()
     ext.unlink()
-    users = out / "users.txt"
-    users.write_text("".join(f"{role}:{secrets.token_urlsafe(18)}\n" for role in ("slave", "master")))
-    for name in ("ca.key", "slave.key", "master.key", "users.txt"):
+    for name in ("ca.key", "slave.key", "master.key"):
         os.chmod(out / name, 0o600)
-    return _write_security_toml(out)
 
 
 def _write_security_toml(out: Path) -> Path:

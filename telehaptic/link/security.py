@@ -1,10 +1,15 @@
-"""A secured session's Zenoh settings (docs/security.md): mutual TLS, user and password,
-and access control by the peer's certificate name; a section that cannot work is refused
-in one line before anything starts."""
+"""A session's Zenoh security (docs/security.md): by default a pairing (telehaptic.link.pairing)
+gives both roles mutual TLS and access control by the peer's certificate name; the
+[security] section's own files (`telehaptic certs`) do the same with user and password
+too; `--insecure` turns it off and says so. A setting that cannot work is refused in one
+line before anything starts."""
 
 from __future__ import annotations
 
+import base64
+import ipaddress
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
@@ -12,6 +17,92 @@ import zenoh
 from telehaptic.common.config import SecurityConfig
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.ports import PEER_OF
+from telehaptic.link.endpoints import parse_endpoint
+from telehaptic.link.pairing import Pairing, read_pairing, user_pairing
+
+PAIRED = "paired"  # the default: a pairing file, or the user's own on loopback
+CERTS = "certs"  # the [security] section's files (security.tls)
+INSECURE = "insecure"  # --insecure: nothing encrypted, anyone who reaches a port joins
+# QUIC carries Zenoh's reliable messages (declarations, the announcement, the end) on its
+# streams and best-effort ones (the frames) as datagrams: UDP's way with frames, and a
+# start that loss and reordering cannot break (docs/security.md)
+QUIC_MIXED = "mixed_rel=1"
+
+
+@dataclass(frozen=True)
+class LinkSecurity:
+    """How one role's Zenoh session is secured: `kind` (PAIRED, CERTS or INSECURE) and, when
+    paired, the pairing."""
+
+    kind: str
+    pairing: Pairing | None = None
+
+
+def link_security(
+    role: str, endpoints: list[str], sec: SecurityConfig, pair_file: str | None, insecure: bool
+) -> LinkSecurity:
+    """The role's security, from its options and the [security] section: --insecure, the
+    section's own files, --pair FILE, or on loopback the user's own pairing. Anything off
+    this machine without credentials is refused in one line naming the pairing command."""
+    if sec.tls and (insecure or pair_file):
+        raise ConfigError(f"{'--insecure' if insecure else '--pair'}: not with security.tls (the section's files)")
+    if insecure:
+        return LinkSecurity(INSECURE)
+    if sec.tls:
+        return LinkSecurity(CERTS)
+    if pair_file:
+        return LinkSecurity(PAIRED, read_pairing(Path(pair_file)))
+    away = [ep for ep in endpoints if not is_loopback(ep)]
+    if away:
+        raise ConfigError(
+            f"{role}: {away[0]} reaches beyond this machine, and nothing secures it: make the session's "
+            "credentials with `telehaptic pair FILE`, copy FILE to the other host and give both roles "
+            "--pair FILE (or --insecure, and anyone who reaches the port can drive)"
+        )
+    return LinkSecurity(PAIRED, user_pairing())
+
+
+def is_loopback(endpoint: str) -> bool:
+    """Whether an endpoint's host is this machine only (127.0.0.0/8, ::1, localhost)."""
+    host = parse_endpoint(endpoint.split("?", 1)[0], ("tcp", "udp", "tls", "quic"))[1]
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def secured_endpoint(endpoint: str) -> str:
+    """A paired role's endpoint: `tcp/` spoken as TLS, `udp/` as QUIC, on the same port."""
+    proto, _, rest = endpoint.partition("/")
+    if proto == "tcp":
+        return f"tls/{rest}"
+    if proto == "udp":
+        return f"quic/{rest}?{QUIC_MIXED}"
+    return endpoint
+
+
+def apply_pairing(c: zenoh.Config, pairing: Pairing, role: str) -> None:
+    """Mutual TLS with the pairing's own CA, and access control by certificate name. The
+    name of the dialled host is not checked: the CA is this pairing's alone and has signed
+    two certificates only, so a peer that shows one is one of the two roles whatever its
+    address (and a slave on any address needs no certificate made for it)."""
+
+    def b64(text: str) -> str:
+        return base64.b64encode(text.encode()).decode()
+
+    tls = {
+        "root_ca_certificate_base64": b64(pairing.ca_cert),
+        "listen_certificate_base64": b64(pairing.cert(role)),
+        "listen_private_key_base64": b64(pairing.key(role)),
+        "connect_certificate_base64": b64(pairing.cert(role)),
+        "connect_private_key_base64": b64(pairing.key(role)),
+        "enable_mtls": True,
+        "verify_name_on_connect": False,
+    }
+    c.insert_json5("transport/link/tls", json.dumps(tls))
+    c.insert_json5("access_control", json.dumps(acl_rules(role)))
 
 
 def _read_password(users_file: str, user: str) -> str:
@@ -101,9 +192,13 @@ def check_security(sec: SecurityConfig, role: str) -> None:
         _read_password(sec.users_file, role)
 
 
-def apply_security(c: zenoh.Config, sec: SecurityConfig | None, role: str) -> None:
-    """TLS (mutual), user/password and access control, as the [security] section says."""
-    if sec is None:
+def apply_security(c: zenoh.Config, sec: SecurityConfig | None, role: str, link: LinkSecurity | None = None) -> None:
+    """A pairing's mutual TLS and access control, or TLS (mutual), user/password and access
+    control as the [security] section says, or nothing (insecure, or a test's bare session)."""
+    if link is not None and link.pairing is not None:
+        apply_pairing(c, link.pairing, role)
+        return
+    if sec is None or (link is not None and link.kind == INSECURE):
         return
     check_security(sec, role)
     if sec.tls:

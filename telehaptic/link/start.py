@@ -9,12 +9,18 @@ from telehaptic.common.config import Config
 OPEN_TIMEOUT_MS = 2500
 
 
-def open_timeout_for(delay_s: float, jitter_s: float) -> int:
+# The round trips a link's own handshake takes before Zenoh's: TCP's and TLS 1.3's for TLS,
+# QUIC's one (its TLS is inside it); none counted for plain TCP and UDP, as before
+LINK_ROUND_TRIPS = {"tls": 2, "quic": 1}
+
+
+def open_timeout_for(delay_s: float, jitter_s: float, protocol: str = "tcp") -> int:
     """Zenoh's handshake timeout (ms) for a link of this one-way delay: the handshake's two
-    round trips (InitSyn/Ack, OpenSyn/Ack) with the jitter's tail and 1 s of room, and never
-    below OPEN_TIMEOUT_MS. At 1 s one way 2.5 s gave up every handshake ("no
-    slave appeared within 30 s")."""
-    return max(OPEN_TIMEOUT_MS, int(1000 * (4 * (delay_s + 3 * jitter_s) + 1.0)))
+    round trips (InitSyn/Ack, OpenSyn/Ack), and the link's own (LINK_ROUND_TRIPS), with the
+    jitter's tail and 1 s of room, and never below OPEN_TIMEOUT_MS. At 1 s one way 2.5 s
+    gave up every handshake ("no slave appeared within 30 s")."""
+    round_trips = 2 + LINK_ROUND_TRIPS.get(protocol, 0)
+    return max(OPEN_TIMEOUT_MS, int(1000 * (2 * round_trips * (delay_s + 3 * jitter_s) + 1.0)))
 
 
 def start_wait_s(cfg: Config) -> float:

@@ -16,7 +16,7 @@ from telehaptic.common.errors import ConfigError
 from telehaptic.common.outcome import END_REASONS, QUIT_REASONS
 from telehaptic.common.ports import FRAMES, PEER_OF, SENDS
 from telehaptic.common.wire import MAX_MESSAGE_BYTES
-from telehaptic.link.security import apply_security
+from telehaptic.link.security import LinkSecurity, apply_security
 from telehaptic.link.start import OPEN_TIMEOUT_MS
 from telehaptic.link.zenoh_config import zenoh_config, zenoh_reason
 
@@ -46,7 +46,8 @@ class Link:
     listen: list[str]
     connect: list[str]
     transport: TransportConfig  # mode, lease, keep-alive
-    security: SecurityConfig | None = None  # None: none
+    security: SecurityConfig | None = None  # the [security] section (None: none)
+    guard: LinkSecurity | None = None  # how the session is secured (None: by `security` alone)
     full_drains: int = 0  # drains that found the ring full (a flood, or a loop that stalled)
     oversized: int = 0  # messages on a frame key longer than any frame: dropped at the drain
     reopened: int = 0  # times the Zenoh session was opened again (unstick)
@@ -73,6 +74,18 @@ class Link:
         self._open()
 
     @property
+    def protocol(self) -> str:
+        """The protocol the link speaks (tls, quic, tcp, udp): its first endpoint's."""
+        return (self.listen + self.connect)[0].split("/", 1)[0]
+
+    @property
+    def security_kind(self) -> str:
+        """How it is secured: paired, certs (the [security] section's files) or insecure."""
+        if self.guard is not None:
+            return self.guard.kind
+        return "certs" if self.security is not None and self.security.tls else "insecure"
+
+    @property
     def reorders(self) -> bool:
         """Datagrams may be reordered on the way (UDP): Zenoh may then lose a reliable message."""
         return any(ep.startswith("udp/") for ep in self.listen + self.connect)
@@ -80,13 +93,14 @@ class Link:
     def _open(self) -> None:
         """The Zenoh session and everything declared on it."""
         cfg = zenoh_config(self.listen, self.connect, self.transport, self.open_timeout_ms)
-        apply_security(cfg, self.security, self.role)
+        apply_security(cfg, self.security, self.role, self.guard)
         try:
             self.z = zenoh.open(cfg)
         except zenoh.ZError as exc:
+            listen, connect = ([ep.split("?", 1)[0] for ep in eps] for eps in (self.listen, self.connect))
             raise ConfigError(
-                f"cannot open the Zenoh session ({self.transport.mode}, listen {self.listen}, "
-                f"connect {self.connect}): {zenoh_reason(exc)}"
+                f"cannot open the Zenoh session ({self.transport.mode}, listen {listen}, "
+                f"connect {connect}): {zenoh_reason(exc)}"
             ) from None
         self._opened_at = time.monotonic()
         self._unmatched_since = None
@@ -159,11 +173,15 @@ class Link:
         return None
 
     def _publish(self, stream: str) -> zenoh.Publisher:
+        # best effort over QUIC: the frames as datagrams, never held for a retransmission
+        # (QUIC_MIXED); on the other links it changes nothing
+        quic = any(ep.startswith("quic/") for ep in self.listen + self.connect)
         return self.z.declare_publisher(
             key(self.session_id, stream),
             congestion_control=zenoh.CongestionControl.DROP,
             priority=zenoh.Priority.REAL_TIME,
             express=True,
+            reliability=zenoh.Reliability.BEST_EFFORT if quic else zenoh.Reliability.RELIABLE,
         )
 
     def _subscribe(self, stream: str) -> zenoh.Subscriber:

@@ -36,6 +36,9 @@ def merge_reports(
         "loops": {"slave": slave["loop"], "master": master.get("loop", {})},
         "end_reason": slave["reason"],
     }
+    record = slave.get("session") or {}
+    if "security" in record:  # how the link was secured, and the protocol the roles spoke
+        extra["security"], extra["link_protocol"] = record["security"], record["link_protocol"]
     if relay is not None:
         carried = {d: relay["directions"][d]["bytes_out"] for d in ("m2s", "s2m")}
         extra["wire"] = {

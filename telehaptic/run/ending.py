@@ -46,7 +46,7 @@ def finish(
     summary = merge_reports(
         cfg, opts, slave_rep, load_report(run_dir / "master.json"), load_report(run_dir / "netem.json")
     )
-    summary["transport"] = "tls" if cfg.security.tls else run.transport  # what the roles spoke
+    summary["transport"] = "tls" if cfg.security.tls else run.transport  # as configured
     summary["run_dir"] = str(run_dir)
     recording = None if run.no_recording else merge_recordings(run_dir)
     if recording is not None:

@@ -25,6 +25,7 @@ from telehaptic.configfile import Config, config_toml
 from telehaptic.files import check_free_space, write_atomically
 from telehaptic.lifecycle import child_env
 from telehaptic.link.endpoints import free_port
+from telehaptic.link.pairing import make_pairing
 from telehaptic.link.security import check_security
 from telehaptic.link.start import start_wait_s
 from telehaptic.person.inputs import PEOPLE, InputFiles, check_terminal, replay_of
@@ -213,6 +214,8 @@ def _refuse_before_start(run: RunOptions, cfg: Config) -> None:
     check_free_space(Path(run.runs_dir), need, "a session of this time limit", hint)
     if cfg.security.tls and run.transport != "tcp":
         raise ConfigError("security.tls: TLS runs over TCP; use --transport tcp")
+    if cfg.security.tls and run.insecure:
+        raise ConfigError("--insecure: not with security.tls (the section's files)")
     for role in ("slave", "master"):
         check_security(cfg.security, role)
     if run.no_recording and (run.viewer.asked or run.rrd):
@@ -234,6 +237,7 @@ def run_session(run: RunOptions, request: SessionOptions, sources: ConfigSources
     config_file = run_dir / "config.toml"  # the run repeats from its folder: --config config.toml
     write_atomically(str(config_file), config_toml(cfg))
     common = _session_args(opts, config_file) + ["--session", session_id, "--recording-id", session_id]
+    common += _security_args(run, cfg, run_dir)
     live = ["--viewer", viewer.grpc_url] if viewer is not None else []
     cmds = partial(_commands, run, opts.seed, cfg, run_dir, common=common, live=live)
     procs: dict[str, subprocess.Popen] = {}
@@ -260,6 +264,19 @@ def run_session(run: RunOptions, request: SessionOptions, sources: ConfigSources
             signal.signal(sig, handler)
         _stop_all(procs)
     return finish(run, cfg, opts, run_dir, message, viewer)
+
+
+def _security_args(run: RunOptions, cfg: Config, run_dir: Path) -> list[str]:
+    """The roles' credentials: a pairing made for this run alone (session.pair, 0600, in the
+    run folder; deleted by nobody: the run repeats from its folder), none with --insecure,
+    or the [security] section's files (in the config both read)."""
+    if run.insecure:
+        return ["--insecure"]
+    if cfg.security.tls:
+        return []
+    pair_file = run_dir / "session.pair"
+    make_pairing(pair_file)
+    return ["--pair", str(pair_file)]
 
 
 def _take_signals(person: bool) -> dict[signal.Signals, Any]:

@@ -112,6 +112,22 @@ def test_a_frame_from_the_future_is_refused_and_cannot_take_the_epoch():
     assert fresh.take([_raw(1, [[1.0], 0.025], t_ns=10 * 10**9)], 0)  # a clock 10 s ahead: accepted
 
 
+def test_a_sequence_pushed_ahead_is_refused_counted_and_said_once():
+    """Issue 31: a frame in the sender's own epoch with a sequence of 2**40, the present time
+    and in-range values was accepted, and every real frame after it refused as "not newer".
+    A sequence further ahead than the sender could have counted since its last accepted
+    frame (MAX_FRAMES_PER_S) is refused; the real sender goes on."""
+    inbox = FrameInbox(M2S, limits=LIM)
+    assert inbox.take([_wave(1, 1.0, 0.025)], DT_NS)
+    pushed = [_raw(2**40, [[1.0], 0.05], t_ns=2 * DT_NS), _raw(1 + 500 + 65, [[1.0], 0.05], t_ns=2 * DT_NS)]
+    assert inbox.take(pushed, 2 * DT_NS) == {}
+    assert inbox.rejected == inbox.jumps == 2 and len(inbox.notes) == 1 and "jumped its sequence" in inbox.notes[0]
+    assert inbox.take([_wave(2, 1.0, 0.05)], 2 * DT_NS)  # the real sender is not "old"
+    # what a sender can count in 50 ms at the 10 kHz bound: 500 frames, and the slack
+    assert inbox.take([_raw(2 + 500 + 64, [[1.0], 0.075], t_ns=3 * DT_NS)], 3 * DT_NS)
+    assert inbox.jumps == 2
+
+
 def test_lateness_counts_frames_later_than_the_fastest_by_the_watchdog():
     inbox = FrameInbox(M2S, limits=replace(LIM, max_age_ns=10**10))  # no age bound in the way
     inbox.take([_wave(1, 1.0, 0.025)], DT_NS + 200_000_000)

@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from telehaptic.common.errors import StaleMessage, WireError
+from telehaptic.common.sequence import SeqGuard
 from telehaptic.common.wire import (
     M2S,
     MAX_MESSAGE_BYTES,
@@ -15,7 +16,6 @@ from telehaptic.common.wire import (
     Echo,
     Frame,
     GuideMsg,
-    SeqGuard,
     WaveMsg,
     decode_frame,
     encode_frame,

@@ -179,14 +179,16 @@ def test_the_relay_control_port_refuses_bad_lines_and_lives_on(tmp_path):
 def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
     """Finding 7: a stranger holding `alive/master` kept a killed master "present", so the
     slave ran to its time limit. The master's own frames count too: unheard for the lease
-    (3 s) it is gone, and the slave ends "master lost" peer_timeout_s after that."""
+    (3 s) it is gone, and the slave ends "master lost" peer_timeout_s after that. Insecure:
+    a paired session lets no stranger declare anything (test_strangers.py); this is the
+    rule the frames keep beneath the link's."""
     import zenoh
 
     from telehaptic.link.transport import key
     from telehaptic.link.zenoh_config import zenoh_config
 
     proc, run_dir, pids = _start_run(
-        tmp_path, "--map", "map2", "--time-limit", "40", "--set", "transport.peer_timeout_s=5"
+        tmp_path, "--map", "map2", "--time-limit", "40", "--set", "transport.peer_timeout_s=5", "--insecure"
     )
     # the stranger comes once the master has: a token there before it makes the slave wait for
     # the stranger's announcement, and a master slower than the start wait (the peer timeout) arrives too late
@@ -309,13 +311,14 @@ def test_3000_udp_sources_leave_the_session_reaching_its_goal(tmp_path):
 
 def test_a_huge_message_does_not_swell_the_slave(tmp_path):
     """Finding 6: Zenoh's 1 GiB default message size let a 900 MB message take the slave to
-    2.3 GB. Now 64 kB: a 200 MB put by a stranger is dropped at the slave's link."""
+    2.3 GB. Now 64 kB: a 200 MB put by a stranger is dropped at the slave's link (insecure:
+    paired, no stranger's put arrives at all)."""
     import zenoh
 
     from telehaptic.link.transport import key
     from telehaptic.link.zenoh_config import zenoh_config
 
-    proc, run_dir, pids = _start_run(tmp_path, "--map", SHORT_MAP, "--no-recording")
+    proc, run_dir, pids = _start_run(tmp_path, "--map", SHORT_MAP, "--no-recording", "--insecure")
     ports = json.loads((run_dir / "ports.json").read_text())
     under_way(run_dir, 2.0)
 
@@ -393,10 +396,11 @@ def test_a_garbage_flood_keeps_the_slave_loop_on_time(tmp_path):
     """Finding 6: a flood of garbage on m2s/frame at the slave's endpoint stretched its loop
     to 1 s (a Python callback per message on Zenoh's threads). The frames now wait in a
     Zenoh ring the loop drains: its p99 period stays below the command watchdog's latch.
-    What the flood does to the session itself (without [security] a stranger may publish):
-    the robot moves on no garbage, and the session either reaches its goal or ends saying why."""
+    What the flood does to the session itself (insecure: a stranger may publish; paired, the
+    flooder cannot join): the robot moves on no garbage, and the session either reaches its
+    goal or ends saying why."""
     flood = [sys.executable, str(os.path.join(os.path.dirname(__file__), "..", "..", "bench", "flood.py"))]
-    args = ("--map", "map2", "--deadband", "relative:0.2", "--no-recording", "--time-limit", "15")
+    args = ("--map", "map2", "--deadband", "relative:0.2", "--no-recording", "--time-limit", "15", "--insecure")
     clean_proc, clean_dir, _ = _start_run(tmp_path / "clean", *args)
     assert clean_proc.wait(timeout=120) == 0
     clean = json.loads((clean_dir / "slave.json").read_text())

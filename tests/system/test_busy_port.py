@@ -29,5 +29,7 @@ def test_a_busy_port_is_one_short_line_and_exit_2(proto):
             r = subprocess.run([sys.executable, "-m", "telehaptic", *argv], capture_output=True, text=True, timeout=60)
             line = r.stderr.strip()
             assert r.returncode == 2 and r.stderr.count("\n") == 1, (role, r.stderr)
-            assert "Address already in use" in line and ep in line, (role, line)
+            # the roles name it as they speak it, paired: tls/ for tcp/, quic/ for udp/
+            spoken = ep if role == "netem" else ep.replace("tcp/", "tls/").replace("udp/", "quic/")
+            assert "Address already in use" in line and spoken in line, (role, line)
             assert ".rs" not in line and "internal error" not in line and len(line) < 200, (role, line)

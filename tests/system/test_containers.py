@@ -70,6 +70,8 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
     control_port = _free_port()
     compose = (ROOT / "compose.yaml").read_text()
     compose = compose.replace("image: telehaptic:roles", f"image: {image}")
+    # built already (the fixture); podman-compose 1.0's `run` would build it again from here
+    compose = compose.replace("    build: {context: ., target: roles}\n", "")
     compose = compose.replace('"127.0.0.1:7449:7449"', f'"127.0.0.1:{control_port}:7449"')
     # a session of 10 s (the goal takes longer: docs/containers.md): the slave ends at its
     # time limit, exit 0, and everything after is what a session that reached its goal does
@@ -79,6 +81,16 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
     reports.mkdir(parents=True)
     os.chown(reports, 1234, 1234)  # a host user's folder: the roles must write it as that user
     project = f"thtest{os.getpid()}"
+    paired = subprocess.run(
+        ["podman-compose", "-p", project, "run", "--rm", "pair"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert paired.returncode == 0, paired.stdout[-2000:] + paired.stderr[-2000:]
+    pair_file = reports / "session.pair"
+    assert pair_file.stat().st_uid == 1234 and pair_file.stat().st_mode & 0o777 == 0o600
     up = subprocess.Popen(
         ["podman-compose", "-p", project, "up"],
         cwd=tmp_path,
@@ -110,6 +122,7 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
     assert up.returncode == 0, out[-3000:]
     assert answer is not None and "packets_out" in answer["m2s"], answer
     exits = {re.sub(rf"^{project}_|_1$", "", c["Names"][0]): c["ExitCode"] for c in json.loads(states.stdout)}
+    exits.pop("pair", None)  # the pairing step, run again by `up`: it keeps the file
     assert exits == {"slave": 0, "netem": 0, "master": 0}, (exits, out[-3000:])
     for role in ("slave", "master", "netem"):
         path = reports / f"{role}.json"

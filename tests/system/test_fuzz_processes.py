@@ -2,7 +2,8 @@
 connected to the slave's and the master's endpoints, publishes hostile
 payloads (bench.hostile, every kind) on both directions' frame keys while a
 session runs. Neither process crashes, none is acted on, each is counted in
-`rejected`, and the session still reaches the goal without a collision."""
+`rejected`, and the session still reaches the goal without a collision. The roles are
+insecure, so that the fuzzer can join: the frames' own checks, beneath the link's."""
 
 import json
 import socket
@@ -37,7 +38,7 @@ def _port():
 def test_fuzzing_the_running_roles(tmp_path):
     sp, mp, rp = _port(), _port(), _port()
     session = "fuzz"
-    common = ["--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--session", session]
+    common = ["--map", "map1", "--delay-ms", "200", "--deadband", "relative:0.2", "--session", session, "--insecure"]
     log = open(tmp_path / "roles.log", "w")
 
     def run(*a):

@@ -73,7 +73,11 @@ def _counters(ns, dev):
 def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
     ns_slave, ns_master, dev = two_hosts
     exe = [sys.executable, "-m", "telehaptic"]
+    pair = tmp_path / "netns.pair"  # two hosts pair as docs/hosts.md says: one file, both roles
+    subprocess.run([*exe, "pair", str(pair)], check=True, capture_output=True)
     common = [
+        "--pair",
+        str(pair),
         "--map",
         "map1",
         "--delay-ms",
