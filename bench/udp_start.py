@@ -87,8 +87,9 @@ def parser() -> argparse.ArgumentParser:
 
 
 def udp_table() -> str:
-    """12 UDP sessions at 1 s one way, 30 ms of jitter and 1 % loss, three at a time."""
-    args = parser().parse_args(["--runs", "12", "--delay-ms", "1000", "--loss", "0.01", "--at-once", "3"])
+    """48 UDP sessions at 1 s one way, 30 ms of jitter and 1 % loss, three at a time: paired,
+    QUIC (issue 31: every session starts)."""
+    args = parser().parse_args(["--runs", "48", "--delay-ms", "1000", "--loss", "0.01", "--at-once", "3"])
     args.first_seed = 61
     runs = udp_starts(args)
     goals = [r for r in runs if r["goal"]]
@@ -102,8 +103,9 @@ def udp_table() -> str:
         else f"| {len(runs)} | 0 | — | — |",
     ]
     return (
-        "`telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01`, seeds 61-72, three at once "
-        "on this machine (the relay reorders datagrams with the jitter):\n\n" + "\n".join(rows) + "\n"
+        f"`telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01` (paired: QUIC), seeds "
+        f"{args.first_seed}-{args.first_seed + args.runs - 1}, three at once on this machine (the relay reorders "
+        "datagrams with the jitter):\n\n" + "\n".join(rows) + "\n"
     )
 
 
