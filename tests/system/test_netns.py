@@ -10,6 +10,7 @@ TCP: each frame carries 14 (Ethernet) + 20 (IPv4) + 32 (TCP with timestamps)
 import json
 import os
 import secrets
+import selectors
 import shutil
 import subprocess
 import sys
@@ -187,3 +188,87 @@ def test_relay_bytes_agree_with_veth_counters(two_hosts, tmp_path):
     for packets, l2, way in ((d["tx_packets"], d["tx_bytes"], "m2s"), (d["rx_packets"], d["rx_bytes"], "s2m")):
         assert 0 <= packets - leg[f"{way}_packets"] <= 8, (way, d, leg)
         assert abs(l2 - leg[f"{way}_l2_bytes"]) < max(600, 0.015 * l2), (way, d, leg)
+
+
+STRANGER = """
+import json, sys
+from pathlib import Path
+from telehaptic.link.pairing import make_pairing
+from telehaptic.link.security import secured_endpoint
+from tests.system.test_strangers import Stranger
+end, session, other = sys.argv[1], sys.argv[2], sys.argv[3]
+plain = Stranger([end], session)  # the role's port, spoken plain
+paired = Stranger([secured_endpoint(end)], session, make_pairing(Path(other)))  # another pairing's certificates
+print("attacking", flush=True)
+plain.attack(session, 4.0)
+paired.attack(session, 2.0)
+heard = [k for s in (plain, paired) for k in s.heard if not k.endswith(("/m2s/end", "/s2m/end"))]
+tokens = [k for s in (plain, paired) for k in s.tokens if k.endswith("alive/slave")]
+print(json.dumps({"heard": heard, "tokens": tokens}), flush=True)
+plain.close()
+paired.close()
+"""
+
+
+def _listening(ns, transport, port):
+    flag = "-ltnH" if transport == "tcp" else "-lunH"
+    return f":{port}" in _sh("ip", "netns", "exec", ns, "ss", flag, check=False).stdout
+
+
+@pytest.mark.parametrize("transport", ["tcp", "udp"])
+def test_a_stranger_on_the_operator_s_host_drives_nothing(two_hosts, tmp_path, transport):
+    """Issue 31 across two hosts: the slave listens on its veth address, paired; a stranger
+    beside the master — plain, and with another pairing's certificates — holds the master's
+    token, answers the slave's hello with junk and forges quit and goal from before the
+    master starts. The slave waits for its own master, the session reaches its goal, and
+    the stranger hears none of it."""
+    ns_slave, ns_master, _ = two_hosts
+    exe = [sys.executable, "-m", "telehaptic"]
+    pair = tmp_path / "netns.pair"
+    subprocess.run([*exe, "pair", str(pair)], check=True, capture_output=True)
+    common = ["--pair", str(pair), "--map", "map1", "--delay-ms", "0", "--session", "netns"]
+    common += ["--time-limit", "60"]
+    end = f"{transport}/10.213.0.1:7447"
+    report = tmp_path / "slave.json"
+    procs = []
+    try:
+        slave = subprocess.Popen(
+            ["ip", "netns", "exec", ns_slave, *exe, "slave", *common, "--listen", end, "--report", str(report)],
+            stdout=subprocess.DEVNULL,
+            stderr=open(tmp_path / "slave.log", "w"),
+        )
+        procs.append(slave)
+        deadline = time.monotonic() + 30
+        while not _listening(ns_slave, transport, 7447):
+            assert time.monotonic() < deadline and slave.poll() is None, (tmp_path / "slave.log").read_text()
+            time.sleep(0.1)
+        stranger = subprocess.Popen(
+            ["ip", "netns", "exec", ns_master, sys.executable, "-c", STRANGER, end, "netns", str(tmp_path / "x.pair")],
+            stdout=subprocess.PIPE,
+            stderr=open(tmp_path / "stranger.log", "w"),
+            text=True,
+        )
+        procs.append(stranger)
+        ready = selectors.DefaultSelector()
+        ready.register(stranger.stdout, selectors.EVENT_READ)
+        assert ready.select(timeout=30), (tmp_path / "stranger.log").read_text()
+        assert stranger.stdout.readline().strip() == "attacking", (tmp_path / "stranger.log").read_text()
+        time.sleep(2.0)  # the stranger alone with the waiting slave, as a first-come takeover is
+        assert slave.poll() is None, (tmp_path / "slave.log").read_text()
+        master = subprocess.run(
+            ["ip", "netns", "exec", ns_master, *exe, "master", *common, "--connect", end],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert master.returncode == 0, master.stderr
+        assert slave.wait(timeout=30) == 0, (tmp_path / "slave.log").read_text()
+        assert ready.select(timeout=30), (tmp_path / "stranger.log").read_text()
+        said = json.loads(stranger.stdout.readline())
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+    outcome = json.loads(report.read_text())["outcome"]
+    assert outcome == "reached_goal", outcome
+    assert said == {"heard": [], "tokens": []}, said
