@@ -93,19 +93,26 @@ def udp_table() -> str:
     args.first_seed = 61
     runs = udp_starts(args)
     goals = [r for r in runs if r["goal"]]
-    firsts = sorted(r["first_s"] for r in runs if r["first_s"] is not None)
+    started = [r for r in runs if r["first_s"] is not None]
+    firsts = sorted(r["first_s"] for r in started)
     rows = [
-        "| sessions | reached the goal | ended exit 1 with a line saying why | first command sent, median / slowest |",
-        "|---|---|---|---|",
-        f"| {len(runs)} | {len(goals)} | {sum(r['exit'] == 1 for r in runs)} "
+        "| sessions | started (a command taken) | reached the goal | ended exit 1 with a line saying why "
+        "| first command sent, median / slowest |",
+        "|---|---|---|---|---|",
+        f"| {len(runs)} | {len(started)} | {len(goals)} | {sum(r['exit'] == 1 for r in runs)} "
         f"| {firsts[len(firsts) // 2]:.1f} s / {firsts[-1]:.1f} s |"
         if firsts
-        else f"| {len(runs)} | 0 | — | — |",
+        else f"| {len(runs)} | 0 | 0 | — | — |",
     ]
+    whys = sorted({r["why"] for r in runs if not r["goal"]})
+    said = "".join(f"- {w or '(no line)'}\n" for w in whys)
     return (
         f"`telehaptic run --transport udp --delay-ms 1000 --jitter-ms 30 --loss 0.01` (paired: QUIC), seeds "
         f"{args.first_seed}-{args.first_seed + args.runs - 1}, three at once on this machine (the relay reorders "
-        "datagrams with the jitter):\n\n" + "\n".join(rows) + "\n"
+        "datagrams with the jitter):\n\n"
+        + "\n".join(rows)
+        + "\n"
+        + (f"\nWhat the sessions that did not reach the goal said last:\n\n{said}" if said else "")
     )
 
 
