@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 import tempfile
@@ -37,12 +38,24 @@ def _first_command_s(seed: int, folder: Path) -> float | None:
     return None
 
 
+def _why(err: str, runs: Path) -> str:
+    """What a session that missed its goal said last: each role's last log line (the run's
+    own line names only the role that ended first), without the run's temporary paths."""
+    lines = [
+        f"{log.stem}: {log.read_text(errors='replace').strip().splitlines()[-1]}"
+        for log in sorted(runs.glob("2*/[ms][al]*.log"))
+        if log.read_text(errors="replace").strip()
+    ]
+    said = "; ".join(lines) or (err.strip().splitlines()[-1] if err.strip() else "")
+    return re.sub(r"/\S+", "…", said.replace("telehaptic master: ", "").replace("telehaptic slave: ", ""))
+
+
 def _outcome(seed: int, proc: subprocess.Popen, folder: Path) -> dict:
     _, err = proc.communicate(timeout=400)
     out = folder / f"{seed}.json"
     s = json.loads(out.read_text()) if out.exists() else {}
     goal = bool(s.get("reached_goal"))
-    why = "" if goal else err.strip().splitlines()[-1] if err.strip() else ""
+    why = "" if goal else _why(err, folder / str(seed))
     first = _first_command_s(seed, folder)
     return {
         "seed": seed,
