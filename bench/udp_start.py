@@ -47,7 +47,7 @@ def _why(err: str, runs: Path) -> str:
         if log.read_text(errors="replace").strip()
     ]
     said = "; ".join(lines) or (err.strip().splitlines()[-1] if err.strip() else "")
-    return re.sub(r"/\S+", "…", said.replace("telehaptic master: ", "").replace("telehaptic slave: ", ""))
+    return re.sub(r"/[^\s;)]+", "…", said.replace("telehaptic master: ", "").replace("telehaptic slave: ", ""))
 
 
 def _outcome(seed: int, proc: subprocess.Popen, folder: Path) -> dict:
