@@ -439,7 +439,7 @@ def test_udp_sessions_with_jitter_start_or_say_why(tmp_path):
     limit and exited 0 without moving (2 of 8 at 200 ms here). The dialling role now opens
     its Zenoh session again when it has no accepted frame after a few seconds, and a role
     that still has none after peer_timeout_s ends, exit 1, saying why. Three sessions at
-    once (BENCHMARKS.md has the start rate of ten in a row: bench/udp_start.py)."""
+    once (BENCHMARKS.md has the start rate of 48, three at once: bench/udp_start.py)."""
     results = []
     for wave in (range(0, 3),):
         procs = {
