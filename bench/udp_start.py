@@ -101,7 +101,7 @@ def parser() -> argparse.ArgumentParser:
 
 def udp_table() -> str:
     """48 UDP sessions at 1 s one way, 30 ms of jitter and 1 % loss, three at a time: paired,
-    QUIC (issue 31: every session starts)."""
+    QUIC: how often a session starts over a slow, lossy link, and what a start that fails says."""
     args = parser().parse_args(["--runs", "48", "--delay-ms", "1000", "--loss", "0.01", "--at-once", "3"])
     args.first_seed = 61
     runs = udp_starts(args)

@@ -113,7 +113,7 @@ def test_a_frame_from_the_future_is_refused_and_cannot_take_the_epoch():
 
 
 def test_a_sequence_pushed_ahead_is_refused_counted_and_said_once():
-    """Issue 31: a frame in the sender's own epoch with a sequence of 2**40, the present time
+    """The blind epoch hijack: a frame in the sender's own epoch with a sequence of 2**40, the present time
     and in-range values was accepted, and every real frame after it refused as "not newer".
     A sequence further ahead than the sender could have counted since its last accepted
     frame (MAX_FRAMES_PER_S) is refused; the real sender goes on."""

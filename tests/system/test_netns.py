@@ -217,7 +217,7 @@ def _listening(ns, transport, port):
 
 @pytest.mark.parametrize("transport", ["tcp", "udp"])
 def test_a_stranger_on_the_operator_s_host_drives_nothing(two_hosts, tmp_path, transport):
-    """Issue 31 across two hosts: the slave listens on its veth address, paired; a stranger
+    """Strangers across two hosts: the slave listens on its veth address, paired; a stranger
     beside the master — plain, and with another pairing's certificates — holds the master's
     token, answers the slave's hello with junk and forges quit and goal from before the
     master starts. The slave waits for its own master, the session reaches its goal, and

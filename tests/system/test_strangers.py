@@ -1,4 +1,4 @@
-"""No one but the operator drives (issue 31): by default every session is paired, so a
+"""No one but the operator drives: by default every session is paired, so a
 stranger who reaches a role's port — a Zenoh session of its own, plain or with another
 pairing's certificates — joins nothing, hears nothing, and what it sends is acted on by
 no one. Each attack is one that took the robot, or ended the session, without a pairing;
