@@ -21,7 +21,7 @@ from telehaptic.common.ports import PEER_OF
 from telehaptic.drivers.master_role import run_master
 from telehaptic.drivers.slave_role import run_slave
 from telehaptic.link.agreement import announcement, encode_announcement
-from telehaptic.link.endpoints import parse_endpoint
+from telehaptic.link.endpoints import parse_endpoint, spoken_protocol
 from telehaptic.link.security import INSECURE, LinkSecurity, link_security, secured_endpoint
 from telehaptic.link.start import LINK_ROUND_TRIPS, open_timeout_for
 from telehaptic.person.inputs import InputFiles, check_terminal, replay_of
@@ -78,7 +78,7 @@ def run_role(options: RoleOptions, request: SessionOptions, sources: ConfigSourc
     link = _open_link(role, cfg, spec, session, listen, connect, security)
     where = ", ".join([*(f"listening on {ep}" for ep in given[0]), *(f"dialling {ep}" for ep in given[1])])
     LOG.info(f"{where}: session '{session}', {spec.name}, {opts.algorithm}, waiting for the {PEER_OF[role]}")
-    _say_security(security, (listen + connect)[0].split("/")[0])
+    _say_security(security, link.protocol)
     try:
         if role == "slave":
             return run_slave(opts, cfg, spec, link, options.report, tel, options.progress_file, transport)
@@ -134,7 +134,7 @@ def _open_link(
 
         zenoh.try_init_log_from_env()
     hello = encode_announcement(announcement(cfg, spec, role, session))
-    protocol = (listen + connect)[0].split("/")[0]
+    protocol = spoken_protocol(listen + connect)
     open_ms = open_timeout_for(cfg.link.delay_s, cfg.link.jitter_ms / 1000.0, protocol)
     link = Link(
         session,

@@ -21,6 +21,11 @@ def parse_endpoint(text: str, protocols: tuple[str, ...] = ("tcp", "udp")) -> tu
 LOWEST_PORT = 20000  # free ports are picked from here up to the kernel's ephemeral range
 
 
+def spoken_protocol(endpoints: list[str]) -> str:
+    """The protocol a role's Zenoh session speaks (tls, quic, tcp, udp): its first endpoint's."""
+    return endpoints[0].split("/", 1)[0]
+
+
 def _ephemeral_low() -> int:
     """The first port the kernel hands out for bind(0) and outgoing sockets (Linux: 32768)."""
     try:

@@ -16,6 +16,7 @@ from telehaptic.common.errors import ConfigError
 from telehaptic.common.outcome import END_REASONS, QUIT_REASONS
 from telehaptic.common.ports import FRAMES, PEER_OF, SENDS
 from telehaptic.common.wire import MAX_MESSAGE_BYTES
+from telehaptic.link.endpoints import spoken_protocol
 from telehaptic.link.security import LinkSecurity, apply_security
 from telehaptic.link.start import OPEN_TIMEOUT_MS
 from telehaptic.link.zenoh_config import zenoh_config, zenoh_reason
@@ -76,7 +77,7 @@ class Link:
     @property
     def protocol(self) -> str:
         """The protocol the link speaks (tls, quic, tcp, udp): its first endpoint's."""
-        return (self.listen + self.connect)[0].split("/", 1)[0]
+        return spoken_protocol(self.listen + self.connect)
 
     @property
     def security_kind(self) -> str:
