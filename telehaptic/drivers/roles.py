@@ -21,9 +21,9 @@ from telehaptic.common.ports import PEER_OF
 from telehaptic.drivers.master_role import run_master
 from telehaptic.drivers.slave_role import run_slave
 from telehaptic.link.agreement import announcement, encode_announcement
-from telehaptic.link.endpoints import parse_endpoint, spoken_protocol
+from telehaptic.link.endpoints import bare_endpoint, parse_endpoint, spoken_protocol
 from telehaptic.link.security import INSECURE, LinkSecurity, link_security, secured_endpoint
-from telehaptic.link.start import LINK_ROUND_TRIPS, open_timeout_for
+from telehaptic.link.start import LINK_ROUND_TRIPS, lease_for, open_timeout_for
 from telehaptic.person.inputs import InputFiles, check_terminal, replay_of
 from telehaptic.session import ConfigSources, SessionOptions, load_session
 from telehaptic.telemetry.viewer import check_reachable, parse_viewer_address
@@ -114,7 +114,7 @@ def _endpoints(options: RoleOptions, cfg: Config) -> tuple[list[str], list[str],
         raise ConfigError(
             f"{options.role}: no endpoint: give --listen EP or --connect EP (or transport.listen/connect)"
         )
-    protos = [parse_endpoint(ep.split("?", 1)[0], ("tcp", "udp", "tls", "quic"))[0] for ep in listen + connect]
+    protos = [parse_endpoint(bare_endpoint(ep), ("tcp", "udp", "tls", "quic"))[0] for ep in listen + connect]
     for ep, proto in zip(listen + connect, protos, strict=True):
         if cfg.security.tls and proto != "tls":
             raise ConfigError(f"endpoint {ep}: security.tls is on, so use tls/HOST:PORT")
@@ -135,17 +135,20 @@ def _open_link(
         zenoh.try_init_log_from_env()
     hello = encode_announcement(announcement(cfg, spec, role, session))
     protocol = spoken_protocol(listen + connect)
-    open_ms = open_timeout_for(cfg.link.delay_s, cfg.link.jitter_ms / 1000.0, protocol)
+    delay_s, jitter_s = cfg.link.delay_s, cfg.link.jitter_ms / 1000.0
+    # Zenoh's lease only: the session's record, the peer's presence and the node's limits
+    # keep the configured one (a peer unheard for it is absent; the robot waits)
+    zenoh_lease_ms = lease_for(delay_s, jitter_s, cfg.transport.lease_ms, protocol)
     link = Link(
         session,
         role,
         listen,
         connect,
-        cfg.transport,
+        dataclasses.replace(cfg.transport, lease_ms=zenoh_lease_ms),
         cfg.security,
         guard=security,
         hello=hello,
-        open_timeout_ms=open_ms,
+        open_timeout_ms=open_timeout_for(delay_s, jitter_s, protocol),
     )
     # the handshakes' round trips (the link's own, Zenoh's two, the announcement), with room
     link.start_timeout_s = 3.0 + 2.0 * (3 + LINK_ROUND_TRIPS.get(protocol, 0)) * cfg.link.delay_s

@@ -21,6 +21,11 @@ def parse_endpoint(text: str, protocols: tuple[str, ...] = ("tcp", "udp")) -> tu
 LOWEST_PORT = 20000  # free ports are picked from here up to the kernel's ephemeral range
 
 
+def bare_endpoint(endpoint: str) -> str:
+    """An endpoint without Zenoh's options (`quic/HOST:PORT?mixed_rel=1` -> `quic/HOST:PORT`)."""
+    return endpoint.split("?", 1)[0]
+
+
 def spoken_protocol(endpoints: list[str]) -> str:
     """The protocol a role's Zenoh session speaks (tls, quic, tcp, udp): its first endpoint's."""
     return endpoints[0].split("/", 1)[0]

@@ -17,7 +17,7 @@ import zenoh
 from telehaptic.common.config import SecurityConfig
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.ports import PEER_OF
-from telehaptic.link.endpoints import parse_endpoint
+from telehaptic.link.endpoints import bare_endpoint, parse_endpoint
 from telehaptic.link.pairing import Pairing, read_pairing, user_pairing
 
 PAIRED = "paired"  # the default: a pairing file, or the user's own on loopback
@@ -64,7 +64,7 @@ def link_security(
 
 def is_loopback(endpoint: str) -> bool:
     """Whether an endpoint's host is this machine only (127.0.0.0/8, ::1, localhost)."""
-    host = parse_endpoint(endpoint.split("?", 1)[0], ("tcp", "udp", "tls", "quic"))[1]
+    host = parse_endpoint(bare_endpoint(endpoint), ("tcp", "udp", "tls", "quic"))[1]
     if host == "localhost":
         return True
     try:

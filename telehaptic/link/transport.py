@@ -16,7 +16,7 @@ from telehaptic.common.errors import ConfigError
 from telehaptic.common.outcome import END_REASONS, QUIT_REASONS
 from telehaptic.common.ports import FRAMES, PEER_OF, SENDS
 from telehaptic.common.wire import MAX_MESSAGE_BYTES
-from telehaptic.link.endpoints import spoken_protocol
+from telehaptic.link.endpoints import bare_endpoint, spoken_protocol
 from telehaptic.link.security import LinkSecurity, apply_security
 from telehaptic.link.start import OPEN_TIMEOUT_MS
 from telehaptic.link.zenoh_config import zenoh_config, zenoh_reason
@@ -89,7 +89,7 @@ class Link:
     @property
     def reorders(self) -> bool:
         """Datagrams may be reordered on the way (UDP): Zenoh may then lose a reliable message."""
-        return any(ep.startswith("udp/") for ep in self.listen + self.connect)
+        return self.protocol == "udp"
 
     def _open(self) -> None:
         """The Zenoh session and everything declared on it."""
@@ -98,7 +98,7 @@ class Link:
         try:
             self.z = zenoh.open(cfg)
         except zenoh.ZError as exc:
-            listen, connect = ([ep.split("?", 1)[0] for ep in eps] for eps in (self.listen, self.connect))
+            listen, connect = ([bare_endpoint(ep) for ep in eps] for eps in (self.listen, self.connect))
             raise ConfigError(
                 f"cannot open the Zenoh session ({self.transport.mode}, listen {listen}, "
                 f"connect {connect}): {zenoh_reason(exc)}"
@@ -122,6 +122,10 @@ class Link:
         self._live_sub = self.z.liveliness().declare_subscriber(
             key(self.session_id, f"alive/{PEER_OF[self.role]}"), self._on_liveliness, history=True
         )
+
+    def connected(self) -> bool:
+        """Whether Zenoh has a transport to any peer (this session's or anyone's)."""
+        return any(True for _ in self.z.info.peers_zid())
 
     def unstick(
         self, now_s: float, started: bool, quiet_s: float | None = None, unheard_s: float | None = None
@@ -150,11 +154,19 @@ class Link:
         master ("cannot start ... ours do not reach it", "master lost"). The echoes ride on a
         frame once a second at most, so twice start_timeout_s is asked of them.
 
+        Never over QUIC: it delivers the declarations, and its dials are slow (6-8 s at 1 s
+        one way), so a new session only cut the dial under way (closing a session waits for
+        its dial to end): at 1 s one way, 30 ms of jitter and 1 % loss, Zenoh's log showed the
+        transport opened and closed within 2 ms, again and again, until the start wait ran
+        out ("no slave appeared within 64.32 s", 6 of 48 sessions). Over TCP and TLS the
+        start's reopen stays: without it a master under compose ended "no slave appeared" in
+        one CI run (its cause not found).
+
         Returns why it opened a new session ("start", "quiet" or "unheard"), else None."""
         unheard = unheard_s is not None and unheard_s >= 2.0 * self.start_timeout_s
         quiet = quiet_s is not None and quiet_s >= self.start_timeout_s
         lost = started and (quiet or unheard) and self.reorders
-        if (started and not lost) or not self.connect:
+        if (started and not lost) or not self.connect or self.protocol == "quic":
             self._stuck_since = None
             return None
         if self._stuck_since is None:
@@ -176,13 +188,12 @@ class Link:
     def _publish(self, stream: str) -> zenoh.Publisher:
         # best effort over QUIC: the frames as datagrams, never held for a retransmission
         # (QUIC_MIXED); on the other links it changes nothing
-        quic = any(ep.startswith("quic/") for ep in self.listen + self.connect)
         return self.z.declare_publisher(
             key(self.session_id, stream),
             congestion_control=zenoh.CongestionControl.DROP,
             priority=zenoh.Priority.REAL_TIME,
             express=True,
-            reliability=zenoh.Reliability.BEST_EFFORT if quic else zenoh.Reliability.RELIABLE,
+            reliability=zenoh.Reliability.BEST_EFFORT if self.protocol == "quic" else zenoh.Reliability.RELIABLE,
         )
 
     def _subscribe(self, stream: str) -> zenoh.Subscriber:

@@ -9,7 +9,9 @@ Settings, and why:
     every 0.75 s over a 1 s one-way link, so it is not declared dead; a
     killed process is seen at once anyway (its socket closes), a frozen one
     after at most the lease. The slave's own command watchdog (0.5 s) is the
-    fast safety net.
+    fast safety net. A slow link that retransmits (TCP, TLS, QUIC) gets a lease
+    that outlasts a retransmission (telehaptic.link.start.lease_for; the roles
+    set it).
   * redial every 0.5-1 s, and give up a handshake after 2.5 s (Zenoh's 10 s
     default kept a UDP link down ~7 s after a 10 s outage had ended: the dial
     made during the outage waited for its lost handshake).

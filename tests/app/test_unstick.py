@@ -1,8 +1,8 @@
-"""The dialling role's new Zenoh session (telehaptic.link.transport.Link.unstick), on loopback:
-at the start when no frame of the peer came, and over UDP also after the start when the
-peer's frames stopped (issue 16: a 1 s UDP session with jitter and loss lost its s2m
-direction for good after one frame); over TCP a quiet peer after the start is an outage
-for the watchdogs, and the transport is kept."""
+"""The dialling role's new Zenoh session (telehaptic.link.transport.Link.unstick), on loopback,
+at the start when no frame of the peer came (never over QUIC, whose slow dials it cut), and over
+plain UDP also after the start when the peer's frames stopped (a 1 s UDP session with jitter and
+loss lost its s2m direction for good after one frame); over TCP a quiet peer after the start is
+an outage for the watchdogs, and the transport is kept."""
 
 import socket
 
@@ -42,6 +42,14 @@ def test_over_udp_a_peer_quiet_for_the_start_timeout_gets_a_new_session(dialler)
     dialler.unstick(101.1, True, 0.0)  # a frame again: the clock is reset
     dialler.unstick(101.2, True, 0.9)
     assert dialler.reopened == 2
+
+
+@pytest.mark.parametrize("dialler", ["udp"], indirect=True)
+def test_over_udp_a_start_without_a_frame_gets_a_new_session(dialler):
+    dialler.unstick(200.0, False)
+    assert dialler.reopened == 0  # just opened
+    assert dialler.unstick(201.5, False) == "start"
+    assert dialler.reopened == 1  # no frame since the start: stuck
 
 
 @pytest.mark.parametrize("dialler", ["tcp"], indirect=True)

@@ -49,12 +49,12 @@ def test_sessions_at_1_s_one_way_and_through_a_step_to_1_s_reach_the_goal(tmp_pa
     """Three sessions at once (each is light: two 20 Hz loops and the relay):
     - over UDP at 1 s each way with 1 % loss: it reaches the goal, and the round trip each
       side measures from the echoes is the link's 2 s;
-    - the same with 30 ms of jitter: the relay reorders datagrams, and a Zenoh handshake or
-      declaration overtaken by a later datagram is lost (issue 15 finding 12); the dialling
-      side reopens, and the start waits for as many handshakes as at 200 ms
-      (telehaptic.link.start.start_wait_s): 16 of 16 reached the goal in bench/udp_start.py, one
-      at a time (7 of 8 when the start waited 30 s). Three at once on two cores it is not
-      sure to: it reaches the goal or ends exit 1 with a line saying why, never in silence.
+    - the same with 30 ms of jitter: the relay reorders datagrams; paired, the roles speak
+      QUIC, which delivers the handshakes and declarations, and its dials (6-8 s here) and
+      Zenoh's lease are given the time a slow, lossy link takes (telehaptic.link.start):
+      48 of 48 reached the goal in bench/udp_start.py, three at once. On a loaded CI machine
+      it is not sure to: it reaches the goal or ends exit 1 with a line saying why, never in
+      silence.
       Its robot may first move as late as the start wait allows (64 s here): a CI run's
       first command arrived 60.8 s after the slave's start and the 100 s limit cut it 8.2 m
       along, driving. So its time limit is the others' plus the start wait;
