@@ -1,10 +1,10 @@
 """How many UDP sessions with jitter start: N `telehaptic run`s over
-UDP, 200 ms and 30 ms of jitter, each one's outcome, how often its dialling role opened its
-Zenoh session again and when the robot had its first command; one at a time, or
+UDP (paired: QUIC; `--insecure`: plain UDP), 200 ms and 30 ms of jitter, each one's
+outcome and when the robot had its first command; one at a time, or
 `--at-once K` side by side (a loaded machine, as tests/system/test_delay.py runs three).
 
   python -m bench.udp_start --runs 10 [--delay-ms 200] [--jitter-ms 30] [--loss 0.01]
-                            [--at-once 3] [--keep DIR] [--set operator.heading=local ...]
+                            [--at-once 3] [--keep DIR] [--insecure] [--set operator.heading=local ...]
 
 `--keep DIR` keeps each run's folder (its roles' and relay's logs) there.
 """
@@ -24,6 +24,7 @@ def _command(args: argparse.Namespace, seed: int, folder: Path) -> list[str]:
     cmd = [sys.executable, "-m", "telehaptic", "run", "--transport", "udp", "--no-recording"]
     cmd += ["--delay-ms", str(args.delay_ms), "--jitter-ms", str(args.jitter_ms), "--seed", str(seed)]
     cmd += ["--loss", str(args.loss), *(x for kv in args.set for x in ("--set", kv))]
+    cmd += ["--insecure"] if args.insecure else []
     return cmd + ["--runs-dir", str(folder / str(seed)), "--json", str(folder / f"{seed}.json")]
 
 
@@ -96,6 +97,7 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--first-seed", type=int, default=31)
     ap.add_argument("--at-once", type=int, default=1, metavar="K", help="sessions side by side")
     ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the runs' folders here")
+    ap.add_argument("--insecure", action="store_true", help="plain UDP, not QUIC (run's --insecure)")
     return ap
 
 

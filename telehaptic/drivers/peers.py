@@ -17,6 +17,7 @@ from telehaptic.common.inbox import FrameInbox
 from telehaptic.common.ports import PEER_OF, Link
 from telehaptic.drivers.loop import FixedRateLoop
 from telehaptic.files import write_atomically
+from telehaptic.link.endpoints import bare_endpoint
 
 if TYPE_CHECKING:
     from telehaptic.link.transport import Link as TransportLink
@@ -71,17 +72,43 @@ def write_report(path: str | None, report: dict[str, Any]) -> None:
         write_atomically(path, json.dumps(report) + "\n")
 
 
+# A start that has not happened says why by then, even on a slow link whose start waits
+# longer for its handshakes (telehaptic.link.start.start_wait_s: 64 s at 1 s one way)
+SAY_WHY_AFTER_S = 30.0
+
+
 def wait_for_peer(link: TransportLink, stop: Stop, role: str, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
+    """Wait for the peer's liveliness; after SAY_WHY_AFTER_S, and at the end, one line why not."""
+    peer = PEER_OF[role]
+    started = time.monotonic()
+    deadline, said = started + timeout_s, False
     while not link.peer_seen.wait(0.1):
         unstick(link)
-        if stop.event.is_set() or time.monotonic() > deadline:
-            LOG.warning(
-                f"no {'master' if role == 'slave' else 'slave'} appeared within "
-                f"{timeout_s:g} s on session '{link.session_id}'",
-            )
+        now, session = time.monotonic(), f"session '{link.session_id}'"
+        if stop.event.is_set() or now > deadline:
+            LOG.warning(f"no {peer} appeared within {timeout_s:g} s on {session}: {why_no_peer(link)}")
             return False
+        if not said and now - started >= SAY_WHY_AFTER_S:
+            said = True
+            LOG.warning(
+                f"no {peer} yet after {SAY_WHY_AFTER_S:g} s on {session}: {why_no_peer(link)}; "
+                f"waiting up to {timeout_s:g} s (a slow link's handshakes)"
+            )
     return True
+
+
+def why_no_peer(link: TransportLink) -> str:
+    """Why no peer is there, as far as this side can tell: Zenoh has no transport to anyone
+    (nothing answers, or only what is not of this pairing), or it has one, to a session
+    without this session's peer in it."""
+    role = link.role
+    if link.connected():
+        return f"Zenoh is connected, but no {PEER_OF[role]} of this session is there (the same --session on both?)"
+    pairing = " of this pairing" if link.security_kind == "paired" else ""
+    where = ", ".join(bare_endpoint(ep) for ep in link.connect or link.listen)
+    if link.connect:
+        return f"nothing{pairing} answers at {where} (is the {PEER_OF[role]} running and listening there?)"
+    return f"no one{pairing} has connected to {where}"
 
 
 class Presence:
@@ -138,7 +165,7 @@ REOPEN_WHY = {
 
 
 def unstick(role_link: RoleLink, inbox: FrameInbox | None = None, now_ns: int = 0) -> None:
-    """A new Zenoh session when the start, or over UDP a direction, is stuck
+    """A new Zenoh session when the start (not over QUIC), or over UDP a direction, is stuck
     (telehaptic.link.transport.Link.unstick); `inbox`: the peer's frames accepted so far.
     Only the dialling side ever opens one; over UDP both subscribe to the peer's frames
     again when they have been quiet (Link.resubscribe), and declare their own again when

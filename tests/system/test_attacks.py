@@ -436,15 +436,15 @@ def test_udp_sessions_with_jitter_start_or_say_why(tmp_path):
     """Finding 12: over UDP with 30 ms of jitter the relay reorders datagrams, Zenoh drops a
     reliable message that arrives after a later one, and a declaration lost at the start
     is never sent again: sessions sat with a direction dead, in silence, to their time
-    limit and exited 0 without moving (2 of 8 at 200 ms here). The dialling role now opens
-    its Zenoh session again when it has no accepted frame after a few seconds, and a role
-    that still has none after peer_timeout_s ends, exit 1, saying why. Three sessions at
-    once (BENCHMARKS.md has the start rate of 48, three at once: bench/udp_start.py)."""
+    limit and exited 0 without moving (2 of 8 at 200 ms here). Over plain UDP (`--insecure`:
+    paired, QUIC delivers them) the dialling role opens its Zenoh session again when it has
+    no accepted frame after a few seconds, and a role that still has none after
+    peer_timeout_s ends, exit 1, saying why. Three sessions at once."""
     results = []
     for wave in (range(0, 3),):
         procs = {
             seed: subprocess.Popen(
-                [sys.executable, "-m", "telehaptic", "run", "--transport", "udp", "--jitter-ms", "30"]
+                [sys.executable, "-m", "telehaptic", "run", "--transport", "udp", "--jitter-ms", "30", "--insecure"]
                 + ["--delay-ms", "200", "--seed", str(100 + seed), "--no-recording", "--time-limit", "100"]
                 + ["--set", "transport.peer_timeout_s=20"]
                 + ["--runs-dir", str(tmp_path / f"s{seed}"), "--json", str(tmp_path / f"s{seed}.json")],
@@ -474,8 +474,7 @@ def test_1000_idle_tcp_connections_do_not_keep_the_master_out(tmp_path):
     """Finding 6: 1 000 idle TCP connections to an unsecured slave kept the master out ("no
     master appeared within 30 s"). Here they are opened before the master starts, under
     the usual 1 024 descriptors: the master gets in (Zenoh gives up a handshake that does
-    not come, and the master dials again while it has not started) and the session
-    reaches its goal."""
+    not come, and dials again by itself) and the session reaches its goal."""
     import resource
     import socket
 

@@ -52,9 +52,10 @@ def test_the_roles_say_what_they_do_and_end_by_themselves(tmp_path):
         assert line in m_err, (line, m_err)
     assert " t 3 s: " not in m_err  # a line a second only with -v
     # -q: only what went wrong, in one line
-    assert quiet.returncode == 1 and quiet.stderr.strip().splitlines() == [
-        "telehaptic master: no slave appeared within 1 s on session 'nobody'"
-    ], quiet.stderr
+    said = quiet.stderr.strip().splitlines()
+    assert quiet.returncode == 1 and len(said) == 1, quiet.stderr
+    assert said[0].startswith("telehaptic master: no slave appeared within 1 s on session 'nobody': "), said
+    assert "nothing of this pairing answers at tls/127.0.0.1:" in said[0], said  # and why
 
     # the two reports joined as `run` joins them: its table, and the summary JSON
     joined = subprocess.run(
