@@ -1,6 +1,6 @@
 # The two README commands (docs/contract.md): `make run` and `make test`.
 # Each creates .venv when missing; the stamp makes a second call skip the
-# install unless pyproject.toml or the lock changed.
+# install unless pyproject.toml, the lock or the compiled perception's source changed.
 PYTHON ?= python3
 VENV   := .venv
 STAMP  := $(VENV)/.installed-stamp
@@ -12,7 +12,7 @@ LOCK   := config/lock
 # The dependencies come from the lock, hash-checked (docs/install.md); the package
 # itself is installed editable on top, without touching them. A .venv whose making
 # failed halfway (no pip in it: python3-venv missing) is made again, not used.
-$(STAMP): pyproject.toml $(LOCK)/test.txt
+$(STAMP): pyproject.toml $(LOCK)/test.txt slave/_perception.pyx
 	@$(BIN)/python -m pip --version >/dev/null 2>&1 || { rm -rf $(VENV); $(PYTHON) -m venv $(VENV) >/dev/null 2>&1 \
 	  && $(BIN)/python -m pip --version >/dev/null 2>&1; } || { rm -rf $(VENV); \
 	  echo "make: '$(PYTHON) -m venv' cannot make a virtual environment with pip; on Debian or Ubuntu: apt install python3-venv" >&2; exit 2; }
@@ -28,9 +28,9 @@ $(STAMP): pyproject.toml $(LOCK)/test.txt
 # constrained to what the test lock picked, so that both name the same versions)
 lock:
 	rm -rf build/locktools && $(PYTHON) -m venv build/locktools && build/locktools/bin/pip install --quiet pip-tools
-	cd $(LOCK) && CUSTOM_COMPILE_COMMAND="make lock" ../../build/locktools/bin/pip-compile -q --generate-hashes --strip-extras --no-emit-index-url \
+	cd $(LOCK) && CUSTOM_COMPILE_COMMAND="make lock" ../../build/locktools/bin/pip-compile -q --generate-hashes --allow-unsafe --strip-extras --no-emit-index-url \
 	  --no-emit-find-links --extra test -o test.txt ../../pyproject.toml
-	cd $(LOCK) && CUSTOM_COMPILE_COMMAND="make lock" ../../build/locktools/bin/pip-compile -q --generate-hashes --strip-extras --no-emit-index-url \
+	cd $(LOCK) && CUSTOM_COMPILE_COMMAND="make lock" ../../build/locktools/bin/pip-compile -q --generate-hashes --allow-unsafe --strip-extras --no-emit-index-url \
 	  --no-emit-find-links -c test.txt -o runtime.txt ../../pyproject.toml
 
 run: $(STAMP)

@@ -8,6 +8,7 @@ the original's meaning is used and the line says so.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -206,14 +207,30 @@ def masked_histogram(binary: np.ndarray, theta_rad: float, phi_r: float, phi_l: 
     n = binary.size
     sector_angles = np.arange(n) * (_TWO_PI / n)
     dev = (sector_angles - theta_rad + math.pi) % _TWO_PI - math.pi
+    lo, hi = mask_bounds(theta_rad, phi_r, phi_l)
+    reachable = (dev > lo) & (dev < hi)
+    return np.where((binary == 0) & reachable, 0, 1).astype(np.uint8)
+
+
+def mask_bounds(theta_rad: float, phi_r: float, phi_l: float) -> tuple[float, float]:
+    """The reachable deviations from theta of eq. 2-26, (lo, hi): phi_r to the right, in
+    [-2 pi, 0], and phi_l to the left, in [0, 2 pi]."""
     lo = angle_diff(phi_r, theta_rad)  # in [-pi, 0]: phi_r is to the right
     if lo > 0.0:
         lo -= _TWO_PI
     hi = angle_diff(phi_l, theta_rad)  # in [0, pi]: phi_l is to the left
     if hi < 0.0:
         hi += _TWO_PI
-    reachable = (dev > lo) & (dev < hi)
-    return np.where((binary == 0) & reachable, 0, 1).astype(np.uint8)
+    return lo, hi
+
+
+def window_polar(grid: Grid, x_m: float, y_m: float, vfh: VfhConfig, r_rs_m: float) -> tuple[ActiveCells, np.ndarray]:
+    """The active window's occupied cells and the polar histogram H^p they make (eq. 2-15
+    ... 2-21): the step of vfh_step that a compiled kernel may do instead (VfhKernels)."""
+    cells = active_window(grid, x_m, y_m, vfh)
+    m = magnitudes(cells.certainty, cells.dist_m, vfh)
+    polar = polar_histogram(cells.beta_rad, enlargement_angle(cells.dist_m, r_rs_m), m, vfh.n_sectors, vfh.histogram)
+    return cells, polar
 
 
 # --- steering direction -------------------------------------------------------
@@ -363,27 +380,44 @@ class VfhScan:
     ranges_m: np.ndarray
 
 
-def vfh_step(state: VfhState, scan: VfhScan, robot: VfhRobot, vfh: VfhConfig) -> tuple[VfhResult, VfhState]:
+@dataclass(frozen=True)
+class VfhKernels:
+    """The steps of vfh_step that cost the most: the grid update, the window with its polar
+    histogram, the turning limits, the masked histogram and the force. REFERENCE is this
+    module's numpy; the slave passes its compiled kernels of the same arithmetic when it
+    has them (slave/fast.py)."""
+
+    update_grid: Callable[[Grid, np.ndarray, np.ndarray, np.ndarray, float, VfhConfig], Grid]
+    window_polar: Callable[[Grid, float, float, VfhConfig, float], tuple[ActiveCells, np.ndarray]]
+    turning_limits: Callable[[ActiveCells, float, float, float, float, float, float], tuple[float, float]]
+    masked_histogram: Callable[[np.ndarray, float, float, float], np.ndarray]
+    force_from_polar: Callable[[np.ndarray, float, VfhConfig, float], tuple[float, float]]
+
+
+REFERENCE = VfhKernels(update_grid, window_polar, turning_limits, masked_histogram, force_from_polar)
+
+
+def vfh_step(
+    state: VfhState, scan: VfhScan, robot: VfhRobot, vfh: VfhConfig, kernels: VfhKernels = REFERENCE
+) -> tuple[VfhResult, VfhState]:
     """Grid update, the three histograms, the steering direction and the force."""
     x_m, y_m, theta_rad, speed_mps, goal_xy = scan.x_m, scan.y_m, scan.theta_rad, scan.speed_mps, scan.goal_xy
     max_range_m, robot_radius_m, max_turn_rate_radps = robot.max_range_m, robot.radius_m, robot.max_turn_rate_radps
-    grid = update_grid(state.grid, scan.sensor_xy, scan.sensor_dir, scan.ranges_m, max_range_m, vfh)
+    grid = kernels.update_grid(state.grid, scan.sensor_xy, scan.sensor_dir, scan.ranges_m, max_range_m, vfh)
     n = vfh.n_sectors
     r_rs = robot_radius_m + vfh.safety_distance_m
-    cells = active_window(grid, x_m, y_m, vfh)
-    m = magnitudes(cells.certainty, cells.dist_m, vfh)
-    polar = polar_histogram(cells.beta_rad, enlargement_angle(cells.dist_m, r_rs), m, n, vfh.histogram)
+    cells, polar = kernels.window_polar(grid, x_m, y_m, vfh, r_rs)
     binary = binary_histogram(polar, state.binary, vfh.tau_low, vfh.tau_high)
     turn_r = max(vfh.min_turning_radius_m, abs(speed_mps) / max_turn_rate_radps)
-    phi_r, phi_l = turning_limits(cells, x_m, y_m, theta_rad, turn_r, r_rs, vfh.mask_certainty_min)
-    masked = masked_histogram(binary, theta_rad, phi_r, phi_l)
+    phi_r, phi_l = kernels.turning_limits(cells, x_m, y_m, theta_rad, turn_r, r_rs, vfh.mask_certainty_min)
+    masked = kernels.masked_histogram(binary, theta_rad, phi_r, phi_l)
     alpha = _TWO_PI / n
     k_t = (math.atan2(goal_xy[1] - y_m, goal_xy[0] - x_m) % _TWO_PI) / alpha
     k_theta = (theta_rad % _TWO_PI) / alpha
     k_prev = state.k_prev if state.k_prev is not None else k_theta
     cands = candidates(openings(masked), k_t, vfh.s_max_sectors, n)
     k_n = select_direction(cands, k_t, k_theta, k_prev, vfh.mu, n)
-    force, force_dir = force_from_polar(polar, theta_rad, vfh, r_rs)
+    force, force_dir = kernels.force_from_polar(polar, theta_rad, vfh, r_rs)
     rel = force_dir - theta_rad
     force_vec = -force * np.array([math.cos(rel), math.sin(rel)])
     result = VfhResult(

@@ -1,8 +1,10 @@
-"""Vectorised ray casting against the static map (capsule walls, circles).
+"""Ray casting against the static map (capsule walls, circles).
 
 pymunk's `segment_query_first` costs ~4 us of Python wrapper per ray, and the
-sonar ring casts 80 rays a tick; this casts them all at once with numpy. Its
-parity with pymunk's queries is a test (tests/slave/test_raycast.py).
+sonar ring casts 80 rays a tick; `cast_reference` casts them all at once with numpy,
+and `cast` runs the compiled kernel of the same loops (slave/fast.py) when there is one.
+The reference's parity with pymunk's queries is a test (tests/slave/test_raycast.py),
+and so is the kernel's with the reference (tests/slave/test_fast.py).
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from telehaptic.common.maps import MapSpec
+
+from .fast import KERNELS
 
 
 class StaticScene:
@@ -38,6 +42,15 @@ class StaticScene:
     def cast(self, origins: np.ndarray, dirs: np.ndarray, max_range_m: float) -> np.ndarray:
         """Distance along each unit ray (R x 2) to the first surface, capped at max range.
         A ray that starts inside a surface reads 0 (as pymunk does)."""
+        if KERNELS is None:
+            return self.cast_reference(origins, dirs, max_range_m)
+        out = np.empty(origins.shape[0])
+        args = (self.a, self.b, self.r, self.length, self.u, self.n)
+        KERNELS.cast(np.ascontiguousarray(origins), np.ascontiguousarray(dirs), *args, max_range_m, out)
+        return out
+
+    def cast_reference(self, origins: np.ndarray, dirs: np.ndarray, max_range_m: float) -> np.ndarray:
+        """`cast` in numpy: the specification the compiled kernel is held to."""
         ox, oy = origins[:, :1], origins[:, 1:]  # (R, 1): rays down, shapes across
         dx, dy = dirs[:, :1], dirs[:, 1:]
         r, r2 = self.r[None], (self.r**2)[None]

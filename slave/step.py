@@ -21,6 +21,8 @@ from telehaptic.common.reconstruction import ReconState, reconstruct
 from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M, sonar_points, to_world
 from telehaptic.common.wire import CmdMsg, WaveMsg, sample32
 
+from .fast import VFH_KERNELS
+
 
 @dataclass(frozen=True)
 class SlaveParams:
@@ -115,7 +117,7 @@ def perceive(
         sensor_xy = SONAR_XY_M @ rot.T + np.array([pose.x_m, pose.y_m])
         scan = vfh.VfhScan(pose.x_m, pose.y_m, pose.phi_rad, speed_mps, goal_xy, sensor_xy, SONAR_DIR @ rot.T, ranges)
         robot = vfh.VfhRobot(cfg.sonar.max_range_m, cfg.robot.swing_radius_m, cfg.robot.max_turn_rate_radps)
-        vfh_result, vfh_state = vfh.vfh_step(vfh_state, scan, robot, cfg.vfh)
+        vfh_result, vfh_state = vfh.vfh_step(vfh_state, scan, robot, cfg.vfh, VFH_KERNELS)
         force_vec, force, avoid_dir = vfh_result.force_vec, vfh_result.force, vfh_result.direction_rad
     guidance = guide(
         prev,

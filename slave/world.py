@@ -18,8 +18,9 @@ import pymunk
 from telehaptic.common.config import RobotConfig, SonarConfig
 from telehaptic.common.kinematics import Pose, integrate_unicycle
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.sonar import N_SONARS, SONAR_HEADING_RAD, SONAR_XY_M, median_filter
+from telehaptic.common.sonar import N_SONARS, SONAR_HEADING_RAD, SONAR_XY_M
 
+from .fast import median_filter
 from .raycast import StaticScene
 
 _CAT_ROBOT, _CAT_WORLD = 0b01, 0b10

@@ -34,6 +34,14 @@ if TYPE_CHECKING:
     from telehaptic.telemetry.recorder import Telemetry
 
 
+def _say_how_perception_runs() -> None:
+    """One line when the compiled perception is not there (slave/fast.py)."""
+    from telehaptic.slave.fast import perception_notice
+
+    if (slower := perception_notice()) is not None:
+        SAY.warning(f"telehaptic: {slower}")
+
+
 def cmd_sim(args: argparse.Namespace) -> int:
     from telehaptic.drivers.sim import run_sim  # each command loads its wing: `config`, `--help` start fast
     from telehaptic.results.summary import summary_table
@@ -41,6 +49,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     inputs = input_files(args)
     request = dataclasses.replace(session_request(args), operator=inputs.operator(args.operator))
     cfg, opts, spec = load_session(request, config_sources(args), distributed=False)
+    _say_how_perception_runs()
     person = cfg.operator.kind in PEOPLE
     if person and not args.realtime:
         raise UsageError(f"--operator {cfg.operator.kind}: a person drives on the wall clock: add --realtime")
@@ -113,6 +122,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
                 "experiment: matplotlib is not installed (the figures need it): add --no-figures"
             ) from None
     SAY.info(f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {args.jobs} jobs -> {out}")
+    _say_how_perception_runs()
     # Ctrl-C keeps the finished runs, also where a shell without job control started this
     # in the background with SIGINT ignored (Python would leave it ignored)
     signal.signal(signal.SIGINT, signal.default_int_handler)

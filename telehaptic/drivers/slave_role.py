@@ -37,6 +37,7 @@ from telehaptic.link.agreement import check_with_peer
 from telehaptic.link.start import start_wait_s
 from telehaptic.results.summary import slave_side
 from telehaptic.session import SessionOptions, session_record
+from telehaptic.slave.fast import perception_notice
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
 from telehaptic.slave.step import Perception, perceive
@@ -183,6 +184,8 @@ def run_slave(
     gets the robot's state once a second (`run` shows it on a terminal)."""
     stop = Stop()
     started_ns = time.time_ns()  # nothing sent before this process started is acted on
+    if (slower := perception_notice()) is not None:
+        LOG.warning(slower)
     wait_s = start_wait_s(cfg)
     if not wait_for_peer(link, stop, "slave", wait_s):
         return 1

@@ -16,7 +16,8 @@ import pytest
 # real processes; one worker builds the venv once and runs them all, among the first
 pytestmark = [pytest.mark.system, pytest.mark.xdist_group("wheel")]
 ROOT = Path(__file__).resolve().parents[2]
-LOCAL = (".git", ".venv", "build", "runs", "*.egg-info", "__pycache__", ".*_cache", ".hypothesis")
+# the editable install's compiled perception is left behind too: the wheel builds its own
+LOCAL = (".git", ".venv", "build", "runs", "*.egg-info", "__pycache__", ".*_cache", ".hypothesis", "*.so", "*.c")
 
 
 def _site(venv: Path) -> Path:
@@ -64,6 +65,14 @@ def test_every_package_of_the_checkout_is_in_the_wheel(installed):
     for folder in ("profiles", "maps", "experiments"):  # data folders: their files, every one
         shipped = {p.name for p in (ROOT / "config" / folder).glob("*.toml")}
         assert shipped and shipped <= {p.name for p in (package / "config" / folder).glob("*.toml")}, folder
+
+
+def test_the_wheel_has_the_compiled_perception_where_there_is_a_c_compiler(installed):
+    if shutil.which("cc") is None:
+        pytest.skip("no C compiler: the wheel has no extension, and perception runs on the reference")
+    code = "from telehaptic.slave import fast; print(fast.KERNELS.__file__ if fast.KERNELS else fast.WHY_REFERENCE)"
+    where = _in(installed, "python", "-c", code)
+    assert where.stdout.strip().startswith(str(_site(installed))) and where.stdout.strip().endswith(".so"), where
 
 
 @pytest.mark.parametrize("profile", ["default", "thesis", "dense"])
