@@ -12,7 +12,7 @@ LOCK   := config/lock
 # The dependencies come from the lock, hash-checked (docs/install.md); the package
 # itself is installed editable on top, without touching them. A .venv whose making
 # failed halfway (no pip in it: python3-venv missing) is made again, not used.
-$(STAMP): pyproject.toml $(LOCK)/test.txt slave/_perception.pyx
+$(STAMP): pyproject.toml $(LOCK)/test.txt $(wildcard slave/_perception.pyx)
 	@$(BIN)/python -m pip --version >/dev/null 2>&1 || { rm -rf $(VENV); $(PYTHON) -m venv $(VENV) >/dev/null 2>&1 \
 	  && $(BIN)/python -m pip --version >/dev/null 2>&1; } || { rm -rf $(VENV); \
 	  echo "make: '$(PYTHON) -m venv' cannot make a virtual environment with pip; on Debian or Ubuntu: apt install python3-venv" >&2; exit 2; }

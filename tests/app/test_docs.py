@@ -19,7 +19,7 @@ TOP = r"(?:config|docs|bench|tests|common|slave|master|netem|telehaptic|\.ci)"
 PATH = re.compile(
     rf"(?<![\w./-])({TOP}/[\w./-]*\w(?![\w./{{*<-])|(?:README|BENCHMARKS|CHANGELOG)\.md|Makefile|Dockerfile|compose\.yaml)"
 )
-FILE_TYPES = (".py", ".toml", ".md", ".png", ".yaml", ".txt", ".json", ".sh")
+FILE_TYPES = (".py", ".pyx", ".pyi", ".toml", ".md", ".png", ".yaml", ".txt", ".json", ".sh")
 LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
 INLINE = re.compile(r"`((?:\.venv/bin/)?telehaptic [^`\n]+)`")
 

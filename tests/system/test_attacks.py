@@ -208,7 +208,9 @@ def test_a_masked_liveliness_does_not_hide_a_killed_master(tmp_path):
     assert proc.returncode == 1
     slave = json.loads((run_dir / "slave.json").read_text())
     assert slave["reason"] == "master lost", slave["reason"]
-    assert ended - killed < 3.0 + 5.0 + 4.0  # the lease, the peer timeout, the run's own ending
+    # the lease, the peer timeout and the run's own ending (reports, the merged recording:
+    # 5.2 s on a slow machine), against the ~36 s to the time limit that the masked token held
+    assert ended - killed < 3.0 + 5.0 + 10.0
 
 
 def _alive(pid):
