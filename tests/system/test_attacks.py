@@ -377,13 +377,15 @@ def test_a_skewed_master_is_measured_and_obeyed(tmp_path):
     rep = json.loads((tmp_path / "slave.json").read_text())
     mrep = json.loads((tmp_path / "master.json").read_text())
     assert rep["outcome"] == "reached_goal" and rep["time_s"] < 26.0  # 22-24 s without a skew
-    assert rep["clock"]["offset_s"] == pytest.approx(-10.0, abs=0.1)
-    assert mrep["clock"]["offset_s"] == pytest.approx(10.0, abs=0.1)
+    # within 0.2 s: a loop lagging under the suite's load skews even the least round trip's
+    # sample (0.12 s off in a fresh-clone suite on a machine several times slower)
+    assert rep["clock"]["offset_s"] == pytest.approx(-10.0, abs=0.2)
+    assert mrep["clock"]["offset_s"] == pytest.approx(10.0, abs=0.2)
     assert rep["frames"]["rejected"] == 0 and rep["clock"]["old_frames"] == 0
     # The line gives the first estimate past the tolerance: 9.9x or 10.0x s on an idle machine.
     # A frame is stamped with its tick's time, so a peer's loop that lags under the suite's other
     # sessions skews one sample beyond its round trip (9.88 s, and 9.81 s with a 0.1 s round
-    # trip, were seen); the reports' filtered offset (least round trip) above stays within 0.1 s.
+    # trip, were seen); the reports' filtered offset (least round trip) above is held closer.
     behind = re.findall(r"the master's clock is (\d+\.\d+) s behind this host's", slave_err)
     ahead = re.findall(r"the slave's clock is (\d+\.\d+) s ahead of this host's", master_err)
     assert len(behind) == 1 and float(behind[0]) == pytest.approx(10.0, abs=0.3), slave_err
