@@ -309,7 +309,8 @@ def _start_and_watch(
     for attempt in range(1, START_ATTEMPTS + 1):
         ports = Ports.pick(kind)
         named = {"slave": ports.slave, "relay": ports.relay, "control": ports.control, "session": session_id}
-        (run_dir / "ports.json").write_text(json.dumps(named | {"control_secret_file": secret_file}) + "\n")
+        # whole or not at all: a reader polling for the file never sees it half written
+        write_atomically(str(run_dir / "ports.json"), json.dumps(named | {"control_secret_file": secret_file}) + "\n")
         procs.clear()
         procs.update(_launch(cmds(ports), run_dir, person, role_env))
         message = _watch(procs, cfg, run_dir, shown)

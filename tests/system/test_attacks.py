@@ -66,7 +66,8 @@ def test_a_stalled_slave_does_not_move_on_its_backlog(tmp_path):
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["reached_goal"] and not summary["collided"]
     loop = summary["loops"]["slave"]
-    assert loop["stalls"] >= 1 and 1.8 <= loop["stalled_s"] <= 2.5 and loop["skipped_ticks"] >= 35
+    # 2.56 s stalled in a fresh-clone suite on a slow machine: SIGCONT and the next tick come late
+    assert loop["stalls"] >= 1 and 1.8 <= loop["stalled_s"] <= 2.8 and loop["skipped_ticks"] >= 35, loop
     speed = _robot_speed(run_dir)
     dt = 0.05
     before = sum(abs(v) * dt for t, v in speed if stopped_ns - 1e9 <= t < stopped_ns)
