@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 # (x mm, y mm, heading deg) of sonars 0 ... 15 in the robot frame (x forward, y left).
@@ -43,10 +45,21 @@ def to_world(points_robot: np.ndarray, x_m: float, y_m: float, phi_rad: float) -
     return points_robot @ rot.T + np.array([x_m, y_m])
 
 
-def median_filter(history: tuple[np.ndarray, ...], ranges: np.ndarray, window: int) -> tuple[np.ndarray, tuple]:
-    """Each sonar's median over its last `window` readings (sonar.median_window; 1 = raw).
-    Returns the filtered ranges and the history to pass to the next call."""
+def column_median(rows: np.ndarray) -> np.ndarray:
+    """The median of each column of `rows` (one row a reading)."""
+    return np.median(rows, axis=0)
+
+
+def median_filter(
+    history: tuple[np.ndarray, ...],
+    ranges: np.ndarray,
+    window: int,
+    median: Callable[[np.ndarray], np.ndarray] = column_median,
+) -> tuple[np.ndarray, tuple]:
+    """Each sonar's median over its last `window` readings (sonar.median_window; 1 = raw),
+    by `median` (the slave passes its compiled one, slave/fast.py). Returns the filtered
+    ranges and the history to pass to the next call."""
     if window <= 1:
         return ranges, ()
     kept = (*history, np.asarray(ranges, dtype=float))[-window:]
-    return np.median(np.stack(kept), axis=0), kept
+    return median(np.stack(kept)), kept

@@ -306,6 +306,11 @@ def select_direction(
     return cands[int(np.argmin(costs))]
 
 
+def touching_magnitude(vfh: VfhConfig, r_rs_m: float) -> float:
+    """m_ref of eq. 3-6's normalisation: eq. 2-16 for a fully certain cell at d = r_{r+s}."""
+    return vfh.magnitude_a - vfh.magnitude_b_per_m2 * r_rs_m**2
+
+
 def force_from_polar(polar: np.ndarray, theta_rad: float, vfh: VfhConfig, r_rs_m: float) -> tuple[float, float]:
     """eq. 3-6: F_s = psi * max H^p over the sectors within +-30 deg of the heading.
 
@@ -321,7 +326,7 @@ def force_from_polar(polar: np.ndarray, theta_rad: float, vfh: VfhConfig, r_rs_m
     if not near.any():
         return 0.0, theta_rad
     k_best = int(np.flatnonzero(near)[np.argmax(polar[near])])
-    m_ref = vfh.magnitude_a - vfh.magnitude_b_per_m2 * r_rs_m**2
+    m_ref = touching_magnitude(vfh, r_rs_m)
     level = float(np.clip((polar[k_best] - vfh.tau_low) / (m_ref - vfh.tau_low), 0.0, 1.0))
     return vfh.psi * level, float(sector_angles[k_best])
 

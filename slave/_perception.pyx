@@ -106,8 +106,8 @@ def update_grid(
 ):
     """telehaptic.common.vfh.update_grid into `out` (a copy of `cells`): each
     reading's samples before its hit lower their cell (mark 1), the hit raises its own
-    (mark 2, which wins); `marks` (zero, ny * nx) and `touched` (at least the readings
-    times the samples, plus the readings) are scratch."""
+    (mark 2, which wins); `marks` (zero) and `touched` (each cell noted once), both of
+    ny * nx, are scratch."""
     cdef Py_ssize_t ny = cells.shape[0], nx = cells.shape[1]
     cdef double step = cell_m / 2.0, rng, t
     cdef Py_ssize_t n_samples = <Py_ssize_t>ceil(max_range_m / step) + 1
@@ -148,7 +148,7 @@ cdef inline double _wrap_pi(double angle):
     if m < 0.0:
         m += 2.0 * M_PI
     elif m == 0.0:
-        m = 0.0
+        m = 0.0  # +0.0 where fmod gave -0.0: numpy takes the divisor's sign
     return m - M_PI
 
 

@@ -56,8 +56,7 @@ def _update_grid(
     cells = np.ascontiguousarray(grid.cells)
     out = np.empty_like(cells)
     marks = np.zeros(cells.size, dtype=np.uint8)
-    n_samples = int(math.ceil(max_range_m / (grid.cell_size_m / 2.0))) + 1
-    touched = np.empty(len(ranges_m) * (n_samples + 1), dtype=np.intp)
+    touched = np.empty(cells.size, dtype=np.intp)  # each cell is noted once
     KERNELS.update_grid(
         cells,
         out,
@@ -146,7 +145,7 @@ def _masked_histogram(binary: np.ndarray, theta_rad: float, phi_r: float, phi_l:
 def _force_from_polar(polar: np.ndarray, theta_rad: float, cfg: VfhConfig, r_rs_m: float) -> tuple[float, float]:
     """vfh.force_from_polar by the compiled kernel."""
     assert KERNELS is not None
-    m_ref = cfg.magnitude_a - cfg.magnitude_b_per_m2 * r_rs_m**2
+    m_ref = vfh.touching_magnitude(cfg, r_rs_m)
     half_width_rad = math.radians(cfg.force_half_width_deg)
     level, k_best = KERNELS.force_from_polar(np.ascontiguousarray(polar), theta_rad, half_width_rad, cfg.tau_low, m_ref)
     if k_best < 0:
@@ -154,19 +153,16 @@ def _force_from_polar(polar: np.ndarray, theta_rad: float, cfg: VfhConfig, r_rs_
     return cfg.psi * level, k_best * (2.0 * math.pi / polar.size)
 
 
-def _median_filter(history: tuple[np.ndarray, ...], ranges: np.ndarray, window: int) -> tuple[np.ndarray, tuple]:
-    """sonar.median_filter by the compiled kernel."""
+def _column_median(rows: np.ndarray) -> np.ndarray:
+    """sonar.column_median by the compiled kernel."""
     assert KERNELS is not None
-    if window <= 1:
-        return ranges, ()
-    kept = (*history, np.asarray(ranges, dtype=float))[-window:]
-    out = np.empty(len(ranges))
-    KERNELS.median_columns(np.stack(kept), out)
-    return out, kept
+    out = np.empty(rows.shape[1])
+    KERNELS.median_columns(np.ascontiguousarray(rows, dtype=float), out)
+    return out
 
 
 if KERNELS is None:
-    VFH_KERNELS, median_filter = vfh.REFERENCE, sonar.median_filter
+    VFH_KERNELS, COLUMN_MEDIAN = vfh.REFERENCE, sonar.column_median
 else:
     VFH_KERNELS = vfh.VfhKernels(_update_grid, _window_polar, _turning_limits, _masked_histogram, _force_from_polar)
-    median_filter = _median_filter
+    COLUMN_MEDIAN = _column_median

@@ -18,9 +18,9 @@ import pymunk
 from telehaptic.common.config import RobotConfig, SonarConfig
 from telehaptic.common.kinematics import Pose, integrate_unicycle
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.sonar import N_SONARS, SONAR_HEADING_RAD, SONAR_XY_M
+from telehaptic.common.sonar import N_SONARS, SONAR_HEADING_RAD, SONAR_XY_M, median_filter
 
-from .fast import median_filter
+from .fast import COLUMN_MEDIAN
 from .raycast import StaticScene
 
 _CAT_ROBOT, _CAT_WORLD = 0b01, 0b10
@@ -97,7 +97,9 @@ class World:
         max_r = self.sonar.max_range_m
         if rng is not None and self.sonar.noise_std_m > 0.0:
             ranges = ranges + self.sonar.noise_std_m * rng.standard_normal(N_SONARS)
-        filtered, self._history = median_filter(self._history, np.clip(ranges, 0.0, max_r), self.sonar.median_window)
+        filtered, self._history = median_filter(
+            self._history, np.clip(ranges, 0.0, max_r), self.sonar.median_window, COLUMN_MEDIAN
+        )
         return filtered
 
     def move(self, v_mps: float, omega_radps: float, dt_s: float) -> Pose:

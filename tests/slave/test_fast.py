@@ -108,7 +108,7 @@ def test_the_median_the_mask_and_the_force_are_the_reference(cfg, seed, window, 
     for _ in range(window + 2):  # fewer readings than the window first, then a full one
         ranges = rng.uniform(0.0, 3.0, 16)
         ranges[rng.random(16) < 0.3] = 3.0  # ties
-        ours, _ = fast.median_filter(history, ranges, window)
+        ours, _ = sonar.median_filter(history, ranges, window, fast.COLUMN_MEDIAN)
         reference, history = sonar.median_filter(history, ranges, window)
         np.testing.assert_allclose(ours, reference, rtol=0.0, atol=TOLERANCE)
     binary = (rng.random(n_sectors) < 0.4).astype(np.uint8)
