@@ -160,7 +160,14 @@ class Link:
         transport opened and closed within 2 ms, again and again, until the start wait ran
         out ("no slave appeared within 64.32 s", 6 of 48 sessions). Over TCP and TLS the
         start's reopen stays: without it a master under compose ended "no slave appeared" in
-        one CI run (its cause not found).
+        one CI run.
+
+        The start's clock runs from when Zenoh has a transport, not from the session's
+        opening: a dial still under way is Zenoh's to finish or redial (open_timeout_ms), and
+        cutting it only starts the same dial again. Timed from the opening, a loaded CI
+        machine, whose TLS handshakes through the compose relay at 200 ms took about the
+        5 s allowed, had each new session cut before the slave's liveliness reached it: the
+        slave saw the master and ran to its time limit, the master ended "no slave appeared".
 
         Returns why it opened a new session ("start", "quiet" or "unheard"), else None."""
         unheard = unheard_s is not None and unheard_s >= 2.0 * self.start_timeout_s
@@ -170,6 +177,8 @@ class Link:
             self._stuck_since = None
             return None
         if self._stuck_since is None:
+            if not lost and not self.connected():
+                return None  # still dialling
             self._stuck_since = now_s - (self.start_timeout_s if lost else 0.0)
         appeared = self._peer_put_at
         if appeared is not None and appeared > self._stuck_since:

@@ -5,11 +5,14 @@ loss lost its s2m direction for good after one frame); over TCP a quiet peer aft
 an outage for the watchdogs, and the transport is kept."""
 
 import socket
+import time
 
 import pytest
+import zenoh
 
 from telehaptic.configfile import load_config
 from telehaptic.link.transport import Link
+from telehaptic.link.zenoh_config import zenoh_config
 
 
 def _free_port(kind: int) -> int:
@@ -29,6 +32,27 @@ def dialler(request):
     link.close()
 
 
+@pytest.fixture
+def answered(request):
+    """A dialler whose dial a listener answers (a Zenoh session of no role: Zenoh connects,
+    and no peer of the session is ever there)."""
+    proto = request.param
+    port = _free_port(socket.SOCK_DGRAM if proto == "udp" else socket.SOCK_STREAM)
+    cfg = load_config()
+    listener = zenoh.open(zenoh_config([f"{proto}/127.0.0.1:{port}"], [], cfg.transport))
+    link = Link("unstick-test", "master", [], [f"{proto}/127.0.0.1:{port}"], cfg.transport)
+    link.start_timeout_s = 1.0
+    try:
+        deadline = time.monotonic() + 10.0
+        while not link.connected() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert link.connected()
+        yield link
+    finally:
+        link.close()
+        listener.close()
+
+
 @pytest.mark.parametrize("dialler", ["udp"], indirect=True)
 def test_over_udp_a_peer_quiet_for_the_start_timeout_gets_a_new_session(dialler):
     dialler.unstick(100.0, True, 0.5)
@@ -44,22 +68,32 @@ def test_over_udp_a_peer_quiet_for_the_start_timeout_gets_a_new_session(dialler)
     assert dialler.reopened == 2
 
 
-@pytest.mark.parametrize("dialler", ["udp"], indirect=True)
-def test_over_udp_a_start_without_a_frame_gets_a_new_session(dialler):
-    dialler.unstick(200.0, False)
-    assert dialler.reopened == 0  # just opened
-    assert dialler.unstick(201.5, False) == "start"
-    assert dialler.reopened == 1  # no frame since the start: stuck
+@pytest.mark.parametrize("answered", ["udp"], indirect=True)
+def test_over_udp_a_start_without_a_frame_gets_a_new_session(answered):
+    answered.unstick(200.0, False)
+    assert answered.reopened == 0  # just connected
+    assert answered.unstick(201.5, False) == "start"
+    assert answered.reopened == 1  # connected, and no frame since: stuck
 
 
-@pytest.mark.parametrize("dialler", ["tcp"], indirect=True)
-def test_over_tcp_only_the_start_is_unstuck(dialler):
-    dialler.unstick(100.0, True, 50.0)
-    dialler.unstick(105.0, True, 55.0)
-    assert dialler.reopened == 0  # started, then an outage: the watchdogs', not a new transport
-    dialler.unstick(200.0, False)
-    assert dialler.unstick(201.5, False) == "start"
-    assert dialler.reopened == 1  # no frame since the start: stuck
+@pytest.mark.parametrize("answered", ["tcp"], indirect=True)
+def test_over_tcp_only_the_start_is_unstuck(answered):
+    answered.unstick(100.0, True, 50.0)
+    answered.unstick(105.0, True, 55.0)
+    assert answered.reopened == 0  # started, then an outage: the watchdogs', not a new transport
+    answered.unstick(200.0, False)
+    assert answered.unstick(201.5, False) == "start"
+    assert answered.reopened == 1  # connected, and no frame since: stuck
+
+
+@pytest.mark.parametrize("dialler", ["tcp", "udp"], indirect=True)
+def test_a_dial_nothing_has_answered_yet_is_not_cut(dialler):
+    """A slow handshake (a loaded machine, a relay at 200 ms: about 5 s under TLS) is Zenoh's
+    to finish or dial again; a new session would only start the same dial anew, and timed
+    from the opening it cut every one before the peer's liveliness came."""
+    for now_s in (200.0, 201.5, 205.0, 230.0):
+        assert dialler.unstick(now_s, False) is None
+    assert dialler.reopened == 0
 
 
 @pytest.mark.parametrize("dialler", ["udp"], indirect=True)

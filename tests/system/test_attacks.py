@@ -66,8 +66,11 @@ def test_a_stalled_slave_does_not_move_on_its_backlog(tmp_path):
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["reached_goal"] and not summary["collided"]
     loop = summary["loops"]["slave"]
-    # 2.56 s stalled in a fresh-clone suite on a slow machine: SIGCONT and the next tick come late
-    assert loop["stalls"] >= 1 and 1.8 <= loop["stalled_s"] <= 2.8 and loop["skipped_ticks"] >= 35, loop
+    # the stall is the loop's longest period (2.56 s in a fresh-clone suite on a slow machine:
+    # SIGCONT and the next tick come late); a loaded machine adds stalls of its own (3 in all,
+    # 3.29 s, beside three compose sessions), so the sum is no measure of this one
+    longest_s = loop["period_ms"]["max"] / 1000.0
+    assert loop["stalls"] >= 1 and 1.8 <= longest_s <= 2.8 and loop["skipped_ticks"] >= 35, loop
     speed = _robot_speed(run_dir)
     dt = 0.05
     before = sum(abs(v) * dt for t, v in speed if stopped_ns - 1e9 <= t < stopped_ns)

@@ -118,12 +118,18 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
             capture_output=True,
             text=True,
         )
+        # each role's lines whole, from the start (podman-compose's `up` attaches late)
+        said = "".join(
+            subprocess.run(["podman", "logs", f"{project}_{role}_1"], capture_output=True, text=True).stderr
+            for role in ("slave", "netem", "master")
+        )
         subprocess.run(["podman-compose", "-p", project, "down"], cwd=tmp_path, capture_output=True, timeout=120)
     assert up.returncode == 0, out[-3000:]
     assert answer is not None and "packets_out" in answer["m2s"], answer
     exits = {re.sub(rf"^{project}_|_1$", "", c["Names"][0]): c["ExitCode"] for c in json.loads(states.stdout)}
     exits.pop("pair", None)  # the pairing step, run again by `up`: it keeps the file
-    assert exits == {"slave": 0, "netem": 0, "master": 0}, (exits, out[-3000:])
+    assert exits == {"slave": 0, "netem": 0, "master": 0}, f"{exits}\n{said}"
+    assert "telehaptic master: the slave is here and agrees" in said, said
     for role in ("slave", "master", "netem"):
         path = reports / f"{role}.json"
         assert path.stat().st_uid == 1234, role
