@@ -22,6 +22,9 @@ $(STAMP): pyproject.toml $(LOCK)/test.txt $(wildcard slave/_perception.pyx)
 	@# setuptools' notice on every editable install of a package whose folder is in the
 	@# working directory (ours is: the fixed layout) is the one warning silenced, by its text
 	PYTHONWARNINGS="ignore:Editable installation" $(BIN)/python -m pip install --quiet --no-deps -e .
+	@# our own modules' bytecode, as pip writes it for an installed package: where
+	@# PYTHONDONTWRITEBYTECODE is set each process compiled them anew (0.13 s of a `sim` start)
+	$(BIN)/python -m compileall -q -j 0 telehaptic common master slave netem
 	@touch $(STAMP)
 
 # pip-tools in a throwaway venv: the two locks, made anew from pyproject.toml (runtime

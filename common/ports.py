@@ -32,7 +32,6 @@ STREAMS = (M2S_WAVE, M2S_CMD, S2M_WAVE, S2M_GUIDE)
 M2S_FRAME, S2M_FRAME = "m2s_frame", "s2m_frame"  # the link's keys: one frame per direction
 FRAMES = (M2S_FRAME, S2M_FRAME)
 SENDS = {"master": (M2S_FRAME,), "slave": (S2M_FRAME,)}
-PEER_OF = {"slave": "master", "master": "slave"}  # the role at the other end
 DIRECTION = {M2S_FRAME: M2S, S2M_FRAME: S2M}
 STREAMS_OF = {M2S: {M2S_WAVE: WaveMsg, M2S_CMD: CmdMsg}, S2M: {S2M_WAVE: WaveMsg, S2M_GUIDE: GuideMsg}}
 

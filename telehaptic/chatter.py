@@ -14,10 +14,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from telehaptic.common.automaton import State
-from telehaptic.common.ports import PEER_OF
+from telehaptic.common.roles import PEER_OF
 
-if TYPE_CHECKING:  # types only: every process imports this module, most never an inbox
+if TYPE_CHECKING:  # types only: every process imports this module (`--help` too), most never an inbox
+    from telehaptic.common.automaton import State  # and numpy with it
     from telehaptic.common.inbox import FrameInbox
     from telehaptic.common.kinematics import Pose
 
@@ -117,10 +117,10 @@ def read_progress(path: Path) -> SlaveProgress | None:
 
 
 def slave_status(
-    t_s: float, state: int, pose: Pose, goal: tuple[float, float, float], v_mps: float, inbox: FrameInbox
+    t_s: float, state: State, pose: Pose, goal: tuple[float, float, float], v_mps: float, inbox: FrameInbox
 ) -> SlaveProgress:
     to_goal = math.hypot(goal[0] - pose.x_m, goal[1] - pose.y_m)
-    name = State(state).name.lower().replace("_", " ")
+    name = state.name.lower().replace("_", " ")
     return SlaveProgress(t_s, name, to_goal, v_mps, rtt_s(inbox))
 
 

@@ -1,5 +1,5 @@
-"""The commands that run in this process and hand their options to a wing: `sim`,
-`experiment`, `view`, `config`, `certs`."""
+"""The simulating commands, run in this process, that hand their options to a wing: `sim` and
+`experiment` (those that simulate nothing: telehaptic/cli/tools.py)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,8 @@ import argparse
 import contextlib
 import dataclasses
 import json
-import os
 import secrets
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -19,12 +17,8 @@ from typing import TYPE_CHECKING
 from telehaptic.chatter import SAY
 from telehaptic.cli.options import config_sources, input_files, session_request, viewer_options
 from telehaptic.common.config import Config
-from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
-from telehaptic.configfile import config_hash, config_toml, load_config
 from telehaptic.files import UsageError, write_atomically
-from telehaptic.link.certs import make_certs
-from telehaptic.link.pairing import make_pairing, read_pairing
 from telehaptic.person.inputs import PEOPLE, check_terminal, console_for, replay_of
 from telehaptic.person.keyboard import write_track
 from telehaptic.session import SessionOptions, load_session
@@ -144,61 +138,4 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         make_figures(out / "figures", cells, tuple(first["set"]), args.jobs, first["profile"])
     failed = sum("error" in r for r in records)
     print(f"{len(records)} runs ({failed} failed) in {wall:.1f} s: {out / 'tables.md'}")
-    return 0
-
-
-def cmd_view(args: argparse.Namespace) -> int:
-    """Open recordings in the native viewer, or serve them to a browser with --web."""
-
-    from telehaptic.telemetry.viewer import rerun_executable, serve_until_interrupted, serve_web, viewer_env
-
-    files = []
-    for p in map(Path, args.paths):
-        f = p / "session.rrd" if p.is_dir() else p
-        if not f.is_file():
-            raise UsageError(f"view: {p}: no such recording")
-        files.append(str(f))
-    if args.web:
-        serve_until_interrupted(serve_web(args.web_port, args.web_grpc_port, args.web_bind, recordings=files))
-        return 0
-    viewer = rerun_executable()
-    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise UsageError(
-            "view: no display (DISPLAY/WAYLAND_DISPLAY unset); use --web, or copy the recording "
-            f"to a machine with one and run: rerun {' '.join(files)}"
-        )
-    return subprocess.call([viewer, *files], env=viewer_env())
-
-
-def cmd_config(args: argparse.Namespace) -> int:
-
-    cfg = load_config(args.config, args.set, profile=args.profile)
-    sys.stdout.write(f"# profile {args.profile}, config_hash {config_hash(cfg)}\n{config_toml(cfg)}")
-    return 0
-
-
-def cmd_pair(args: argparse.Namespace) -> int:
-
-    path = Path(args.file)
-    if args.if_missing and path.exists():
-        print(f"the pairing {read_pairing(path).fingerprint} is in {args.file} already")
-        return 0
-    try:
-        pairing = make_pairing(path)
-    except OSError as exc:
-        raise ConfigError(f"pair {args.file}: cannot write there ({exc.strerror})") from None
-    print(
-        f"made the pairing {pairing.fingerprint} in {args.file} (mode 0600): copy it to the other host "
-        f"(scp -p keeps the mode) and give both roles --pair {args.file}"
-    )
-    return 0
-
-
-def cmd_certs(args: argparse.Namespace) -> int:
-
-    try:
-        out = make_certs(Path(args.dir), args.host)
-    except OSError as exc:
-        raise ConfigError(f"certs {args.dir}: cannot write there ({exc.strerror})") from None
-    print(f"made the CA, both roles' certificates and passwords in {args.dir}; use --config {out}")
     return 0

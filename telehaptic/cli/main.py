@@ -23,12 +23,15 @@ def main(argv: list[str] | None = None) -> int:
     setup_cli()
     try:
         args = build_parser().parse_args(argv)
-        if args.command in ("sim", "config", "view", "certs", "pair", "experiment"):
-            from telehaptic.cli import commands  # the commands run in this process: each loads its wing
+        if args.command in ("config", "view", "certs", "pair"):
+            from telehaptic.cli import tools  # the commands that simulate nothing: no numpy, no nodes
 
-            run = {"sim": commands.cmd_sim, "config": commands.cmd_config, "view": commands.cmd_view}
-            run |= {"certs": commands.cmd_certs, "pair": commands.cmd_pair, "experiment": commands.cmd_experiment}
-            return run[args.command](args)
+            run = {"config": tools.cmd_config, "view": tools.cmd_view, "certs": tools.cmd_certs}
+            return (run | {"pair": tools.cmd_pair})[args.command](args)
+        if args.command in ("sim", "experiment"):
+            from telehaptic.cli import commands  # the simulating commands, in this process
+
+            return (commands.cmd_sim if args.command == "sim" else commands.cmd_experiment)(args)
         if args.command == "report":
             from telehaptic.cli.report import cmd_report  # each command loads only its own wing
 

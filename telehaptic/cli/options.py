@@ -7,12 +7,12 @@ import argparse
 import dataclasses
 from typing import TYPE_CHECKING
 
-from telehaptic.person.inputs import InputFiles
 from telehaptic.session import ConfigSources, SessionOptions
 from telehaptic.telemetry.viewer import ViewerOptions
 
 if TYPE_CHECKING:
     from telehaptic.drivers.roles import RoleOptions
+    from telehaptic.person.inputs import InputFiles
     from telehaptic.run.netem_role import NetemOptions
     from telehaptic.run.options import RunOptions
 
@@ -44,6 +44,8 @@ def dedicated_options(args: argparse.Namespace) -> SessionOptions:
 
 
 def input_files(args: argparse.Namespace) -> InputFiles:
+    from telehaptic.person.inputs import InputFiles  # the operator's wing: `report` needs none of it
+
     return InputFiles(getattr(args, "record_input", None), getattr(args, "replay_input", None))
 
 

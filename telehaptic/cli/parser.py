@@ -4,11 +4,9 @@ examples each command's help ends with (docs/contract.md "CLI")."""
 from __future__ import annotations
 
 import argparse
-from importlib.metadata import PackageNotFoundError, version
 from typing import NoReturn
 
 from telehaptic.cli.examples import EXAMPLES
-from telehaptic.common.wire import VERSION
 from telehaptic.files import UsageError
 
 
@@ -41,13 +39,20 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _version() -> str:
+class _Version(argparse.Action):
+    """The package's and the wire's version, looked up when asked: a third of numpy's import."""
 
-    try:
-        package = version("telehaptic")
-    except PackageNotFoundError:  # run from a source tree that was never installed
-        package = "unknown"
-    return f"telehaptic {package} (wire protocol {VERSION})"
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> NoReturn:
+        from importlib.metadata import PackageNotFoundError, version
+
+        from telehaptic.common.wire import VERSION
+
+        try:
+            package = version("telehaptic")
+        except PackageNotFoundError:  # run from a source tree that was never installed
+            package = "unknown"
+        print(f"telehaptic {package} (wire protocol {VERSION})")
+        parser.exit()
 
 
 # what `telehaptic COMMAND --help` ends with: the commands a user types first
@@ -326,7 +331,7 @@ def _add_config(sub: argparse._SubParsersAction) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="telehaptic", description="Shared-control haptic teleoperation over a delayed network.")
-    parser.add_argument("--version", action="version", version=_version())
+    parser.add_argument("--version", action=_Version, nargs=0, default=argparse.SUPPRESS, help="show it and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for add in (

@@ -14,7 +14,8 @@ from typing import TYPE_CHECKING, Any, Protocol, cast
 from telehaptic.chatter import LOG
 from telehaptic.common.echoes import unheard_s
 from telehaptic.common.inbox import FrameInbox
-from telehaptic.common.ports import PEER_OF, Link
+from telehaptic.common.ports import Link
+from telehaptic.common.roles import PEER_OF
 from telehaptic.drivers.loop import FixedRateLoop
 from telehaptic.files import write_atomically
 from telehaptic.link.endpoints import bare_endpoint

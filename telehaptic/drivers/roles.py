@@ -17,7 +17,7 @@ from telehaptic.chatter import LOG
 from telehaptic.common.config import Config, check_session_name
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec
-from telehaptic.common.ports import PEER_OF
+from telehaptic.common.roles import PEER_OF
 from telehaptic.drivers.master_role import run_master
 from telehaptic.drivers.slave_role import run_slave
 from telehaptic.link.agreement import announcement, encode_announcement

@@ -16,7 +16,7 @@ import zenoh
 
 from telehaptic.common.config import SecurityConfig
 from telehaptic.common.errors import ConfigError
-from telehaptic.common.ports import PEER_OF
+from telehaptic.common.roles import PEER_OF
 from telehaptic.link.endpoints import bare_endpoint, parse_endpoint
 from telehaptic.link.pairing import Pairing, read_pairing, user_pairing
 

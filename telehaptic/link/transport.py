@@ -14,7 +14,8 @@ import zenoh
 from telehaptic.common.config import SecurityConfig, TransportConfig
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.outcome import END_REASONS, QUIT_REASONS
-from telehaptic.common.ports import FRAMES, PEER_OF, SENDS
+from telehaptic.common.ports import FRAMES, SENDS
+from telehaptic.common.roles import PEER_OF
 from telehaptic.common.wire import MAX_MESSAGE_BYTES
 from telehaptic.link.endpoints import bare_endpoint, spoken_protocol
 from telehaptic.link.security import LinkSecurity, apply_security
@@ -143,9 +144,8 @@ class Link:
         `quiet_s`: how long ago the peer's newest frame was accepted. Over UDP the same loss
         can strike a transport after the start: a session at 1 s, 30 ms of jitter and 1 % loss
         accepted one slave frame, then none for 60 s while the slave sent 1 800 (1 run in 6).
-        So over UDP a started session whose peer has been quiet for start_timeout_s is stuck
-        too. Over TCP (ordered: nothing is lost so) a quiet peer is
-        an outage, which the watchdogs handle; the transport is kept.
+        So over UDP a started session quiet for start_timeout_s is stuck too; over TCP
+        (nothing is lost so) it is an outage, the watchdogs', and the transport is kept.
 
         `unheard_s`: how long the peer has heard nothing of ours beyond the round trip (its
         echoes' newest stamp of ours, common/inbox.py). The other direction can die so too:
@@ -159,15 +159,10 @@ class Link:
         its dial to end): at 1 s one way, 30 ms of jitter and 1 % loss, Zenoh's log showed the
         transport opened and closed within 2 ms, again and again, until the start wait ran
         out ("no slave appeared within 64.32 s", 6 of 48 sessions). Over TCP and TLS the
-        start's reopen stays: without it a master under compose ended "no slave appeared" in
-        one CI run.
-
-        The start's clock runs from when Zenoh has a transport, not from the session's
-        opening: a dial still under way is Zenoh's to finish or redial (open_timeout_ms), and
-        cutting it only starts the same dial again. Timed from the opening, a loaded CI
-        machine, whose TLS handshakes through the compose relay at 200 ms took about the
-        5 s allowed, had each new session cut before the slave's liveliness reached it: the
-        slave saw the master and ran to its time limit, the master ended "no slave appeared".
+        start's reopen stays, its clock running from when Zenoh has a transport: a dial under
+        way is Zenoh's to finish (timed from the opening, a loaded CI machine's TLS handshakes
+        through the compose relay took the 5 s allowed, and each new session was cut before
+        the slave's liveliness reached it: the master ended "no slave appeared").
 
         Returns why it opened a new session ("start", "quiet" or "unheard"), else None."""
         unheard = unheard_s is not None and unheard_s >= 2.0 * self.start_timeout_s

@@ -4,15 +4,17 @@ node's report."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from telehaptic.common.config import Config
 from telehaptic.common.metrics import FORCE_JND_N, reduction_pct, stream_figures
 from telehaptic.common.outcome import COLLIDED, REACHED_GOAL, TIMED_OUT
 from telehaptic.common.ports import STREAMS
 from telehaptic.session import SessionOptions, summary_fields
-from telehaptic.slave.node import SlaveNode
-from telehaptic.slave.plant import Plant
+
+if TYPE_CHECKING:  # types only: `telehaptic report` merges reports and simulates nothing
+    from telehaptic.slave.node import SlaveNode
+    from telehaptic.slave.plant import Plant
 
 
 def slave_side(node: SlaveNode, plant: Plant, map_name: str, time_s: float) -> dict[str, Any]:
