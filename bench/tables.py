@@ -255,6 +255,12 @@ def speed(jobs: int) -> str:
     return realtime_table(repeat=3)
 
 
+def startup(jobs: int) -> str:
+    from bench.startup import startup_table
+
+    return startup_table(repeat=7)
+
+
 def stop_bounds(jobs: int) -> str:
     from bench.stop_bounds import stop_table
 
@@ -542,6 +548,7 @@ FIGURES = (
     Figure("let-go", False, ("default",), let_go),
     Figure("stop-bounds", False, ("default", "dense"), stop_bounds),
     Figure("speed", False, ("default",), speed),
+    Figure("startup", False, ("default",), startup),
     Figure("wire", True, ("default",), wire),
     Figure("sim-vs-run", True, ("default",), sim_vs_run),
     Figure("loop", True, ("default",), loop),
