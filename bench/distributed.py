@@ -6,8 +6,9 @@ latency  one-way latency the pipeline adds on top of the configured delay (Zenoh
          -> relay -> subscriber, two Zenoh sessions, messages of 30 bytes), p50/p99, TCP and
          UDP: 500 messages 20 ms apart, and 100 messages 200 ms apart (a coded stream's
          heartbeat), express and batched
-loop     `telehaptic run --rate-hz 1000` for 20 s, twice with telemetry and twice without:
-         both loops' period p50/p99/max and late ticks
+loop     `telehaptic run --rate-hz 1000` for 20 s, twice with telemetry and twice without,
+         interleaved with a standalone loop that only sleeps to the next millisecond (the
+         machine's floor, `standalone-loop`): each loop's period p50/p99/max and late ticks
 """
 
 from __future__ import annotations
@@ -116,44 +117,63 @@ def _run(*args: str) -> dict:
         return json.loads((run_dir / "summary.json").read_text())
 
 
+LOOP_S = 20.0
+
+
+def standalone_loop(seconds: float = LOOP_S) -> dict:
+    """The machine's floor: telehaptic's FixedRateLoop at 1 kHz with a step that does nothing."""
+    from telehaptic.drivers.loop import FixedRateLoop
+
+    loop = FixedRateLoop(1000.0)
+    ticks = int(seconds * 1000)
+    loop.run(lambda k: k + 1 < ticks)
+    return loop.stats()
+
+
+def _standalone() -> dict:
+    cmd = [sys.executable, "-m", "bench.distributed", "standalone-loop"]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True)
+    return json.loads(done.stdout)
+
+
+def _loop_row(what: str, role: str, lp: dict, floor_p99_ms: float) -> str:
+    pm = lp["period_ms"]
+    return (
+        f"| {what} | {role} | {pm['p50']:.3f} ms | {pm['p99']:.3f} ms | ×{pm['p99'] / floor_p99_ms:.2f} | "
+        f"{pm['max']:.3f} ms | {lp['overruns']} ({100 * lp['overruns'] / lp['ticks']:.1f} %) | {lp['ticks']} |"
+    )
+
+
 def loop_table() -> str:
-    """Twice each, with telemetry (the default: both roles record) and without (--no-recording)."""
+    """Twice each, interleaved: the standalone loop, a session with telemetry (the default:
+    both roles record), one without (--no-recording)."""
     lines = [
-        "| telemetry | role | target | p50 | p99 | max | late ticks | ticks |",
+        "| telemetry | loop | p50 | p99 | p99 against the standalone loop | max | late ticks | ticks |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    session = ["--map", "map1", "--rate-hz", "1000", "--set", "session.perception_divider=50"]
+    session += ["--time-limit", f"{LOOP_S:g}", "--delay-ms", "200"]
     for _ in range(2):
+        floor = _standalone()
+        floor_p99 = floor["period_ms"]["p99"]
+        lines.append(_loop_row("—", "standalone", floor, floor_p99))
         for telemetry in (True, False):
-            s = _run(
-                "--map",
-                "map1",
-                "--rate-hz",
-                "1000",
-                "--set",
-                "session.perception_divider=50",
-                "--time-limit",
-                "20",
-                "--delay-ms",
-                "200",
-                *([] if telemetry else ["--no-recording"]),
-            )
+            s = _run(*session, *([] if telemetry else ["--no-recording"]))
             for role in ("slave", "master"):
-                lp = s["loops"][role]
-                pm = lp["period_ms"]
-                lines.append(
-                    f"| {'on' if telemetry else 'off'} | {role} | 1.000 ms | {pm['p50']:.3f} ms | {pm['p99']:.3f} ms | "
-                    f"{pm['max']:.3f} ms | {lp['overruns']} ({100 * lp['overruns'] / lp['ticks']:.1f} %) | "
-                    f"{lp['ticks']} |"
-                )
+                lines.append(_loop_row("on" if telemetry else "off", role, s["loops"][role], floor_p99))
     return (
-        "`telehaptic run --rate-hz 1000 --set session.perception_divider=50 --time-limit 20` (the wave loop at "
-        "1 kHz, perception at 20 Hz), with telemetry and with `--no-recording`; a late tick starts more than half "
-        "a period after its deadline:\n\n" + "\n".join(lines) + "\n"
+        f"`telehaptic run --rate-hz 1000 --set session.perception_divider=50 --time-limit {LOOP_S:g}` (the wave "
+        "loop at 1 kHz, perception at 20 Hz), with telemetry and with `--no-recording`, interleaved with a "
+        "standalone loop that only sleeps to the next millisecond in a process of its own (the machine's floor); "
+        "a late tick starts more than half a period after its slot:\n\n" + "\n".join(lines) + "\n"
     )
 
 
 def main() -> int:
     what = sys.argv[1:] or ["latency", "loop"]
+    if what == ["standalone-loop"]:  # a child of loop_table
+        print(json.dumps(standalone_loop()))
+        return 0
     for name in what:
         print({"latency": latency_table, "loop": loop_table}[name](), end="")
     return 0

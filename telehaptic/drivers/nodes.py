@@ -12,8 +12,7 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 
 from telehaptic.common.kinematics import Pose
-from telehaptic.common.ports import DIRECTION, Link, stream_of
-from telehaptic.common.wire import decode_frame, part_bytes
+from telehaptic.common.ports import Link
 from telehaptic.master.node import MasterNode, MasterTick
 from telehaptic.master.operators import HandInput
 from telehaptic.slave.node import SlaveNode, SlaveTick
@@ -35,9 +34,9 @@ class Clock(Protocol):
 
 
 class TelemetryLink:
-    """A Link that also tells a telemetry.Telemetry of each packet it sends (at the
-    driver's `clock.now_ns`), so that the recording's sent events are the packets
-    the node counted."""
+    """A Link that also hands a telemetry.Telemetry each frame it sends (at the driver's
+    `clock.now_ns`), so that the recording's sent events are the packets the node counted;
+    the telemetry's flusher decodes them, not the loop."""
 
     def __init__(self, link: Link, tel: Telemetry, clock: Clock) -> None:
         self.link, self.tel, self.clock = link, tel, clock
@@ -47,11 +46,8 @@ class TelemetryLink:
         return self.link.exact
 
     def send(self, key: str, data: bytes) -> None:
-        """A frame: each part is logged on its stream with the bytes it takes in the frame."""
         self.link.send(key, data)
-        direction = DIRECTION[key]
-        for msg in decode_frame(data, direction).parts:
-            self.tel.sent(stream_of(direction, msg), self.clock.now_ns, part_bytes(msg))
+        self.tel.sent_frame(key, self.clock.now_ns, data)
 
     def drain(self, stream: str) -> list[bytes]:
         return self.link.drain(stream)

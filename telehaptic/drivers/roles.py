@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import signal
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -30,7 +31,7 @@ from telehaptic.telemetry.viewer import check_reachable, parse_viewer_address
 
 if TYPE_CHECKING:
     from telehaptic.link.transport import Link
-    from telehaptic.telemetry.recorder import Telemetry
+    from telehaptic.telemetry.process import Telemetry
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,9 @@ class RoleOptions:
     insecure: bool = False
 
 
+SWITCH_INTERVAL_S = 0.0002
+
+
 def run_role(options: RoleOptions, request: SessionOptions, sources: ConfigSources) -> int:
     role = options.role
     chatter.setup(role, options.verbosity)
@@ -75,6 +79,10 @@ def run_role(options: RoleOptions, request: SessionOptions, sources: ConfigSourc
     session = options.session if options.session is not None else cfg.transport.session
     check_session_name(session, "--session")
     tel = _role_telemetry(options, cfg, spec, opts.algorithm, session)
+    # The loop takes the GIL back within 0.2 ms from any other thread of the role (Zenoh's
+    # callbacks, the telemetry's sender, the slave's perception): Python's 5 ms default is
+    # five ticks at 1 kHz
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     link = _open_link(role, cfg, spec, session, listen, connect, security)
     where = ", ".join([*(f"listening on {ep}" for ep in given[0]), *(f"dialling {ep}" for ep in given[1])])
     LOG.info(f"{where}: session '{session}', {spec.name}, {opts.algorithm}, waiting for the {PEER_OF[role]}")
@@ -165,7 +173,7 @@ def _role_telemetry(options: RoleOptions, cfg: Config, spec: MapSpec, algorithm:
     url = check_reachable(parse_viewer_address(options.viewer), role) if options.viewer else None
     if not options.rrd and url is None:
         return None
-    from telehaptic.telemetry.recorder import Telemetry  # loads Rerun: only when needed
+    from telehaptic.telemetry.process import Telemetry  # loads Rerun: only when needed
     from telehaptic.telemetry.sinks import WALL_TIME, Sinks
 
     sinks = Sinks(Path(options.rrd) if options.rrd else None, url)

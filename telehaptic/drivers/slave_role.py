@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import secrets
-import sys
 import threading
 import time
 from typing import TYPE_CHECKING, Any
@@ -44,7 +43,7 @@ from telehaptic.slave.step import Perception, perceive
 
 if TYPE_CHECKING:
     from telehaptic.link.transport import Link as TransportLink
-    from telehaptic.telemetry.recorder import Telemetry
+    from telehaptic.telemetry.process import Telemetry
 
 
 class SlaveRole:
@@ -196,7 +195,6 @@ def run_slave(
     role.chat = Chatter("slave", cfg.session.rate_hz, progress_file)
     done = threading.Event()
     if cfg.session.perception_divider > 1:
-        sys.setswitchinterval(0.0002)  # let the wave loop take the GIL back promptly
         threading.Thread(target=role.perceive_loop, args=(done,), name="perception", daemon=True).start()
     try:
         role.loop.run(role.tick)

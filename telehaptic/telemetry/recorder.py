@@ -1,24 +1,20 @@
 """Telemetry: a session in Rerun, live (a viewer, the web viewer) and on disk.
 
-Each process (the simulated session, or the slave and the master) owns one
-`Telemetry`. The control loop only appends plain values to a queue (a few
-microseconds a tick); a flusher thread drains it every FLUSH_PERIOD_S,
-turns the scalars into columns (`send_columns`, one call per entity and
-batch, not one per sample) and does the geometry of the sonar rays, the PRF
-regions and the VFH+ cells there, off the loop's critical path.
+Each process (the simulated session, or the slave and the master) owns one `Telemetry`. The
+control loop only appends plain values (and the frames it sent) to a queue; a flusher thread
+drains it every FLUSH_PERIOD_S, decodes the frames, turns the scalars into columns
+(`send_columns`, one call per entity and batch) and does the geometry of the sonar rays, the
+PRF regions and the VFH+ cells there, off the loop's critical path.
 
-Both roles of a distributed session log with the same recording id on the
-wall clock (`wall_time`), so the viewer shows them as one recording and the
-`run` (telehaptic.telemetry.recordings) merges their files into `session.rrd`; a simulated session logs on
-its virtual clock (`sim_time`). A failure (no viewer, disk full) is reported
-once and the session goes on without telemetry.
+Both roles of a distributed session log with the same recording id on the wall clock
+(`wall_time`), so the viewer shows them as one recording and `run` merges their files into
+`session.rrd` (telemetry.recordings); a simulated session logs on its virtual clock
+(`sim_time`). A failure (no viewer, disk full) is reported once and the session goes on.
 
 Entities (docs/viewer.md explains the panels):
   /map/walls, /map/obstacles, /map/goal, /map/start      static, from the map
   /map/robot (footprint), /map/robot/heading, /map/trail
-  /map/operator_view, /map/operator_view/heading           where the operator believes the robot is:
-                                                           the guidance's pose, tau old, with the
-                                                           heading it acts on (operator.heading)
+  /map/operator_view, /map/operator_view/heading           the guidance's pose, tau old (operator.heading)
   /map/sonar/rays, /map/sonar/hits                         measured ranges, noise and all
   /map/prf/critical, /map/prf/outline                      eq. 2-9, 2-10 at the current speed
   /map/vfh/cells, /map/vfh/direction                       active window c_ij; gamma_c
@@ -31,8 +27,7 @@ Entities (docs/viewer.md explains the panels):
   /rates/<stream>/packets_per_s, /rates/<stream>/bytes_per_s
   /energy/...                                              eq. 3-18
   /loop/<role>_period_ms                                   distributed sessions
-  /link/rtt_s                                              the round trip the master measures
-                                                           from the echoes (distributed sessions)
+  /link/rtt_s                                              the master's round trip (its echoes)
   /automaton                                               state changes (text log)
 """
 
@@ -54,6 +49,8 @@ from telehaptic.common import vfh
 from telehaptic.common.automaton import State
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
+from telehaptic.common.ports import DIRECTION, stream_of
+from telehaptic.common.wire import decode_frame, part_bytes
 from telehaptic.files import copy_into, is_device
 from telehaptic.telemetry.draw import COLOR_BELIEVED, COLOR_ROBOT, log_footprints, log_perceptions
 from telehaptic.telemetry.layout import SERIES_STYLE, blueprint, log_map
@@ -81,8 +78,8 @@ class _Batch:
 
 
 class Telemetry:
-    """One process's part of a session recording. The `tick`, `sent`, `state` and
-    `perception` calls are cheap and safe from the control loop; all Rerun work
+    """One process's part of a session recording. The `tick`, `sent`, `sent_frame`, `state`
+    and `perception` calls are cheap and safe from the control loop; all Rerun work
     happens on the flusher thread."""
 
     def __init__(
@@ -152,6 +149,11 @@ class Telemetry:
         """One packet of `stream` left this process."""
         if self.enabled:
             self._queue.append(("sent", t_ns, stream, nbytes))
+
+    def sent_frame(self, key: str, t_ns: int, frame: bytes) -> None:
+        """A frame left this process on link key `key`: each part on its stream, decoded later."""
+        if self.enabled:
+            self._queue.append(("frame", t_ns, key, frame))
 
     def state(self, t_ns: int, state: int) -> None:
         """The automaton's state; a text entry when it changes."""
@@ -284,11 +286,11 @@ class Telemetry:
                     batch.poses_t.append(t_ns)
                     batch.poses.append(item[3])
             elif kind == "sent":
-                stream, nbytes = item[2], item[3]
-                ts, bs = batch.events.setdefault(stream, ([], []))
-                ts.append(t_ns)
-                bs.append(nbytes)
-                self._rates.setdefault(stream, RateBins()).add(t_ns, nbytes, batch.closed.setdefault(stream, []))
+                self._collect_sent(batch, t_ns, item[2], item[3])
+            elif kind == "frame":
+                direction = DIRECTION[item[2]]
+                for msg in decode_frame(item[3], direction).parts:
+                    self._collect_sent(batch, t_ns, stream_of(direction, msg), part_bytes(msg))
             elif kind == "state":
                 self._rec.set_time(self.timeline, **self._time(t_ns))
                 state = State(int(item[2]))
@@ -300,6 +302,12 @@ class Telemetry:
                 batch.believed_t.append(t_ns)
                 batch.believed.append(item[2])
         return batch
+
+    def _collect_sent(self, batch: _Batch, t_ns: int, stream: str, nbytes: int) -> None:
+        ts, bs = batch.events.setdefault(stream, ([], []))
+        ts.append(t_ns)
+        bs.append(nbytes)
+        self._rates.setdefault(stream, RateBins()).add(t_ns, nbytes, batch.closed.setdefault(stream, []))
 
     def _tick_series(self, times_ns: list[int], rows: list[dict]) -> None:
         """The ticks' scalars, one column per entity. A role's ticks all carry the same
