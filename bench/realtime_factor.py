@@ -1,14 +1,18 @@
 """Real-time factor of simulated sessions: simulated seconds per wall second, on the
 compiled perception and on its numpy reference side by side (slave/fast.py).
 
-    .venv/bin/python -m bench.realtime_factor [--repeat N]
+    .venv/bin/python -m bench.realtime_factor [--repeat N] [--grid]
 
 A 30 s session (time limit 30 s) on map 2, seed 0, no delay, for PRF and
 VFH+ at the thesis's rate (20 Hz) and at 1 kHz (perception every tick, and
-every 50th tick = 20 Hz, as docs/design.md allows). Each perception runs in a child
-process of its own (`--one reference|compiled`: the choice is made at import), the two
-interleaved repeat by repeat so that the machine's load falls on both alike. Prints a
-Markdown table for BENCHMARKS.md; the median of N repeats.
+every 50th tick = 20 Hz, as docs/design.md allows): its real-time factor, and the slave's
+ticks per second (drivers.nodes.robot_tick: sensing, the node's tick, the robot's move).
+Each perception runs in a child process of its own (`--one reference|compiled`: the choice
+is made at import), the two interleaved repeat by repeat so that the machine's load falls
+on both alike. `--grid` also times the thesis's grid (`telehaptic experiment
+config/experiments/thesis.toml --jobs 2`, 900 runs) on each, in units of one `sim` process
+of map 2 with VFH+ from the shell. Prints Markdown tables for BENCHMARKS.md; the median of
+N repeats (the grid once each).
 """
 
 from __future__ import annotations
@@ -20,7 +24,10 @@ import platform
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
+from typing import Any
 
 CASES = [  # (algorithm, rate_hz, perception_divider)
     ("prf", 20.0, 1),
@@ -36,18 +43,32 @@ MODES = ("reference", "compiled")
 def one_pass() -> list[dict[str, float]]:
     """Every case once in this process: its simulated and wall seconds."""
     from telehaptic.configfile import load_config
-    from telehaptic.drivers.sim import run_sim
+    from telehaptic.drivers import sim as sim_driver
     from telehaptic.maps_io import load_map
     from telehaptic.session import SessionOptions
 
     spec = load_map("map2", load_config().robot.body_radius_m)
+    untimed = sim_driver.robot_tick
+    spent = [0.0, 0]
+
+    def timed(*args: Any, **kwargs: Any) -> Any:  # the slave's tick, timed where the driver calls it
+        t0 = time.perf_counter()
+        try:
+            return untimed(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - t0
+            spent[1] += 1
+
+    sim_driver.robot_tick = timed
     out = []
     for algorithm, rate, divider in CASES:
         cfg = load_config(overrides=[f"session.perception_divider={divider}"])
         opts = SessionOptions(map="map2", algorithm=algorithm, rate_hz=rate, time_limit_s=30.0)
+        spent[:] = [0.0, 0]
         t0 = time.perf_counter()
-        summary = run_sim(opts, cfg, spec)
-        out.append({"simulated_s": summary["time_s"], "wall_s": time.perf_counter() - t0})
+        summary = sim_driver.run_sim(opts, cfg, spec)
+        wall = time.perf_counter() - t0
+        out.append({"simulated_s": summary["time_s"], "wall_s": wall, "slave_ticks_per_s": spent[1] / spent[0]})
     return out
 
 
@@ -66,22 +87,27 @@ def realtime_table(repeat: int = 3) -> str:
     """The Markdown table: each case's simulated and wall seconds on each perception, the
     median of `repeat`."""
     walls: dict[str, list[list[float]]] = {mode: [[] for _ in CASES] for mode in MODES}
+    rates: dict[str, list[list[float]]] = {mode: [[] for _ in CASES] for mode in MODES}
     simulated = [0.0] * len(CASES)
     for _ in range(repeat):
         for mode in MODES:
             for i, case in enumerate(_child(mode)):
                 walls[mode][i].append(case["wall_s"])
+                rates[mode][i].append(case["slave_ticks_per_s"])
                 simulated[i] = case["simulated_s"]  # the same on both: tests/slave/test_fast.py
     lines = [
         "| algorithm | loop rate | perception | simulated s | wall s, reference | wall s, compiled "
-        "| real-time factor, reference | real-time factor, compiled | speed-up |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| real-time factor, reference | real-time factor, compiled | speed-up "
+        "| slave ticks/s, reference | slave ticks/s, compiled |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for i, (algorithm, rate, divider) in enumerate(CASES):
         ref, ours = (statistics.median(walls[mode][i]) for mode in MODES)
+        ref_tps, our_tps = (statistics.median(rates[mode][i]) for mode in MODES)
         lines.append(
             f"| {algorithm} | {rate:g} Hz | {rate / divider:g} Hz | {simulated[i]:.2f} | {ref:.3f} | {ours:.3f} | "
-            f"{simulated[i] / ref:.1f} | {simulated[i] / ours:.1f} | ×{ref / ours:.2f} |"
+            f"{simulated[i] / ref:.1f} | {simulated[i] / ours:.1f} | ×{ref / ours:.2f} | "
+            f"{ref_tps:,.0f} | {our_tps:,.0f} |"
         )
     return (
         f"A 30 s session on map 2, seed 0, no delay, in one process, on the numpy reference "
@@ -91,9 +117,41 @@ def realtime_table(repeat: int = 3) -> str:
     )
 
 
+def _shell_s(argv: list[str], mode: str) -> float:
+    """Wall seconds of a telehaptic command from the shell, on one perception."""
+    from bench.grid import ROOT
+
+    env = {**os.environ, "TELEHAPTIC_PERCEPTION": mode}
+    t0 = time.perf_counter()
+    script = str(Path(sys.executable).with_name("telehaptic"))
+    done = subprocess.run([script, *argv], capture_output=True, env=env, cwd=ROOT)
+    if done.returncode != 0:
+        raise RuntimeError(f"telehaptic {' '.join(argv)}: exit {done.returncode}")
+    return time.perf_counter() - t0
+
+
+def grid_table() -> str:
+    """The thesis's grid on each perception, once, against one `sim` process on it."""
+    rows = []
+    for mode in MODES:
+        one = statistics.median(_shell_s(["sim", "--map", "map2", "--algorithm", "vfh"], mode) for _ in range(3))
+        with tempfile.TemporaryDirectory() as out:
+            grid = _shell_s(["experiment", "config/experiments/thesis.toml", "--jobs", "2", "--out", out], mode)
+        rows.append((mode, one, grid))
+    lines = ["| perception | one `sim`, s | the grid, s | the grid in `sim` processes |", "|---|---|---|---|"]
+    lines += [f"| {mode} | {one:.2f} | {grid:.0f} | {grid / one:.0f} |" for mode, one, grid in rows]
+    speedup = rows[0][2] / rows[1][2]
+    return (
+        "\nThe thesis's grid, `telehaptic experiment config/experiments/thesis.toml --jobs 2` (900 runs and its "
+        "figures), against one `telehaptic sim --map map2 --algorithm vfh` (the median of 3), on each "
+        f"perception; the compiled grid is ×{speedup:.2f} the reference's:\n\n" + "\n".join(lines) + "\n"
+    )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--grid", action="store_true", help="also time the thesis's grid on each perception")
     ap.add_argument("--one", choices=MODES, help=argparse.SUPPRESS)  # a child: one pass, as JSON
     args = ap.parse_args()
     if args.one is not None:
@@ -109,6 +167,8 @@ def main() -> int:
         f"Python {platform.python_version()}"
     )
     print(realtime_table(args.repeat), end="")
+    if args.grid:
+        print(grid_table(), end="")
     return 0
 
 

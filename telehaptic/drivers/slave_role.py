@@ -43,7 +43,7 @@ from telehaptic.slave.step import Perception, perceive
 
 if TYPE_CHECKING:
     from telehaptic.link.transport import Link as TransportLink
-    from telehaptic.telemetry.process import Telemetry
+    from telehaptic.telemetry.recorder import Telemetry
 
 
 class SlaveRole:
