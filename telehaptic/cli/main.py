@@ -26,8 +26,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command in ("config", "view", "certs", "pair"):
             from telehaptic.cli import tools  # the commands that simulate nothing: no numpy, no nodes
 
-            run = {"config": tools.cmd_config, "view": tools.cmd_view, "certs": tools.cmd_certs}
-            return (run | {"pair": tools.cmd_pair})[args.command](args)
+            return getattr(tools, f"cmd_{args.command}")(args)
         if args.command in ("sim", "experiment"):
             from telehaptic.cli import commands  # the simulating commands, in this process
 
