@@ -1,5 +1,5 @@
 # slave <- netem <- master, each in its own container on one bridge network.
-#   mkdir -p runs/compose && docker compose run --rm pair && docker compose up
+#   mkdir -p runs/compose && docker compose run --rm --no-deps pair && docker compose up
 #                                                     (podman-compose: the same)
 # The first step pairs the roles once: runs/compose/session.pair (mode 0600) holds the
 # session's credentials, and both roles speak mutual TLS with it (docs/security.md); the

@@ -160,9 +160,8 @@ class Link:
         transport opened and closed within 2 ms, again and again, until the start wait ran
         out ("no slave appeared within 64.32 s", 6 of 48 sessions). Over TCP and TLS the
         start's reopen stays, its clock running from when Zenoh has a transport: a dial under
-        way is Zenoh's to finish (timed from the opening, a loaded CI machine's TLS handshakes
-        through the compose relay took the 5 s allowed, and each new session was cut before
-        the slave's liveliness reached it: the master ended "no slave appeared").
+        way is Zenoh's to finish, and cut it would only start again (a TLS handshake through
+        a relay at 200 ms takes its round trips, longer on a loaded machine).
 
         Returns why it opened a new session ("start", "quiet" or "unheard"), else None."""
         unheard = unheard_s is not None and unheard_s >= 2.0 * self.start_timeout_s

@@ -88,9 +88,8 @@ def test_over_tcp_only_the_start_is_unstuck(answered):
 
 @pytest.mark.parametrize("dialler", ["tcp", "udp"], indirect=True)
 def test_a_dial_nothing_has_answered_yet_is_not_cut(dialler):
-    """A slow handshake (a loaded machine, a relay at 200 ms: about 5 s under TLS) is Zenoh's
-    to finish or dial again; a new session would only start the same dial anew, and timed
-    from the opening it cut every one before the peer's liveliness came."""
+    """A slow handshake (a relay at 200 ms under TLS, a loaded machine) is Zenoh's to finish
+    or dial again: a new session would only start the same dial anew."""
     for now_s in (200.0, 201.5, 205.0, 230.0):
         assert dialler.unstick(now_s, False) is None
     assert dialler.reopened == 0

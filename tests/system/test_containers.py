@@ -82,13 +82,23 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
     os.chown(reports, 1234, 1234)  # a host user's folder: the roles must write it as that user
     project = f"thtest{os.getpid()}"
     paired = subprocess.run(
-        ["podman-compose", "-p", project, "run", "--rm", "pair"],
+        ["podman-compose", "-p", project, "run", "--rm", "--no-deps", "pair"],
         cwd=tmp_path,
         capture_output=True,
         text=True,
         timeout=120,
     )
     assert paired.returncode == 0, paired.stdout[-2000:] + paired.stderr[-2000:]
+    # the pairing step starts no role: podman-compose 1.0's `run` without --no-deps started the
+    # whole file in the background, and `up` then started a finished master a second time
+    early = subprocess.run(
+        ["podman", "ps", "-a", "--filter", f"label=io.podman.compose.project={project}", "--format", "{{.Names}}"],
+        capture_output=True,
+        text=True,
+    )
+    if early.stdout.split():
+        subprocess.run(["podman-compose", "-p", project, "down"], cwd=tmp_path, capture_output=True, timeout=120)
+    assert early.stdout.split() == [], early.stdout
     pair_file = reports / "session.pair"
     assert pair_file.stat().st_uid == 1234 and pair_file.stat().st_mode & 0o777 == 0o600
     up = subprocess.Popen(
@@ -118,7 +128,7 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
             capture_output=True,
             text=True,
         )
-        # each role's lines whole, from the start (podman-compose's `up` attaches late)
+        # each role's lines whole, whatever podman-compose's own output did with them
         said = "".join(
             subprocess.run(["podman", "logs", f"{project}_{role}_1"], capture_output=True, text=True).stderr
             for role in ("slave", "netem", "master")
@@ -129,6 +139,7 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
     exits = {re.sub(rf"^{project}_|_1$", "", c["Names"][0]): c["ExitCode"] for c in json.loads(states.stdout)}
     exits.pop("pair", None)  # the pairing step, run again by `up`: it keeps the file
     assert exits == {"slave": 0, "netem": 0, "master": 0}, f"{exits}\n{said}"
+    assert said.count("telehaptic master: dialling") == 1, said  # one master, started once
     assert "telehaptic master: the slave is here and agrees" in said, said
     for role in ("slave", "master", "netem"):
         path = reports / f"{role}.json"
