@@ -20,6 +20,13 @@ RUN apt-get update && apt-get install -y --no-install-recommends openssl \
 # The dependencies, in a venv of their own, before the sources: a code change does not
 # reinstall them.
 FROM base AS deps
+# a C compiler for the compiled perception (slave/_perception.pyx), in this stage only: the
+# images take the venv from here, not the compiler; Python's headers too where the base lacks
+# them (a Debian python3.11 in place of python.org's build)
+RUN apt-get update && apt-get install -y --no-install-recommends gcc libc6-dev \
+ && { test -f "$(python -c 'import sysconfig; print(sysconfig.get_paths()["include"])')/Python.h" \
+      || apt-get install -y --no-install-recommends libpython3.11-dev; } \
+ && rm -rf /var/lib/apt/lists/*
 COPY config/lock/runtime.txt /tmp/runtime.txt
 RUN python -m venv /opt/venv && /opt/venv/bin/pip install --require-hashes -r /tmp/runtime.txt
 WORKDIR /src

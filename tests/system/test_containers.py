@@ -141,6 +141,7 @@ def test_compose_up_ends_by_itself_with_three_reports_on_the_host(image, tmp_pat
     assert exits == {"slave": 0, "netem": 0, "master": 0}, f"{exits}\n{said}"
     assert said.count("telehaptic master: dialling") == 1, said  # one master, started once
     assert "telehaptic master: the slave is here and agrees" in said, said
+    assert "numpy reference" not in said, said  # the image's slave runs the compiled perception
     for role in ("slave", "master", "netem"):
         path = reports / f"{role}.json"
         assert path.stat().st_uid == 1234, role
