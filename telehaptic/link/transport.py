@@ -181,7 +181,8 @@ class Link:
             # had opened it, after a first handshake lost to reordering)
             self._stuck_since = appeared
         if now_s - self._stuck_since >= self.start_timeout_s:
-            self._stuck_since = now_s  # the new transport gets start_timeout_s of its own
+            # the new transport gets start_timeout_s of its own: at the start, from when it connects
+            self._stuck_since = now_s if started else None
             self.reopened += 1
             self.close()
             self._open()

@@ -212,3 +212,25 @@ def test_over_tcp_a_publisher_is_never_declared_again(dialler):
     """TCP loses no declaration: an unmatched publisher there is a peer not yet here."""
     dialler.peer_alive.set()
     assert not dialler.rematch(100.0) and not dialler.rematch(200.0) and dialler.redeclared == 0
+
+
+def test_a_new_session_at_the_start_gets_its_timeout_from_when_it_connects():
+    """The start's new session is a new dial: cut again before it has a transport, it would
+    never get one (its clock starts when Zenoh connects, as the first session's did)."""
+    port = _free_port(socket.SOCK_STREAM)
+    cfg = load_config()
+    listener = zenoh.open(zenoh_config([f"tcp/127.0.0.1:{port}"], [], cfg.transport))
+    link = Link("unstick-test", "master", [], [f"tcp/127.0.0.1:{port}"], cfg.transport)
+    link.start_timeout_s = 1.0
+    try:
+        deadline = time.monotonic() + 10.0
+        while not link.connected() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        link.unstick(200.0, False)  # connected: the clock runs
+        listener.close()  # from now on nothing answers
+        assert link.unstick(201.5, False) == "start" and link.reopened == 1
+        for now_s in (203.0, 205.0, 230.0):
+            assert link.unstick(now_s, False) is None
+        assert link.reopened == 1  # the new dial is not cut: nothing has answered it
+    finally:
+        link.close()
