@@ -120,14 +120,10 @@ def realtime_table(repeat: int = 3) -> str:
 def _shell_s(argv: list[str], mode: str) -> float:
     """Wall seconds of a telehaptic command from the shell, on one perception."""
     from bench.grid import ROOT
+    from bench.startup import wall_s
 
-    env = {**os.environ, "TELEHAPTIC_PERCEPTION": mode}
-    t0 = time.perf_counter()
     script = str(Path(sys.executable).with_name("telehaptic"))
-    done = subprocess.run([script, *argv], capture_output=True, env=env, cwd=ROOT)
-    if done.returncode != 0:
-        raise RuntimeError(f"telehaptic {' '.join(argv)}: exit {done.returncode}")
-    return time.perf_counter() - t0
+    return wall_s([script, *argv], {**os.environ, "TELEHAPTIC_PERCEPTION": mode}, ROOT)
 
 
 def grid_table() -> str:

@@ -38,9 +38,10 @@ def _commands(tmp: Path) -> list[tuple[str, list[str], str | None]]:
     ]
 
 
-def _wall_s(argv: list[str]) -> float:
+def wall_s(argv: list[str], env: dict[str, str] | None = None, cwd: Path | None = None) -> float:
+    """Wall seconds of one command, as a fresh process; RuntimeError when it fails."""
     t0 = time.perf_counter()
-    done = subprocess.run(argv, capture_output=True, text=True)
+    done = subprocess.run(argv, capture_output=True, text=True, env=env, cwd=cwd)
     wall = time.perf_counter() - t0
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(argv)}: exit {done.returncode}: {done.stderr.strip()[-300:]}")
@@ -53,7 +54,7 @@ def startup_table(repeat: int = 7) -> str:
         walls: dict[str, list[float]] = {name: [] for name, _, _ in commands}
         for _ in range(repeat):
             for name, argv, _ in commands:
-                walls[name].append(_wall_s(argv))
+                walls[name].append(wall_s(argv))
     medians = {name: statistics.median(w) for name, w in walls.items()}
     lines = ["| command | median s | against | ratio |", "|---|---|---|---|"]
     for name, _, base in commands:

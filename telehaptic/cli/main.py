@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command in ("sim", "experiment"):
             from telehaptic.cli import commands  # the simulating commands, in this process
 
-            return (commands.cmd_sim if args.command == "sim" else commands.cmd_experiment)(args)
+            return getattr(commands, f"cmd_{args.command}")(args)
         if args.command == "report":
             from telehaptic.cli.report import cmd_report  # each command loads only its own wing
 

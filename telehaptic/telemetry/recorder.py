@@ -78,8 +78,8 @@ class _Batch:
 
 
 class Telemetry:
-    """One process's part of a session recording. The `tick`, `sent`, `sent_frame`, `state`
-    and `perception` calls are cheap and safe from the control loop; all Rerun work
+    """One process's part of a session recording. The `tick`, `sent_frame`, `state` and
+    `perception` calls are cheap and safe from the control loop; all Rerun work
     happens on the flusher thread."""
 
     def __init__(
@@ -144,11 +144,6 @@ class Telemetry:
             self._queue.append(("tick", t_ns, values, pose))
             if believed is not None:
                 self._queue.append(("believed", t_ns, believed))
-
-    def sent(self, stream: str, t_ns: int, nbytes: int) -> None:
-        """One packet of `stream` left this process."""
-        if self.enabled:
-            self._queue.append(("sent", t_ns, stream, nbytes))
 
     def sent_frame(self, key: str, t_ns: int, frame: bytes) -> None:
         """A frame left this process on link key `key`: each part on its stream, decoded later."""
@@ -285,12 +280,14 @@ class Telemetry:
                 if item[3] is not None:
                     batch.poses_t.append(t_ns)
                     batch.poses.append(item[3])
-            elif kind == "sent":
-                self._collect_sent(batch, t_ns, item[2], item[3])
-            elif kind == "frame":
+            elif kind == "frame":  # each part a packet of its stream, with the bytes it takes
                 direction = DIRECTION[item[2]]
                 for msg in decode_frame(item[3], direction).parts:
-                    self._collect_sent(batch, t_ns, stream_of(direction, msg), part_bytes(msg))
+                    stream, nbytes = stream_of(direction, msg), part_bytes(msg)
+                    ts, bs = batch.events.setdefault(stream, ([], []))
+                    ts.append(t_ns)
+                    bs.append(nbytes)
+                    self._rates.setdefault(stream, RateBins()).add(t_ns, nbytes, batch.closed.setdefault(stream, []))
             elif kind == "state":
                 self._rec.set_time(self.timeline, **self._time(t_ns))
                 state = State(int(item[2]))
@@ -302,12 +299,6 @@ class Telemetry:
                 batch.believed_t.append(t_ns)
                 batch.believed.append(item[2])
         return batch
-
-    def _collect_sent(self, batch: _Batch, t_ns: int, stream: str, nbytes: int) -> None:
-        ts, bs = batch.events.setdefault(stream, ([], []))
-        ts.append(t_ns)
-        bs.append(nbytes)
-        self._rates.setdefault(stream, RateBins()).add(t_ns, nbytes, batch.closed.setdefault(stream, []))
 
     def _tick_series(self, times_ns: list[int], rows: list[dict]) -> None:
         """The ticks' scalars, one column per entity. A role's ticks all carry the same
