@@ -1,5 +1,6 @@
 """Real-time factor of simulated sessions: simulated seconds per wall second, on the
-compiled perception and on its numpy reference side by side (slave/fast.py).
+compiled perception and on its numpy reference side by side (slave/fast.py), and against
+the commit before the compiled perception (BEFORE).
 
     .venv/bin/python -m bench.realtime_factor [--repeat N] [--grid]
 
@@ -9,10 +10,12 @@ every 50th tick = 20 Hz, as docs/design.md allows): its real-time factor, and th
 ticks per second (drivers.nodes.robot_tick: sensing, the node's tick, the robot's move).
 Each perception runs in a child process of its own (`--one reference|compiled`: the choice
 is made at import), the two interleaved repeat by repeat so that the machine's load falls
-on both alike. `--grid` also times the thesis's grid (`telehaptic experiment
-config/experiments/thesis.toml --jobs 2`, 900 runs) on each, in units of one `sim` process
-of map 2 with VFH+ from the shell. Prints Markdown tables for BENCHMARKS.md; the median of
-N repeats (the grid once each).
+on both alike. The sessions at 20 Hz also run through the command line (`sim`, its second
+run in a process, timed) on BEFORE's code, taken from git into a temporary directory and
+run on this venv, interleaved with this commit's. `--grid` also times the thesis's grid
+(`telehaptic experiment config/experiments/thesis.toml --jobs 2`, 900 runs, each commit's
+own file) on each, in units of one `sim` process of map 2 with VFH+ from the shell. Prints
+Markdown tables for BENCHMARKS.md; the median of N repeats (the grid once each).
 """
 
 from __future__ import annotations
@@ -38,6 +41,19 @@ CASES = [  # (algorithm, rate_hz, perception_divider)
     ("vfh", 1000.0, 1),
 ]
 MODES = ("reference", "compiled")
+BEFORE = "5f9ad1d"  # the last commit before the compiled perception: the baseline of the A/B
+SESSION_CODE = """
+import contextlib, io, json, sys, tempfile, time
+from telehaptic.cli.main import main
+with tempfile.TemporaryDirectory() as tmp:
+    argv = [*sys.argv[1:], "--json", tmp + "/summary.json"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        main(argv)  # the first run imports what the command needs
+        t0 = time.perf_counter()
+        main(argv)
+        wall_s = time.perf_counter() - t0
+    print(json.dumps({"wall_s": wall_s, "simulated_s": json.load(open(tmp + "/summary.json"))["time_s"]}))
+"""
 
 
 def one_pass() -> list[dict[str, float]]:
@@ -117,30 +133,92 @@ def realtime_table(repeat: int = 3) -> str:
     )
 
 
-def _shell_s(argv: list[str], mode: str) -> float:
-    """Wall seconds of a telehaptic command from the shell, on one perception."""
+def before_env(into: Path) -> dict[str, str]:
+    """BEFORE's code, laid out as installed (a tree of links under `into`) for this venv's
+    Python: the environment that runs it. Its `telehaptic` is found before this checkout's
+    (PYTHONPATH comes before the editable install's finder); it has no compiled perception."""
     from bench.grid import ROOT
-    from bench.startup import wall_s
 
-    script = str(Path(sys.executable).with_name("telehaptic"))
-    return wall_s([script, *argv], {**os.environ, "TELEHAPTIC_PERCEPTION": mode}, ROOT)
+    src, pkg = into / "src", into / "pkg" / "telehaptic"
+    src.mkdir(parents=True)
+    pkg.mkdir(parents=True)
+    archive = subprocess.run(["git", "archive", BEFORE], cwd=ROOT, capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
+    for entry in (src / "telehaptic").iterdir():
+        (pkg / entry.name).symlink_to(entry)
+    for folder in ("common", "master", "slave", "netem", "config"):  # pyproject.toml's package-dir
+        (pkg / folder).symlink_to(src / folder)
+    return {**os.environ, "PYTHONPATH": str(into / "pkg"), "TELEHAPTIC_PERCEPTION": "reference"}
+
+
+def _session(argv: list[str], env: dict[str, str], cwd: Path) -> dict[str, float]:
+    cmd = [sys.executable, "-c", SESSION_CODE, *argv]
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=cwd)
+    if done.returncode != 0:
+        raise RuntimeError(f"sim {' '.join(argv)}: {done.stderr.strip()[-300:]}")
+    return json.loads(done.stdout)
+
+
+def before_table(repeat: int = 3) -> str:
+    """One session at 20 Hz through the command line on BEFORE, the reference and the
+    compiled perception, interleaved: the median of `repeat` wall seconds each."""
+    from bench.grid import ROOT
+
+    with tempfile.TemporaryDirectory() as tmp:
+        envs = {BEFORE: before_env(Path(tmp))} | {m: {**os.environ, "TELEHAPTIC_PERCEPTION": m} for m in MODES}
+        walls: dict[tuple[str, str], list[float]] = {}
+        simulated: dict[str, float] = {}
+        for _ in range(repeat):
+            for algorithm in ("prf", "vfh"):
+                argv = ["sim", "--map", "map2", "--algorithm", algorithm, "--time-limit", "30"]
+                for name, env in envs.items():
+                    run = _session(argv, env, ROOT)
+                    walls.setdefault((algorithm, name), []).append(run["wall_s"])
+                    simulated[algorithm] = run["simulated_s"]
+    lines = [
+        f"| algorithm | simulated s | wall s, {BEFORE} | wall s, reference | wall s, compiled "
+        f"| real-time factor, {BEFORE} | real-time factor, compiled | compiled against {BEFORE} |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for algorithm in ("prf", "vfh"):
+        before, ref, ours = (statistics.median(walls[(algorithm, name)]) for name in (BEFORE, *MODES))
+        sim_s = simulated[algorithm]
+        lines.append(
+            f"| {algorithm} | {sim_s:.2f} | {before:.3f} | {ref:.3f} | {ours:.3f} | {sim_s / before:.1f} "
+            f"| {sim_s / ours:.1f} | ×{before / ours:.2f} |"
+        )
+    return (
+        f"\nThe same sessions at 20 Hz through the command line (`telehaptic sim --map map2 --algorithm ALG "
+        f"--time-limit 30`, the second run in a process), on commit {BEFORE} (the last before the compiled "
+        f"perception) and on this commit, interleaved; the median of {repeat}:\n\n" + "\n".join(lines) + "\n"
+    )
 
 
 def grid_table() -> str:
-    """The thesis's grid on each perception, once, against one `sim` process on it."""
+    """The thesis's grid on BEFORE and on each perception, once, against one `sim` process on it."""
+    from bench.grid import ROOT
+    from bench.startup import wall_s
+
     rows = []
-    for mode in MODES:
-        one = statistics.median(_shell_s(["sim", "--map", "map2", "--algorithm", "vfh"], mode) for _ in range(3))
-        with tempfile.TemporaryDirectory() as out:
-            grid = _shell_s(["experiment", "config/experiments/thesis.toml", "--jobs", "2", "--out", out], mode)
-        rows.append((mode, one, grid))
-    lines = ["| perception | one `sim`, s | the grid, s | the grid in `sim` processes |", "|---|---|---|---|"]
-    lines += [f"| {mode} | {one:.2f} | {grid:.0f} | {grid / one:.0f} |" for mode, one, grid in rows]
-    speedup = rows[0][2] / rows[1][2]
+    with tempfile.TemporaryDirectory() as tmp:
+        envs = {BEFORE: before_env(Path(tmp))} | {m: {**os.environ, "TELEHAPTIC_PERCEPTION": m} for m in MODES}
+        for name, env in envs.items():
+            cwd = Path(tmp) / "src" if name == BEFORE else ROOT  # each commit's own grid file
+            script = str(Path(sys.executable).with_name("telehaptic"))
+            sim = [script, "sim", "--map", "map2", "--algorithm", "vfh"]
+            one = statistics.median(wall_s(sim, env, cwd) for _ in range(3))
+            with tempfile.TemporaryDirectory() as out:
+                grid_argv = [script, "experiment", "config/experiments/thesis.toml", "--jobs", "2", "--out", out]
+                grid = wall_s(grid_argv, env, cwd)
+            rows.append((name, one, grid))
+    lines = ["| code | one `sim`, s | the grid, s | the grid in `sim` processes |", "|---|---|---|---|"]
+    names = {BEFORE: f"{BEFORE} (before)", "reference": "this commit, reference", "compiled": "this commit, compiled"}
+    lines += [f"| {names[name]} | {one:.2f} | {grid:.0f} | {grid / one:.0f} |" for name, one, grid in rows]
     return (
         "\nThe thesis's grid, `telehaptic experiment config/experiments/thesis.toml --jobs 2` (900 runs and its "
-        "figures), against one `telehaptic sim --map map2 --algorithm vfh` (the median of 3), on each "
-        f"perception; the compiled grid is ×{speedup:.2f} the reference's:\n\n" + "\n".join(lines) + "\n"
+        f"figures), against one `telehaptic sim --map map2 --algorithm vfh` (the median of 3), on commit {BEFORE} "
+        f"and on this commit's two perceptions, one after another; the compiled grid is ×{rows[0][2] / rows[2][2]:.2f} "
+        f"{BEFORE}'s and ×{rows[1][2] / rows[2][2]:.2f} the reference's:\n\n" + "\n".join(lines) + "\n"
     )
 
 
@@ -163,6 +241,7 @@ def main() -> int:
         f"Python {platform.python_version()}"
     )
     print(realtime_table(args.repeat), end="")
+    print(before_table(args.repeat), end="")
     if args.grid:
         print(grid_table(), end="")
     return 0

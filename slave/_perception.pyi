@@ -69,3 +69,15 @@ def force_from_polar(
     polar: np.ndarray, theta_rad: float, half_width_rad: float, tau_low: float, m_ref: float
 ) -> tuple[float, int]: ...
 def masked_histogram(binary: np.ndarray, theta_rad: float, lo: float, hi: float, out: np.ndarray) -> None: ...
+def prf_total(
+    points: np.ndarray,
+    ax: float,
+    ay: float,
+    l_crit: float,
+    l_out: float,
+    r_crit: float,
+    r_out: float,
+    r_out2: float,
+    shape: int,
+    aggregation: int,
+) -> tuple[float, float]: ...

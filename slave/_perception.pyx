@@ -10,9 +10,9 @@ wall divides by zero and gives an infinite or NaN t, which the reference refuses
 
 # slave/fast.py loads only the build of these kernels it was written for (one left by an
 # earlier checkout's editable install is refused, not called with other arguments)
-KERNELS_VERSION = 1
+KERNELS_VERSION = 2
 
-from libc.math cimport INFINITY, M_PI, asin, atan2, ceil, fabs, floor, fmod, hypot, isfinite, sqrt
+from libc.math cimport INFINITY, M_PI, asin, atan2, ceil, cos, fabs, floor, fmod, hypot, isfinite, sqrt
 
 
 def cast(
@@ -315,3 +315,121 @@ def masked_histogram(const unsigned char[::1] binary, double theta_rad, double l
     for k in range(n):
         dev = _wrap_pi(k * alpha - theta_rad)
         out[k] = 0 if binary[k] == 0 and dev > lo and dev < hi else 1
+
+
+cdef inline double _clip(double v, double lo, double hi):
+    v = v if v >= lo else lo  # np.clip: minimum(maximum(v, lo), hi), numpy's comparisons
+    return v if v <= hi else hi
+
+
+cdef inline double _disc_exit(double bx, double by, double nx, double ny, double cx, double cy, double r2):
+    """telehaptic.common.prf._disc_exit for one point (-INFINITY where the reference's is NaN:
+    its d0 takes NaN as -inf). Comparisons here and below are numpy's maximum and minimum
+    (a >= b ? a : b), so that even a zero's sign is the reference's."""
+    cdef double wx = bx - cx, wy = by - cy
+    cdef double wn = wx * nx + wy * ny
+    cdef double disc = wn * wn - (wx * wx + wy * wy) + r2
+    return -wn + sqrt(disc) if disc >= 0.0 else -INFINITY
+
+
+cdef inline void _slab_axis(double pos, double dirn, double lo, double hi, double* t_lo, double* t_hi):
+    """One axis of telehaptic.common.prf._slab_exit: narrow [t_lo, t_hi] to where lo <= pos + t dirn <= hi."""
+    cdef double t1, t2, near, far
+    if fabs(dirn) < 1e-12:
+        if lo <= pos <= hi:
+            near, far = -INFINITY, INFINITY
+        else:
+            near, far = INFINITY, -INFINITY
+    else:
+        t1 = (lo - pos) / dirn
+        t2 = (hi - pos) / dirn
+        near = t1 if t1 <= t2 else t2
+        far = t1 if t1 >= t2 else t2
+    t_lo[0] = t_lo[0] if t_lo[0] >= near else near
+    t_hi[0] = t_hi[0] if t_hi[0] <= far else far
+
+
+cdef inline double _slab_exit(double b_a, double b_e, double n_a, double n_e, double length, double half_width):
+    """telehaptic.common.prf._slab_exit for one point (-INFINITY where the reference's is NaN)."""
+    cdef double t_lo = -INFINITY, t_hi = INFINITY
+    _slab_axis(b_a, n_a, 0.0, length, &t_lo, &t_hi)
+    _slab_axis(b_e, n_e, -half_width, half_width, &t_lo, &t_hi)
+    return t_hi if t_lo <= t_hi and t_hi >= 0.0 else -INFINITY
+
+
+cdef double _risk(
+    double px, double py, double ax, double ay, double l_crit, double l_out, double r_crit, double r_out,
+    double r_out2, int shape,
+):
+    """telehaptic.common.prf.risk for one point: eq. 2-11 with the shape of eq. 2-12/13/14
+    (shape 0, 1, 2). The velocity axis is (ax, ay), its normal (-ay, ax)."""
+    cdef double s = _clip(px * ax + py * ay, 0.0, l_crit)
+    cdef double nearest_x = s * ax, nearest_y = s * ay
+    cdef double off_x = px - nearest_x, off_y = py - nearest_y
+    cdef double dist = hypot(off_x, off_y)
+    cdef double d = dist - r_crit
+    if d <= 0.0:
+        return 1.0  # inside the critical region
+    cdef double safe = dist if dist > 0.0 else 1.0
+    cdef double nx = off_x / safe, ny = off_y / safe
+    cdef double bx = nearest_x + r_crit * nx, by = nearest_y + r_crit * ny
+    cdef double perp_x = -ay, perp_y = ax
+    cdef double d0 = _disc_exit(bx, by, nx, ny, 0.0, 0.0, r_out2)
+    cdef double e = _disc_exit(bx, by, nx, ny, l_out * ax, l_out * ay, r_out2)
+    d0 = d0 if d0 >= e else e
+    e = _slab_exit(bx * ax + by * ay, bx * perp_x + by * perp_y, nx * ax + ny * ay, nx * perp_x + ny * perp_y,
+                   l_out, r_out)
+    d0 = d0 if d0 >= e else e
+    cdef double x = d / d0 if d0 > 0.0 else INFINITY
+    if not x < 1.0:
+        return 0.0
+    x = _clip(x, 0.0, 1.0)
+    if shape == 0:
+        return 1.0 - x  # eq. 2-12
+    if shape == 1:
+        return 0.5 * cos(x * M_PI) + 0.5  # eq. 2-13
+    return cos(x * M_PI / 2.0 + M_PI / 2.0) + 1.0  # eq. 2-14
+
+
+def prf_total(
+    const double[:, ::1] points,
+    double ax,
+    double ay,
+    double l_crit,
+    double l_out,
+    double r_crit,
+    double r_out,
+    double r_out2,
+    int shape,
+    int aggregation,
+):
+    """telehaptic.common.prf.aggregate of the risk vectors of prf_force, before psi: the
+    aggregation (0 max_min, 1 sum, 2 mean) of P(p, v) times each point's radial direction
+    (Fig. 2-6 a), limited to length one. Returns (x, y)."""
+    cdef Py_ssize_t n = points.shape[0], i
+    cdef double px, py, norm, p, vx, vy, sx = 0.0, sy = 0.0, hi_x = 0.0, hi_y = 0.0, lo_x = 0.0, lo_y = 0.0
+    if n == 0:
+        return 0.0, 0.0
+    for i in range(n):
+        px, py = points[i, 0], points[i, 1]
+        norm = hypot(px, py)
+        p = _risk(px, py, ax, ay, l_crit, l_out, r_crit, r_out, r_out2, shape)
+        if norm > 0.0:
+            vx, vy = p * (-px / norm), p * (-py / norm)
+        else:
+            vx, vy = p * 0.0, p * 0.0
+        if i == 0:
+            sx, sy, hi_x, hi_y, lo_x, lo_y = vx, vy, vx, vy, vx, vy
+        else:
+            sx, sy = sx + vx, sy + vy  # numpy's sum over axis 0: row after row
+            hi_x, hi_y = (hi_x if hi_x >= vx else vx), (hi_y if hi_y >= vy else vy)
+            lo_x, lo_y = (lo_x if lo_x <= vx else vx), (lo_y if lo_y <= vy else vy)
+    if aggregation == 0:
+        sx = (hi_x if hi_x >= 0.0 else 0.0) + (lo_x if lo_x <= 0.0 else 0.0)
+        sy = (hi_y if hi_y >= 0.0 else 0.0) + (lo_y if lo_y <= 0.0 else 0.0)
+    elif aggregation == 2:
+        sx, sy = sx / n, sy / n
+    norm = hypot(sx, sy)
+    if norm > 1.0:
+        sx, sy = sx * (1.0 / norm), sy * (1.0 / norm)
+    return sx, sy

@@ -10,15 +10,16 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from types import ModuleType
 
 import numpy as np
 
-from telehaptic.common import sonar, vfh
-from telehaptic.common.config import VfhConfig
+from telehaptic.common import prf, sonar, vfh
+from telehaptic.common.config import PrfConfig, VfhConfig
 
 REFERENCE_ENV = "TELEHAPTIC_PERCEPTION"  # "reference": the numpy reference even when compiled
-KERNELS_VERSION = 1  # the build of slave/_perception.pyx this module calls
+KERNELS_VERSION = 2  # the build of slave/_perception.pyx this module calls
 
 
 def _load() -> tuple[ModuleType | None, str | None]:
@@ -161,8 +162,41 @@ def _column_median(rows: np.ndarray) -> np.ndarray:
     return out
 
 
+PrfForce = Callable[[np.ndarray, np.ndarray, PrfConfig], tuple[np.ndarray, float]]
+PRF_SHAPES = {"linear": 0, "cosine": 1, "shifted_cosine": 2}
+PRF_AGGREGATIONS = {"max_min": 0, "sum": 1, "mean": 2}
+
+
+def _prf_force(points: np.ndarray, velocity: np.ndarray, prf_cfg: PrfConfig) -> tuple[np.ndarray, float]:
+    """prf.prf_force by the compiled kernel: the regions' lengths and radii as the reference
+    makes them (eq. 2-9, 2-10), the risk and its aggregation per point in C."""
+    assert KERNELS is not None
+    vx, vy = float(velocity[0]), float(velocity[1])
+    speed = float(np.hypot(vx, vy))  # numpy's hypot is the C library's, as the kernel's
+    ax, ay = (vx / speed, vy / speed) if speed > 0.0 else (1.0, 0.0)
+    l_crit = prf.stopping_distance(speed, prf_cfg.a_max)
+    l_out = l_crit + prf.lookahead_distance(speed, prf_cfg.t_ahead_s)
+    r_out = prf_cfg.r_pz_m + prf_cfg.d_min_m
+    tx, ty = KERNELS.prf_total(
+        np.ascontiguousarray(points, dtype=float).reshape(-1, 2),
+        ax,
+        ay,
+        l_crit,
+        l_out,
+        prf_cfg.r_pz_m,
+        r_out,
+        r_out**2,
+        PRF_SHAPES[prf_cfg.shape],
+        PRF_AGGREGATIONS[prf_cfg.aggregation],
+    )
+    scalar = prf_cfg.psi * (0.0 if -tx < 0.0 else (1.0 if -tx > 1.0 else -tx)) + 0.0  # + 0.0: no -0.0
+    return np.array([prf_cfg.psi * tx + 0.0, prf_cfg.psi * ty + 0.0]), scalar
+
+
+PRF_FORCE: PrfForce
 if KERNELS is None:
-    VFH_KERNELS, COLUMN_MEDIAN = vfh.REFERENCE, sonar.column_median
+    VFH_KERNELS, COLUMN_MEDIAN, PRF_FORCE = vfh.REFERENCE, sonar.column_median, prf.prf_force
 else:
     VFH_KERNELS = vfh.VfhKernels(_update_grid, _window_polar, _turning_limits, _masked_histogram, _force_from_polar)
     COLUMN_MEDIAN = _column_median
+    PRF_FORCE = _prf_force

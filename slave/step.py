@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from telehaptic.common import prf, vfh, wave
+from telehaptic.common import vfh, wave
 from telehaptic.common.automaton import Guidance, State, body_distances, guide
 from telehaptic.common.config import Config
 from telehaptic.common.deadband import CoderState, Deadband, code
@@ -21,7 +21,7 @@ from telehaptic.common.reconstruction import ReconState, reconstruct
 from telehaptic.common.sonar import SONAR_DIR, SONAR_XY_M, sonar_points, to_world
 from telehaptic.common.wire import CmdMsg, WaveMsg, sample32
 
-from .fast import VFH_KERNELS
+from .fast import PRF_FORCE, VFH_KERNELS
 
 
 @dataclass(frozen=True)
@@ -108,7 +108,7 @@ def perceive(
     vfh_result, avoid_dir = None, None
     if params.algorithm == "prf":
         seen = ranges < cfg.sonar.max_range_m
-        force_vec, force = prf.prf_force(pts_robot[seen], np.array([speed_mps, 0.0]), cfg.prf)
+        force_vec, force = PRF_FORCE(pts_robot[seen], np.array([speed_mps, 0.0]), cfg.prf)
     else:
         if vfh_state is None:
             raise ValueError("a VFH+ perception needs the certainty grid (initial_state makes it)")

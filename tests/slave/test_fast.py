@@ -1,6 +1,6 @@
 """The compiled perception (slave/_perception.pyx) against its numpy reference: the ray
-cast, the certainty grid's update and the window's polar histogram on random scenes and
-poses, a whole session alike on both, and a session without the extension, which runs on
+cast, the certainty grid's update and the window's polar histogram, and the PRF force, on
+random scenes and poses, a whole session alike on both, and a session without the extension, which runs on
 the reference and says so once."""
 
 import dataclasses
@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from telehaptic.common import sonar, vfh
+from telehaptic.common import prf, sonar, vfh
 from telehaptic.common.maps import Circle, MapSpec, Wall
 from telehaptic.slave import fast
 from telehaptic.slave.raycast import StaticScene
@@ -121,6 +121,29 @@ def test_the_median_the_mask_and_the_force_are_the_reference(cfg, seed, window, 
     np.testing.assert_allclose(
         fast.VFH_KERNELS.force_from_polar(polar, theta_rad, vcfg, 0.4), force, rtol=0.0, atol=TOLERANCE
     )
+
+
+@compiled
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(0, 16),
+    st.sampled_from(["linear", "cosine", "shifted_cosine"]),
+    st.sampled_from(["max_min", "sum", "mean"]),
+    st.sampled_from([0.0, 0.05, 0.4, 1.2]),
+)
+def test_the_prf_force_is_the_reference(cfg, seed, n_points, shape, aggregation, speed_mps):
+    """Points beside, ahead of, behind and inside the regions (eq. 2-9 to 2-14), at rest
+    and moving: along the heading, as the slave asks, and in any direction."""
+    rng = np.random.default_rng(seed)
+    pcfg = dataclasses.replace(cfg.prf, shape=shape, aggregation=aggregation)
+    points = rng.uniform(-2.5, 2.5, (n_points, 2)) * rng.choice([0.2, 1.0], (n_points, 1))
+    heading = rng.uniform(-math.pi, math.pi)
+    for velocity in (np.array([speed_mps, 0.0]), speed_mps * np.array([math.cos(heading), math.sin(heading)])):
+        ours_vec, ours = fast.PRF_FORCE(points, velocity, pcfg)
+        reference_vec, reference = prf.prf_force(points, velocity, pcfg)
+        np.testing.assert_allclose(ours_vec, reference_vec, rtol=0.0, atol=TOLERANCE)
+        assert ours == pytest.approx(reference, abs=TOLERANCE)
 
 
 def _sim(*args: str, env: dict[str, str] | None = None, code: str | None = None) -> subprocess.CompletedProcess:
