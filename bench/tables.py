@@ -250,9 +250,9 @@ def let_go(jobs: int) -> str:
 
 
 def speed(jobs: int) -> str:
-    from bench.realtime_factor import grid_table, realtime_table
+    from bench.realtime_factor import before_table, grid_table, realtime_table
 
-    return realtime_table(repeat=3) + grid_table()
+    return realtime_table(repeat=3) + before_table(repeat=3) + grid_table()
 
 
 def startup(jobs: int) -> str:
