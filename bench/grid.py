@@ -14,8 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from telehaptic.experiments.executors import worker_pool
 from telehaptic.experiments.experiment_file import Task
-from telehaptic.experiments.grid import run_task, worker_pool
+from telehaptic.experiments.runs import run_task
 from telehaptic.session import SessionOptions
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -42,6 +42,12 @@ CASES = [  # (algorithm, rate_hz, perception_divider)
 ]
 MODES = ("reference", "compiled")
 BEFORE = "5f9ad1d"  # the last commit before the compiled perception: the baseline of the A/B
+BUILD_CODE = """
+from setuptools import Extension, setup
+from Cython.Build import cythonize
+ext = Extension("_perception", ["_perception.pyx"], extra_compile_args=["-O2", "-ffp-contract=off"])
+setup(ext_modules=cythonize([ext], quiet=True), script_args=["build_ext", "--inplace", "-q"])
+"""
 SESSION_CODE = """
 import contextlib, io, json, sys, tempfile, time
 from telehaptic.cli.main import main
@@ -133,22 +139,25 @@ def realtime_table(repeat: int = 3) -> str:
     )
 
 
-def before_env(into: Path) -> dict[str, str]:
-    """BEFORE's code, laid out as installed (a tree of links under `into`) for this venv's
-    Python: the environment that runs it. Its `telehaptic` is found before this checkout's
-    (PYTHONPATH comes before the editable install's finder); it has no compiled perception."""
+def before_env(into: Path, commit: str = BEFORE) -> dict[str, str]:
+    """`commit`'s code, laid out as installed (a tree of links under `into`, its files in
+    `into`/src) for this venv's Python, its compiled perception built when it has one: the
+    environment that runs it. Its `telehaptic` is found before this checkout's (PYTHONPATH
+    comes before the editable install's finder)."""
     from bench.grid import ROOT
 
     src, pkg = into / "src", into / "pkg" / "telehaptic"
     src.mkdir(parents=True)
     pkg.mkdir(parents=True)
-    archive = subprocess.run(["git", "archive", BEFORE], cwd=ROOT, capture_output=True, check=True).stdout
+    archive = subprocess.run(["git", "archive", commit], cwd=ROOT, capture_output=True, check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
     for entry in (src / "telehaptic").iterdir():
         (pkg / entry.name).symlink_to(entry)
     for folder in ("common", "master", "slave", "netem", "config"):  # pyproject.toml's package-dir
         (pkg / folder).symlink_to(src / folder)
-    return {**os.environ, "PYTHONPATH": str(into / "pkg"), "TELEHAPTIC_PERCEPTION": "reference"}
+    if (src / "slave" / "_perception.pyx").exists():  # its compiled perception, built as make builds it
+        subprocess.run([sys.executable, "-c", BUILD_CODE], cwd=src / "slave", capture_output=True, check=True)
+    return {**os.environ, "PYTHONPATH": str(into / "pkg")}
 
 
 def _session(argv: list[str], env: dict[str, str], cwd: Path) -> dict[str, float]:

@@ -255,6 +255,12 @@ def speed(jobs: int) -> str:
     return realtime_table(repeat=3) + before_table(repeat=3) + grid_table()
 
 
+def sweeps(jobs: int) -> str:
+    from bench.sweeps import sweeps_table
+
+    return sweeps_table()
+
+
 def startup(jobs: int) -> str:
     from bench.startup import startup_table
 
@@ -549,6 +555,7 @@ FIGURES = (
     Figure("stop-bounds", False, ("default", "dense"), stop_bounds),
     Figure("speed", False, ("default",), speed),
     Figure("startup", False, ("default",), startup),
+    Figure("sweeps", True, ("thesis",), sweeps),
     Figure("wire", True, ("default",), wire),
     Figure("sim-vs-run", True, ("default",), sim_vs_run),
     Figure("loop", True, ("default",), loop),

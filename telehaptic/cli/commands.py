@@ -7,6 +7,7 @@ import argparse
 import contextlib
 import dataclasses
 import json
+import os
 import secrets
 import signal
 import sys
@@ -25,6 +26,7 @@ from telehaptic.session import SessionOptions, load_session
 from telehaptic.telemetry.viewer import Viewer, open_viewer, serve_until_interrupted
 
 if TYPE_CHECKING:
+    from telehaptic.experiments.executors import Runner
     from telehaptic.telemetry.recorder import Telemetry
 
 
@@ -99,13 +101,25 @@ def _sim_telemetry(
     return Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
 
 
+def _runner(cluster: str | None, pair: str | None, jobs: int) -> Runner | None:
+    """The scheduler's workers, this machine's `jobs` processes, or None: this process."""
+    from telehaptic.experiments import executors
+
+    if cluster:
+        return executors.connect(cluster, pair)
+    return executors.LocalRunner(jobs) if jobs > 1 else None
+
+
 def cmd_experiment(args: argparse.Namespace) -> int:
     from telehaptic.experiments.experiment_file import load_experiment  # the experiments wing, when run
-    from telehaptic.experiments.grid import run_experiment
+    from telehaptic.experiments.grid import run_experiment, write_provenance
     from telehaptic.results.report import write_report
 
-    if args.jobs < 1:
+    if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs {args.jobs}: must be >= 1")
+    if args.pair and not args.cluster:
+        raise UsageError("experiment: --pair is for --cluster tls://HOST:PORT (local runs need no credentials)")
+    jobs = args.jobs if args.jobs is not None else len(os.sched_getaffinity(0))
     exp = load_experiment(Path(args.file), args.profile)
     out = Path(args.out)
     if not args.no_figures:  # before the grid runs, not after: the roles' image has no matplotlib
@@ -115,14 +129,15 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             raise UsageError(
                 "experiment: matplotlib is not installed (the figures need it): add --no-figures"
             ) from None
-    SAY.info(f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {args.jobs} jobs -> {out}")
+    where = args.cluster or f"{jobs} jobs"
+    SAY.info(f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {where} -> {out}")
     _say_how_perception_runs()
     # Ctrl-C keeps the finished runs, also where a shell without job control started this
     # in the background with SIGINT ignored (Python would leave it ignored)
     signal.signal(signal.SIGINT, signal.default_int_handler)
     t0 = time.monotonic()
     try:
-        records = run_experiment(exp, out, args.jobs, args.resume)
+        records = run_experiment(exp, out, _runner(args.cluster, args.pair, jobs), args.resume)
     except KeyboardInterrupt:
         SAY.warning(
             f"\ntelehaptic: interrupted; finished runs are kept in {out / 'results.jsonl'}: rerun with --resume"
@@ -131,11 +146,12 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     wall = time.monotonic() - t0
     titles = {s["name"]: s.get("title", "") for s in exp.sets}
     cells = write_report(out, exp.name, exp.description, records, titles, wall)
+    write_provenance(out, args.cluster or f"this machine, {jobs} jobs", wall)
     if not args.no_figures:
         from telehaptic.experiments.figures import make_figures  # matplotlib: only with figures
 
         first = exp.sets[0]
-        make_figures(out / "figures", cells, tuple(first["set"]), args.jobs, first["profile"])
+        make_figures(out / "figures", cells, tuple(first["set"]), jobs, first["profile"])
     failed = sum("error" in r for r in records)
     print(f"{len(records)} runs ({failed} failed) in {wall:.1f} s: {out / 'tables.md'}")
     return 0

@@ -4,72 +4,12 @@ examples each command's help ends with (docs/contract.md "CLI")."""
 from __future__ import annotations
 
 import argparse
-from typing import NoReturn
 
 from telehaptic.cli.examples import EXAMPLES
-from telehaptic.files import UsageError
-
-
-class _Help(argparse.RawDescriptionHelpFormatter):
-    """Each option's default in its help, where it has one worth saying; the examples
-    (the epilog) as written."""
-
-    def _get_help_string(self, action: argparse.Action) -> str:
-        text = action.help or ""
-        default = action.default
-        if (
-            "default" in text
-            or default is None
-            or default is False
-            or default == []
-            or default == argparse.SUPPRESS
-            or not action.option_strings
-            or isinstance(action, argparse._CountAction)
-        ):
-            return text
-        return f"{text} (default: {default})" if text else f"default: {default}"
-
-
-class _Parser(argparse.ArgumentParser):
-    def __init__(self, *args, **kwargs) -> None:
-        kwargs.setdefault("formatter_class", _Help)
-        super().__init__(*args, **kwargs)
-
-    def error(self, message: str) -> NoReturn:  # one line, not usage + error
-        raise UsageError(f"{self.prog}: {message}")
-
-
-class _Version(argparse.Action):
-    """The package's and the wire's version, looked up when asked: a third of numpy's import."""
-
-    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> NoReturn:
-        from importlib.metadata import PackageNotFoundError, version
-
-        from telehaptic.common.wire import VERSION
-
-        try:
-            package = version("telehaptic")
-        except PackageNotFoundError:  # run from a source tree that was never installed
-            package = "unknown"
-        print(f"telehaptic {package} (wire protocol {VERSION})")
-        parser.exit()
+from telehaptic.cli.parsing import Parser, VersionAction, float_arg, int_arg
 
 
 # what `telehaptic COMMAND --help` ends with: the commands a user types first
-def _float(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-
-
-def _int(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-
-
 def add_config_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--profile",
@@ -103,17 +43,17 @@ def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float, spa
     p.add_argument("--algorithm", default="prf", choices=("prf", "vfh"), help="force generator")
     p.add_argument(
         "--delay-ms",
-        type=_float,
+        type=float_arg,
         metavar="MS",
         help=f"one-way delay (link.delay_ms; {default_delay_ms:g} unless configured)",
     )
-    p.add_argument("--jitter-ms", type=_float, metavar="MS", help="delay jitter, std. dev. (link.jitter_ms)")
-    p.add_argument("--loss", type=_float, metavar="P", help="packet loss probability (link.loss)")
+    p.add_argument("--jitter-ms", type=float_arg, metavar="MS", help="delay jitter, std. dev. (link.jitter_ms)")
+    p.add_argument("--loss", type=float_arg, metavar="P", help="packet loss probability (link.loss)")
     p.add_argument("--deadband", metavar="none|constant:D|relative:E", help="wave coder (deadband.*)")
-    p.add_argument("--noise", type=_float, metavar="SIGMA_M", help="sonar range noise in m (sonar.noise_std_m)")
-    p.add_argument("--rate-hz", type=_float, metavar="HZ", help="wave/haptic loop rate (session.rate_hz)")
-    p.add_argument("--seed", type=_int, default=0, metavar="N", help="seed of everything random")
-    p.add_argument("--time-limit", type=_float, metavar="S", help="seconds before giving up (session.time_limit_s)")
+    p.add_argument("--noise", type=float_arg, metavar="SIGMA_M", help="sonar range noise in m (sonar.noise_std_m)")
+    p.add_argument("--rate-hz", type=float_arg, metavar="HZ", help="wave/haptic loop rate (session.rate_hz)")
+    p.add_argument("--seed", type=int_arg, default=0, metavar="N", help="seed of everything random")
+    p.add_argument("--time-limit", type=float_arg, metavar="S", help="seconds before giving up (session.time_limit_s)")
     p.add_argument(
         "--operator",
         choices=("autopilot", "keyboard", "gamepad", "replay"),
@@ -137,7 +77,7 @@ def add_session_options(p: argparse.ArgumentParser, default_delay_ms: float, spa
 
 def add_web_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--web", action="store_true", help="serve the Rerun web viewer and stream the session to it")
-    p.add_argument("--web-port", type=_int, default=9090, metavar="PORT", help="the web viewer's HTTP port")
+    p.add_argument("--web-port", type=int_arg, default=9090, metavar="PORT", help="the web viewer's HTTP port")
     p.add_argument(
         "--web-bind",
         default="127.0.0.1",
@@ -146,7 +86,7 @@ def add_web_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--web-grpc-port",
-        type=_int,
+        type=int_arg,
         default=0,
         metavar="PORT",
         help="the port the browser fetches the data from (default: a free one; fix it for an SSH forward)",
@@ -242,15 +182,15 @@ def _add_netem(sub: argparse._SubParsersAction) -> None:
     net = sub.add_parser("netem", help="the delay/jitter/loss relay alone", epilog=EXAMPLES["netem"])
     net.add_argument("--listen", action="append", default=[], metavar="EP", help="where the master connects")
     net.add_argument("--forward", action="append", default=[], metavar="EP", help="the slave's endpoint")
-    net.add_argument("--delay-ms", type=_float, default=0.0, metavar="MS", help="one-way delay, each direction")
+    net.add_argument("--delay-ms", type=float_arg, default=0.0, metavar="MS", help="one-way delay, each direction")
     net.add_argument(
-        "--jitter-ms", type=_float, default=0.0, metavar="MS", help="delay jitter, std. dev., each direction"
+        "--jitter-ms", type=float_arg, default=0.0, metavar="MS", help="delay jitter, std. dev., each direction"
     )
-    net.add_argument("--loss", type=_float, default=0.0, metavar="P", help="packet loss probability (UDP only)")
+    net.add_argument("--loss", type=float_arg, default=0.0, metavar="P", help="packet loss probability (UDP only)")
     net.add_argument("--burst", metavar="P_GB,P_BG", help="Gilbert-Elliott burst loss (UDP only)")
-    net.add_argument("--duplicate", type=_float, default=0.0, metavar="P", help="duplication probability (UDP only)")
-    net.add_argument("--rate-bps", type=_float, default=0.0, metavar="BPS", help="rate cap, 0 for none")
-    net.add_argument("--seed", type=_int, default=0, metavar="N", help="seed of the loss and jitter draws")
+    net.add_argument("--duplicate", type=float_arg, default=0.0, metavar="P", help="duplication probability (UDP only)")
+    net.add_argument("--rate-bps", type=float_arg, default=0.0, metavar="BPS", help="rate cap, 0 for none")
+    net.add_argument("--seed", type=int_arg, default=0, metavar="N", help="seed of the loss and jitter draws")
     net.add_argument(
         "--control", metavar="unix:PATH|HOST:PORT", help="JSON control port for run-time changes (TCP needs a secret)"
     )
@@ -261,11 +201,13 @@ def _add_netem(sub: argparse._SubParsersAction) -> None:
     net.add_argument(
         "--end-when-idle",
         dest="end_when_idle_s",
-        type=_float,
+        type=float_arg,
         metavar="S",
         help="end by itself S seconds after the session's traffic stops (compose; default: run until stopped)",
     )
-    net.add_argument("--report-every-s", type=_float, default=5.0, metavar="S", help="how often --report is rewritten")
+    net.add_argument(
+        "--report-every-s", type=float_arg, default=5.0, metavar="S", help="how often --report is rewritten"
+    )
 
 
 def _add_report(sub: argparse._SubParsersAction) -> None:
@@ -284,7 +226,20 @@ def _add_experiment(sub: argparse._SubParsersAction) -> None:
     exp = sub.add_parser("experiment", help="a grid of simulated sessions", epilog=EXAMPLES["experiment"])
     exp.add_argument("file", metavar="FILE.toml")
     exp.add_argument("--profile", metavar="NAME", help="run every set on this profile instead of the file's")
-    exp.add_argument("--jobs", type=_int, default=1, metavar="N", help="worker processes")
+    where = exp.add_mutually_exclusive_group()
+    where.add_argument(
+        "--jobs", type=int_arg, metavar="N", help="worker processes on this machine (default: its cores)"
+    )
+    where.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run on the workers of this Dask scheduler: tls://HOST:PORT (with --pair), or tcp://127.0.0.1:PORT",
+    )
+    exp.add_argument(
+        "--pair",
+        metavar="FILE",
+        help="with --cluster tls://: the pairing whose CA the cluster trusts (default: this user's own)",
+    )
     exp.add_argument("--out", default="experiment-out", metavar="DIR", help="where results go")
     exp.add_argument("--resume", action="store_true", help="skip the runs DIR/results.jsonl already holds")
     exp.add_argument("--no-figures", action="store_true", help="skip figures/ (the slowest part of the report)")
@@ -305,6 +260,11 @@ def _add_pair(sub: argparse._SubParsersAction) -> None:
     pair.add_argument("file", metavar="FILE", help="a new file (mode 0600); never overwritten")
     pair.add_argument(
         "--if-missing", action="store_true", help="keep FILE when it is there already (a pairing step run again)"
+    )
+    pair.add_argument(
+        "--dask",
+        metavar="DIR",
+        help="also write the pairing's TLS files for a Dask cluster's scheduler and workers (docs/sweeps.md)",
     )
 
 
@@ -330,9 +290,9 @@ def _add_config(sub: argparse._SubParsersAction) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="telehaptic", description="Shared-control haptic teleoperation over a delayed network.")
-    parser.add_argument("--version", action=_Version, nargs=0, default=argparse.SUPPRESS, help="show it and exit")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    parser = Parser(prog="telehaptic", description="Shared-control haptic teleoperation over a delayed network.")
+    parser.add_argument("--version", action=VersionAction, nargs=0, default=argparse.SUPPRESS, help="show it and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     sub.required = True
     for add in (
         _add_sim,

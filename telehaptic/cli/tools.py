@@ -13,7 +13,7 @@ from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import config_hash, config_toml, load_config
 from telehaptic.files import UsageError
 from telehaptic.link.certs import make_certs
-from telehaptic.link.pairing import make_pairing, read_pairing
+from telehaptic.link.pairing import DASK_FILES, make_pairing, read_pairing, write_dask_files
 
 
 def cmd_view(args: argparse.Namespace) -> int:
@@ -50,16 +50,26 @@ def cmd_pair(args: argparse.Namespace) -> int:
 
     path = Path(args.file)
     if args.if_missing and path.exists():
-        print(f"the pairing {read_pairing(path).fingerprint} is in {args.file} already")
-        return 0
-    try:
-        pairing = make_pairing(path)
-    except OSError as exc:
-        raise ConfigError(f"pair {args.file}: cannot write there ({exc.strerror})") from None
-    print(
-        f"made the pairing {pairing.fingerprint} in {args.file} (mode 0600): copy it to the other host "
-        f"(scp -p keeps the mode) and give both roles --pair {args.file}"
-    )
+        pairing = read_pairing(path)
+        print(f"the pairing {pairing.fingerprint} is in {args.file} already")
+    else:
+        try:
+            pairing = make_pairing(path)
+        except OSError as exc:
+            raise ConfigError(f"pair {args.file}: cannot write there ({exc.strerror})") from None
+        print(
+            f"made the pairing {pairing.fingerprint} in {args.file} (mode 0600): copy it to the other host "
+            f"(scp -p keeps the mode) and give both roles --pair {args.file}"
+        )
+    if args.dask:
+        try:
+            write_dask_files(pairing, Path(args.dask))
+        except OSError as exc:
+            raise ConfigError(f"pair --dask {args.dask}: cannot write there ({exc.strerror})") from None
+        print(
+            f"wrote {', '.join(DASK_FILES)} in {args.dask} (mode 0600): the scheduler and workers take "
+            "--tls-ca-file ca.pem --tls-cert cluster.pem (docs/sweeps.md)"
+        )
     return 0
 
 

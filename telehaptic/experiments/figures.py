@@ -21,7 +21,7 @@ from telehaptic.common.automaton import State
 from telehaptic.common.maps import MapSpec
 from telehaptic.configfile import load_config
 from telehaptic.drivers.sim import Trace, run_sim
-from telehaptic.experiments.grid import worker_pool
+from telehaptic.experiments.executors import worker_pool
 from telehaptic.maps_io import load_map
 from telehaptic.results.cells import find
 from telehaptic.results.report import NOISE_LEVELS

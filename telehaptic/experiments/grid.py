@@ -1,60 +1,32 @@
 """Experiments run: the runs of an experiment file (telehaptic.experiments.experiment_file)
-in worker processes, appended run by run to DIR/results.jsonl so that nothing finished is
-lost; `--resume` goes on from there."""
+in batches on this machine's worker processes or a Dask cluster's
+(telehaptic.experiments.executors), appended row by row to DIR/results.jsonl by this
+process alone so that nothing finished is lost (`--resume` goes on from there), and the
+file put in grid order once every run is in."""
 
 from __future__ import annotations
 
 import contextlib
 import itertools
 import json
-import os
+import platform
+import subprocess
 import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from multiprocessing import get_context
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from telehaptic.chatter import SAY
 from telehaptic.common.errors import ConfigError
 from telehaptic.configfile import config_toml, load_config
-from telehaptic.drivers.sim import run_sim
+from telehaptic.experiments.executors import batches
 from telehaptic.experiments.experiment_file import Experiment, Task
+from telehaptic.experiments.runs import safe_run
 from telehaptic.files import AppendLog, UsageError, check_free_space, write_atomically
-from telehaptic.lifecycle import die_with_parent
-from telehaptic.maps_io import load_map
-from telehaptic.session import SessionOptions
 
-# --- running -------------------------------------------------------------------
-
-_CACHE: dict[Any, Any] = {}
-
-
-def run_task(task: Task) -> dict[str, Any]:
-    """Run one grid cell's seed in this process (config and maps cached)."""
-
-    opts = SessionOptions(**dict(task.options))
-    cfg = _CACHE.get(("cfg", opts.profile, task.overrides))
-    if cfg is None:
-        cfg = _CACHE[("cfg", opts.profile, task.overrides)] = load_config(
-            overrides=task.overrides, profile=opts.profile
-        )
-    spec = _CACHE.get(("map", opts.map))
-    if spec is None:
-        spec = _CACHE[("map", opts.map)] = load_map(opts.map, cfg.robot.body_radius_m)
-    return run_sim(opts, cfg, spec)
-
-
-def _safe_run(task: Task) -> dict[str, Any]:
-    try:
-        return {"key": task.key, "set": task.set_name, "summary": run_task(task)}
-    except Exception as exc:  # noqa: BLE001 - a failing run is recorded, the grid goes on
-        return {
-            "key": task.key,
-            "set": task.set_name,
-            "options": dict(task.options),
-            "error": f"{type(exc).__name__}: {exc}",
-        }
+if TYPE_CHECKING:
+    from telehaptic.experiments.executors import Runner
 
 
 def read_done(jsonl: Path) -> dict[str, dict[str, Any]]:
@@ -115,14 +87,9 @@ def write_set_configs(exp: Experiment, out: Path) -> None:
         )
 
 
-def worker_pool(jobs: int) -> ProcessPoolExecutor:
-    """`jobs` worker processes that end with this one, killed or not (telehaptic/lifecycle.py)."""
-    ctx = get_context("fork") if sys.platform.startswith("linux") else get_context("spawn")
-    return ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=die_with_parent, initargs=(os.getpid(),))
-
-
-def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[dict[str, Any]]:
-    """Run what is not done yet; returns every record in grid order."""
+def run_experiment(exp: Experiment, out: Path, runner: Runner | None, resume: bool) -> list[dict[str, Any]]:
+    """Run what is not done yet, on `runner` (None: in this process); returns every record
+    in grid order, the order DIR/results.jsonl is left in when the grid is whole."""
     out.mkdir(parents=True, exist_ok=True)
     jsonl = out / "results.jsonl"
     done = read_done(jsonl)
@@ -145,6 +112,8 @@ def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[
         write_set_configs(exp, out)
 
         def record(rec: dict[str, Any]) -> None:
+            if rec["key"] in done:  # a batch the cluster ran twice (a worker lost after it finished)
+                return
             try:
                 log.append(json.dumps(rec))
             except UsageError as exc:  # a full disk: what is written stays whole
@@ -154,26 +123,65 @@ def run_experiment(exp: Experiment, out: Path, jobs: int, resume: bool) -> list[
             done[rec["key"]] = rec
             progress.update("error" in rec)
 
-        if jobs <= 1 or len(todo) <= 1:
+        if runner is None:
             for task in todo:
-                record(_safe_run(task))
+                record(safe_run(task))
         else:
-            with worker_pool(jobs) as pool:
-                pending = set()
-                queue = iter(todo)
-                try:
-                    for task in itertools.islice(queue, jobs * 4):
-                        pending.add(pool.submit(_safe_run, task))
-                    while pending:
-                        finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                        for fut in finished:
-                            record(fut.result())
-                        for task in itertools.islice(queue, len(finished)):
-                            pending.add(pool.submit(_safe_run, task))
-                except BaseException:
-                    for fut in pending:
-                        fut.cancel()
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
+            sweep(runner, batches(todo), record)
     progress.close()
+    in_order(jsonl, exp, done)
     return [done[t.key] for t in exp.tasks]
+
+
+def sweep(runner: Runner, queue: list[tuple[Task, ...]], record: Callable[[dict[str, Any]], None]) -> None:
+    """Keep `runner.window` batches in flight (a cluster's grows with its workers), record
+    each finished batch's rows; on any exception (Ctrl-C among them) submit nothing more
+    and wait for nothing."""
+    pending: set[Any] = set()
+    ahead = iter(queue)
+    try:
+        pending = {runner.submit(b) for b in itertools.islice(ahead, runner.window)}
+        while pending:
+            finished, pending = runner.first_done(pending)
+            for handle in finished:
+                for row in runner.rows(handle):
+                    record(row)
+            room = max(0, runner.window - len(pending))
+            pending |= {runner.submit(b) for b in itertools.islice(ahead, room)}
+    except BaseException:
+        runner.stop(pending)
+        raise
+    runner.close()
+
+
+def in_order(jsonl: Path, exp: Experiment, done: dict[str, dict[str, Any]]) -> None:
+    """DIR/results.jsonl rewritten in grid order once every run is in it (rows of runs the
+    file no longer names stay, after them), so that where the runs ran does not show."""
+    if not all(t.key in done for t in exp.tasks):
+        return
+    keys = [t.key for t in exp.tasks]
+    named = set(keys)
+    keys += [k for k in done if k not in named]
+    write_atomically(str(jsonl), "".join(json.dumps(done[k]) + "\n" for k in keys))
+
+
+def write_provenance(out: Path, ran_on: str, wall_s: float) -> None:
+    """DIR/provenance.json: when, with what and where the grid ran; kept apart from the
+    results, which do not depend on it."""
+    from telehaptic import __version__
+    from telehaptic.common.wire import VERSION
+
+    checkout = Path(__file__).resolve().parents[2]
+    git = subprocess.run(["git", "-C", str(checkout), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    facts = {
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "telehaptic": __version__,
+        "wire_protocol": VERSION,
+        "commit": git.stdout.strip() if git.returncode == 0 else None,
+        "ran_on": ran_on,
+        "client_host": platform.node(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "wall_s": round(wall_s, 1),
+    }
+    write_atomically(str(out / "provenance.json"), json.dumps(facts, indent=1) + "\n")

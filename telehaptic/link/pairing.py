@@ -141,3 +141,24 @@ def user_pairing() -> Pairing:
                 "give both roles --pair FILE (`telehaptic pair FILE`), or --insecure"
             ) from None
     return read_pairing(path)
+
+
+DASK_FILES = ("ca.pem", "cluster.pem", "client.pem")
+
+
+def write_dask_files(pairing: Pairing, folder: Path) -> None:
+    """A Dask cluster's TLS files from the pairing (docs/sweeps.md): the CA, `cluster.pem`
+    (the slave's certificate and key: the scheduler and its workers) and `client.pem` (the
+    master's: `experiment --cluster tls://`, which reads them from the pairing itself). Mode
+    0600, each whole or not at all; existing ones are replaced (they are the pairing's)."""
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    texts = (pairing.ca_cert, pairing.slave_cert + pairing.slave_key, pairing.master_cert + pairing.master_key)
+    for name, text in zip(DASK_FILES, texts, strict=True):
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}-", dir=folder)  # mkstemp: mode 0600
+        try:
+            with os.fdopen(fd, "w") as f:
+                f.write(text)
+            os.replace(tmp, folder / name)
+        except BaseException:
+            os.unlink(tmp)
+            raise

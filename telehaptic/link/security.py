@@ -7,7 +7,6 @@ line before anything starts."""
 from __future__ import annotations
 
 import base64
-import ipaddress
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +16,7 @@ import zenoh
 from telehaptic.common.config import SecurityConfig
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.roles import PEER_OF
-from telehaptic.link.endpoints import bare_endpoint, parse_endpoint
+from telehaptic.link.endpoints import bare_endpoint, host_is_loopback, parse_endpoint
 from telehaptic.link.pairing import Pairing, read_pairing, user_pairing
 
 PAIRED = "paired"  # the default: a pairing file, or the user's own on loopback
@@ -64,13 +63,7 @@ def link_security(
 
 def is_loopback(endpoint: str) -> bool:
     """Whether an endpoint's host is this machine only (127.0.0.0/8, ::1, localhost)."""
-    host = parse_endpoint(bare_endpoint(endpoint), ("tcp", "udp", "tls", "quic"))[1]
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+    return host_is_loopback(parse_endpoint(bare_endpoint(endpoint), ("tcp", "udp", "tls", "quic"))[1])
 
 
 def secured_endpoint(endpoint: str) -> str:

@@ -115,10 +115,12 @@ def test_kill_and_resume_gives_the_same_results(tmp_path):
     assert _cli("experiment", str(exp_file), "--out", str(cut), "--resume", "--no-figures").returncode == 0
     assert (cut / "results.json").read_text() == (whole / "results.json").read_text()
     assert (cut / "results.csv").read_text() == (whole / "results.csv").read_text()
+    # in grid order once whole, however the runs were split, ordered and resumed
+    assert (cut / "results.jsonl").read_bytes() == (whole / "results.jsonl").read_bytes()
 
 
 def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch):
-    import telehaptic.experiments.grid as E
+    import telehaptic.experiments.runs as E
 
     exp_file = tmp_path / "e.toml"
     exp_file.write_text('name = "f"\n[[sets]]\nname = "a"\nruns = 3\nmaps = ["map1"]\ntime_limit_s = 5.0\n')
@@ -131,7 +133,7 @@ def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch):
         return real(task)
 
     monkeypatch.setattr(E, "run_task", flaky)
-    records = run_experiment(exp, tmp_path / "out", jobs=1, resume=False)
+    records = run_experiment(exp, tmp_path / "out", None, resume=False)
     assert [("error" in r) for r in records] == [False, True, False]
     assert records[1]["error"] == "RuntimeError: boom"
     assert len(read_done(tmp_path / "out" / "results.jsonl")) == 3
