@@ -12,6 +12,7 @@ import secrets
 import signal
 import sys
 import time
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -101,6 +102,11 @@ def _sim_telemetry(
     return Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
 
 
+def _cores() -> int:
+    """The cores this process may run on (its affinity where the OS has one)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def _runner(cluster: str | None, pair: str | None, jobs: int) -> Runner | None:
     """The scheduler's workers, this machine's `jobs` processes, or None: this process."""
     from telehaptic.experiments import executors
@@ -119,7 +125,11 @@ def cmd_experiment(args: argparse.Namespace) -> int:
         raise UsageError(f"--jobs {args.jobs}: must be >= 1")
     if args.pair and not args.cluster:
         raise UsageError("experiment: --pair is for --cluster tls://HOST:PORT (local runs need no credentials)")
-    jobs = args.jobs if args.jobs is not None else len(os.sched_getaffinity(0))
+    if args.cluster:
+        from telehaptic.experiments.executors import check_address
+
+        check_address(args.cluster, args.pair)
+    jobs = args.jobs if args.jobs is not None else _cores()
     exp = load_experiment(Path(args.file), args.profile)
     out = Path(args.out)
     if not args.no_figures:  # before the grid runs, not after: the roles' image has no matplotlib
@@ -137,7 +147,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     t0 = time.monotonic()
     try:
-        records = run_experiment(exp, out, _runner(args.cluster, args.pair, jobs), args.resume)
+        records = run_experiment(exp, out, partial(_runner, args.cluster, args.pair, jobs), args.resume)
     except KeyboardInterrupt:
         SAY.warning(
             f"\ntelehaptic: interrupted; finished runs are kept in {out / 'results.jsonl'}: rerun with --resume"

@@ -23,7 +23,7 @@ EXAMPLES = {
     "experiment": """examples:
   telehaptic experiment config/experiments/thesis.toml --jobs 2 --out thesis-out
   telehaptic experiment config/experiments/smoke.toml --profile dense --out smoke-dense
-  telehaptic experiment config/experiments/thesis.toml --cluster tls://lab-1:8786 --pair lab.pair""",
+  telehaptic experiment config/experiments/thesis.toml --cluster tls://lab-1:8786 --pair lab-cluster.pair""",
     "view": """examples:
   telehaptic view runs/latest                  the native viewer (needs a display)
   telehaptic view runs/latest --web --web-bind 0.0.0.0""",

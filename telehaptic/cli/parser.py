@@ -238,7 +238,7 @@ def _add_experiment(sub: argparse._SubParsersAction) -> None:
     exp.add_argument(
         "--pair",
         metavar="FILE",
-        help="with --cluster tls://: the pairing whose CA the cluster trusts (default: this user's own)",
+        help="with --cluster tls://: the cluster's own pairing (`telehaptic pair FILE --dask DIR`)",
     )
     exp.add_argument("--out", default="experiment-out", metavar="DIR", help="where results go")
     exp.add_argument("--resume", action="store_true", help="skip the runs DIR/results.jsonl already holds")

@@ -10,11 +10,12 @@ version or wire protocol is refused by the rows it returns.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -109,10 +110,13 @@ class LocalRunner:
         return checked_rows(handle.result(), self.where)
 
     def stop(self, pending: set[Any]) -> None:
-        """Submit nothing more and wait for nothing (Ctrl-C reaches the workers too, and they
-        end with this process: telehaptic/lifecycle.py)."""
+        """Submit nothing more and wait for nothing."""
         for fut in pending:
             fut.cancel()
+        # a batch under way ends with its worker: the pool has no public way to stop one, and
+        # its exit handler would wait for every batch already handed to a worker
+        for proc in list((self.pool._processes or {}).values()):
+            proc.terminate()
         self.pool.shutdown(wait=False, cancel_futures=True)
 
     def close(self) -> None:
@@ -132,16 +136,16 @@ class DaskRunner:
 
     @property
     def window(self) -> int:
-        """Two batches per worker the scheduler has now (workers may join mid-sweep: SLURM),
-        asked at most once a second."""
+        """Two batches per worker thread the scheduler has now (workers may join mid-sweep:
+        SLURM), asked at most once a second."""
         now = time.monotonic()
         if now - self._asked > 1.0:
-            self._window = max(2, 2 * len(self.client.scheduler_info(n_workers=-1)["workers"]))
-            self._asked = now
+            threads = sum(self._ask(self.client.nthreads).values())
+            self._window, self._asked = max(2, 2 * threads), now
         return self._window
 
     def submit(self, batch: tuple[Task, ...]) -> Any:
-        fut = self.client.submit(run_batch, batch, pure=False)
+        fut = self._ask(self.client.submit, run_batch, batch, pure=False)
         self.finished.add(fut)
         return fut
 
@@ -154,61 +158,120 @@ class DaskRunner:
             got = handle.result()
         except Exception as exc:  # noqa: BLE001 - the scheduler's word on a batch it gave up on
             raise UsageError(
-                f"experiment: the cluster at {self.where} gave up on a batch ({type(exc).__name__}: {exc}); "
-                "the rows before it are kept: rerun with --resume"
+                f"experiment: the cluster at {self.where} lost a batch ({type(exc).__name__}: {exc}; the scheduler "
+                "gone, or its workers dying on it); the rows before it are kept: rerun with --resume"
             ) from None
         return checked_rows(got, self.where)
 
+    def _ask(self, call: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """A call to the scheduler; its loss is one line."""
+        try:
+            return call(*args, **kwargs)
+        except OSError as exc:
+            raise UsageError(
+                f"experiment: lost the scheduler at {self.where} ({exc}); the rows so far are kept: rerun with --resume"
+            ) from None
+
     def stop(self, pending: set[Any]) -> None:
-        self.client.cancel(list(pending))
-        self.client.close(timeout=2)
+        """Cancel what is queued and let go of the scheduler; a client that is closing or
+        closed already says nothing more."""
+        with contextlib.suppress(Exception):
+            self.client.cancel(list(pending))
+        with contextlib.suppress(Exception):
+            self.client.close(timeout=2)
 
     def close(self) -> None:
-        self.client.close()
+        with contextlib.suppress(Exception):
+            self.client.close(timeout=5)
+
+
+def check_address(address: str, pair: str | None) -> None:
+    """One line for an address or --pair that cannot work, before anything is dialled."""
+    parts = urlsplit(address)
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname or port is None:
+        raise UsageError(f"--cluster {address}: give a Dask scheduler as tcp://HOST:PORT or tls://HOST:PORT")
+    if parts.scheme == "tls" and not pair:
+        raise UsageError(
+            f"--cluster {address}: tls:// needs --pair FILE, the cluster's own pairing "
+            "(`telehaptic pair FILE --dask DIR`: docs/sweeps.md)"
+        )
+    if parts.scheme == "tcp" and pair:
+        raise UsageError(f"--cluster {address}: --pair is for tls:// (plain TCP has no credentials)")
 
 
 def connect(address: str, pair: str | None) -> DaskRunner:
-    """A client of the scheduler at `address` (tcp:// or tls://), with its workers' count known."""
-    scheme = urlsplit(address).scheme
-    if scheme not in ("tcp", "tls") or not urlsplit(address).hostname:
-        raise UsageError(f"--cluster {address}: give a Dask scheduler as tcp://HOST:PORT or tls://HOST:PORT")
-    if scheme == "tcp" and not host_is_loopback(urlsplit(address).hostname or ""):
+    """A client of the scheduler at `address` (tcp:// or tls://), once it has a worker, each
+    of this telehaptic version."""
+    check_address(address, pair)
+    if urlsplit(address).scheme == "tcp" and not host_is_loopback(urlsplit(address).hostname or ""):
         SAY.warning(
             f"experiment: --cluster {address} is plain TCP off loopback: anyone who reaches the scheduler runs "
             "code on its workers and reads the results; use tls:// (docs/sweeps.md)"
         )
     from distributed import Client
 
-    security = _security(pair) if scheme == "tls" else None
+    security = _security(pair) if pair else None
     try:
         client = Client(address, security=security, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:
         why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UsageError(f"--cluster {address}: no Dask scheduler answers there ({why[:160]})") from None
-    _wait_for_workers(client, address)
+    runner = DaskRunner(client, address)
+    try:
+        _wait_for_workers(runner)
+        _check_versions(runner)
+    except BaseException:
+        runner.stop(set())
+        raise
     link = client.dashboard_link
     SAY.info(f"experiment: on the cluster at {address}" + (f", dashboard {link}" if link else ""))
-    return DaskRunner(client, address)
+    return runner
 
 
-def _wait_for_workers(client: Client, address: str) -> None:
+def identity() -> tuple[str, int]:
+    """This process's telehaptic version and wire protocol (run on each worker)."""
+    return __version__, VERSION
+
+
+def _check_versions(runner: DaskRunner) -> None:
+    """Every worker there now runs this version (a worker that joins later is checked by
+    the rows it returns)."""
+    try:
+        seen = runner._ask(runner.client.run, identity)
+    except UsageError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a worker that cannot even unpickle our function
+        raise UsageError(
+            f"experiment: a worker of {runner.where} cannot run this client's tasks ({type(exc).__name__}: {exc}); "
+            f"is telehaptic {__version__} installed there?"
+        ) from None
+    for worker, (version, protocol) in sorted(seen.items()):
+        checked_rows(BatchRows(version, protocol, ()), f"{runner.where} ({worker})")
+
+
+def _wait_for_workers(runner: DaskRunner) -> None:
     said, t0 = False, time.monotonic()
-    while not client.scheduler_info(n_workers=-1)["workers"]:
+    while not runner._ask(runner.client.nthreads):
         if not said and time.monotonic() - t0 > WORKERS_NOTICE_S:
-            SAY.info(f"experiment: the scheduler at {address} has no workers yet; waiting for one (Ctrl-C stops)")
+            SAY.info(f"experiment: the scheduler at {runner.where} has no workers yet; waiting for one (Ctrl-C stops)")
             said = True
         time.sleep(0.2)
 
 
-def _security(pair: str | None) -> Any:
-    """Dask's TLS settings from a pairing: its CA, and the master's certificate for the client."""
+def _security(pair: str) -> Any:
+    """Dask's TLS settings from the cluster's pairing: its CA, and the master's certificate
+    for the client (the scheduler and workers hold its slave's: write_dask_files)."""
     from pathlib import Path
 
     from distributed.security import Security
 
-    from telehaptic.link.pairing import read_pairing, user_pairing
+    from telehaptic.link.pairing import read_pairing
 
-    pairing = read_pairing(Path(pair)) if pair else user_pairing()
+    pairing = read_pairing(Path(pair))
     return Security(
         tls_ca_file=pairing.ca_cert,
         tls_client_cert=pairing.master_cert,

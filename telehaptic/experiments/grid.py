@@ -87,9 +87,12 @@ def write_set_configs(exp: Experiment, out: Path) -> None:
         )
 
 
-def run_experiment(exp: Experiment, out: Path, runner: Runner | None, resume: bool) -> list[dict[str, Any]]:
-    """Run what is not done yet, on `runner` (None: in this process); returns every record
-    in grid order, the order DIR/results.jsonl is left in when the grid is whole."""
+def run_experiment(
+    exp: Experiment, out: Path, runner_for: Callable[[], Runner | None], resume: bool
+) -> list[dict[str, Any]]:
+    """Run what is not done yet on the runner `runner_for` makes (None: in this process),
+    asked for only once the folder is checked and something is left to run; returns every
+    record in grid order, the order DIR/results.jsonl is left in when the grid is whole."""
     out.mkdir(parents=True, exist_ok=True)
     jsonl = out / "results.jsonl"
     done = read_done(jsonl)
@@ -123,6 +126,7 @@ def run_experiment(exp: Experiment, out: Path, runner: Runner | None, resume: bo
             done[rec["key"]] = rec
             progress.update("error" in rec)
 
+        runner = runner_for() if todo else None
         if runner is None:
             for task in todo:
                 record(safe_run(task))
@@ -155,14 +159,22 @@ def sweep(runner: Runner, queue: list[tuple[Task, ...]], record: Callable[[dict[
 
 
 def in_order(jsonl: Path, exp: Experiment, done: dict[str, dict[str, Any]]) -> None:
-    """DIR/results.jsonl rewritten in grid order once every run is in it (rows of runs the
-    file no longer names stay, after them), so that where the runs ran does not show."""
+    """DIR/results.jsonl rewritten in grid order once every run is in it, so that where and
+    in what order the runs ran does not show; rows of runs the file no longer names (it was
+    changed before a --resume) go to DIR/results.dropped.jsonl, said once."""
     if not all(t.key in done for t in exp.tasks):
         return
-    keys = [t.key for t in exp.tasks]
-    named = set(keys)
-    keys += [k for k in done if k not in named]
-    write_atomically(str(jsonl), "".join(json.dumps(done[k]) + "\n" for k in keys))
+    named = {t.key for t in exp.tasks}
+    others = [k for k in done if k not in named]
+    if others:
+        dropped = jsonl.with_name("results.dropped.jsonl")
+        with open(dropped, "a") as fh:
+            fh.writelines(json.dumps(done[k]) + "\n" for k in others)
+        SAY.warning(
+            f"telehaptic experiment: {len(others)} rows of {jsonl} are of runs {exp.name} no longer names "
+            f"(the file changed before --resume): moved to {dropped}"
+        )
+    write_atomically(str(jsonl), "".join(json.dumps(done[t.key]) + "\n" for t in exp.tasks))
 
 
 def write_provenance(out: Path, ran_on: str, wall_s: float) -> None:
@@ -172,12 +184,17 @@ def write_provenance(out: Path, ran_on: str, wall_s: float) -> None:
     from telehaptic.common.wire import VERSION
 
     checkout = Path(__file__).resolve().parents[2]
-    git = subprocess.run(["git", "-C", str(checkout), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    try:
+        argv = ["git", "-C", str(checkout), "rev-parse", "--short", "HEAD"]
+        git = subprocess.run(argv, capture_output=True, text=True)
+        commit = git.stdout.strip() if git.returncode == 0 else None
+    except OSError:  # no git here (an image): an installed package has its version only
+        commit = None
     facts = {
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "telehaptic": __version__,
         "wire_protocol": VERSION,
-        "commit": git.stdout.strip() if git.returncode == 0 else None,
+        "commit": commit,
         "ran_on": ran_on,
         "client_host": platform.node(),
         "platform": platform.platform(),

@@ -158,7 +158,8 @@ def test_a_cluster_over_tls_takes_the_pairings_client_and_refuses_another_pairin
     assert ours.returncode == 0, ours.stderr + c.log()
     assert len(read_done(tmp_path / "a" / "results.jsonl")) == 4 and "plain TCP" not in ours.stderr
     assert theirs.returncode == 2 and "no Dask scheduler answers there" in theirs.stderr, theirs.stderr
-    assert "Traceback" not in theirs.stderr and not (tmp_path / "b" / "results.jsonl").exists()
+    assert "Traceback" not in theirs.stderr and read_done(tmp_path / "b" / "results.jsonl") == {}
+    assert "certificate" in c.log() or "SSL" in c.log(), c.log()  # refused by the handshake, not lost
 
 
 def test_workers_of_another_version_are_refused_by_their_rows(tmp_path):
@@ -197,6 +198,9 @@ def test_an_unreachable_scheduler_is_one_line_within_seconds(tmp_path):
         (["--cluster", "tcp://127.0.0.1:8786", "--jobs", "2"], "not allowed with argument"),
         (["--cluster", "127.0.0.1:8786"], "give a Dask scheduler as tcp://HOST:PORT or tls://HOST:PORT"),
         (["--pair", "x.pair"], "--pair is for --cluster tls://"),
+        (["--cluster", "tcp://127.0.0.1:abc"], "give a Dask scheduler as tcp://HOST:PORT or tls://HOST:PORT"),
+        (["--cluster", "tls://127.0.0.1:8786"], "tls:// needs --pair FILE"),
+        (["--cluster", "tcp://127.0.0.1:8786", "--pair", "x.pair"], "--pair is for tls://"),
     ],
 )
 def test_cluster_options_that_cannot_work_are_one_line(tmp_path, args, said):

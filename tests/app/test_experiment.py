@@ -10,6 +10,7 @@ import time
 import pytest
 
 from telehaptic.configfile import data_path
+from telehaptic.experiments.executors import LocalRunner
 from telehaptic.experiments.experiment_file import load_experiment
 from telehaptic.experiments.grid import read_done, run_experiment
 from telehaptic.results.cells import aggregate, find
@@ -119,7 +120,9 @@ def test_kill_and_resume_gives_the_same_results(tmp_path):
     assert (cut / "results.jsonl").read_bytes() == (whole / "results.jsonl").read_bytes()
 
 
-def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch):
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch, jobs):
+    """In this process, and on worker processes (forked after the patch: they run it too)."""
     import telehaptic.experiments.runs as E
 
     exp_file = tmp_path / "e.toml"
@@ -133,10 +136,42 @@ def test_a_failing_run_is_recorded_and_the_grid_goes_on(tmp_path, monkeypatch):
         return real(task)
 
     monkeypatch.setattr(E, "run_task", flaky)
-    records = run_experiment(exp, tmp_path / "out", None, resume=False)
+    records = run_experiment(exp, tmp_path / "out", lambda: LocalRunner(jobs) if jobs > 1 else None, resume=False)
     assert [("error" in r) for r in records] == [False, True, False]
     assert records[1]["error"] == "RuntimeError: boom"
     assert len(read_done(tmp_path / "out" / "results.jsonl")) == 3
+
+
+def test_a_batch_that_comes_back_twice_is_recorded_once(tmp_path, capfd):
+    """As when a cluster reruns a lost worker's batch that had finished: each row once by key,
+    in the file and in the progress count."""
+
+    class Twice(LocalRunner):
+        def rows(self, handle):
+            return super().rows(handle) * 2
+
+    exp_file = tmp_path / "e.toml"
+    exp_file.write_text('name = "t"\n[[sets]]\nname = "a"\nruns = 6\nmaps = ["map1"]\ntime_limit_s = 2.0\n')
+    records = run_experiment(load_experiment(exp_file), tmp_path / "out", lambda: Twice(2), resume=False)
+    lines = (tmp_path / "out" / "results.jsonl").read_text().splitlines()
+    assert len(records) == len(lines) == 6
+    counts = [int(m) for m in re.findall(r"\] (\d+)/6 runs", capfd.readouterr().err)]
+    assert counts and max(counts) == 6, counts
+
+
+def test_resume_after_the_file_changed_moves_the_rows_it_no_longer_names(tmp_path):
+    exp_file, out = tmp_path / "e.toml", tmp_path / "out"
+    exp_file.write_text('name = "c"\n[[sets]]\nname = "a"\nruns = 3\nmaps = ["map1"]\ntime_limit_s = 2.0\n')
+    assert _cli("experiment", str(exp_file), "--out", str(out), "--no-figures").returncode == 0
+    exp_file.write_text(exp_file.read_text().replace("runs = 3", "runs = 2"))
+    r = _cli("experiment", str(exp_file), "--out", str(out), "--no-figures", "--resume")
+    assert r.returncode == 0 and "moved to" in r.stderr, r.stderr
+    assert (
+        len((out / "results.jsonl").read_text().splitlines())
+        == 2
+        == len(json.loads((out / "results.json").read_text()))
+    )
+    assert len((out / "results.dropped.jsonl").read_text().splitlines()) == 1
 
 
 @pytest.mark.parametrize(

@@ -104,7 +104,7 @@ def test_an_experiment_names_its_profile_and_its_rows_record_it(tmp_path):
         'name = "e"\n[defaults]\nmaps = ["map1"]\ntime_limit_s = 2.0\nprofile = "thesis"\n'
         '[[sets]]\nname = "a"\nruns = 1\n[[sets]]\nname = "b"\nruns = 1\nprofile = "dense"\n'
     )
-    rows = run_experiment(load_experiment(f), tmp_path / "o", None, False)
+    rows = run_experiment(load_experiment(f), tmp_path / "o", lambda: None, False)
     assert [r["summary"]["profile"] for r in rows] == ["thesis", "dense"]
     thesis = load_config(profile="thesis", overrides=["session.time_limit_s=2.0"])
     assert rows[0]["summary"]["config_hash"] == config_hash(thesis)
