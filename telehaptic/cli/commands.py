@@ -123,13 +123,11 @@ def cmd_experiment(args: argparse.Namespace) -> int:
 
     if args.jobs is not None and args.jobs < 1:
         raise UsageError(f"--jobs {args.jobs}: must be >= 1")
-    if args.pair and not args.cluster:
-        raise UsageError("experiment: --pair is for --cluster tls://HOST:PORT (local runs need no credentials)")
-    if args.cluster:
-        from telehaptic.experiments.executors import check_address
+    from telehaptic.experiments.executors import check_address
 
-        check_address(args.cluster, args.pair)
+    check_address(args.cluster, args.pair)
     jobs = args.jobs if args.jobs is not None else _cores()
+    ran_on = args.cluster or f"this machine, {jobs} jobs"
     exp = load_experiment(Path(args.file), args.profile)
     out = Path(args.out)
     if not args.no_figures:  # before the grid runs, not after: the roles' image has no matplotlib
@@ -139,8 +137,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
             raise UsageError(
                 "experiment: matplotlib is not installed (the figures need it): add --no-figures"
             ) from None
-    where = args.cluster or f"{jobs} jobs"
-    SAY.info(f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {where} -> {out}")
+    SAY.info(f"experiment {exp.name}: {len(exp.tasks)} runs in {len(exp.sets)} sets, {ran_on} -> {out}")
     _say_how_perception_runs()
     # Ctrl-C keeps the finished runs, also where a shell without job control started this
     # in the background with SIGINT ignored (Python would leave it ignored)
@@ -156,7 +153,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     wall = time.monotonic() - t0
     titles = {s["name"]: s.get("title", "") for s in exp.sets}
     cells = write_report(out, exp.name, exp.description, records, titles, wall)
-    write_provenance(out, args.cluster or f"this machine, {jobs} jobs", wall)
+    write_provenance(out, ran_on, wall)
     if not args.no_figures:
         from telehaptic.experiments.figures import make_figures  # matplotlib: only with figures
 

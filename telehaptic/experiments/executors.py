@@ -185,8 +185,12 @@ class DaskRunner:
             self.client.close(timeout=5)
 
 
-def check_address(address: str, pair: str | None) -> None:
-    """One line for an address or --pair that cannot work, before anything is dialled."""
+def check_address(address: str | None, pair: str | None) -> None:
+    """One line for a --cluster address or --pair that cannot work, before anything is dialled."""
+    if address is None:
+        if pair:
+            raise UsageError("experiment: --pair is for --cluster tls://HOST:PORT (local runs need no credentials)")
+        return
     parts = urlsplit(address)
     try:
         port = parts.port
@@ -204,9 +208,8 @@ def check_address(address: str, pair: str | None) -> None:
 
 
 def connect(address: str, pair: str | None) -> DaskRunner:
-    """A client of the scheduler at `address` (tcp:// or tls://), once it has a worker, each
-    of this telehaptic version."""
-    check_address(address, pair)
+    """A client of the scheduler at `address` (tcp:// or tls://, as check_address let
+    through), once it has a worker, each of this telehaptic version."""
     if urlsplit(address).scheme == "tcp" and not host_is_loopback(urlsplit(address).hostname or ""):
         SAY.warning(
             f"experiment: --cluster {address} is plain TCP off loopback: anyone who reaches the scheduler runs "

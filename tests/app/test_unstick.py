@@ -4,6 +4,7 @@ plain UDP also after the start when the peer's frames stopped (a 1 s UDP session
 loss lost its s2m direction for good after one frame); over TCP a quiet peer after the start is
 an outage for the watchdogs, and the transport is kept."""
 
+import contextlib
 import socket
 import time
 
@@ -32,11 +33,10 @@ def dialler(request):
     link.close()
 
 
-@pytest.fixture
-def answered(request):
+@contextlib.contextmanager
+def _answered(proto: str):
     """A dialler whose dial a listener answers (a Zenoh session of no role: Zenoh connects,
-    and no peer of the session is ever there)."""
-    proto = request.param
+    and no peer of the session is ever there), and that listener."""
     port = _free_port(socket.SOCK_DGRAM if proto == "udp" else socket.SOCK_STREAM)
     cfg = load_config()
     listener = zenoh.open(zenoh_config([f"{proto}/127.0.0.1:{port}"], [], cfg.transport))
@@ -47,10 +47,16 @@ def answered(request):
         while not link.connected() and time.monotonic() < deadline:
             time.sleep(0.05)
         assert link.connected()
-        yield link
+        yield link, listener
     finally:
         link.close()
-        listener.close()
+        listener.close()  # a second close of a closed session does nothing
+
+
+@pytest.fixture
+def answered(request):
+    with _answered(request.param) as (link, _):
+        yield link
 
 
 @pytest.mark.parametrize("dialler", ["udp"], indirect=True)
@@ -217,20 +223,10 @@ def test_over_tcp_a_publisher_is_never_declared_again(dialler):
 def test_a_new_session_at_the_start_gets_its_timeout_from_when_it_connects():
     """The start's new session is a new dial: cut again before it has a transport, it would
     never get one (its clock starts when Zenoh connects, as the first session's did)."""
-    port = _free_port(socket.SOCK_STREAM)
-    cfg = load_config()
-    listener = zenoh.open(zenoh_config([f"tcp/127.0.0.1:{port}"], [], cfg.transport))
-    link = Link("unstick-test", "master", [], [f"tcp/127.0.0.1:{port}"], cfg.transport)
-    link.start_timeout_s = 1.0
-    try:
-        deadline = time.monotonic() + 10.0
-        while not link.connected() and time.monotonic() < deadline:
-            time.sleep(0.05)
+    with _answered("tcp") as (link, listener):
         link.unstick(200.0, False)  # connected: the clock runs
         listener.close()  # from now on nothing answers
         assert link.unstick(201.5, False) == "start" and link.reopened == 1
         for now_s in (203.0, 205.0, 230.0):
             assert link.unstick(now_s, False) is None
         assert link.reopened == 1  # the new dial is not cut: nothing has answered it
-    finally:
-        link.close()
