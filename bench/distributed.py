@@ -121,10 +121,11 @@ LOOP_S = 20.0
 
 
 def standalone_loop(seconds: float = LOOP_S) -> dict:
-    """The machine's floor: telehaptic's FixedRateLoop at 1 kHz with a step that does nothing."""
-    from telehaptic.drivers.loop import FixedRateLoop
+    """The machine's floor: telehaptic's FixedRateLoop at 1 kHz with a step that does nothing, at
+    the priority the roles' loops ask for."""
+    from telehaptic.drivers.loop import LOOP_PRIORITY, FixedRateLoop
 
-    loop = FixedRateLoop(1000.0)
+    loop = FixedRateLoop(1000.0, LOOP_PRIORITY)
     ticks = int(seconds * 1000)
     loop.run(lambda k: k + 1 < ticks)
     return loop.stats()
@@ -139,8 +140,9 @@ def _standalone() -> dict:
 def _loop_row(what: str, role: str, lp: dict, floor_p99_ms: float) -> str:
     pm = lp["period_ms"]
     return (
-        f"| {what} | {role} | {pm['p50']:.3f} ms | {pm['p99']:.3f} ms | ×{pm['p99'] / floor_p99_ms:.2f} | "
-        f"{pm['max']:.3f} ms | {lp['overruns']} ({100 * lp['overruns'] / lp['ticks']:.1f} %) | {lp['ticks']} |"
+        f"| {what} | {role} | {lp.get('priority', 0)} | {pm['p50']:.3f} ms | {pm['p99']:.3f} ms | "
+        f"×{pm['p99'] / floor_p99_ms:.2f} | {pm['max']:.3f} ms | "
+        f"{lp['overruns']} ({100 * lp['overruns'] / lp['ticks']:.1f} %) | {lp['ticks']} |"
     )
 
 
@@ -148,8 +150,9 @@ def loop_table() -> str:
     """Twice each, interleaved: the standalone loop, a session with telemetry (the default:
     both roles record), one without (--no-recording)."""
     lines = [
-        "| telemetry | loop | p50 | p99 | p99 against the standalone loop | max | late ticks | ticks |",
-        "|---|---|---|---|---|---|---|---|",
+        "| telemetry | loop | real-time priority | p50 | p99 | p99 against the standalone loop | max | late ticks "
+        "| ticks |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     session = ["--map", "map1", "--rate-hz", "1000", "--set", "session.perception_divider=50"]
     session += ["--time-limit", f"{LOOP_S:g}", "--delay-ms", "200"]
@@ -164,8 +167,10 @@ def loop_table() -> str:
     return (
         f"`telehaptic run --rate-hz 1000 --set session.perception_divider=50 --time-limit {LOOP_S:g}` (the wave "
         "loop at 1 kHz, perception at 20 Hz), with telemetry and with `--no-recording`, interleaved with a "
-        "standalone loop that only sleeps to the next millisecond in a process of its own (the machine's floor); "
-        "a late tick starts more than half a period after its slot:\n\n" + "\n".join(lines) + "\n"
+        "standalone loop that only sleeps to the next millisecond in a process of its own (the machine's floor), "
+        "each loop at the real-time priority it got (SCHED_FIFO; 0: ordinary scheduling); a late tick starts more "
+        "than half a period after its slot. With telemetry each role's recording is made by a writer process "
+        "of its own:\n\n" + "\n".join(lines) + "\n"
     )
 
 

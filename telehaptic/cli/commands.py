@@ -28,7 +28,7 @@ from telehaptic.telemetry.viewer import Viewer, open_viewer, serve_until_interru
 
 if TYPE_CHECKING:
     from telehaptic.experiments.executors import Runner
-    from telehaptic.telemetry.recorder import Telemetry
+    from telehaptic.telemetry.handoff import Telemetry
 
 
 def _say_how_perception_runs() -> None:
@@ -53,7 +53,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     check_terminal(cfg.operator.kind)
     replay = replay_of(cfg.operator.kind, inputs)
     viewer = open_viewer(viewer_options(args))
-    tel = _sim_telemetry(args.rrd, viewer, cfg, spec, opts)
+    tel = _sim_telemetry(args.rrd, viewer, cfg, spec, opts, args.realtime)
     tracks: list = []
     if not person:  # Ctrl-C ends the session with its summary, also when SIGINT came ignored
         signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -89,17 +89,18 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def _sim_telemetry(
-    rrd: str | None, viewer: Viewer | None, cfg: Config, spec: MapSpec, opts: SessionOptions
+    rrd: str | None, viewer: Viewer | None, cfg: Config, spec: MapSpec, opts: SessionOptions, realtime: bool
 ) -> Telemetry | None:
-    """The simulated session's recording: to --rrd and/or the live viewer; None for neither."""
+    """The simulated session's recording: to --rrd and/or the live viewer; None for neither.
+    Faster than real time the session waits for its writer (a whole recording); in real time
+    it never waits, as a role's loop."""
     if not rrd and viewer is None:
         return None
-    from telehaptic.telemetry.recorder import Telemetry  # only then is Rerun loaded at all
-    from telehaptic.telemetry.sinks import SIM_TIME, Sinks
+    from telehaptic.telemetry.handoff import SIM_TIME, Sinks, Telemetry  # Rerun loads in its writer
 
     sinks = Sinks(Path(rrd) if rrd else None, viewer.grpc_url if viewer else None)
     rid = f"sim-{spec.name}-{opts.algorithm}-seed{opts.seed}-{secrets.token_hex(3)}"
-    return Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm)
+    return Telemetry(sinks, rid, "sim", cfg, spec, SIM_TIME, opts.algorithm, realtime=realtime)
 
 
 def _cores() -> int:

@@ -7,7 +7,6 @@ from __future__ import annotations
 import contextlib
 import math
 import secrets
-import sys
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -17,7 +16,7 @@ from telehaptic.common.inbox import FrameInbox
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.outcome import NO_START, PEER_LOST, STOPPED
 from telehaptic.common.ports import QUIT_STOPPED_MPS, taken_as_exact
-from telehaptic.drivers.loop import FixedRateLoop
+from telehaptic.drivers.loop import LOOP_PRIORITY, FixedRateLoop
 from telehaptic.drivers.nodes import TelemetryLink, master_values, tick_ns
 from telehaptic.drivers.peers import (
     PeerWait,
@@ -38,10 +37,11 @@ from telehaptic.master.node import MasterNode, MasterTick
 from telehaptic.master.operators import HandInput, make_operator
 from telehaptic.person.inputs import PEOPLE, Replayer, console_for
 from telehaptic.person.keyboard import Console, PanelView, write_track
+from telehaptic.telemetry.handoff import NO_RECORDING
 
 if TYPE_CHECKING:
     from telehaptic.link.transport import Link as TransportLink
-    from telehaptic.telemetry.recorder import Telemetry
+    from telehaptic.telemetry.handoff import Telemetry
 
 
 def round_trip(inbox: FrameInbox) -> dict[str, float]:
@@ -211,8 +211,6 @@ def run_master(
     a person drives it from this process's terminal; with `replay` (master.keys.InputTrack) a
     recorded person does; `record_input`: where the person's input is written at the end."""
     stop = Stop()
-    if tel is not None:
-        sys.setswitchinterval(0.0002)  # the telemetry thread gives the GIL back to the loop promptly
     started_ns = time.time_ns()
     wait_s = start_wait_s(cfg)
     if not wait_for_peer(link, stop, "master", wait_s):
@@ -220,7 +218,7 @@ def run_master(
     check_with_peer(link, "master", wait_s)
     LOG.info("the slave is here and agrees; the operator takes the wheel")
     role = MasterRole(cfg, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
-    role.loop = FixedRateLoop(cfg.session.rate_hz)
+    role.loop = FixedRateLoop(cfg.session.rate_hz, LOOP_PRIORITY)
     role.chat = Chatter("master", cfg.session.rate_hz)
     role.spec = spec
     if cfg.operator.kind in PEOPLE:
@@ -231,7 +229,9 @@ def run_master(
         role.loop.run(role.tick)
     if record_input is not None:
         write_track(record_input, role.track)
-    write_report(report_path, role.report())
+    report = role.report()
+    report["telemetry"] = (tel.close() if tel is not None else NO_RECORDING).as_dict()  # closed first
+    write_report(report_path, report)
     # exit 1 when the session did not end on the slave's word: refused, never started, or the
     # slave gone (docs/contract.md "Exit codes")
     failed = role.reason.startswith(("refused", "quit (")) or role.reason in (NO_START, PEER_LOST["master"])

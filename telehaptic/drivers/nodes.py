@@ -20,7 +20,7 @@ from telehaptic.slave.plant import Plant
 from telehaptic.slave.step import Perception
 
 if TYPE_CHECKING:
-    from telehaptic.telemetry.recorder import Telemetry
+    from telehaptic.telemetry.handoff import Telemetry
 
 
 def tick_ns(k: int, rate_hz: float) -> int:

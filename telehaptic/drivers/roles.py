@@ -31,7 +31,7 @@ from telehaptic.telemetry.viewer import check_reachable, parse_viewer_address
 
 if TYPE_CHECKING:
     from telehaptic.link.transport import Link
-    from telehaptic.telemetry.recorder import Telemetry
+    from telehaptic.telemetry.handoff import Telemetry
 
 
 @dataclass(frozen=True)
@@ -80,8 +80,7 @@ def run_role(options: RoleOptions, request: SessionOptions, sources: ConfigSourc
     check_session_name(session, "--session")
     tel = _role_telemetry(options, cfg, spec, opts.algorithm, session)
     # The loop takes the GIL back within 0.2 ms from any other thread of the role (Zenoh's
-    # callbacks, the telemetry's flusher, the slave's perception): Python's 5 ms default is
-    # five ticks at 1 kHz
+    # callbacks): Python's 5 ms default is five ticks at 1 kHz
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     link = _open_link(role, cfg, spec, session, listen, connect, security)
     where = ", ".join([*(f"listening on {ep}" for ep in given[0]), *(f"dialling {ep}" for ep in given[1])])
@@ -173,8 +172,7 @@ def _role_telemetry(options: RoleOptions, cfg: Config, spec: MapSpec, algorithm:
     url = check_reachable(parse_viewer_address(options.viewer), role) if options.viewer else None
     if not options.rrd and url is None:
         return None
-    from telehaptic.telemetry.recorder import Telemetry  # loads Rerun: only when needed
-    from telehaptic.telemetry.sinks import WALL_TIME, Sinks
+    from telehaptic.telemetry.handoff import WALL_TIME, Sinks, Telemetry  # Rerun loads in its writer
 
     sinks = Sinks(Path(options.rrd) if options.rrd else None, url)
     rid = options.recording_id or f"telehaptic-{session}"

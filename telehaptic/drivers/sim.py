@@ -32,7 +32,7 @@ from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
 
 if TYPE_CHECKING:
-    from telehaptic.telemetry.recorder import Telemetry
+    from telehaptic.telemetry.handoff import Telemetry
 
 
 @dataclass

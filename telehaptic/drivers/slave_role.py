@@ -1,14 +1,13 @@
 """The robot side's process: the slave node on the wall clock at session.rate_hz, over
-Zenoh (telehaptic.link.transport), with perception on a thread of its own when it runs
-slower than the wave loop. `SlaveRole.tick` is the loop's body: every control decision is
-the node's, the code the simulated driver runs (the parity test drives this class over an
-in-process link)."""
+Zenoh (telehaptic.link.transport), perceiving every `session.perception_divider` ticks in
+the tick itself, as the simulated driver does. `SlaveRole.tick` is the loop's body: every
+control decision is the node's, the code the simulated driver runs (the parity test drives
+this class over an in-process link)."""
 
 from __future__ import annotations
 
 import math
 import secrets
-import threading
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -17,7 +16,7 @@ from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
 from telehaptic.common.outcome import ABORTED, END_REASON, NO_START, PEER_LOST, QUIT_REASONS, STOPPED, TIMED_OUT
 from telehaptic.common.ports import QUIT_STOPPED_MPS, taken_as_exact
-from telehaptic.drivers.loop import FixedRateLoop
+from telehaptic.drivers.loop import LOOP_PRIORITY, FixedRateLoop
 from telehaptic.drivers.nodes import TelemetryLink, robot_tick, slave_values, tick_ns
 from telehaptic.drivers.peers import (
     PeerWait,
@@ -39,11 +38,11 @@ from telehaptic.session import SessionOptions, session_record
 from telehaptic.slave.fast import perception_notice
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
-from telehaptic.slave.step import Perception, perceive
+from telehaptic.telemetry.handoff import NO_RECORDING
 
 if TYPE_CHECKING:
     from telehaptic.link.transport import Link as TransportLink
-    from telehaptic.telemetry.recorder import Telemetry
+    from telehaptic.telemetry.handoff import Telemetry
 
 
 class SlaveRole:
@@ -84,8 +83,6 @@ class SlaveRole:
         self.aborted = False
         self.ticks = 0
         self.loop: FixedRateLoop | None = None
-        self.perception: Perception | None = None  # the newest from the perception thread
-        self._taken: Perception | None = None
         self.chat: Chatter | None = None  # what the role says (telehaptic.chatter); None in tests
 
     def tick(self, k: int) -> bool:
@@ -93,13 +90,10 @@ class SlaveRole:
         node = self.node
         now_ns = self.now_ns = self.t0_ns + tick_ns(k, self.rate)
         present = self.presence.present(self.raw_link.peer_present(), node.inbox.accepted, time.monotonic())
-        # perception every tick is inline (as in `sim`); slower, it is the thread's newest
-        inline = self.cfg.session.perception_divider == 1
-        fresh = None
-        if not inline and self.perception is not self._taken:
-            fresh = self._taken = self.perception
+        # perception in the tick, every perception_divider ticks (as in `sim`): no clock of its own
+        sense = k % self.cfg.session.perception_divider == 0
         out, pose, ended = robot_tick(
-            node, self.plant, self.link, k, now_ns, inline, self.rng_sonar, fresh, present, self.tel
+            node, self.plant, self.link, k, now_ns, sense, self.rng_sonar, None, present, self.tel
         )
         self.ticks = k + 1
         print_notes("slave", node.inbox.notes)
@@ -132,26 +126,6 @@ class SlaveRole:
     def _abort(self, reason: str) -> bool:
         self.plant.outcome, self.reason, self.aborted = ABORTED, reason, True
         return False
-
-    def perceive_loop(self, done: threading.Event) -> None:
-        """Perception slower than the wave loop, on its own thread at its own rate, so
-        that its ~0.5 ms does not delay the haptic ticks; the loop takes the newest."""
-        node = self.node
-        prev, grid = node.state.guidance, node.state.vfh
-
-        def pstep(_: int) -> bool:
-            nonlocal prev, grid
-            pose = self.plant.pose
-            speed = node.state.speed_mps
-            ranges = self.plant.world.sense(self.rng_sonar)
-            p = perceive(prev, grid, speed, node.params, pose, ranges)
-            prev, grid = p.guidance, p.vfh_state
-            self.perception = p
-            if self.tel is not None:
-                self.tel.perception(time.time_ns(), pose, ranges, speed, p.guidance, p.vfh_result, p.vfh_state)
-            return not done.is_set()
-
-        FixedRateLoop(self.rate / self.cfg.session.perception_divider).run(pstep)
 
     def report(self) -> dict[str, Any]:
         rep = slave_side(self.node, self.plant, self.spec.name, self.ticks * self.node.params.dt_s)
@@ -191,20 +165,15 @@ def run_slave(
     check_with_peer(link, "slave", wait_s)
     LOG.info("the master is here and agrees; the robot waits for its first frames")
     role = SlaveRole(cfg, opts, spec, link, secrets.randbits(32), time.time_ns(), started_ns, tel, stop)
-    role.loop = FixedRateLoop(cfg.session.rate_hz)
+    role.loop = FixedRateLoop(cfg.session.rate_hz, LOOP_PRIORITY)
     role.chat = Chatter("slave", cfg.session.rate_hz, progress_file)
-    done = threading.Event()
-    if cfg.session.perception_divider > 1:
-        threading.Thread(target=role.perceive_loop, args=(done,), name="perception", daemon=True).start()
-    try:
-        role.loop.run(role.tick)
-    finally:
-        done.set()
+    role.loop.run(role.tick)
     if not role.aborted:
         tell_the_end(link, role.reason)
     report = role.report()
     # what `telehaptic report` names it by
     report["session"] = session_record(cfg, opts, transport, link.security_kind, link.protocol)
+    report["telemetry"] = (tel.close() if tel is not None else NO_RECORDING).as_dict()  # closed first
     write_report(report_path, report)
     said = {
         "goal": "the robot reached the goal",

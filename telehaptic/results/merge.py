@@ -12,6 +12,7 @@ from telehaptic.common.config import Config
 from telehaptic.results.summary import build_summary
 from telehaptic.session import SessionOptions
 
+NO_RECORDING = {"recorded": False, "dropped": 0, "live_dropped": 0}  # telemetry.handoff.TelemetryEnd's
 NO_MASTER = {
     "tally": {"m2s_wave": [0, 0, 0], "m2s_cmd": [0, 0, 0]},
     "rejected": {},
@@ -34,6 +35,7 @@ def merge_reports(
     time_s = slave["time_s"]
     extra: dict[str, Any] = {
         "loops": {"slave": slave["loop"], "master": master.get("loop", {})},
+        "telemetry": {r: report.get("telemetry", NO_RECORDING) for r, report in (("slave", slave), ("master", master))},
         "end_reason": slave["reason"],
     }
     record = slave.get("session") or {}

@@ -1,10 +1,11 @@
 """Telemetry: a session in Rerun, live (a viewer, the web viewer) and on disk.
 
-Each process (the simulated session, or the slave and the master) owns one `Telemetry`. The
-control loop only appends plain values (and the frames it sent) to a queue; a flusher thread
-drains it every FLUSH_PERIOD_S, decodes the frames, turns the scalars into columns
-(`send_columns`, one call per entity and batch) and does the geometry of the sonar rays, the
-PRF regions and the VFH+ cells there, off the loop's critical path.
+Each process (the simulated session, or the slave and the master) owns one
+`telemetry.handoff.Telemetry`: the control loop only appends plain values (and the frames it
+sent) to a bounded queue, and a writer process of its own (`Recorder`, here) takes them in
+batches, decodes the frames, turns the scalars into columns (`send_columns`, one call per entity
+and batch) and does the geometry of the sonar rays, the PRF regions and the VFH+ cells, off the
+loop's core and its interpreter lock.
 
 Both roles of a distributed session log with the same recording id on the wall clock
 (`wall_time`), so the viewer shows them as one recording and `run` merges their files into
@@ -35,8 +36,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-import threading
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -45,18 +44,15 @@ import numpy as np
 import rerun as rr
 
 from telehaptic.chatter import SAY
-from telehaptic.common import vfh
 from telehaptic.common.automaton import State
-from telehaptic.common.config import Config
-from telehaptic.common.maps import MapSpec
 from telehaptic.common.ports import DIRECTION, stream_of
 from telehaptic.common.wire import decode_frame, part_bytes
 from telehaptic.files import copy_into, is_device
 from telehaptic.telemetry.draw import COLOR_BELIEVED, COLOR_ROBOT, log_footprints, log_perceptions
+from telehaptic.telemetry.handoff import RecorderSetup
 from telehaptic.telemetry.layout import SERIES_STYLE, blueprint, log_map
-from telehaptic.telemetry.sinks import Fanout, RateBins, Sinks, time_column, time_point
+from telehaptic.telemetry.sinks import Fanout, RateBins, time_column, time_point
 
-FLUSH_PERIOD_S = 0.25
 TRAIL_EVERY_NS = 100_000_000  # one trail point per 0.1 s,
 TRAIL_LOG_NS = 1_000_000_000  # the trail so far logged once a second,
 TRAIL_MAX_POINTS = 2000  # thinned to at most this many points
@@ -77,105 +73,66 @@ class _Batch:
     perceptions: list[tuple] = field(default_factory=list)
 
 
-class Telemetry:
-    """One process's part of a session recording. The `tick`, `sent_frame`, `state` and
-    `perception` calls are cheap and safe from the control loop; all Rerun work
-    happens on the flusher thread."""
+class Recorder:
+    """One process's part of a session recording, in its telemetry writer (telemetry.handoff
+    hands it what the control loop queued, in batches): every Rerun call is made here."""
 
-    def __init__(
-        self,
-        sinks: Sinks,
-        recording_id: str,
-        role: str,
-        cfg: Config,
-        spec: MapSpec,
-        timeline: str,
-        algorithm: str = "prf",
-        with_map: bool = True,
-    ) -> None:
-        self.role, self.cfg, self.timeline, self.algorithm = role, cfg, timeline, algorithm
+    def __init__(self, setup: RecorderSetup) -> None:
+        self.role, self.cfg, self.timeline = setup.role, setup.cfg, setup.timeline
+        self.algorithm = setup.algorithm
         self.enabled = False
-        self._queue: deque = deque()
-        self._wake = threading.Event()
-        self._done = threading.Event()
-        self._last_state: int | None = None
         self._rates: dict[str, RateBins] = {}
         self._trail: list[tuple[float, float]] = []
         self._trail_next_ns = 0
         self._trail_logged_ns: int | None = None
         self._last_t_ns = 0
         # the file is written beside its name and renamed at the end: whole or not at all
+        sinks, spec = setup.sinks, setup.spec
         self.path = sinks.rrd_path
         self._tmp = None if self.path is None else self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         self._into_device = self.path is not None and is_device(self.path)
         if self._into_device:  # /dev/null or a pipe: copied into at the end
             self._tmp = Path(tempfile.gettempdir()) / f".telehaptic-{os.getpid()}.rrd.tmp"
-        named: list[tuple[str, Any]] = []
+        named: list[tuple[str, Any, bool]] = []
         if self._tmp is not None:
             try:
                 self._tmp.parent.mkdir(parents=True, exist_ok=True)
-                named.append((f"the file {self.path}", rr.FileSink(str(self._tmp))))
+                named.append((f"the file {self.path}", rr.FileSink(str(self._tmp)), False))
             except Exception as exc:  # noqa: BLE001 - reported once, the session goes on
                 self._report(f"the file {self.path}", exc)
         if sinks.grpc_url is not None:
-            named.append((f"the viewer at {sinks.grpc_url}", rr.GrpcSink(sinks.grpc_url)))
-        self._rec = Fanout(recording_id, named, blueprint(spec) if with_map else None, self._report)
-        if with_map:
+            named.append((f"the viewer at {sinks.grpc_url}", rr.GrpcSink(sinks.grpc_url), True))
+        bp = blueprint(spec) if setup.with_map else None
+        self._rec = Fanout(setup.recording_id, named, bp, self._report)
+        if setup.with_map:
             log_map(self._rec, spec)
-        self._rec.log(f"/loop/{role}_period_ms", rr.SeriesLines(names=f"{role} loop period"), static=True)
+        self._rec.log(f"/loop/{self.role}_period_ms", rr.SeriesLines(names=f"{self.role} loop period"), static=True)
         for entity, (name, rgb) in SERIES_STYLE.items():
             self._rec.log(entity, rr.SeriesLines(names=name, colors=[rgb]), static=True)
         self.enabled = self._rec.alive()
-        self._thread = threading.Thread(target=self._run, name=f"telemetry-{role}", daemon=True)
-        self._thread.start()
 
-    # --- called from the control loop -------------------------------------------------
+    def has_live(self) -> bool:
+        """Whether a viewer still receives the session live."""
+        return self.enabled and self._rec.has_live()
 
-    def tick(
-        self,
-        t_ns: int,
-        values: dict[str, float],
-        pose: tuple[float, float, float] | None = None,
-        believed: tuple[float, float, float] | None = None,
-    ) -> None:
-        """A tick's scalars (entity -> value), on the slave the robot's pose, and on the master
-        the pose the operator believes (master.step.MasterOutput.believed_pose)."""
-        if self.enabled:
-            self._queue.append(("tick", t_ns, values, pose))
-            if believed is not None:
-                self._queue.append(("believed", t_ns, believed))
+    def take(self, items: list[tuple], live: bool = True) -> None:
+        """One batch of the control loop's items (telemetry.handoff's kinds), logged; with
+        `live` False only to the file (the writer is behind real time)."""
+        if not self.enabled:
+            return
+        self._rec.lossless_only = not live
+        try:
+            self._flush(items)
+        except Exception as exc:  # noqa: BLE001 - reported once, the session goes on
+            self._fail(exc)
+        finally:
+            self._rec.lossless_only = False
+        if not self._rec.alive():
+            self.enabled = False
 
-    def sent_frame(self, key: str, t_ns: int, frame: bytes) -> None:
-        """A frame left this process on link key `key`: each part on its stream, decoded later."""
-        if self.enabled:
-            self._queue.append(("frame", t_ns, key, frame))
-
-    def state(self, t_ns: int, state: int) -> None:
-        """The automaton's state; a text entry when it changes."""
-        if self.enabled and state != self._last_state:
-            self._last_state = state
-            self._queue.append(("state", t_ns, state))
-
-    def perception(
-        self,
-        t_ns: int,
-        pose,
-        ranges: np.ndarray,
-        speed_mps: float,
-        guidance,
-        vfh_result: vfh.VfhResult | None,
-        vfh_state: vfh.VfhState | None,
-    ) -> None:
-        """What one perception step saw and concluded (references only: all immutable)."""
-        if self.enabled:
-            self._queue.append(("perception", t_ns, pose, ranges, speed_mps, guidance, vfh_result, vfh_state))
-
-    def close(self) -> bool:
-        """Flush what is queued and close the sinks; the file gets its footer and its
-        name. False (and no file) when telemetry failed on the way."""
-        self._done.set()
-        self._wake.set()
-        self._thread.join()
+    def close(self, whole: bool = True) -> bool:
+        """Close the sinks; the file gets its footer and its name. False (and no file) when
+        telemetry failed on the way, or when the session's process vanished (`whole` False)."""
         if self.enabled:
             try:
                 self._log_trail(self._last_t_ns)
@@ -183,7 +140,7 @@ class Telemetry:
                 self._fail(exc)
             self._rec.flush()
             self._rec.disconnect()
-        file_ok = self._tmp is not None and self.path is not None and self._rec.has(f"the file {self.path}")
+        file_ok = whole and self._tmp is not None and self.path is not None and self._rec.has(f"the file {self.path}")
         if file_ok and self._tmp is not None and self.path is not None:
             try:
                 if self._into_device:  # /dev/null or a pipe: its bytes, not a rename onto it
@@ -198,9 +155,7 @@ class Telemetry:
                 self._tmp.unlink(missing_ok=True)
             except OSError:
                 pass  # its folder could not be made: there is nothing to remove
-        return file_ok or (self._tmp is None and self._rec.alive())
-
-    # --- the flusher thread ---------------------------------------------------------------
+        return file_ok or (whole and self._tmp is None and self._rec.alive())
 
     def _report(self, sink: str, exc: BaseException) -> None:
         text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
@@ -210,23 +165,7 @@ class Telemetry:
         """A failure of our own code (not of one sink): all telemetry stops, once."""
         if self.enabled:
             self.enabled = False
-            self._queue.clear()
             self._report("every sink", exc)
-
-    def _run(self) -> None:
-        while True:
-            finished = self._done.is_set()
-            if self.enabled:
-                try:
-                    self._flush()
-                except Exception as exc:  # noqa: BLE001 - reported once, the session goes on
-                    self._fail(exc)
-                if not self._rec.alive():
-                    self.enabled = False
-                    self._queue.clear()
-            if finished:
-                return
-            self._wake.wait(FLUSH_PERIOD_S)
 
     def _time(self, t_ns: int) -> dict:
         return time_point(self.timeline, t_ns)
@@ -241,10 +180,7 @@ class Telemetry:
             columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
         )
 
-    def _flush(self) -> None:
-        items = []
-        while self._queue:
-            items.append(self._queue.popleft())
+    def _flush(self, items: list[tuple]) -> None:
         if not items:
             return
         batch = self._collect(items)

@@ -1,27 +1,18 @@
-"""Where a recording goes and how it is timed: the sinks (a file, a viewer), one recording
-stream per sink behind one set of calls, the session clock as Rerun's time, and the
+"""How a recording is made and timed: one recording stream per sink (telemetry.handoff.Sinks)
+behind one set of calls, the session clock as Rerun's time, and the
 packet and byte rates binned on it."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rerun as rr
 
+from telehaptic.telemetry.handoff import SIM_TIME, WALL_TIME
+
 APP = "telehaptic"
-SIM_TIME, WALL_TIME = "sim_time", "wall_time"
 RATE_BIN_NS = 1_000_000_000  # packet and byte rates over 1 s bins
-
-
-@dataclass(frozen=True)
-class Sinks:
-    """Where a recording goes: a file, a viewer's gRPC address, or both."""
-
-    rrd_path: Path | None = None
-    grpc_url: str | None = None
 
 
 def time_point(timeline: str, t_ns: int) -> dict:
@@ -70,16 +61,18 @@ class RateBins:
 class Fanout:
     """The same calls on one recording stream per sink (same recording id): a sink
     that fails (a viewer gone, a disk full) is dropped and reported once, and the
-    others go on. Two streams cost the flusher thread twice the encoding, never the loop."""
+    others go on. A live sink (a viewer) is skipped while `lossless_only` is set: the
+    writer that falls behind real time keeps the file whole and lets the live view drop."""
 
-    def __init__(self, recording_id: str, named_sinks: list[tuple[str, Any]], bp, report) -> None:
+    def __init__(self, recording_id: str, named_sinks: list[tuple[str, Any, bool]], bp, report) -> None:
         self._report = report
-        self._streams: list[tuple[str, rr.RecordingStream]] = []
-        for name, sink in named_sinks:
+        self._streams: list[tuple[str, rr.RecordingStream, bool]] = []
+        self.lossless_only = False
+        for name, sink, live in named_sinks:
             rec = rr.RecordingStream(APP, recording_id=recording_id)
             try:
                 rec.set_sinks(sink, default_blueprint=bp)
-                self._streams.append((name, rec))
+                self._streams.append((name, rec, live))
             except Exception as exc:  # noqa: BLE001 - a sink that cannot open is reported; the others go on
                 report(name, exc)
 
@@ -87,11 +80,16 @@ class Fanout:
         return bool(self._streams)
 
     def has(self, name: str) -> bool:
-        return any(n == name for n, _ in self._streams)
+        return any(n == name for n, _, _ in self._streams)
+
+    def has_live(self) -> bool:
+        return any(live for _, _, live in self._streams)
 
     def __getattr__(self, method: str):
         def call(*args, **kwargs) -> None:
             for entry in list(self._streams):
+                if entry[2] and self.lossless_only:
+                    continue
                 try:
                     getattr(entry[1], method)(*args, **kwargs)
                 except Exception as exc:  # noqa: BLE001 - this sink is dropped, once

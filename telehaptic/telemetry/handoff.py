@@ -1,0 +1,283 @@
+"""The control loop's side of a recording: a bounded queue, and a writer process that drains it.
+
+The loop's calls (`tick`, `sent_frame`, `state`, `perception`) append a tuple to a list and
+return; every SEND_PERIOD_S of the session clock the loop pickles the list and writes it,
+without waiting, down a pipe to `python -m telehaptic.telemetry.writer`, where every Rerun
+call is made (telemetry.recorder) on another core and under another interpreter lock, at a
+lower priority than the loops (WRITER_NICE). This process never loads Rerun, and no thread
+of it but the loop touches the recording.
+
+The hand-off is bounded (the pipe, then MAX_UNSENT_BYTES in the loop). A real-time loop never
+waits for its recording: when the writer falls that far behind, items are dropped and counted
+(`TelemetryEnd.dropped`, the summary's `telemetry`). A simulated session waits for its writer
+instead, so its recording is always whole. A writer behind real time by more than LIVE_LAG_S
+logs to the file only: the live view drops (`live_dropped`), the file stays whole.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import pickle
+import select
+import struct
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+from telehaptic.chatter import SAY
+from telehaptic.common.config import Config
+from telehaptic.common.maps import MapSpec
+
+SEND_PERIOD_S = 0.05  # a real-time loop hands off every 50 ms: pickling 50 ticks takes ~0.1 ms
+SEND_ITEMS = 2000  # or when this many wait (a simulated session makes them fast)
+PIPE_BYTES = 1 << 20  # the pipe to the writer, as large as Linux allows by default
+MAX_UNSENT_BYTES = 16 << 20  # what a loop buffers beyond it (~10 s at 1 kHz) before it drops
+WRITE_PERIOD_S = 0.25  # the writer logs what arrived in this long as one batch
+LIVE_LAG_S = 1.0
+WRITER_NICE = 10  # the writer yields its core to the control loops
+_HEADER = struct.Struct("<I")
+SIM_TIME, WALL_TIME = "sim_time", "wall_time"  # Rerun's timelines: the virtual clock, the wall clock
+
+
+@dataclass(frozen=True)
+class Sinks:
+    """Where a recording goes: a file, a viewer's gRPC address, or both."""
+
+    rrd_path: Path | None = None
+    grpc_url: str | None = None
+
+
+@dataclass(frozen=True)
+class RecorderSetup:
+    """What the writer process opens: the sinks, and what it draws the session with."""
+
+    sinks: Sinks
+    recording_id: str
+    role: str
+    cfg: Config
+    spec: MapSpec
+    timeline: str
+    algorithm: str = "prf"
+    with_map: bool = True
+    realtime: bool = True  # the writer yields its core, and its live view may drop
+
+
+@dataclass(frozen=True)
+class TelemetryEnd:
+    """How a recording ended: `recorded` when every sink asked for got the whole session
+    that was queued; `dropped` items the loop could not queue (the writer fell ~10 s behind),
+    `live_dropped` items only the file got (the writer ran more than LIVE_LAG_S behind)."""
+
+    recorded: bool
+    dropped: int = 0
+    live_dropped: int = 0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"recorded": self.recorded, "dropped": self.dropped, "live_dropped": self.live_dropped}
+
+
+NO_RECORDING = TelemetryEnd(False)  # a role that records nothing
+
+
+def unnice(pid: int) -> None:
+    """Process `pid`'s threads back to the ordinary priority (Linux's niceness is each
+    thread's), where the OS allows it: root, or CAP_SYS_NICE; else they finish at WRITER_NICE."""
+    try:
+        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except OSError:
+        tids = [pid]
+    for tid in tids:
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, 0)
+        except OSError:
+            pass  # not permitted, or the thread ended
+
+
+def write_message(out: IO[bytes], message: object) -> None:
+    data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+    out.write(_HEADER.pack(len(data)) + data)
+    out.flush()
+
+
+def _read_exactly(inp: IO[bytes], n: int) -> bytes:
+    parts, left = [], n
+    while left:
+        part = inp.read(left)
+        if not part:
+            break
+        parts.append(part)
+        left -= len(part)
+    return b"".join(parts)
+
+
+def read_message(inp: IO[bytes]) -> Any:
+    """The next message, or None at the end of the stream (the other side is gone). `inp` is
+    unbuffered, so that `select` on it tells the truth."""
+    head = _read_exactly(inp, _HEADER.size)
+    if len(head) < _HEADER.size:
+        return None
+    (n,) = _HEADER.unpack(head)
+    data = _read_exactly(inp, n)
+    return pickle.loads(data) if len(data) == n else None
+
+
+class Telemetry:
+    """One process's recording, as the control loop sees it: cheap calls that queue, and a
+    hand-off every SEND_PERIOD_S of the session clock (or SEND_ITEMS) made by the loop itself,
+    so no other thread of the loop's process takes its interpreter lock."""
+
+    def __init__(
+        self,
+        sinks: Sinks,
+        recording_id: str,
+        role: str,
+        cfg: Config,
+        spec: MapSpec,
+        timeline: str,
+        algorithm: str = "prf",
+        with_map: bool = True,
+        realtime: bool = True,
+    ) -> None:
+        self.role, self.path, self.realtime = role, sinks.rrd_path, realtime
+        setup = RecorderSetup(sinks, recording_id, role, cfg, spec, timeline, algorithm, with_map, realtime)
+        self._pending: list[tuple] = []
+        self._unsent = bytearray()  # what the pipe did not take yet (a real-time loop never waits)
+        self._next_send_ns: int | None = None
+        self._last_state: int | None = None
+        self._end: TelemetryEnd | None = None
+        self.dropped = 0
+        self.enabled = True
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "telehaptic.telemetry.writer"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            bufsize=0,
+            # a group of its own: a Ctrl-C at the terminal stops the session, which then closes
+            # the recording; the writer ends when its pipe does
+            start_new_session=True,
+        )
+        assert self._proc.stdin is not None and self._proc.stdout is not None
+        self._to, self._from = self._proc.stdin, self._proc.stdout
+        self._to_fd = self._to.fileno()
+        try:  # room for ~1 s of a 1 kHz role's items in the pipe itself
+            fcntl.fcntl(self._to_fd, getattr(fcntl, "F_SETPIPE_SZ", 1031), PIPE_BYTES)
+        except OSError:
+            pass  # the system's default size: the loop's own buffer holds the rest
+        write_message(self._to, ("setup", setup))
+        os.set_blocking(self._to_fd, not realtime)
+
+    # --- called from the control loop -------------------------------------------------
+
+    def tick(
+        self,
+        t_ns: int,
+        values: dict[str, float],
+        pose: tuple[float, float, float] | None = None,
+        believed: tuple[float, float, float] | None = None,
+    ) -> None:
+        """A tick's scalars (entity -> value), on the slave the robot's pose, and on the master
+        the pose the operator believes (master.step.MasterOutput.believed_pose). Hands the
+        queue to the writer when its time (or size) has come."""
+        if not self.enabled:
+            return
+        self._pending.append(("tick", t_ns, values, pose))
+        if believed is not None:
+            self._pending.append(("believed", t_ns, believed))
+        if self._next_send_ns is None:  # half a period in: not on the ticks that perceive
+            self._next_send_ns = t_ns + int(SEND_PERIOD_S * 1e9) // 2
+        if len(self._pending) >= SEND_ITEMS or (self.realtime and t_ns >= self._next_send_ns):
+            self._next_send_ns = t_ns + int(SEND_PERIOD_S * 1e9)
+            self._hand_off()
+
+    def sent_frame(self, key: str, t_ns: int, frame: bytes) -> None:
+        """A frame left this process on link key `key`: each part on its stream, decoded later."""
+        if self.enabled:
+            self._pending.append(("frame", t_ns, key, frame))
+
+    def state(self, t_ns: int, state: int) -> None:
+        """The automaton's state; a text entry when it changes."""
+        if self.enabled and state != self._last_state:
+            self._last_state = state
+            self._pending.append(("state", t_ns, state))
+
+    def perception(self, t_ns: int, pose, ranges, speed_mps: float, guidance, vfh_result, vfh_state) -> None:
+        """What one perception step saw and concluded (references only: all immutable)."""
+        if self.enabled:
+            self._pending.append(("perception", t_ns, pose, ranges, speed_mps, guidance, vfh_result, vfh_state))
+
+    def close(self) -> TelemetryEnd:
+        """Everything queued written, the sinks closed, the file renamed into place."""
+        if self._end is not None:
+            return self._end
+        reply = None
+        if self.enabled:
+            if self.realtime:  # the loop has ended: what the writer has left is waited for now
+                unnice(self._proc.pid)
+            try:
+                os.set_blocking(self._to_fd, True)
+                self._hand_off()
+                self._to.write(bytes(self._unsent))
+                write_message(self._to, ("close",))
+                reply = read_message(self._from)
+                while reply is not None and reply[0] == "failed":
+                    reply = read_message(self._from)
+            except OSError:
+                reply = None
+            if reply is None and self.enabled:
+                self._vanished()
+        try:
+            self._to.close()
+        except OSError:
+            pass  # the writer is gone: there is nothing more to tell it
+        self._proc.wait()
+        self._from.close()
+        recorded = bool(reply and reply[1]) and self.dropped == 0
+        self._end = TelemetryEnd(recorded, self.dropped, int(reply[2]) if reply else 0)
+        if self._end.dropped or self._end.live_dropped:
+            SAY.warning(
+                f"telehaptic {self.role}: the recording's writer fell behind: {self._end.dropped} items dropped, "
+                f"{self._end.live_dropped} not shown live (the file has them)"
+            )
+        return self._end
+
+    # --- the hand-off -------------------------------------------------------------------
+
+    def _hand_off(self) -> None:
+        """The queue pickled onto the pipe; what the pipe does not take now waits in the
+        loop's buffer, which is bounded: past it, a real-time loop drops and counts."""
+        items, self._pending = self._pending, []
+        if items:
+            if len(self._unsent) >= MAX_UNSENT_BYTES:
+                self.dropped += len(items)
+            else:
+                data = pickle.dumps(("items", time.monotonic_ns(), items), protocol=pickle.HIGHEST_PROTOCOL)
+                self._unsent += _HEADER.pack(len(data)) + data
+        try:
+            while self._unsent:
+                n = os.write(self._to_fd, self._unsent)
+                del self._unsent[:n]
+        except BlockingIOError:
+            pass  # the writer is behind: the rest goes with the next hand-off
+        except OSError:  # the writer died: nothing more is queued
+            self._vanished()
+        self._hear()
+
+    def _vanished(self) -> None:
+        if self.enabled:
+            self.enabled = False
+            self._pending, self._unsent = [], bytearray()
+            SAY.warning(f"telehaptic {self.role}: telemetry stopped (its writer process ended); the session goes on")
+
+    def _hear(self) -> None:
+        """The writer's word that every sink failed (it said why): queue nothing more."""
+        if self.enabled and select.select([self._from], [], [], 0)[0]:
+            message = read_message(self._from)
+            if message is None:
+                self._vanished()
+            elif message[0] == "failed":
+                self.enabled = False
+                self._pending, self._unsent = [], bytearray()
