@@ -85,7 +85,10 @@ def log_perceptions(
     send(
         "/map/sonar/rays",
         indexes=idx,
-        columns=rr.LineStrips2D.columns(strips=rays, colors=np.array(ray_colors, dtype=np.uint8)).partition([16] * n),
+        # one (strips, 2, 2) array: Rerun's fast path, where a list of strips is converted one by one
+        columns=rr.LineStrips2D.columns(strips=np.array(rays), colors=np.array(ray_colors, dtype=np.uint8)).partition(
+            [16] * n
+        ),
     )
     send(
         "/map/sonar/hits",
@@ -100,8 +103,8 @@ def log_perceptions(
         columns=rr.Arrows2D.columns(origins=np.array(guide_o), vectors=np.array(guide_v)).partition([1] * n),
     )
     if crit:
-        send("/map/prf/critical", indexes=idx, columns=rr.LineStrips2D.columns(strips=crit).partition([1] * n))
-        send("/map/prf/outline", indexes=idx, columns=rr.LineStrips2D.columns(strips=outline).partition([1] * n))
+        for entity, strips in (("/map/prf/critical", crit), ("/map/prf/outline", outline)):  # stadiums of one size
+            send(entity, indexes=idx, columns=rr.LineStrips2D.columns(strips=np.array(strips)).partition([1] * n))
     if algorithm == "vfh":
         log_vfh(rec, idx, batch, cfg, timeline)
 

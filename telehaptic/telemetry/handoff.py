@@ -4,7 +4,7 @@ The loop's calls (`tick`, `sent_frame`, `state`, `perception`) append a tuple to
 return; every SEND_PERIOD_S of the session clock the loop pickles the list and writes it,
 without waiting, down a pipe to `python -m telehaptic.telemetry.writer`, where every Rerun
 call is made (telemetry.recorder) on another core and under another interpreter lock, at a
-lower priority than the loops (WRITER_NICE). This process never loads Rerun, and no thread
+lower priority than the loops (`yield_cpu`). This process never loads Rerun, and no thread
 of it but the loop touches the recording.
 
 The hand-off is bounded (the pipe, then MAX_UNSENT_BYTES in the loop). A real-time loop never
@@ -38,7 +38,7 @@ PIPE_BYTES = 1 << 20  # the pipe to the writer, as large as Linux allows by defa
 MAX_UNSENT_BYTES = 16 << 20  # what a loop buffers beyond it (~10 s at 1 kHz) before it drops
 WRITE_PERIOD_S = 0.25  # the writer logs what arrived in this long as one batch
 LIVE_LAG_S = 1.0
-WRITER_NICE = 10  # the writer yields its core to the control loops
+WRITER_NICE = 10  # where SCHED_IDLE is not there
 _HEADER = struct.Struct("<I")
 SIM_TIME, WALL_TIME = "sim_time", "wall_time"  # Rerun's timelines: the virtual clock, the wall clock
 
@@ -83,17 +83,28 @@ class TelemetryEnd:
 NO_RECORDING = TelemetryEnd(False)  # a role that records nothing
 
 
-def unnice(pid: int) -> None:
-    """Process `pid`'s threads back to the ordinary priority (Linux's niceness is each
-    thread's), where the OS allows it: root, or CAP_SYS_NICE; else they finish at WRITER_NICE."""
+def yield_cpu() -> None:
+    """The calling thread (and the threads it starts) runs only on time no other task wants
+    (SCHED_IDLE): a real-time writer takes nothing from the loops, nor from Zenoh's threads
+    or the relay's, that they would run on. Where there is no SCHED_IDLE, nice WRITER_NICE."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):
+        os.nice(WRITER_NICE)
+
+
+def unyield(pid: int) -> None:
+    """Process `pid`'s threads back to ordinary scheduling (a policy is each thread's), where
+    the OS allows it (root, CAP_SYS_NICE); else they finish at the priority they have."""
     try:
         tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
     except OSError:
         tids = [pid]
     for tid in tids:
         try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
             os.setpriority(os.PRIO_PROCESS, tid, 0)
-        except OSError:
+        except (AttributeError, OSError):
             pass  # not permitted, or the thread ended
 
 
@@ -216,7 +227,7 @@ class Telemetry:
         reply = None
         if self.enabled:
             if self.realtime:  # the loop has ended: what the writer has left is waited for now
-                unnice(self._proc.pid)
+                unyield(self._proc.pid)
             try:
                 os.set_blocking(self._to_fd, True)
                 self._hand_off()

@@ -16,10 +16,10 @@ from typing import IO, Any
 from telehaptic.telemetry.handoff import (
     LIVE_LAG_S,
     WRITE_PERIOD_S,
-    WRITER_NICE,
     RecorderSetup,
     read_message,
     write_message,
+    yield_cpu,
 )
 
 
@@ -52,9 +52,9 @@ class _Writer:
     """The writer process's state: its recorder and the items held for the next batch."""
 
     def __init__(self, setup: RecorderSetup, out: IO[bytes]) -> None:
-        if setup.realtime:  # first: Linux's niceness is a thread's, and Rerun's threads inherit it
-            os.nice(WRITER_NICE)
-        from telehaptic.telemetry.recorder import Recorder  # Rerun loads here, after the nice
+        if setup.realtime:  # first: a policy is a thread's, and Rerun's threads inherit it
+            yield_cpu()
+        from telehaptic.telemetry.recorder import Recorder  # Rerun loads here, at that priority
 
         self.realtime, self.out = setup.realtime, out
         self.recorder = Recorder(setup)
@@ -73,7 +73,8 @@ class _Writer:
             live = not self.realtime or time.monotonic_ns() - self.oldest_ns <= LIVE_LAG_S * 1e9
             if not live and self.recorder.has_live():
                 self.live_dropped += len(self.held)
-            self.recorder.take(self.held, live)
+            if not os.environ.get("TH_NOWRITE"):
+                self.recorder.take(self.held, live)
             self.held = []
         if not self.recorder.enabled and not self._said_failed:
             self._said_failed = True

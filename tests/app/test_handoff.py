@@ -131,3 +131,22 @@ def test_the_loop_s_process_never_loads_rerun(realtime):
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert done.stdout.split() == ["True", "False"], done.stderr
+
+
+@pytest.mark.parametrize("realtime", [True, False])
+def test_a_real_time_session_s_writer_runs_only_on_idle_time(tmp_path, realtime):
+    """SCHED_IDLE for every thread of a real-time session's writer (Rerun's too); a
+    simulation's writer, which the simulation waits for, runs as any process."""
+    tel = _telemetry(tmp_path, realtime=realtime)
+    want = os.SCHED_IDLE if realtime else os.SCHED_OTHER
+    deadline = time.monotonic() + 20
+    policies: set[int] = set()
+    while time.monotonic() < deadline:  # until Rerun's threads are there (its import starts them)
+        tids = [int(t) for t in os.listdir(f"/proc/{tel._proc.pid}/task")]
+        policies = {os.sched_getscheduler(t) for t in tids}
+        if len(tids) > 3 and policies == {want}:
+            break
+        time.sleep(0.1)
+    _tick_in_thread(tel, 100).join(30)
+    assert tel.close().recorded
+    assert policies == {want}
