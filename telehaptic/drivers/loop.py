@@ -35,8 +35,8 @@ def ask_for_priority(priority: int) -> int:
     granted. Never on a single core, where a real-time loop leaves nothing for the rest."""
     if priority <= 0 or not hasattr(os, "sched_setscheduler") or len(os.sched_getaffinity(0)) < 2:
         return 0
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    try:  # a thread the loop starts (Zenoh's, on a reopen) does not inherit it
+        os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0), os.sched_param(priority))
     except OSError:  # not permitted here: the loop runs at the ordinary priority
         return 0
     return priority

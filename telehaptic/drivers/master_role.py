@@ -37,7 +37,6 @@ from telehaptic.master.node import MasterNode, MasterTick
 from telehaptic.master.operators import HandInput, make_operator
 from telehaptic.person.inputs import PEOPLE, Replayer, console_for
 from telehaptic.person.keyboard import Console, PanelView, write_track
-from telehaptic.telemetry.handoff import NO_RECORDING
 
 if TYPE_CHECKING:
     from telehaptic.link.transport import Link as TransportLink
@@ -230,8 +229,10 @@ def run_master(
     if record_input is not None:
         write_track(record_input, role.track)
     report = role.report()
-    report["telemetry"] = (tel.close() if tel is not None else NO_RECORDING).as_dict()  # closed first
-    write_report(report_path, report)
+    write_report(report_path, report)  # before the recording's end, which may take a while
+    if tel is not None:
+        report["telemetry"] = tel.close().as_dict()
+        write_report(report_path, report)
     # exit 1 when the session did not end on the slave's word: refused, never started, or the
     # slave gone (docs/contract.md "Exit codes")
     failed = role.reason.startswith(("refused", "quit (")) or role.reason in (NO_START, PEER_LOST["master"])

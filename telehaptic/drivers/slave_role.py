@@ -38,7 +38,6 @@ from telehaptic.session import SessionOptions, session_record
 from telehaptic.slave.fast import perception_notice
 from telehaptic.slave.node import SlaveNode
 from telehaptic.slave.plant import Plant, SessionRngs
-from telehaptic.telemetry.handoff import NO_RECORDING
 
 if TYPE_CHECKING:
     from telehaptic.link.transport import Link as TransportLink
@@ -173,8 +172,10 @@ def run_slave(
     report = role.report()
     # what `telehaptic report` names it by
     report["session"] = session_record(cfg, opts, transport, link.security_kind, link.protocol)
-    report["telemetry"] = (tel.close() if tel is not None else NO_RECORDING).as_dict()  # closed first
-    write_report(report_path, report)
+    write_report(report_path, report)  # before the recording's end, which may take a while
+    if tel is not None:
+        report["telemetry"] = tel.close().as_dict()
+        write_report(report_path, report)
     said = {
         "goal": "the robot reached the goal",
         "collision": "the robot collided",

@@ -12,7 +12,7 @@ from telehaptic.common.config import Config
 from telehaptic.results.summary import build_summary
 from telehaptic.session import SessionOptions
 
-NO_RECORDING = {"recorded": False, "dropped": 0, "live_dropped": 0}  # telemetry.handoff.TelemetryEnd's
+NO_RECORDING = {"recorded": False, "dropped": 0, "live_dropped": 0}  # a role that recorded nothing
 NO_MASTER = {
     "tally": {"m2s_wave": [0, 0, 0], "m2s_cmd": [0, 0, 0]},
     "rejected": {},

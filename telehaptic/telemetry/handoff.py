@@ -9,21 +9,26 @@ of it but the loop touches the recording.
 
 The hand-off is bounded (the pipe, then MAX_UNSENT_BYTES in the loop). A real-time loop never
 waits for its recording: when the writer falls that far behind, items are dropped and counted
-(`TelemetryEnd.dropped`, the summary's `telemetry`). A simulated session waits for its writer
+(`TelemetryEnd.dropped`, the summary's `telemetry`). A simulated session faster than real time waits for its writer
 instead, so its recording is always whole. A writer behind real time by more than LIVE_LAG_S
 logs to the file only: the live view drops (`live_dropped`), the file stays whole.
 """
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import pickle
 import select
+import signal
 import struct
 import subprocess
 import sys
+import tempfile
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -31,11 +36,14 @@ from typing import IO, Any
 from telehaptic.chatter import SAY
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
+from telehaptic.files import is_device
 
 SEND_PERIOD_S = 0.05  # a real-time loop hands off every 50 ms: pickling 50 ticks takes ~0.1 ms
 SEND_ITEMS = 2000  # or when this many wait (a simulated session makes them fast)
 PIPE_BYTES = 1 << 20  # the pipe to the writer, as large as Linux allows by default
-MAX_UNSENT_BYTES = 16 << 20  # what a loop buffers beyond it (~10 s at 1 kHz) before it drops
+MAX_UNSENT_BYTES = 16 << 20  # what a loop buffers beyond it (~10 s of PRF at 1 kHz) before it drops
+CLOSE_WAIT_S = 30.0  # the writer's end, waited for at most this long
+HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 WRITE_PERIOD_S = 0.25  # the writer logs what arrived in this long as one batch
 LIVE_LAG_S = 1.0
 WRITER_NICE = 10  # where SCHED_IDLE is not there
@@ -69,7 +77,8 @@ class RecorderSetup:
 @dataclass(frozen=True)
 class TelemetryEnd:
     """How a recording ended: `recorded` when every sink asked for got the whole session
-    that was queued; `dropped` items the loop could not queue (the writer fell ~10 s behind),
+    that was queued; `dropped` items the loop could not queue (the writer fell 17 MB behind, ~10 s of a 1 kHz PRF slave;
+    less when VFH+ perceives every tick: each perception carries its grid),
     `live_dropped` items only the file got (the writer ran more than LIVE_LAG_S behind)."""
 
     recorded: bool
@@ -80,9 +89,6 @@ class TelemetryEnd:
         return {"recorded": self.recorded, "dropped": self.dropped, "live_dropped": self.live_dropped}
 
 
-NO_RECORDING = TelemetryEnd(False)  # a role that records nothing
-
-
 def yield_cpu() -> None:
     """The calling thread (and the threads it starts) runs only on time no other task wants
     (SCHED_IDLE): a real-time writer takes nothing from the loops, nor from Zenoh's threads
@@ -91,6 +97,35 @@ def yield_cpu() -> None:
         os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
     except (AttributeError, OSError):
         os.nice(WRITER_NICE)
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM that come within the block are acted on when it ends, as their own
+    handlers would have. Python runs a handler in the main thread between two bytecodes, so a
+    mask would not keep a Ctrl-C from landing between a write and its count; elsewhere no
+    handler runs and nothing needs holding."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {sig: signal.signal(sig, lambda got, _frame: caught.append(got)) for sig in HELD_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for got in caught:
+            signal.raise_signal(got)
+
+
+def temporary_path(path: Path, pid: int) -> Path:
+    """Where writer `pid` writes the recording `path` until it is whole: beside it, then renamed
+    onto it; for a device or a pipe (/dev/null, a FIFO) in the system's temporary folder, then
+    copied into it."""
+    if is_device(path):
+        return Path(tempfile.gettempdir()) / f".telehaptic-{pid}.rrd.tmp"
+    return path.with_name(f".{path.name}.{pid}.tmp")
 
 
 def unyield(pid: int) -> None:
@@ -162,23 +197,31 @@ class Telemetry:
         self._end: TelemetryEnd | None = None
         self.dropped = 0
         self.enabled = True
-        self._proc = subprocess.Popen(
-            [sys.executable, "-m", "telehaptic.telemetry.writer"],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            bufsize=0,
-            # a group of its own: a Ctrl-C at the terminal stops the session, which then closes
-            # the recording; the writer ends when its pipe does
-            start_new_session=True,
-        )
+        try:
+            self._proc = subprocess.Popen(
+                [sys.executable, "-m", "telehaptic.telemetry.writer"],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                bufsize=0,
+                # a group of its own: a Ctrl-C at the terminal stops the session, which then
+                # closes the recording; the writer ends when its pipe does
+                start_new_session=True,
+            )
+        except OSError as exc:  # no writer: no recording, and the session goes on
+            self.enabled, self._end = False, TelemetryEnd(False)  # close() says so, and nothing else
+            SAY.warning(f"telehaptic {role}: telemetry stopped (no writer: {exc}); the session goes on")
+            return
         assert self._proc.stdin is not None and self._proc.stdout is not None
         self._to, self._from = self._proc.stdin, self._proc.stdout
         self._to_fd = self._to.fileno()
-        try:  # room for ~1 s of a 1 kHz role's items in the pipe itself
+        try:  # room for ~1 s of a 1 kHz PRF role's items in the pipe itself
             fcntl.fcntl(self._to_fd, getattr(fcntl, "F_SETPIPE_SZ", 1031), PIPE_BYTES)
         except OSError:
             pass  # the system's default size: the loop's own buffer holds the rest
-        write_message(self._to, ("setup", setup))
+        try:
+            write_message(self._to, ("setup", setup))
+        except OSError:
+            self._vanished()
         os.set_blocking(self._to_fd, not realtime)
 
     # --- called from the control loop -------------------------------------------------
@@ -228,24 +271,19 @@ class Telemetry:
         if self.enabled:
             if self.realtime:  # the loop has ended: what the writer has left is waited for now
                 unyield(self._proc.pid)
-            try:
-                os.set_blocking(self._to_fd, True)
-                self._hand_off()
-                self._to.write(bytes(self._unsent))
-                write_message(self._to, ("close",))
-                reply = read_message(self._from)
-                while reply is not None and reply[0] == "failed":
-                    reply = read_message(self._from)
-            except OSError:
-                reply = None
+            reply = self._finish()
             if reply is None and self.enabled:
                 self._vanished()
         try:
             self._to.close()
         except OSError:
             pass  # the writer is gone: there is nothing more to tell it
+        if reply is None and self._proc.poll() is None:
+            self._proc.kill()  # it did not finish in CLOSE_WAIT_S: its recording is lost, not waited for
         self._proc.wait()
         self._from.close()
+        if reply is None and self.path is not None:  # what a writer that ended early left
+            temporary_path(self.path, self._proc.pid).unlink(missing_ok=True)
         recorded = bool(reply and reply[1]) and self.dropped == 0
         self._end = TelemetryEnd(recorded, self.dropped, int(reply[2]) if reply else 0)
         if self._end.dropped or self._end.live_dropped:
@@ -255,26 +293,47 @@ class Telemetry:
             )
         return self._end
 
+    def _finish(self) -> Any:
+        """The rest down the pipe, "close", and the writer's answer within CLOSE_WAIT_S (None
+        if none came: the writer ended or hung)."""
+        try:
+            os.set_blocking(self._to_fd, True)
+            self._hand_off()
+            with _signals_held():
+                self._to.write(bytes(self._unsent))
+                self._unsent.clear()
+                write_message(self._to, ("close",))
+            deadline = time.monotonic() + CLOSE_WAIT_S
+            while select.select([self._from], [], [], max(0.0, deadline - time.monotonic()))[0]:
+                reply = read_message(self._from)
+                if reply is None or reply[0] == "closed":
+                    return reply
+        except OSError:
+            pass
+        return None
+
     # --- the hand-off -------------------------------------------------------------------
 
     def _hand_off(self) -> None:
         """The queue pickled onto the pipe; what the pipe does not take now waits in the
-        loop's buffer, which is bounded: past it, a real-time loop drops and counts."""
-        items, self._pending = self._pending, []
-        if items:
-            if len(self._unsent) >= MAX_UNSENT_BYTES:
-                self.dropped += len(items)
-            else:
-                data = pickle.dumps(("items", time.monotonic_ns(), items), protocol=pickle.HIGHEST_PROTOCOL)
-                self._unsent += _HEADER.pack(len(data)) + data
-        try:
-            while self._unsent:
-                n = os.write(self._to_fd, self._unsent)
-                del self._unsent[:n]
-        except BlockingIOError:
-            pass  # the writer is behind: the rest goes with the next hand-off
-        except OSError:  # the writer died: nothing more is queued
-            self._vanished()
+        loop's buffer, which is bounded: past it, a real-time loop drops and counts. Signals
+        wait while bytes move (a Ctrl-C between a write and its count would tear a message)."""
+        with _signals_held():
+            items, self._pending = self._pending, []
+            if items:
+                if len(self._unsent) >= MAX_UNSENT_BYTES:
+                    self.dropped += len(items)
+                else:
+                    data = pickle.dumps(("items", time.monotonic_ns(), items), protocol=pickle.HIGHEST_PROTOCOL)
+                    self._unsent += _HEADER.pack(len(data)) + data
+            try:
+                while self._unsent:
+                    n = os.write(self._to_fd, self._unsent)
+                    del self._unsent[:n]
+            except BlockingIOError:
+                pass  # the writer is behind: the rest goes with the next hand-off
+            except OSError:  # the writer died: nothing more is queued
+                self._vanished()
         self._hear()
 
     def _vanished(self) -> None:

@@ -35,9 +35,7 @@ Entities (docs/viewer.md explains the panels):
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -49,7 +47,7 @@ from telehaptic.common.ports import DIRECTION, stream_of
 from telehaptic.common.wire import decode_frame, part_bytes
 from telehaptic.files import copy_into, is_device
 from telehaptic.telemetry.draw import COLOR_BELIEVED, COLOR_ROBOT, log_footprints, log_perceptions
-from telehaptic.telemetry.handoff import RecorderSetup
+from telehaptic.telemetry.handoff import RecorderSetup, temporary_path
 from telehaptic.telemetry.layout import SERIES_STYLE, blueprint, log_map
 from telehaptic.telemetry.sinks import Fanout, RateBins, time_column, time_point
 
@@ -89,10 +87,8 @@ class Recorder:
         # the file is written beside its name and renamed at the end: whole or not at all
         sinks, spec = setup.sinks, setup.spec
         self.path = sinks.rrd_path
-        self._tmp = None if self.path is None else self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        self._into_device = self.path is not None and is_device(self.path)
-        if self._into_device:  # /dev/null or a pipe: copied into at the end
-            self._tmp = Path(tempfile.gettempdir()) / f".telehaptic-{os.getpid()}.rrd.tmp"
+        self._tmp = None if self.path is None else temporary_path(self.path, os.getpid())
+        self._into_device = self.path is not None and is_device(self.path)  # copied into at the end
         named: list[tuple[str, Any, bool]] = []
         if self._tmp is not None:
             try:
@@ -110,6 +106,10 @@ class Recorder:
         for entity, (name, rgb) in SERIES_STYLE.items():
             self._rec.log(entity, rr.SeriesLines(names=name, colors=[rgb]), static=True)
         self.enabled = self._rec.alive()
+
+    def has_file(self) -> bool:
+        """Whether the file still receives the session."""
+        return self.enabled and self.path is not None and self._rec.has(f"the file {self.path}")
 
     def has_live(self) -> bool:
         """Whether a viewer still receives the session live."""

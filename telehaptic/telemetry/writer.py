@@ -42,7 +42,7 @@ def writer_main(inp: IO[bytes], out: IO[bytes]) -> int:
             writer.recorder.close(whole=False)
             return 0
         if message[0] == "close":
-            write_message(out, ("closed", writer.recorder.close(), writer.live_dropped))
+            _answer(out, ("closed", writer.recorder.close(), writer.live_dropped))
             return 0
         if message[0] == "items":
             writer.hold(message[1], message[2])
@@ -70,15 +70,22 @@ class _Writer:
 
     def log_held(self) -> None:
         if self.held:
-            live = not self.realtime or time.monotonic_ns() - self.oldest_ns <= LIVE_LAG_S * 1e9
+            behind = self.realtime and time.monotonic_ns() - self.oldest_ns > LIVE_LAG_S * 1e9
+            live = not behind or not self.recorder.has_file()  # with no file, the view is the recording
             if not live and self.recorder.has_live():
                 self.live_dropped += len(self.held)
-            if not os.environ.get("TH_NOWRITE"):
-                self.recorder.take(self.held, live)
+            self.recorder.take(self.held, live)
             self.held = []
         if not self.recorder.enabled and not self._said_failed:
             self._said_failed = True
-            write_message(self.out, ("failed",))
+            _answer(self.out, ("failed",))
+
+
+def _answer(out: IO[bytes], message: object) -> None:
+    try:
+        write_message(out, message)
+    except OSError:
+        pass  # the session's process is gone: no one to tell
 
 
 def main() -> int:
@@ -88,6 +95,9 @@ def main() -> int:
     sys.stdout = sys.stderr
     try:
         return writer_main(requests, answers)
+    except Exception as exc:  # noqa: BLE001 - one line; the session's process removes what is left
+        print(f"telehaptic: the recording's writer failed ({type(exc).__name__}: {exc})", file=sys.stderr)
+        return 1
     finally:
         answers.close()
 

@@ -91,7 +91,7 @@ def test_a_writer_that_dies_is_said_once_and_the_loop_goes_on(tmp_path, capsys):
     assert not end.recorded
     err = capsys.readouterr().err
     assert err.count("telemetry stopped") == 1 and "writer process ended" in err
-    assert not (tmp_path / "s.rrd").exists()
+    assert list(tmp_path.iterdir()) == []  # neither the file nor the temporary it left
 
 
 def test_a_ctrl_c_to_the_session_s_group_leaves_its_recording_whole(tmp_path):
@@ -150,3 +150,40 @@ def test_a_real_time_session_s_writer_runs_only_on_idle_time(tmp_path, realtime)
     _tick_in_thread(tel, 100).join(30)
     assert tel.close().recorded
     assert policies == {want}
+
+
+def test_a_ctrl_c_while_a_simulation_waits_for_its_writer_tears_nothing(tmp_path):
+    """A simulation blocked writing to its (here stopped) writer gets a Ctrl-C: the write in
+    progress ends whole before the interrupt is raised, and the recording closes whole."""
+    code = f"""
+import os, signal, sys, threading, time, pathlib
+from telehaptic.configfile import load_config
+from telehaptic.maps_io import load_map
+from telehaptic.telemetry.handoff import SIM_TIME, Sinks, Telemetry
+cfg = load_config(); spec = load_map("map1", cfg.robot.body_radius_m)
+tel = Telemetry(Sinks(pathlib.Path({str(tmp_path / "s.rrd")!r})), "r", "sim", cfg, spec, SIM_TIME, realtime=False)
+writer = tel._proc.pid
+os.kill(writer, signal.SIGSTOP)
+def interrupt():
+    time.sleep(1.0)
+    os.kill(os.getpid(), signal.SIGINT)  # the main thread is blocked in the hand-off's write
+    time.sleep(0.3)
+    os.kill(writer, signal.SIGCONT)
+threading.Thread(target=interrupt, daemon=True).start()
+ticks = 0
+try:
+    for k in range(10**6):
+        tel.tick(10**9 + k * 10**6, {{f"/robot/value_{{i}}": float(i) for i in range(10)}})
+        ticks += 1
+except KeyboardInterrupt:
+    pass
+end = tel.close()
+print(ticks, end.recorded)
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    ticks, recorded = done.stdout.split()
+    assert recorded == "True" and 0 < int(ticks) < 10**6
+    chunks, _ = read_recording(tmp_path / "s.rrd")
+    # every tick made before the Ctrl-C, and the one it came in (queued before its hand-off), once
+    assert int(ticks) <= _rows(chunks, "/robot/value_3") <= int(ticks) + 1

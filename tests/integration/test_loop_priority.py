@@ -24,6 +24,10 @@ def _permitted() -> bool:
     return done == [LOOP_PRIORITY]
 
 
+def _policy() -> int:
+    return os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+
+
 needs_rt = pytest.mark.skipif(not _permitted(), reason="real-time scheduling is not permitted here")
 
 
@@ -40,8 +44,8 @@ def test_the_loop_runs_at_real_time_priority_and_gives_it_back():
     def run():
         seen = []
         loop = FixedRateLoop(1000.0, LOOP_PRIORITY)
-        loop.run(lambda k: seen.append(os.sched_getscheduler(0)) or k < 50)
-        return seen, os.sched_getscheduler(0), loop.stats()
+        loop.run(lambda k: seen.append(_policy()) or k < 50)
+        return seen, _policy(), loop.stats()
 
     seen, after, stats = _in_thread(run)
     assert set(seen) == {os.SCHED_FIFO} and after == os.SCHED_OTHER
@@ -52,7 +56,7 @@ def test_a_loop_that_asks_for_nothing_runs_as_it_is():
     def run():
         seen = []
         loop = FixedRateLoop(1000.0)
-        loop.run(lambda k: seen.append(os.sched_getscheduler(0)) or k < 5)
+        loop.run(lambda k: seen.append(_policy()) or k < 5)
         return seen, loop.stats()
 
     seen, stats = _in_thread(run)
@@ -72,7 +76,7 @@ def test_a_loop_that_never_sleeps_gives_its_priority_back():
             until = time.monotonic() + 0.003
             while time.monotonic() < until:
                 pass
-            seen.append((time.monotonic() - start, os.sched_getscheduler(0)))
+            seen.append((time.monotonic() - start, _policy()))
             return time.monotonic() - start < GIVE_UP_S + 0.5
 
         loop = FixedRateLoop(1000.0, LOOP_PRIORITY)
@@ -83,3 +87,23 @@ def test_a_loop_that_never_sleeps_gives_its_priority_back():
     assert stats["gave_up_priority"] and stats["priority"] == LOOP_PRIORITY
     assert seen[0][1] == os.SCHED_FIFO and seen[-1][1] == os.SCHED_OTHER
     assert all(policy == os.SCHED_FIFO for t, policy in seen if t < GIVE_UP_S * 0.9)
+
+
+@needs_rt
+def test_a_thread_the_loop_starts_runs_at_the_ordinary_priority():
+    """Zenoh may start threads inside a tick (a session reopened): they do not inherit the
+    loop's real-time priority, which only the loop's own thread has."""
+
+    def run():
+        seen = []
+
+        def tick(k):
+            t = threading.Thread(target=lambda: seen.append(_policy()))
+            t.start()
+            t.join()
+            return False
+
+        FixedRateLoop(1000.0, LOOP_PRIORITY).run(tick)
+        return seen
+
+    assert _in_thread(run) == [os.SCHED_OTHER]
