@@ -4,7 +4,7 @@ The loop's calls (`tick`, `sent_frame`, `state`, `perception`) append a tuple to
 return; every SEND_PERIOD_S of the session clock the loop pickles the list and writes it,
 without waiting, down a pipe to `python -m telehaptic.telemetry.writer`, where every Rerun
 call is made (telemetry.recorder) on another core and under another interpreter lock, at a
-lower priority than the loops (`yield_cpu`). This process never loads Rerun, and no thread
+lower priority than the loops (`pipe.yield_cpu`). This process never loads Rerun, and no thread
 of it but the loop touches the recording.
 
 The hand-off is bounded (the pipe, then MAX_UNSENT_BYTES in the loop). A real-time loop never
@@ -16,38 +16,26 @@ logs to the file only: the live view drops (`live_dropped`), the file stays whol
 
 from __future__ import annotations
 
-import contextlib
 import fcntl
 import os
-import pickle
 import select
-import signal
-import struct
 import subprocess
 import sys
-import tempfile
-import threading
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 from telehaptic.chatter import SAY
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
-from telehaptic.files import is_device
+from telehaptic.telemetry.pipe import encode_message, read_message, signals_held, temporary_path, unyield, write_message
 
 SEND_PERIOD_S = 0.05  # a real-time loop hands off every 50 ms: pickling 50 ticks takes ~0.1 ms
 SEND_ITEMS = 2000  # or when this many wait (a simulated session makes them fast)
 PIPE_BYTES = 1 << 20  # the pipe to the writer, as large as Linux allows by default
 MAX_UNSENT_BYTES = 16 << 20  # what a loop buffers beyond it (~10 s of PRF at 1 kHz) before it drops
 CLOSE_WAIT_S = 30.0  # the writer's end, waited for at most this long
-HELD_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-WRITE_PERIOD_S = 0.25  # the writer logs what arrived in this long as one batch
-LIVE_LAG_S = 1.0
-WRITER_NICE = 10  # where SCHED_IDLE is not there
-_HEADER = struct.Struct("<I")
 SIM_TIME, WALL_TIME = "sim_time", "wall_time"  # Rerun's timelines: the virtual clock, the wall clock
 
 
@@ -87,88 +75,6 @@ class TelemetryEnd:
 
     def as_dict(self) -> dict[str, Any]:
         return {"recorded": self.recorded, "dropped": self.dropped, "live_dropped": self.live_dropped}
-
-
-def yield_cpu() -> None:
-    """The calling thread (and the threads it starts) runs only on time no other task wants
-    (SCHED_IDLE): a real-time writer takes nothing from the loops, nor from Zenoh's threads
-    or the relay's, that they would run on. Where there is no SCHED_IDLE, nice WRITER_NICE."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-    except (AttributeError, OSError):
-        os.nice(WRITER_NICE)
-
-
-@contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
-    """SIGINT and SIGTERM that come within the block are acted on when it ends, as their own
-    handlers would have. Python runs a handler in the main thread between two bytecodes, so a
-    mask would not keep a Ctrl-C from landing between a write and its count; elsewhere no
-    handler runs and nothing needs holding."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = {sig: signal.signal(sig, lambda got, _frame: caught.append(got)) for sig in HELD_SIGNALS}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        for got in caught:
-            signal.raise_signal(got)
-
-
-def temporary_path(path: Path, pid: int) -> Path:
-    """Where writer `pid` writes the recording `path` until it is whole: beside it, then renamed
-    onto it; for a device or a pipe (/dev/null, a FIFO) in the system's temporary folder, then
-    copied into it."""
-    if is_device(path):
-        return Path(tempfile.gettempdir()) / f".telehaptic-{pid}.rrd.tmp"
-    return path.with_name(f".{path.name}.{pid}.tmp")
-
-
-def unyield(pid: int) -> None:
-    """Process `pid`'s threads back to ordinary scheduling (a policy is each thread's), where
-    the OS allows it (root, CAP_SYS_NICE); else they finish at the priority they have."""
-    try:
-        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
-    except OSError:
-        tids = [pid]
-    for tid in tids:
-        try:
-            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
-            os.setpriority(os.PRIO_PROCESS, tid, 0)
-        except (AttributeError, OSError):
-            pass  # not permitted, or the thread ended
-
-
-def write_message(out: IO[bytes], message: object) -> None:
-    data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
-    out.write(_HEADER.pack(len(data)) + data)
-    out.flush()
-
-
-def _read_exactly(inp: IO[bytes], n: int) -> bytes:
-    parts, left = [], n
-    while left:
-        part = inp.read(left)
-        if not part:
-            break
-        parts.append(part)
-        left -= len(part)
-    return b"".join(parts)
-
-
-def read_message(inp: IO[bytes]) -> Any:
-    """The next message, or None at the end of the stream (the other side is gone). `inp` is
-    unbuffered, so that `select` on it tells the truth."""
-    head = _read_exactly(inp, _HEADER.size)
-    if len(head) < _HEADER.size:
-        return None
-    (n,) = _HEADER.unpack(head)
-    data = _read_exactly(inp, n)
-    return pickle.loads(data) if len(data) == n else None
 
 
 class Telemetry:
@@ -299,7 +205,7 @@ class Telemetry:
         try:
             os.set_blocking(self._to_fd, True)
             self._hand_off()
-            with _signals_held():
+            with signals_held():
                 self._to.write(bytes(self._unsent))
                 self._unsent.clear()
                 write_message(self._to, ("close",))
@@ -318,14 +224,13 @@ class Telemetry:
         """The queue pickled onto the pipe; what the pipe does not take now waits in the
         loop's buffer, which is bounded: past it, a real-time loop drops and counts. Signals
         wait while bytes move (a Ctrl-C between a write and its count would tear a message)."""
-        with _signals_held():
+        with signals_held():
             items, self._pending = self._pending, []
             if items:
                 if len(self._unsent) >= MAX_UNSENT_BYTES:
                     self.dropped += len(items)
                 else:
-                    data = pickle.dumps(("items", time.monotonic_ns(), items), protocol=pickle.HIGHEST_PROTOCOL)
-                    self._unsent += _HEADER.pack(len(data)) + data
+                    self._unsent += encode_message(("items", time.monotonic_ns(), items))
             try:
                 while self._unsent:
                     n = os.write(self._to_fd, self._unsent)

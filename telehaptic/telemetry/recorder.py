@@ -47,8 +47,9 @@ from telehaptic.common.ports import DIRECTION, stream_of
 from telehaptic.common.wire import decode_frame, part_bytes
 from telehaptic.files import copy_into, is_device
 from telehaptic.telemetry.draw import COLOR_BELIEVED, COLOR_ROBOT, log_footprints, log_perceptions
-from telehaptic.telemetry.handoff import RecorderSetup, temporary_path
+from telehaptic.telemetry.handoff import RecorderSetup
 from telehaptic.telemetry.layout import SERIES_STYLE, blueprint, log_map
+from telehaptic.telemetry.pipe import temporary_path
 from telehaptic.telemetry.sinks import Fanout, RateBins, time_column, time_point
 
 TRAIL_EVERY_NS = 100_000_000  # one trail point per 0.1 s,

@@ -13,14 +13,11 @@ import sys
 import time
 from typing import IO, Any
 
-from telehaptic.telemetry.handoff import (
-    LIVE_LAG_S,
-    WRITE_PERIOD_S,
-    RecorderSetup,
-    read_message,
-    write_message,
-    yield_cpu,
-)
+from telehaptic.telemetry.handoff import RecorderSetup
+from telehaptic.telemetry.pipe import read_message, write_message, yield_cpu
+
+WRITE_PERIOD_S = 0.25  # what arrived in this long is logged as one batch
+LIVE_LAG_S = 1.0  # a batch handed off longer ago than this goes to the file only
 
 
 def writer_main(inp: IO[bytes], out: IO[bytes]) -> int:
