@@ -1,7 +1,7 @@
 """The control loop's side of a recording: a bounded queue, and a writer process that drains it.
 
 The loop's calls (`tick`, `sent_frame`, `state`, `perception`) append a tuple to a list and
-return; every SEND_PERIOD_S of the session clock the loop pickles the list and writes it,
+return; every SEND_PERIOD_NS of the session clock the loop pickles the list and writes it,
 without waiting, down a pipe to `python -m telehaptic.telemetry.writer`, where every Rerun
 call is made (telemetry.recorder) on another core and under another interpreter lock, at a
 lower priority than the loops (`pipe.yield_cpu`). This process never loads Rerun, and no thread
@@ -31,7 +31,7 @@ from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
 from telehaptic.telemetry.pipe import encode_message, read_message, signals_held, temporary_path, unyield, write_message
 
-SEND_PERIOD_S = 0.05  # a real-time loop hands off every 50 ms: pickling 50 ticks takes ~0.1 ms
+SEND_PERIOD_NS = 50_000_000  # a real-time loop hands off every 50 ms: pickling 50 ticks takes ~0.1 ms
 SEND_ITEMS = 2000  # or when this many wait (a simulated session makes them fast)
 PIPE_BYTES = 1 << 20  # the pipe to the writer, as large as Linux allows by default
 MAX_UNSENT_BYTES = 16 << 20  # what a loop buffers beyond it (~10 s of PRF at 1 kHz) before it drops
@@ -79,7 +79,7 @@ class TelemetryEnd:
 
 class Telemetry:
     """One process's recording, as the control loop sees it: cheap calls that queue, and a
-    hand-off every SEND_PERIOD_S of the session clock (or SEND_ITEMS) made by the loop itself,
+    hand-off every SEND_PERIOD_NS of the session clock (or SEND_ITEMS) made by the loop itself,
     so no other thread of the loop's process takes its interpreter lock."""
 
     def __init__(
@@ -148,9 +148,9 @@ class Telemetry:
         if believed is not None:
             self._pending.append(("believed", t_ns, believed))
         if self._next_send_ns is None:  # half a period in: not on the ticks that perceive
-            self._next_send_ns = t_ns + int(SEND_PERIOD_S * 1e9) // 2
+            self._next_send_ns = t_ns + SEND_PERIOD_NS // 2
         if len(self._pending) >= SEND_ITEMS or (self.realtime and t_ns >= self._next_send_ns):
-            self._next_send_ns = t_ns + int(SEND_PERIOD_S * 1e9)
+            self._next_send_ns = t_ns + SEND_PERIOD_NS
             self._hand_off()
 
     def sent_frame(self, key: str, t_ns: int, frame: bytes) -> None:
@@ -205,9 +205,7 @@ class Telemetry:
         try:
             os.set_blocking(self._to_fd, True)
             self._hand_off()
-            with signals_held():
-                self._to.write(bytes(self._unsent))
-                self._unsent.clear()
+            with signals_held():  # the blocking hand-off left nothing unsent
                 write_message(self._to, ("close",))
             deadline = time.monotonic() + CLOSE_WAIT_S
             while select.select([self._from], [], [], max(0.0, deadline - time.monotonic()))[0]:
