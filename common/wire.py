@@ -196,6 +196,24 @@ def part_bytes(msg: Message) -> int:
     return len(part_packed(msg))
 
 
+def part_sizes(data: bytes) -> tuple[int | None, int | None]:
+    """The bytes `part_bytes` counts for each part of a frame this process encoded: its wave
+    and its cmd or guide (None where the frame carries nil), read from the frame's layout
+    without decoding a value. For the telemetry's packet counts; untrusted bytes go to
+    `decode_frame`."""
+    unpacker = msgpack.Unpacker()
+    unpacker.feed(data)
+    unpacker.read_array_header()
+    for _ in range(5):  # version, epoch, seq, tick, time_ns
+        unpacker.skip()
+    sizes: list[int | None] = []
+    for _ in range(2):
+        start = unpacker.tell()
+        unpacker.skip()
+        sizes.append(None if data[start] == 0xC0 else unpacker.tell() - start)  # 0xc0: nil
+    return sizes[0], sizes[1]
+
+
 def encode_frame(frame: Frame) -> bytes:
     """The frame as bytes: a 7-array of msgpack objects, 8 with an echo (docs/contract.md)."""
     second: type[CmdMsg] | type[GuideMsg] = CmdMsg if frame.direction == M2S else GuideMsg

@@ -1,7 +1,7 @@
 """The geometry of one flush, as columns (one `send_columns` per entity and batch): the
 robot's footprints, and what the perception steps saw and concluded — sonar rays and hits,
 the guidance, PRF's critical region and outline (eq. 2-9, 2-10), VFH+'s active window and
-direction (eq. 2-19 ... 2-25). Runs on the telemetry's flusher thread, never in the loop."""
+direction (eq. 2-19 ... 2-25). Runs in the recording's writer process, never in the loop."""
 
 from __future__ import annotations
 

@@ -43,8 +43,8 @@ import rerun as rr
 
 from telehaptic.chatter import SAY
 from telehaptic.common.automaton import State
-from telehaptic.common.ports import DIRECTION, stream_of
-from telehaptic.common.wire import decode_frame, part_bytes
+from telehaptic.common.ports import DIRECTION, STREAMS_OF
+from telehaptic.common.wire import part_sizes
 from telehaptic.files import copy_into, is_device
 from telehaptic.telemetry.draw import COLOR_BELIEVED, COLOR_ROBOT, log_footprints, log_perceptions
 from telehaptic.telemetry.handoff import RecorderSetup
@@ -174,10 +174,11 @@ class Recorder:
     def _column(self, times_ns: list[int]) -> rr.TimeColumn:
         return time_column(self.timeline, times_ns)
 
-    def _scalars(self, entity: str, times_ns: list[int], values: list[float] | np.ndarray) -> None:
+    def _scalars(self, entity: str, times: list[int] | rr.TimeColumn, values: list[float] | np.ndarray) -> None:
+        """One series' points; `times` in ns, or as the column several series share."""
         self._rec.send_columns(
             entity,
-            indexes=[self._column(times_ns)],
+            indexes=[times if isinstance(times, rr.TimeColumn) else self._column(times)],
             columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
         )
 
@@ -218,9 +219,9 @@ class Recorder:
                     batch.poses_t.append(t_ns)
                     batch.poses.append(item[3])
             elif kind == "frame":  # each part a packet of its stream, with the bytes it takes
-                direction = DIRECTION[item[2]]
-                for msg in decode_frame(item[3], direction).parts:
-                    stream, nbytes = stream_of(direction, msg), part_bytes(msg)
+                for stream, nbytes in zip(STREAMS_OF[DIRECTION[item[2]]], part_sizes(item[3]), strict=True):
+                    if nbytes is None:
+                        continue
                     ts, bs = batch.events.setdefault(stream, ([], []))
                     ts.append(t_ns)
                     bs.append(nbytes)
@@ -245,8 +246,9 @@ class Recorder:
         keys = rows[0].keys()
         if all(r.keys() == keys for r in rows):
             table = np.array([list(r.values()) for r in rows], dtype=float)
+            times = self._column(times_ns)  # one column for all the ticks' series
             for j, entity in enumerate(keys):
-                self._scalars(entity, times_ns, table[:, j])
+                self._scalars(entity, times, table[:, j])
             return
         series: dict[str, tuple[list, list]] = {}
         for t_ns, row in zip(times_ns, rows, strict=True):

@@ -20,6 +20,7 @@ from telehaptic.common.wire import (
     decode_frame,
     encode_frame,
     part_bytes,
+    part_sizes,
     sample32,
 )
 
@@ -56,6 +57,19 @@ def test_round_trip(frame):
     data = encode_frame(frame)
     assert len(data) <= MAX_MESSAGE_BYTES
     assert decode_frame(data, frame.direction) == frame
+
+
+@given(frame=frames(), echo=st.none() | st.builds(Echo, u63, u63, st.none() | u32))
+def test_part_sizes_read_from_the_layout_are_the_parts_bytes(frame, echo):
+    """The telemetry counts a stream's bytes from the frame's layout (part_sizes), not by
+    decoding it: the same count as part_bytes of each decoded part, nil where a part is absent."""
+    data = encode_frame(Frame(frame.direction, frame.epoch, frame.seq, frame.tick, frame.time_ns, frame.parts, echo))
+    wave = frame.part(WaveMsg)
+    other = frame.part(CmdMsg) or frame.part(GuideMsg)
+    assert part_sizes(data) == (
+        None if wave is None else part_bytes(wave),
+        None if other is None else part_bytes(other),
+    )
 
 
 def test_known_bytes_and_size():
