@@ -490,6 +490,14 @@ def corridor(jobs: int) -> dict[str, str]:
     return {"corridor": text, "corridor.sweep": table(head, rows)}
 
 
+def noise_fine(jobs: int) -> str:
+    """Sonar noise in fine steps, 10,080 runs (config/experiments/noise_fine.toml)."""
+    from bench.noise_sweep import noise_fine_figure
+
+    out, _ = _experiment("noise_fine", jobs)
+    return noise_fine_figure(out)
+
+
 def delay(jobs: int) -> str:
     """Who closes the heading loop, against the one-way delay (config/experiments/delay.toml)."""
     from bench.delay_table import delay_table
@@ -569,6 +577,7 @@ FIGURES = (
     Figure("ablation", True, ("thesis", "default", "dense"), ablation),
     Figure("corridor", True, ("thesis", "default"), corridor),
     Figure("delay", True, ("default",), delay),
+    Figure("noise-fine", True, ("default",), noise_fine),
     Figure("tests", False, (), tests),
     Figure("suite", True, (), suite),
 )

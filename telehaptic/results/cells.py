@@ -16,6 +16,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
+from telehaptic.results.intervals import mean_half_width, wilson_pct
+
 STREAM = "s2m_wave"
 
 
@@ -34,6 +36,9 @@ class Cell:
     felt_rmse: float = 0.0  # mean over runs of the RMS of F_m(t) - F_s(t - tau), N
     within_jnd: float = 0.0  # mean share of ticks with that error within the force JND, %
     passive: float = 100.0  # % of runs whose two channels stayed passive (eq. 3-18, both minima >= 0)
+    goals_ci: tuple[float, float] = (0.0, 100.0)  # 95 % interval of `goals` (telehaptic.results.intervals)
+    collisions_ci: tuple[float, float] = (0.0, 100.0)  # and of `collisions`
+    time_half: float | None = None  # half the 95 % interval of `time` (None: fewer than two goals)
 
 
 def feedback_of(s: dict[str, Any]) -> dict[str, Any]:
@@ -64,6 +69,7 @@ def aggregate(summaries: Iterable[dict[str, Any]]) -> dict[tuple, Cell]:
         bw = [feedback_of(r)["payload_bps"] for r in runs]
         times = [r["time_s"] for r in runs if r["reached_goal"]]
         sigma = statistics.stdev(bw) if len(bw) > 1 else 0.0
+        goals, collisions = sum(r["reached_goal"] for r in runs), sum(r["collided"] for r in runs)
         cells[key] = Cell(
             n=len(runs),
             bandwidth=statistics.mean(bw),
@@ -71,11 +77,14 @@ def aggregate(summaries: Iterable[dict[str, Any]]) -> dict[tuple, Cell]:
             var=sigma**2,
             time=statistics.mean(times) if times else None,
             reduction=statistics.mean(feedback_of(r)["reduction_pct"] for r in runs),
-            collisions=100.0 * sum(r["collided"] for r in runs) / len(runs),
-            goals=100.0 * sum(r["reached_goal"] for r in runs) / len(runs),
+            collisions=100.0 * collisions / len(runs),
+            goals=100.0 * goals / len(runs),
             felt_rmse=statistics.mean(r["transparency_rmse_n"] for r in runs),
             within_jnd=statistics.mean(r.get("felt_force", {}).get("within_jnd_pct", 0.0) for r in runs),
             passive=100.0 * sum(_passive(r) for r in runs) / len(runs),
+            goals_ci=wilson_pct(goals, len(runs)),
+            collisions_ci=wilson_pct(collisions, len(runs)),
+            time_half=mean_half_width(times),
         )
     return cells
 

@@ -24,6 +24,16 @@ def fmt(x: float | None, digits: int = 2) -> str:
     return "—" if x is None else f"{x:.{digits}f}"
 
 
+def rate_ci(pct: float, ci: tuple[float, float]) -> str:
+    """A rate in % with its 95 % interval: `40 (31–50)`."""
+    return f"{pct:.0f} ({ci[0]:.0f}–{ci[1]:.0f})"
+
+
+def mean_ci(mean: float | None, half: float | None, digits: int = 2) -> str:
+    """A mean with half its 95 % interval: `23.15 ± 0.12` (none without two values)."""
+    return fmt(mean, digits) + ("" if half is None else f" ± {half:.{digits}f}")
+
+
 def _pair(ours: float | None, theirs: float | None, digits: int = 2) -> str:
     return f"{fmt(ours, digits)} / {'—' if theirs is None else f'{theirs:g}'}"
 
@@ -203,6 +213,29 @@ def by_set_lines(cells: dict[tuple, Cell], titles: dict[str, str]) -> list[str]:
     return out + [""]
 
 
+def every_cell_lines(cells: dict[tuple, Cell]) -> list[str]:
+    """Every cell of the grid, a row each, its rates and time with their intervals."""
+    out = [
+        "## Every cell",
+        "",
+        "Goal and collision rates with their 95 % interval (Wilson's score), the time to goal with "
+        "half of its 95 % interval (Student's t); the intervals are over the cell's seeds "
+        "(telehaptic/results/intervals.py).",
+        "",
+        "| set | map | algorithm | deadband | noise m | delay ms | runs | goal % | "
+        "collisions % | time s | bandwidth b/s | σ | reduction % | felt RMSE N | JND % |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for key, c in sorted(cells.items()):
+        out.append(
+            f"| {key[0]} | {key[1]} | {key[2]} | {key[3]} | {key[4]:g} | {key[5]:g} | {c.n} | "
+            f"{rate_ci(c.goals, c.goals_ci)} | {rate_ci(c.collisions, c.collisions_ci)} | "
+            f"{mean_ci(c.time, c.time_half)} | {c.bandwidth:.1f} | {c.sigma:.2f} | {c.reduction:.1f} | "
+            f"{c.felt_rmse:.3f} | {c.within_jnd:.0f} |"
+        )
+    return out
+
+
 def render_tables(
     exp_name: str,
     description: str,
@@ -243,19 +276,7 @@ def render_tables(
     ]
     out += thesis_tables(cells, thesis, titles)
     out += by_set_lines(cells, titles)
-    out += [
-        "## Every cell",
-        "",
-        "| set | map | algorithm | deadband | noise m | delay ms | runs | goal % | "
-        "collisions % | time s | bandwidth b/s | σ | reduction % | felt RMSE N | JND % |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for key, c in sorted(cells.items()):
-        out.append(
-            f"| {key[0]} | {key[1]} | {key[2]} | {key[3]} | {key[4]:g} | {key[5]:g} | {c.n} | {c.goals:.0f} | "
-            f"{c.collisions:.0f} | {fmt(c.time)} | {c.bandwidth:.1f} | {c.sigma:.2f} | {c.reduction:.1f} | "
-            f"{c.felt_rmse:.3f} | {c.within_jnd:.0f} |"
-        )
+    out += every_cell_lines(cells)
     if errors:
         out += ["", "## Failed runs", ""] + [f"- `{e['key']}`: {e['error']}" for e in errors]
     return "\n".join(out) + "\n"

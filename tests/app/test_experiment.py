@@ -75,6 +75,17 @@ def test_tables_hold_the_numbers_of_results_json(smoke_out):
     assert rows["0.25 m"][3] == f"{fmt(c.reduction, 1)} / 79.82"
     # every reduction figure of the summary lines comes from some cell
     assert re.search(r"PRF reduction with relative:0\.2 \(%\): ours [\d.–]+ vs thesis 95\.3–97\.1", md)
+    # every cell's rates carry their 95 % interval, and its time half of one
+    every = md.split("## Every cell\n", 1)[1].split("\n## ", 1)[0]
+    head, *rows = [[c.strip() for c in line.strip("|").split("|")] for line in every.splitlines() if line[:2] == "| "]
+    assert len(rows) == len(cells)
+    for row in rows:
+        got = dict(zip(head, row, strict=True))
+        key = (got["set"], got["map"], got["algorithm"], got["deadband"], float(got["noise m"]), float(got["delay ms"]))
+        (c,) = [c for k, c in cells.items() if k[:6] == key]
+        assert got["goal %"] == f"{c.goals:.0f} ({c.goals_ci[0]:.0f}–{c.goals_ci[1]:.0f})"
+        assert got["collisions %"] == f"{c.collisions:.0f} ({c.collisions_ci[0]:.0f}–{c.collisions_ci[1]:.0f})"
+        assert got["time s"] == fmt(c.time) + ("" if c.time_half is None else f" ± {c.time_half:.2f}")
 
 
 def test_kill_and_resume_gives_the_same_results(tmp_path):
