@@ -44,13 +44,12 @@ def noise_fine_figure(out: Path) -> str:
     """The figure's Markdown from an experiment folder of noise_fine.toml."""
     rows = [json.loads(line) for line in (out / "results.jsonl").open()]
     runs = [r["summary"] for r in rows if "summary" in r]
-    facts = json.loads((out / "provenance.json").read_text())
     failed = len(rows) - len(runs)
     maps = " and ".join(sorted({s["map"] for s in runs}))
     per_entry = len(runs) // (len(COLUMNS) * len({float(s["noise_m"]) for s in runs}))
     return (
         f"`telehaptic experiment config/experiments/noise_fine.toml`: {len(rows):,} runs "
-        f"({failed} failed), {facts['wall_s'] / 60:.0f} min of wall time on {facts['ran_on']}. "
+        f"({failed} failed). "
         f"{maps} pooled ({per_entry} runs an entry), deadband {runs[0]['deadband']}, time limit 120 s; "
         "% of runs with the 95 % interval (Wilson's score) in brackets.\n\n"
         "Reached the goal:\n\n"
