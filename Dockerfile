@@ -42,7 +42,8 @@ RUN /opt/venv/bin/pip install --no-deps . && rm -rf /src
 # What the roles need: the viewer binary that rerun-sdk ships (~280 MB: a role logs
 # through the SDK and spawns no viewer) and the figures' matplotlib are removed.
 FROM deps AS roles-venv
-RUN /opt/venv/bin/pip uninstall -y matplotlib contourpy cycler fonttools kiwisolver packaging pyparsing \
+# (packaging stays: dask needs it, and the roles image runs a sweep's scheduler and workers too)
+RUN /opt/venv/bin/pip uninstall -y matplotlib contourpy cycler fonttools kiwisolver pyparsing \
     python-dateutil tzdata \
  && rm -f /opt/venv/lib/python3.11/site-packages/rerun_cli/rerun \
  && /opt/venv/bin/pip uninstall -y setuptools pip

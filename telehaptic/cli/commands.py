@@ -118,7 +118,7 @@ def _runner(cluster: str | None, pair: str | None, jobs: int) -> Runner | None:
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
-    from telehaptic.experiments.experiment_file import load_experiment  # the experiments wing, when run
+    from telehaptic.experiments.experiment_file import experiment_path, load_experiment  # the wing, when run
     from telehaptic.experiments.grid import run_experiment, write_provenance
     from telehaptic.results.report import write_report
 
@@ -129,7 +129,7 @@ def cmd_experiment(args: argparse.Namespace) -> int:
     check_address(args.cluster, args.pair)
     jobs = args.jobs if args.jobs is not None else _cores()
     ran_on = args.cluster or f"this machine, {jobs} jobs"
-    exp = load_experiment(Path(args.file), args.profile)
+    exp = load_experiment(experiment_path(args.file), args.profile)
     out = Path(args.out)
     if not args.no_figures:  # before the grid runs, not after: the roles' image has no matplotlib
         try:

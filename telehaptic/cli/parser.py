@@ -224,7 +224,7 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
 def _add_experiment(sub: argparse._SubParsersAction) -> None:
     """`telehaptic experiment`: a grid of simulated sessions."""
     exp = sub.add_parser("experiment", help="a grid of simulated sessions", epilog=EXAMPLES["experiment"])
-    exp.add_argument("file", metavar="FILE.toml")
+    exp.add_argument("file", metavar="FILE.toml", help="an experiment file, or a shipped one's name (smoke, ...)")
     exp.add_argument("--profile", metavar="NAME", help="run every set on this profile instead of the file's")
     where = exp.add_mutually_exclusive_group()
     where.add_argument(

@@ -1,4 +1,6 @@
-"""The image's entry point: `telehaptic` as the owner of the report folder.
+"""The image's entry point: `telehaptic ARGS` as the owner of the report folder, or `dask
+ARGS` (`dask scheduler`, `dask worker`: a sweep's cluster, docs/sweeps.md) the same way, so
+that a cluster's processes can read the pairing's files `telehaptic pair --dask` wrote there.
 
 A container writes its reports into a folder of the host (compose bind-mounts
 `./runs/compose` at /runs). Started as root (the image's default), the command runs
@@ -38,7 +40,14 @@ def main() -> None:
         os.setuid(uid)
         if uid != IMAGE_USER[0]:
             os.environ["HOME"] = "/tmp"  # a host user has no home in the image
-    os.execvp("telehaptic", ["telehaptic", *sys.argv[1:]])
+    os.execvp(*program(sys.argv[1:]))
+
+
+def program(args: list[str]) -> tuple[str, list[str]]:
+    """What the container runs for its arguments: `dask` and its own, else `telehaptic`."""
+    if args[:1] == ["dask"]:
+        return "dask", args
+    return "telehaptic", ["telehaptic", *args]
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ import os
 import socket
 
 from telehaptic.link.endpoints import free_port
-from telehaptic.run.container import IMAGE_USER, run_as
+from telehaptic.run.container import IMAGE_USER, program, run_as
 from telehaptic.run.healthcheck import bound, main
 
 
@@ -17,6 +17,13 @@ def test_root_becomes_the_report_folders_owner_and_others_stay_who_they_are(tmp_
     assert run_as(str(folder), uid=0) == (1234, 4321)
     assert run_as(str(tmp_path / "none"), uid=0) == IMAGE_USER  # no report folder: the image's user
     assert run_as(str(folder), uid=1000) is None  # given --user: stays so
+
+
+def test_the_image_runs_telehaptic_or_a_clusters_dask():
+    assert program(["sim", "--map", "map2"]) == ("telehaptic", ["telehaptic", "sim", "--map", "map2"])
+    assert program(["dask", "worker", "tls://s:8786"]) == ("dask", ["dask", "worker", "tls://s:8786"])
+    assert program([]) == ("telehaptic", ["telehaptic"])
+    assert program(["--dask"]) == ("telehaptic", ["telehaptic", "--dask"])
 
 
 def test_healthcheck_sees_listening_tcp_and_bound_udp_ports_only():

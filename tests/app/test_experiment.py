@@ -348,3 +348,18 @@ def test_run_refuses_a_disk_too_full_for_its_recording(tmp_path, small_disk):
     assert r.returncode == 2 and time.monotonic() - started < 20
     assert "MB free; a session of this time limit needs about 50 MB" in r.stderr and "--no-recording" in r.stderr
     assert r.stderr.count("\n") == 1 and not (small_disk / "runs").exists()  # one line, nothing started
+
+
+def test_a_shipped_experiment_is_named_as_a_shipped_map_is(tmp_path, monkeypatch):
+    """An image has no checkout: `experiment smoke` is config/experiments/smoke.toml; a file
+    of that name in the working folder wins, and an unknown name is one line."""
+    from telehaptic.experiments.experiment_file import experiment_path
+
+    monkeypatch.chdir(tmp_path)
+    assert experiment_path("smoke") == SMOKE
+    (tmp_path / "smoke").write_text("")
+    assert experiment_path("smoke").resolve() == (tmp_path / "smoke").resolve()
+    r = _cli("experiment", "no_such_grid", "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert "no_such_grid: not a shipped experiment (" in r.stderr and "smoke" in r.stderr
+    assert not (tmp_path / "o").exists()

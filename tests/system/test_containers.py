@@ -60,6 +60,8 @@ def test_the_roles_image_has_what_the_roles_need_only(image):
     r = _in_image(image, "python", "-m", "telehaptic.run.container", "--version")
     assert r.returncode == 0 and r.stdout.startswith("telehaptic "), r.stderr
     assert _in_image(image, "python", "-c", "import rerun, zenoh, pymunk").returncode == 0
+    dask = _in_image(image, "dask", "worker", "--help")  # a sweep's cluster runs on this image too
+    assert dask.returncode == 0 and "--nthreads" in dask.stdout, dask.stderr[-2000:]
     gone = _in_image(image, "python", "-c", "import matplotlib")
     assert gone.returncode != 0 and "No module named 'matplotlib'" in gone.stderr
     viewer = _in_image(image, "sh", "-c", "ls /opt/venv/lib/python3.11/site-packages/rerun_cli/rerun")
