@@ -1,5 +1,5 @@
 """95 % confidence intervals for the report's cells: a rate over runs (goals, collisions) by
-Wilson's score interval, a mean over runs (time, reduction) by Student's t.
+Wilson's score interval, a mean over runs (the time to goal) by Student's t.
 
 A cell's runs differ only in their seed (the start pose's few centimetres and degrees, and
 the sonar noise's realisation): the intervals say how far another set of seeds could move the
@@ -18,8 +18,8 @@ _Z = statistics.NormalDist().inv_cdf(0.5 + CONFIDENCE / 2)  # 1.959964
 def wilson_pct(successes: int, n: int) -> tuple[float, float]:
     """Wilson's score interval for a rate of `successes` in `n` runs, in %: unlike the normal
     approximation it stays inside [0, 100] and is not empty at 0 or n successes."""
-    if n < 1:
-        raise ValueError("a rate needs at least one run")
+    if n < 1 or not 0 <= successes <= n:
+        raise ValueError(f"a rate of {successes} in {n} runs: needs 0 <= successes <= n, n >= 1")
     p = successes / n
     z2 = _Z * _Z
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)

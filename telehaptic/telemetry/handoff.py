@@ -154,7 +154,7 @@ class Telemetry:
             self._hand_off()
 
     def sent_frame(self, key: str, t_ns: int, frame: bytes) -> None:
-        """A frame left this process on link key `key`: each part on its stream, decoded later."""
+        """A frame left this process on link key `key`: the writer counts each part on its stream."""
         if self.enabled:
             self._pending.append(("frame", t_ns, key, frame))
 

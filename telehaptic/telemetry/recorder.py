@@ -3,9 +3,9 @@
 Each process (the simulated session, or the slave and the master) owns one
 `telemetry.handoff.Telemetry`: the control loop only appends plain values (and the frames it
 sent) to a bounded queue, and a writer process of its own (`Recorder`, here) takes them in
-batches, decodes the frames, turns the scalars into columns (`send_columns`, one call per entity
-and batch) and does the geometry of the sonar rays, the PRF regions and the VFH+ cells, off the
-loop's core and its interpreter lock.
+batches, counts each frame's parts by stream (wire.part_sizes), turns the scalars into
+columns (`send_columns`, one call per entity and batch) and does the geometry of the sonar
+rays, the PRF regions and the VFH+ cells, off the loop's core and its interpreter lock.
 
 Both roles of a distributed session log with the same recording id on the wall clock
 (`wall_time`), so the viewer shows them as one recording and `run` merges their files into
@@ -218,7 +218,7 @@ class Recorder:
                 if item[3] is not None:
                     batch.poses_t.append(t_ns)
                     batch.poses.append(item[3])
-            elif kind == "frame":  # each part a packet of its stream, with the bytes it takes
+            elif kind == "frame":  # each part a packet of its stream (wave first, as on the wire)
                 for stream, nbytes in zip(STREAMS_OF[DIRECTION[item[2]]], part_sizes(item[3]), strict=True):
                     if nbytes is None:
                         continue

@@ -39,8 +39,9 @@ def test_wilson_stays_in_range_and_is_not_empty_at_the_ends():
             lo, hi = wilson_pct(k, n)
             assert 0.0 <= lo < hi <= 100.0
     assert wilson_pct(10, 10)[1] == 100.0 and wilson_pct(0, 10)[0] == pytest.approx(0.0, abs=1e-9)
-    with pytest.raises(ValueError):
-        wilson_pct(0, 0)
+    for k, n in ((0, 0), (11, 10), (-1, 10)):
+        with pytest.raises(ValueError):
+            wilson_pct(k, n)
 
 
 def test_mean_half_width_is_t_times_the_standard_error():
