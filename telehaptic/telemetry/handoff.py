@@ -16,6 +16,7 @@ logs to the file only: the live view drops (`live_dropped`), the file stays whol
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import select
@@ -189,7 +190,7 @@ class Telemetry:
         self._proc.wait()
         self._from.close()
         if reply is None and self.path is not None:  # what a writer that ended early left
-            temporary_path(self.path, self._proc.pid).unlink(missing_ok=True)
+            remove_leftover(self.path, self._proc.pid)
         recorded = bool(reply and reply[1]) and self.dropped == 0
         self._end = TelemetryEnd(recorded, self.dropped, int(reply[2]) if reply else 0)
         if self._end.dropped or self._end.live_dropped:
@@ -254,3 +255,10 @@ class Telemetry:
             elif message[0] == "failed":
                 self.enabled = False
                 self._pending, self._unsent = [], bytearray()
+
+
+def remove_leftover(path: Path, writer_pid: int) -> None:
+    """The temporary file writer `writer_pid` may have left for `path`, removed; a folder that
+    could not be made (a file where it should be) holds none."""
+    with contextlib.suppress(OSError):
+        temporary_path(path, writer_pid).unlink(missing_ok=True)

@@ -187,3 +187,20 @@ print(ticks, end.recorded)
     chunks, _ = read_recording(tmp_path / "s.rrd")
     # every tick made before the Ctrl-C, and the one it came in (queued before its hand-off), once
     assert int(ticks) <= _rows(chunks, "/robot/value_3") <= int(ticks) + 1
+
+
+def test_a_writers_leftover_is_removed_and_a_folder_that_could_not_be_made_is_no_error(tmp_path):
+    """The session removes what a writer that ended early left; where the recording's folder
+    could not be made (a file in its place, the writer said so), there is nothing to remove,
+    and the session must not fail on it (it did, when the writer's word came first)."""
+    from telehaptic.telemetry.handoff import remove_leftover
+    from telehaptic.telemetry.pipe import temporary_path
+
+    left = temporary_path(tmp_path / "s.rrd", 4242)
+    left.write_bytes(b"half")
+    remove_leftover(tmp_path / "s.rrd", 4242)
+    assert not left.exists()
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    remove_leftover(blocker / "s.rrd", 4242)  # NotADirectoryError, kept inside
+    assert blocker.read_text() == "x"
