@@ -22,6 +22,19 @@ def data_path(*parts: str) -> Path:
     return Path(str(resources.files("telehaptic.config").joinpath(*parts)))
 
 
+def shipped_or_file(folder: str, name_or_file: str) -> Path | None:
+    """`name_or_file` if it exists, else the shipped `config/FOLDER/NAME.toml` of that name
+    (a name, not a path out of the folder), else None: what `--map map2` and `experiment
+    smoke` take."""
+    path = Path(name_or_file)
+    if path.exists():
+        return path
+    shipped = data_path(folder, f"{name_or_file}.toml")
+    if name_or_file and not name_or_file.endswith(".toml") and ".." not in path.parts and shipped.is_file():
+        return shipped
+    return None
+
+
 DEFAULTS = data_path("defaults.toml")
 
 

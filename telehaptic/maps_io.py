@@ -6,7 +6,7 @@ from pathlib import Path
 
 from telehaptic.common.errors import ConfigError
 from telehaptic.common.maps import MapSpec, map_from_dict
-from telehaptic.configfile import data_path, read_toml
+from telehaptic.configfile import read_toml, shipped_or_file
 
 SHIPPED = ("map1", "map2", "map3")
 
@@ -14,12 +14,9 @@ SHIPPED = ("map1", "map2", "map3")
 def map_path(name_or_file: str) -> Path:
     """A shipped map by name (map1, map2, map3, or a variant under config/maps such as
     map1_wide or corridor/w2.5), else a file."""
-    path = Path(name_or_file)
-    if path.exists():
+    path = shipped_or_file("maps", name_or_file)
+    if path is not None:
         return path
-    shipped = data_path("maps", f"{name_or_file}.toml")
-    if name_or_file and not name_or_file.endswith(".toml") and ".." not in path.parts and shipped.is_file():
-        return shipped
     raise ConfigError(f"--map {name_or_file}: not a shipped map ({', '.join(SHIPPED)}, ...) nor an existing file")
 
 

@@ -32,7 +32,7 @@ from typing import Any
 
 from telehaptic.common.config_dict import suggest
 from telehaptic.common.errors import ConfigError
-from telehaptic.configfile import DEFAULT_PROFILE, data_path, load_config, read_profile, read_toml
+from telehaptic.configfile import DEFAULT_PROFILE, data_path, load_config, read_profile, read_toml, shipped_or_file
 from telehaptic.maps_io import load_map
 from telehaptic.session import SessionOptions
 
@@ -128,12 +128,9 @@ def _check_set(body: Any, where: str, source: str) -> dict[str, Any]:
 def experiment_path(name_or_file: str) -> Path:
     """An experiment file, or the name of a shipped one (`smoke`, `thesis`: config/experiments/),
     as `--map` takes a shipped map's name: what an image, which has no checkout, is given."""
-    path = Path(name_or_file)
-    if path.exists() or "/" in name_or_file or name_or_file.endswith(".toml"):
+    path = shipped_or_file("experiments", name_or_file)
+    if path is not None:
         return path
-    shipped = data_path("experiments", f"{name_or_file}.toml")
-    if shipped.is_file():
-        return shipped
     names = ", ".join(sorted(p.stem for p in data_path("experiments").glob("*.toml") if p.stem != "thesis_results"))
     raise ConfigError(f"{name_or_file}: not a shipped experiment ({names}) nor an existing file")
 

@@ -16,7 +16,6 @@ logs to the file only: the live view drops (`live_dropped`), the file stays whol
 
 from __future__ import annotations
 
-import contextlib
 import fcntl
 import os
 import select
@@ -30,7 +29,15 @@ from typing import Any
 from telehaptic.chatter import SAY
 from telehaptic.common.config import Config
 from telehaptic.common.maps import MapSpec
-from telehaptic.telemetry.pipe import encode_message, read_message, signals_held, temporary_path, unyield, write_message
+from telehaptic.telemetry.pipe import (
+    discard,
+    encode_message,
+    read_message,
+    signals_held,
+    temporary_path,
+    unyield,
+    write_message,
+)
 
 SEND_PERIOD_NS = 50_000_000  # a real-time loop hands off every 50 ms: pickling 50 ticks takes ~0.1 ms
 SEND_ITEMS = 2000  # or when this many wait (a simulated session makes them fast)
@@ -190,7 +197,7 @@ class Telemetry:
         self._proc.wait()
         self._from.close()
         if reply is None and self.path is not None:  # what a writer that ended early left
-            remove_leftover(self.path, self._proc.pid)
+            discard(temporary_path(self.path, self._proc.pid))
         recorded = bool(reply and reply[1]) and self.dropped == 0
         self._end = TelemetryEnd(recorded, self.dropped, int(reply[2]) if reply else 0)
         if self._end.dropped or self._end.live_dropped:
@@ -255,10 +262,3 @@ class Telemetry:
             elif message[0] == "failed":
                 self.enabled = False
                 self._pending, self._unsent = [], bytearray()
-
-
-def remove_leftover(path: Path, writer_pid: int) -> None:
-    """The temporary file writer `writer_pid` may have left for `path`, removed; a folder that
-    could not be made (a file where it should be) holds none."""
-    with contextlib.suppress(OSError):
-        temporary_path(path, writer_pid).unlink(missing_ok=True)

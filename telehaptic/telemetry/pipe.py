@@ -65,6 +65,13 @@ def temporary_path(path: Path, pid: int) -> Path:
     return path.with_name(f".{path.name}.{pid}.tmp")
 
 
+def discard(tmp: Path) -> None:
+    """A writer's temporary file removed, if there is one: a folder that could not be made
+    (a file where it should be) holds none, and is no error here."""
+    with contextlib.suppress(OSError):
+        tmp.unlink(missing_ok=True)
+
+
 def yield_cpu() -> None:
     """The calling thread (and the threads it starts) runs only on time no other task wants
     (SCHED_IDLE): a real-time writer takes nothing from the loops, nor from Zenoh's threads

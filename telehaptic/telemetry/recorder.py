@@ -49,7 +49,7 @@ from telehaptic.files import copy_into, is_device
 from telehaptic.telemetry.draw import COLOR_BELIEVED, COLOR_ROBOT, log_footprints, log_perceptions
 from telehaptic.telemetry.handoff import RecorderSetup
 from telehaptic.telemetry.layout import SERIES_STYLE, blueprint, log_map
-from telehaptic.telemetry.pipe import temporary_path
+from telehaptic.telemetry.pipe import discard, temporary_path
 from telehaptic.telemetry.sinks import Fanout, RateBins, time_column, time_point
 
 TRAIL_EVERY_NS = 100_000_000  # one trail point per 0.1 s,
@@ -152,10 +152,7 @@ class Recorder:
                 self._report(f"the file {self.path}", exc)
                 file_ok = False
         if not file_ok and self._tmp is not None:
-            try:
-                self._tmp.unlink(missing_ok=True)
-            except OSError:
-                pass  # its folder could not be made: there is nothing to remove
+            discard(self._tmp)
         return file_ok or (whole and self._tmp is None and self._rec.alive())
 
     def _report(self, sink: str, exc: BaseException) -> None:
@@ -174,11 +171,10 @@ class Recorder:
     def _column(self, times_ns: list[int]) -> rr.TimeColumn:
         return time_column(self.timeline, times_ns)
 
-    def _scalars(self, entity: str, times: list[int] | rr.TimeColumn, values: list[float] | np.ndarray) -> None:
-        """One series' points; `times` in ns, or as the column several series share."""
+    def _scalars(self, entity: str, times: rr.TimeColumn, values: list[float] | np.ndarray) -> None:
         self._rec.send_columns(
             entity,
-            indexes=[times if isinstance(times, rr.TimeColumn) else self._column(times)],
+            indexes=[times],
             columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
         )
 
@@ -197,12 +193,12 @@ class Recorder:
             times = self._column([p[0] for p in batch.perceptions])
             log_perceptions(self._rec, times, batch.perceptions, self.cfg, self.algorithm, self.timeline)
         for stream, (ts, bs) in batch.events.items():
-            self._scalars(f"/events/{stream}_sent", ts, bs)
+            self._scalars(f"/events/{stream}_sent", self._column(ts), bs)
         for stream, bins in self._rates.items():  # streams that went quiet still close their bins
             bins.advance(self._last_t_ns, batch.closed.setdefault(stream, []))
         for stream, out in batch.closed.items():
             if out:
-                ends = [e for e, _, _ in out]
+                ends = self._column([e for e, _, _ in out])
                 self._scalars(f"/rates/{stream}/packets_per_s", ends, [p for _, p, _ in out])
                 self._scalars(f"/rates/{stream}/bytes_per_s", ends, [b for _, _, b in out])
 
@@ -257,7 +253,7 @@ class Recorder:
                 ts.append(t_ns)
                 vs.append(value)
         for entity, (ts, vs) in series.items():
-            self._scalars(entity, ts, vs)
+            self._scalars(entity, self._column(ts), vs)
 
     def _log_poses(self, times_ns: list[int], poses: list[tuple[float, float, float]]) -> None:
         log_footprints(

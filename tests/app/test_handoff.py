@@ -193,14 +193,13 @@ def test_a_writers_leftover_is_removed_and_a_folder_that_could_not_be_made_is_no
     """The session removes what a writer that ended early left; where the recording's folder
     could not be made (a file in its place, the writer said so), there is nothing to remove,
     and the session must not fail on it (it did, when the writer's word came first)."""
-    from telehaptic.telemetry.handoff import remove_leftover
-    from telehaptic.telemetry.pipe import temporary_path
+    from telehaptic.telemetry.pipe import discard, temporary_path
 
     left = temporary_path(tmp_path / "s.rrd", 4242)
     left.write_bytes(b"half")
-    remove_leftover(tmp_path / "s.rrd", 4242)
+    discard(left)
     assert not left.exists()
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    remove_leftover(blocker / "s.rrd", 4242)  # NotADirectoryError, kept inside
+    discard(temporary_path(blocker / "s.rrd", 4242))  # NotADirectoryError, kept inside
     assert blocker.read_text() == "x"
